@@ -1,0 +1,222 @@
+"""Digital output-feedback compensator by pole placement (MODEL.md §6).
+
+The reduced model is discretised with zero-order hold at ``T_s``; each retained
+mode keeps its natural frequency and gets the target damping ratio; the
+state-feedback gain ``K`` and the prediction-observer gain ``L`` come from
+robust pole assignment (``control.place``, Tits–Yang as MATLAB ``place``). The
+saturated actuator command is what the observer sees (no wind-up). The
+monolithic closed-loop simulation here is the reference the co-simulation
+is checked against.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import ControllerSettings, SmartBeamConfig
+from .statespace import DiscretePlant, initial_state, state_space_matrices, zoh
+
+__all__ = [
+    "ObserverCompensator",
+    "DirectFeedback",
+    "design_poles",
+    "design_compensator",
+    "closed_loop_poles",
+    "simulate",
+    "RESULT_COLUMNS",
+]
+
+#: Columns of a simulation result (after ``time``).
+RESULT_COLUMNS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
+
+
+@dataclass
+class ObserverCompensator:
+    """Discrete observer-based compensator running at ``sample_period``.
+
+    ``u_k = sat(−K x̂_k, ±V_max)``;
+    ``x̂_{k+1} = Φ x̂_k + Γ u_k + L (y_k − C x̂_k)``.
+
+    Attributes ``Phi``, ``Gamma``, ``C`` are the discretised reduced model,
+    ``K`` (1×r) and ``L`` (r×1) the gains, ``regulator_poles`` and
+    ``observer_poles`` the placed z-plane poles; ``x_hat`` is the running state.
+    """
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    L: np.ndarray
+    sample_period: float
+    voltage_limit: float
+    regulator_poles: np.ndarray
+    observer_poles: np.ndarray
+    x_hat: np.ndarray = field(default=None)
+
+    def __post_init__(self) -> None:
+        # Precomputed for the hot path: x̂⁺ = F x̂ + G u + L y.
+        self._F = self.Phi - self.L @ self.C
+        self._G = self.Gamma[:, 0].copy()
+        self._Lv = self.L[:, 0].copy()
+        self._Kv = -self.K[0].copy()
+        if self.x_hat is None:
+            self.x_hat = np.zeros(self.Phi.shape[0])
+
+    def reset(self) -> None:
+        self.x_hat = np.zeros(self.Phi.shape[0])
+
+    def output(self) -> float:
+        """The saturated command ``u_k`` for the current state [V]."""
+        u = float(self._Kv @ self.x_hat)
+        lim = self.voltage_limit
+        return lim if u > lim else (-lim if u < -lim else u)
+
+    def step(self, y: float) -> float:
+        """Advance one sample with measurement ``y_k`` [V]; return the applied ``u_k`` [V]."""
+        u = self.output()
+        self.x_hat = self._F @ self.x_hat + self._G * u + self._Lv * y
+        return u
+
+
+@dataclass
+class DirectFeedback:
+    """Direct output feedback ``u_{k+1} = sat(−g y_k)``: one sample of computation delay.
+
+    The delay keeps the loop free of algebraic coupling, as for the observer
+    compensator. ``gain`` ``g`` [V/V].
+    """
+
+    gain: float
+    sample_period: float
+    voltage_limit: float
+    u_next: float = 0.0
+
+    def reset(self) -> None:
+        self.u_next = 0.0
+
+    def output(self) -> float:
+        return self.u_next
+
+    def step(self, y: float) -> float:
+        u = self.u_next
+        v = -self.gain * y
+        lim = self.voltage_limit
+        self.u_next = lim if v > lim else (-lim if v < -lim else v)
+        return u
+
+
+def design_poles(A_r: np.ndarray, settings: ControllerSettings):
+    """Continuous regulator and observer poles for the reduced model ``A_r``.
+
+    Each pole pair ``λ`` of ``A_r`` keeps its natural frequency ``ω = |λ|``
+    and gets ``s = −ζ ω ± j ω √(1 − ζ²)``, with ``ζ = ζ_d`` for the regulator
+    and ``ζ = observer_speed · ζ_d`` for the observer: the observer's decay
+    rate is ``observer_speed`` times the regulator's at the same frequency.
+    (Scaling the whole pole radially instead also raises the observer's
+    frequencies, and with them the spillover into the unmodelled modes: for
+    the reference case that destabilised mode 4.)
+    """
+    lam = np.linalg.eigvals(A_r)
+    zeta_r = settings.target_damping_ratio
+    zeta_o = settings.observer_damping_ratio
+    reg, obs = [], []
+    for l in lam:
+        w = abs(l)
+        if abs(l.imag) > 1e-12 * max(w, 1.0):
+            sg = np.sign(l.imag)
+            reg.append(-zeta_r * w + 1j * sg * w * np.sqrt(1 - zeta_r**2))
+            obs.append(-zeta_o * w + 1j * sg * w * np.sqrt(1 - zeta_o**2))
+        else:  # a real reduced pole: keep it for the regulator, speed it up for the observer
+            reg.append(complex(l.real, 0.0))
+            obs.append(complex(settings.observer_speed * l.real, 0.0))
+    return np.array(reg), np.array(obs)
+
+
+def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverCompensator:
+    """Design the discrete observer-based compensator of MODEL.md §6.
+
+    Parameters
+    ----------
+    A_r, B_r, C_r : array_like
+        Continuous reduced model (SISO: ``B_r`` one column, ``C_r`` one row).
+    settings : ControllerSettings
+
+    Returns
+    -------
+    ObserverCompensator
+    """
+    import control
+
+    A_r = np.asarray(A_r, dtype=float)
+    B_r = np.asarray(B_r, dtype=float).reshape(A_r.shape[0], 1)
+    C_r = np.asarray(C_r, dtype=float).reshape(1, A_r.shape[0])
+    T = settings.sample_period
+    Phi, Gamma = zoh(A_r, B_r, T)
+    s_reg, s_obs = design_poles(A_r, settings)
+    z_reg, z_obs = np.exp(s_reg * T), np.exp(s_obs * T)
+    K = np.asarray(control.place(Phi, Gamma, z_reg))
+    L = np.asarray(control.place(Phi.T, C_r.T, z_obs)).T
+    return ObserverCompensator(Phi, Gamma, C_r, K, L, T, settings.voltage_limit, z_reg, z_obs)
+
+
+def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator) -> np.ndarray:
+    """z-plane poles of the full plant with the compensator (unsaturated), sorted by modulus."""
+    m = state_space_matrices(config)
+    Phi, Gam = zoh(m.A, m.B[:, :1], compensator.sample_period)
+    Cs = m.C[:1, :]
+    c = compensator
+    top = np.hstack([Phi, -Gam @ c.K])
+    bottom = np.hstack([c.L @ Cs, c.Phi - c.Gamma @ c.K - c.L @ c.C])
+    lam = np.linalg.eigvals(np.vstack([top, bottom]))
+    return lam[np.argsort(np.abs(lam))]
+
+
+def simulate(
+    config: SmartBeamConfig,
+    compensator: ObserverCompensator | DirectFeedback | None,
+    stop_time: float | None = None,
+    step_size: float = 1e-3,
+    x0: np.ndarray | None = None,
+    tip_force=None,
+) -> np.ndarray:
+    """Monolithic discrete-time simulation of plant (+ compensator), exact plant ZOH.
+
+    At every communication point ``t_k = k h`` the plant outputs and the
+    command ``u_k`` held over ``[t_k, t_k + h]`` are recorded; the compensator
+    is stepped once per sample. ``compensator=None`` is open loop.
+
+    Parameters
+    ----------
+    stop_time : float, optional
+        [s]; default the configuration's experiment stop time.
+    step_size : float
+        ``h`` [s]; must equal the compensator's sample period when one is given.
+    x0 : ndarray, optional
+        Initial plant state; default the reference initial condition.
+    tip_force : callable or None
+        ``tip_force(t) -> F`` [N], sampled at ``t_k`` and held.
+
+    Returns
+    -------
+    numpy structured array with fields ``time`` and :data:`RESULT_COLUMNS`.
+    """
+    stop_time = config.experiment.stop_time if stop_time is None else stop_time
+    if compensator is not None and not np.isclose(step_size, compensator.sample_period, rtol=1e-12, atol=0):
+        raise ValueError(
+            f"step_size = {step_size!r} s is invalid: must equal the compensator's sample period "
+            f"{compensator.sample_period!r} s"
+        )
+    m = state_space_matrices(config)
+    plant = DiscretePlant(m, initial_state(m.model) if x0 is None else x0)
+    n_steps = int(round(stop_time / step_size))
+    out = np.zeros(n_steps + 1, dtype=[("time", float)] + [(c, float) for c in RESULT_COLUMNS])
+    y = plant.output()
+    for k in range(n_steps + 1):
+        t = k * step_size
+        u = compensator.step(float(y[0])) if compensator is not None else 0.0
+        out[k] = (t, y[1], y[2], y[0], u)
+        if k == n_steps:
+            break
+        y = plant.step(step_size, u, tip_force(t) if tip_force is not None else 0.0)
+    return out

@@ -1,0 +1,421 @@
+"""Configuration of the smart beam: frozen, validated dataclasses.
+
+Every quantity is in SI units. Defaults are the reference case of
+``shared/MODEL.md`` §1 (patch on element 2 of 4). Each dataclass validates
+itself at construction and raises a :class:`ValueError` that names the field,
+its value and what is allowed; vary a configuration with
+:func:`dataclasses.replace` (which validates the copy again).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+__all__ = [
+    "ACTUATOR_MODELS",
+    "REDUCTION_METHODS",
+    "BeamProperties",
+    "PiezoPatch",
+    "Mesh",
+    "Damping",
+    "Experiment",
+    "SmartBeamConfig",
+    "ControllerSettings",
+    "PRESETS",
+    "reference_config",
+    "PARAMETER_UNITS",
+    "load_config_file",
+]
+
+#: Actuator load models of MODEL.md §3.
+ACTUATOR_MODELS = ("force_pair", "moment_pair")
+#: Model-reduction methods of MODEL.md §5.
+REDUCTION_METHODS = ("balanced", "modal")
+
+# Relative tolerance for "this coordinate falls on an element node".
+_NODE_TOL = 1e-9
+
+
+def _check_positive(owner: str, name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{owner}.{name} = {value!r} is invalid: must be a finite number > 0")
+
+
+def _check_nonnegative(owner: str, name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{owner}.{name} = {value!r} is invalid: must be a finite number >= 0")
+
+
+def _check_finite(owner: str, name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} = {value!r} is invalid: must be a finite number")
+
+
+@dataclass(frozen=True)
+class BeamProperties:
+    """The host beam (clamped at x = 0, free at x = length).
+
+    Parameters
+    ----------
+    length, width, thickness : float
+        Geometry [m].
+    youngs_modulus : float
+        [Pa].
+    density : float
+        [kg/m³].
+    """
+
+    length: float = 0.3
+    width: float = 0.03
+    thickness: float = 0.5e-3
+    youngs_modulus: float = 193.06e9
+    density: float = 8030.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_positive("BeamProperties", f.name, getattr(self, f.name))
+
+    @property
+    def second_moment(self) -> float:
+        """Second moment of area ``b t³/12`` [m⁴]."""
+        return self.width * self.thickness**3 / 12.0
+
+    @property
+    def bending_stiffness(self) -> float:
+        """``E I`` [N m²]."""
+        return self.youngs_modulus * self.second_moment
+
+    @property
+    def mass_per_length(self) -> float:
+        """``ρ A`` [kg/m]."""
+        return self.density * self.width * self.thickness
+
+
+@dataclass(frozen=True)
+class PiezoPatch:
+    """The collocated sensor/actuator pair bonded over ``[start, start + length]``.
+
+    The bottom layer is the sensor, the top one the actuator; both have the
+    beam's width. ``d31`` [m/V], ``e31`` (stress constant as given by the
+    reference study), ``signal_gain`` the sensor's conditioning gain ``G_c`` [-].
+    """
+
+    start: float = 0.075
+    length: float = 0.075
+    thickness: float = 0.35e-3
+    youngs_modulus: float = 68e9
+    density: float = 7700.0
+    d31: float = 125e-12
+    e31: float = 10.5e-3
+    signal_gain: float = 100.0
+
+    def __post_init__(self) -> None:
+        _check_nonnegative("PiezoPatch", "start", self.start)
+        for name in ("length", "thickness", "youngs_modulus", "density"):
+            _check_positive("PiezoPatch", name, getattr(self, name))
+        for name in ("d31", "e31", "signal_gain"):
+            _check_finite("PiezoPatch", name, getattr(self, name))
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """Uniform mesh of ``n_elements`` Hermite beam elements."""
+
+    n_elements: int = 4
+
+    def __post_init__(self) -> None:
+        n = self.n_elements
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"Mesh.n_elements = {n!r} is invalid: must be an integer >= 1")
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Rayleigh damping ``C = alpha M + beta K`` (alpha [1/s], beta [s])."""
+
+    alpha: float = 1e-3
+    beta: float = 1e-4
+
+    def __post_init__(self) -> None:
+        _check_nonnegative("Damping", "alpha", self.alpha)
+        _check_nonnegative("Damping", "beta", self.beta)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """The reference experiment: release from a static tip deflection.
+
+    ``initial_tip_displacement`` [m]; ``stop_time`` [s] of the reference run.
+    """
+
+    initial_tip_displacement: float = 0.01
+    stop_time: float = 10.0
+
+    def __post_init__(self) -> None:
+        _check_finite("Experiment", "initial_tip_displacement", self.initial_tip_displacement)
+        _check_positive("Experiment", "stop_time", self.stop_time)
+
+
+@dataclass(frozen=True)
+class SmartBeamConfig:
+    """A complete smart-beam configuration.
+
+    ``patch=None`` is a bare beam (no sensor, no actuator: their columns and
+    rows of the state space are zero). ``actuator_model`` is one of
+    :data:`ACTUATOR_MODELS`.
+
+    Raises
+    ------
+    ValueError
+        If the patch leaves the beam, if its ends do not fall on element nodes
+        (no silent snapping), or if the actuator model is unknown.
+    """
+
+    beam: BeamProperties = field(default_factory=BeamProperties)
+    patch: PiezoPatch | None = field(default_factory=PiezoPatch)
+    mesh: Mesh = field(default_factory=Mesh)
+    damping: Damping = field(default_factory=Damping)
+    experiment: Experiment = field(default_factory=Experiment)
+    actuator_model: str = "force_pair"
+
+    def __post_init__(self) -> None:
+        if self.actuator_model not in ACTUATOR_MODELS:
+            raise ValueError(
+                f"SmartBeamConfig.actuator_model = {self.actuator_model!r} is invalid: "
+                f"must be one of {', '.join(ACTUATOR_MODELS)}"
+            )
+        if self.patch is not None:
+            self.patch_nodes  # validates
+
+    @property
+    def element_length(self) -> float:
+        """Length of one element [m]."""
+        return self.beam.length / self.mesh.n_elements
+
+    @property
+    def patch_nodes(self) -> tuple[int, int] | None:
+        """Indices ``(i, j)`` of the nodes at the patch's start and end (node 0 at the clamp)."""
+        p = self.patch
+        if p is None:
+            return None
+        L, n = self.beam.length, self.mesh.n_elements
+        end = p.start + p.length
+        if end > L * (1 + _NODE_TOL):
+            raise ValueError(
+                f"PiezoPatch.start + PiezoPatch.length = {end!r} m leaves the beam: "
+                f"must be <= beam length {L!r} m"
+            )
+        nodes = []
+        for name, x in (("start", p.start), ("start + length", end)):
+            s = x / self.element_length
+            k = round(s)
+            if abs(s - k) > _NODE_TOL * max(1.0, n):
+                nodes_txt = ", ".join(f"{i * self.element_length:.6g}" for i in range(n + 1))
+                raise ValueError(
+                    f"PiezoPatch.{name.replace(' ', '')} = {x!r} m does not fall on an element node: "
+                    f"it must be one of the node positions {nodes_txt} m ({n} elements)"
+                )
+            nodes.append(int(k))
+        return nodes[0], nodes[1]
+
+    # --- flat parameter view (the FMU's parameter names, MODEL.md §7) ---------
+
+    def to_parameters(self) -> dict[str, Any]:
+        """The configuration as the flat ``name: value`` set of the beam FMU's parameters."""
+        if self.patch is None:
+            raise ValueError("SmartBeamConfig.patch = None: a bare beam has no FMU parameter set")
+        out: dict[str, Any] = {}
+        for name, (group, attr) in _PARAMETER_MAP.items():
+            out[name] = getattr(getattr(self, group), attr)
+        out["actuator_model"] = self.actuator_model
+        return out
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any], base: "SmartBeamConfig | None" = None) -> "SmartBeamConfig":
+        """Build a configuration from flat FMU parameter names, starting from ``base``.
+
+        Raises
+        ------
+        ValueError
+            For an unknown parameter name or an invalid value.
+        """
+        base = base if base is not None else cls()
+        groups: dict[str, dict[str, Any]] = {}
+        kwargs: dict[str, Any] = {}
+        for name, value in params.items():
+            if name == "actuator_model":
+                kwargs["actuator_model"] = value
+            elif name in _PARAMETER_MAP:
+                group, attr = _PARAMETER_MAP[name]
+                groups.setdefault(group, {})[attr] = value
+            else:
+                allowed = ", ".join(list(_PARAMETER_MAP) + ["actuator_model"])
+                raise ValueError(f"unknown beam parameter {name!r}: allowed are {allowed}")
+        for group, values in groups.items():
+            current = getattr(base, group)
+            if current is None:
+                current = PiezoPatch()
+            kwargs[group] = replace(current, **values)
+        return replace(base, **kwargs)
+
+
+#: FMU parameter name -> (config group, attribute).
+_PARAMETER_MAP: dict[str, tuple[str, str]] = {
+    "n_elements": ("mesh", "n_elements"),
+    "beam_length": ("beam", "length"),
+    "beam_width": ("beam", "width"),
+    "beam_thickness": ("beam", "thickness"),
+    "beam_youngs_modulus": ("beam", "youngs_modulus"),
+    "beam_density": ("beam", "density"),
+    "piezo_start": ("patch", "start"),
+    "piezo_length": ("patch", "length"),
+    "piezo_thickness": ("patch", "thickness"),
+    "piezo_youngs_modulus": ("patch", "youngs_modulus"),
+    "piezo_density": ("patch", "density"),
+    "d31": ("patch", "d31"),
+    "e31": ("patch", "e31"),
+    "signal_gain": ("patch", "signal_gain"),
+    "rayleigh_alpha": ("damping", "alpha"),
+    "rayleigh_beta": ("damping", "beta"),
+    "initial_tip_displacement": ("experiment", "initial_tip_displacement"),
+}
+
+#: Unit of every beam FMU parameter (FMI unit names; "1" is dimensionless).
+PARAMETER_UNITS: dict[str, str] = {
+    "n_elements": "1",
+    "beam_length": "m",
+    "beam_width": "m",
+    "beam_thickness": "m",
+    "beam_youngs_modulus": "Pa",
+    "beam_density": "kg/m3",
+    "piezo_start": "m",
+    "piezo_length": "m",
+    "piezo_thickness": "m",
+    "piezo_youngs_modulus": "Pa",
+    "piezo_density": "kg/m3",
+    "d31": "m/V",
+    "e31": "1",
+    "signal_gain": "1",
+    "rayleigh_alpha": "1/s",
+    "rayleigh_beta": "s",
+    "initial_tip_displacement": "m",
+}
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Design settings of the digital compensator of MODEL.md §6.
+
+    Parameters
+    ----------
+    sample_period : float
+        ``T_s`` [s].
+    target_damping_ratio : float
+        ``ζ_d`` of every retained mode in closed loop, in (0, 1).
+    observer_speed : float
+        The observer's poles decay this many times faster than the
+        regulator's at the same natural frequencies (observer damping ratio
+        ``observer_speed · target_damping_ratio``, which must stay below 1).
+    voltage_limit : float
+        Actuator saturation ``V_max`` [V].
+    reduction_order : int
+        Order ``r`` of the reduced design model (even, >= 2).
+    reduction_method : str
+        ``balanced`` (the study's method) or ``modal`` (the ``r/2`` lowest modes).
+    """
+
+    sample_period: float = 1e-3
+    target_damping_ratio: float = 0.1
+    observer_speed: float = 2.0
+    voltage_limit: float = 100.0
+    reduction_order: int = 6
+    reduction_method: str = "balanced"
+
+    @property
+    def observer_damping_ratio(self) -> float:
+        """``observer_speed · target_damping_ratio``."""
+        return self.observer_speed * self.target_damping_ratio
+
+    def __post_init__(self) -> None:
+        _check_positive("ControllerSettings", "sample_period", self.sample_period)
+        _check_positive("ControllerSettings", "voltage_limit", self.voltage_limit)
+        z = self.target_damping_ratio
+        _check_finite("ControllerSettings", "target_damping_ratio", z)
+        if not 0 < z < 1:
+            raise ValueError(
+                f"ControllerSettings.target_damping_ratio = {z!r} is invalid: must lie in (0, 1)"
+            )
+        _check_positive("ControllerSettings", "observer_speed", self.observer_speed)
+        if not (self.observer_speed > 1 and self.observer_speed * z < 1):
+            raise ValueError(
+                f"ControllerSettings.observer_speed = {self.observer_speed!r} is invalid: must be > 1 (an observer "
+                f"faster than the regulator) and < 1/target_damping_ratio = {1 / z:.6g} (an underdamped observer)"
+            )
+        r = self.reduction_order
+        if isinstance(r, bool) or not isinstance(r, int) or r < 2 or r % 2:
+            raise ValueError(
+                f"ControllerSettings.reduction_order = {r!r} is invalid: must be an even integer >= 2"
+            )
+        if self.reduction_method not in REDUCTION_METHODS:
+            raise ValueError(
+                f"ControllerSettings.reduction_method = {self.reduction_method!r} is invalid: "
+                f"must be one of {', '.join(REDUCTION_METHODS)}"
+            )
+
+
+def reference_config(patch_element: int = 2, **changes: Any) -> SmartBeamConfig:
+    """The reference study's configuration with the patch on element ``patch_element`` (1-based).
+
+    Extra keyword arguments are flat FMU parameter names (see
+    :meth:`SmartBeamConfig.from_parameters`).
+    """
+    base = SmartBeamConfig()
+    n = base.mesh.n_elements
+    if isinstance(patch_element, bool) or not isinstance(patch_element, int) or not 1 <= patch_element <= n:
+        raise ValueError(f"patch_element = {patch_element!r} is invalid: must be an integer in 1..{n}")
+    l = base.element_length
+    cfg = replace(base, patch=replace(base.patch, start=(patch_element - 1) * l, length=l))
+    return SmartBeamConfig.from_parameters(changes, cfg) if changes else cfg
+
+
+#: Named presets of the reference study.
+PRESETS: dict[str, SmartBeamConfig] = {
+    "element2": reference_config(2),
+    "element4": reference_config(4),
+}
+
+
+def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSettings]:
+    """Read a TOML or JSON file describing another beam and design.
+
+    The file holds flat beam parameter names (as the FMU's) at the top level
+    or under ``[beam]``, and controller settings under ``[controller]``::
+
+        [beam]
+        n_elements = 8
+        piezo_start = 0.0375
+        piezo_length = 0.0375
+        [controller]
+        target_damping_ratio = 0.2
+    """
+    path = Path(path)
+    text = path.read_text()
+    if path.suffix.lower() == ".toml":
+        try:
+            import tomllib
+        except ImportError:  # Python 3.10
+            import tomli as tomllib
+
+        data = tomllib.loads(text)
+    elif path.suffix.lower() == ".json":
+        data = json.loads(text)
+    else:
+        raise ValueError(f"config file {str(path)!r}: suffix {path.suffix!r} is not supported, use .toml or .json")
+    data = dict(data)
+    ctrl = data.pop("controller", {})
+    beam = data.pop("beam", {})
+    beam = {**data, **beam}
+    return SmartBeamConfig.from_parameters(beam), ControllerSettings(**ctrl)

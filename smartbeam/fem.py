@@ -1,0 +1,183 @@
+"""Euler–Bernoulli finite elements of the smart beam (MODEL.md §2).
+
+Two-node Hermite cubic elements with DOFs ``(w, θ)`` per node, consistent
+mass, assembled in one vectorised scatter, clamped at node 0, with Rayleigh
+damping. Depends on numpy and scipy only (this module runs inside the FMUs).
+
+References
+----------
+.. [1] J. S. Przemieniecki, *Theory of Matrix Structural Analysis*,
+   McGraw-Hill, 1968 (beam stiffness and consistent-mass matrices).
+.. [2] ``shared/MODEL.md`` §2: the reference study's element matrices with
+   its misprints corrected.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .config import SmartBeamConfig
+
+__all__ = [
+    "FEModel",
+    "element_matrices",
+    "assemble",
+    "natural_frequencies",
+    "modes",
+    "static_deflection",
+    "initial_displacement",
+]
+
+
+def element_matrices(length: float, bending_stiffness: np.ndarray, mass_per_length: np.ndarray):
+    """Stiffness and consistent-mass matrices of Hermite beam elements.
+
+    Parameters
+    ----------
+    length : float
+        Element length ``l`` [m] (all elements equal).
+    bending_stiffness, mass_per_length : array_like, shape (n,)
+        ``EI`` [N m²] and ``ρA`` [kg/m] of each element.
+
+    Returns
+    -------
+    K_e, M_e : ndarray, shape (n, 4, 4)
+    """
+    l = float(length)
+    EI = np.asarray(bending_stiffness, dtype=float)
+    rhoA = np.asarray(mass_per_length, dtype=float)
+    k = np.array(
+        [
+            [12, 6 * l, -12, 6 * l],
+            [6 * l, 4 * l**2, -6 * l, 2 * l**2],
+            [-12, -6 * l, 12, -6 * l],
+            [6 * l, 2 * l**2, -6 * l, 4 * l**2],
+        ]
+    ) / l**3
+    m = np.array(
+        [
+            [156, 22 * l, 54, -13 * l],
+            [22 * l, 4 * l**2, 13 * l, -3 * l**2],
+            [54, 13 * l, 156, -22 * l],
+            [-13 * l, -3 * l**2, -22 * l, 4 * l**2],
+        ]
+    ) * (l / 420.0)
+    return EI[:, None, None] * k, rhoA[:, None, None] * m
+
+
+@dataclass(frozen=True)
+class FEModel:
+    """Assembled, clamped finite-element model.
+
+    Attributes
+    ----------
+    M, K, C : ndarray, shape (n_dof, n_dof)
+        Mass [kg], stiffness [N/m] and Rayleigh damping matrices on the free DOFs
+        ``[w_1, θ_1, …, w_n, θ_n]`` (node 0 is clamped).
+    M_free : ndarray
+        Mass matrix of the unclamped model (all ``2 (n_e + 1)`` DOFs).
+    x_nodes : ndarray
+        Node coordinates [m], node 0 at the clamp.
+    is_piezo : ndarray of bool
+        Which elements are sandwich (piezo) elements.
+    """
+
+    config: SmartBeamConfig
+    M: np.ndarray
+    K: np.ndarray
+    C: np.ndarray
+    M_free: np.ndarray
+    x_nodes: np.ndarray
+    is_piezo: np.ndarray
+
+    @property
+    def n_dof(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def tip_dof(self) -> int:
+        """Index of the tip's transverse displacement among the free DOFs."""
+        return self.n_dof - 2
+
+    @staticmethod
+    def w_dof(node: int) -> int | None:
+        """Free-DOF index of node ``node``'s displacement (None at the clamp)."""
+        return None if node == 0 else 2 * node - 2
+
+    @staticmethod
+    def theta_dof(node: int) -> int | None:
+        """Free-DOF index of node ``node``'s rotation (None at the clamp)."""
+        return None if node == 0 else 2 * node - 1
+
+
+def _element_properties(config: SmartBeamConfig):
+    n = config.mesh.n_elements
+    beam = config.beam
+    EI = np.full(n, beam.bending_stiffness)
+    rhoA = np.full(n, beam.mass_per_length)
+    is_piezo = np.zeros(n, dtype=bool)
+    nodes = config.patch_nodes
+    if nodes is not None:
+        p = config.patch
+        tb, tp, b = beam.thickness, p.thickness, beam.width
+        I_p = b * tp**3 / 12.0 + b * tp * ((tp + tb) / 2.0) ** 2
+        is_piezo[nodes[0] : nodes[1]] = True
+        EI[is_piezo] = beam.bending_stiffness + 2.0 * p.youngs_modulus * I_p
+        rhoA[is_piezo] = b * (beam.density * tb + 2.0 * p.density * tp)
+    return EI, rhoA, is_piezo
+
+
+def assemble(config: SmartBeamConfig) -> FEModel:
+    """Assemble ``M``, ``K``, ``C`` of the clamped beam (vectorised, no per-element loop)."""
+    n = config.mesh.n_elements
+    EI, rhoA, is_piezo = _element_properties(config)
+    Ke, Me = element_matrices(config.element_length, EI, rhoA)
+    n_all = 2 * (n + 1)
+    dofs = 2 * np.arange(n)[:, None] + np.arange(4)[None, :]  # (n, 4) global DOFs of each element
+    rows = np.broadcast_to(dofs[:, :, None], (n, 4, 4)).ravel()
+    cols = np.broadcast_to(dofs[:, None, :], (n, 4, 4)).ravel()
+    K_all = np.zeros((n_all, n_all))
+    M_all = np.zeros((n_all, n_all))
+    np.add.at(K_all, (rows, cols), Ke.ravel())
+    np.add.at(M_all, (rows, cols), Me.ravel())
+    K = K_all[2:, 2:].copy()
+    M = M_all[2:, 2:].copy()
+    C = config.damping.alpha * M + config.damping.beta * K
+    x_nodes = np.linspace(0.0, config.beam.length, n + 1)
+    return FEModel(config, M, K, C, M_all, x_nodes, is_piezo)
+
+
+def modes(model: FEModel):
+    """Undamped modes: angular frequencies [rad/s] ascending and mass-normalised shapes.
+
+    Returns
+    -------
+    omega : ndarray, shape (n_dof,)
+    Phi : ndarray, shape (n_dof, n_dof)
+        Columns are mode shapes with ``Φᵀ M Φ = I``.
+    """
+    lam, Phi = scipy.linalg.eigh(model.K, model.M)
+    return np.sqrt(np.clip(lam, 0.0, None)), Phi
+
+
+def natural_frequencies(config_or_model, count: int | None = None) -> np.ndarray:
+    """Natural frequencies [Hz], ascending (the first ``count`` if given)."""
+    model = config_or_model if isinstance(config_or_model, FEModel) else assemble(config_or_model)
+    lam = scipy.linalg.eigh(model.K, model.M, eigvals_only=True)
+    f = np.sqrt(np.clip(lam, 0.0, None)) / (2 * np.pi)
+    return f if count is None else f[:count]
+
+
+def static_deflection(model: FEModel, tip_force: float = 1.0) -> np.ndarray:
+    """Static DOF vector ``q = K⁻¹ e_tip P`` under a tip force ``P`` [N]."""
+    f = np.zeros(model.n_dof)
+    f[model.tip_dof] = tip_force
+    return scipy.linalg.solve(model.K, f, assume_a="pos")
+
+
+def initial_displacement(model: FEModel) -> np.ndarray:
+    """Reference initial DOFs: the static tip-load shape scaled to ``w_tip(0) = w0``."""
+    q = static_deflection(model, 1.0)
+    return q * (model.config.experiment.initial_tip_displacement / q[model.tip_dof])

@@ -1,0 +1,212 @@
+"""Physics of the core library: FEM, state space, reduction, controller design."""
+from __future__ import annotations
+
+import warnings
+from dataclasses import replace
+
+import control
+import numpy as np
+import pytest
+
+from smartbeam.compensator import closed_loop_poles, design_compensator, simulate
+from smartbeam.config import ControllerSettings, SmartBeamConfig, reference_config
+from smartbeam.fem import assemble, natural_frequencies, static_deflection
+from smartbeam.reduction import DroppedModeWarning, balanced_truncation, modal_truncation
+from smartbeam.statespace import initial_state, state_space, state_space_matrices, zoh
+from smartbeam.analysis import settling_time
+
+# Roots of cos(βL) cosh(βL) = -1 (clamped–free Euler–Bernoulli beam), e.g.
+# Blevins, "Formulas for Natural Frequency and Mode Shape", Table 8-1.
+BETA_L = np.array([1.875104068711961, 4.694091132974175, 7.854757438237613])
+
+
+def bare(n_elements: int = 20) -> SmartBeamConfig:
+    return SmartBeamConfig(patch=None, mesh=replace(SmartBeamConfig().mesh, n_elements=n_elements))
+
+
+def analytic_frequencies_hz(cfg: SmartBeamConfig) -> np.ndarray:
+    b = cfg.beam
+    return BETA_L**2 / (2 * np.pi) * np.sqrt(b.bending_stiffness / (b.mass_per_length * b.length**4))
+
+
+def test_bare_beam_frequencies_match_euler_bernoulli():
+    cfg = bare(20)
+    f = natural_frequencies(cfg, 3)
+    np.testing.assert_allclose(f, analytic_frequencies_hz(cfg), rtol=1e-3)
+
+
+def test_frequency_convergence_rate_is_that_of_hermite_cubics():
+    # Hermite cubic elements: eigenvalue error O(h^4) (Strang & Fix, ch. 6), so
+    # the log-log slope of frequency error against h is about 4.
+    ns = np.array([4, 8, 16])
+    errors = []
+    for n in ns:
+        cfg = bare(int(n))
+        errors.append(natural_frequencies(cfg, 3) / analytic_frequencies_hz(cfg) - 1)
+    errors = np.array(errors)
+    assert np.all(errors > 0)  # consistent-mass FE frequencies converge from above
+    for mode in range(3):
+        slope = np.polyfit(np.log(1.0 / ns), np.log(errors[:, mode]), 1)[0]
+        assert 3.5 < slope < 4.5, (mode, slope)
+
+
+@pytest.mark.parametrize("n_elements", [1, 3, 20])
+def test_static_tip_deflection_is_exact(n_elements):
+    cfg = bare(n_elements)
+    P = 0.7
+    q = static_deflection(assemble(cfg), P)
+    # P L^3 / (3 EI): Hermite cubics reproduce the cubic static solution exactly,
+    # up to round-off, which grows with cond(K) ~ n_e^4 (2e-11 at 20 elements).
+    expected = P * cfg.beam.length**3 / (3 * cfg.beam.bending_stiffness)
+    np.testing.assert_allclose(q[-2], expected, rtol=1e-15 * max(n_elements, 4) ** 4)
+
+
+@pytest.mark.parametrize("element", [1, 2, 4])
+def test_total_mass_from_mass_matrix(element):
+    cfg = reference_config(element)
+    model = assemble(cfg)
+    r = np.zeros(model.M_free.shape[0])
+    r[0::2] = 1.0  # rigid-body translation: w = 1, θ = 0 at every node
+    b, p = cfg.beam, cfg.patch
+    expected = b.density * b.width * b.thickness * (b.length - p.length) + b.width * (
+        b.density * b.thickness + 2 * p.density * p.thickness
+    ) * p.length
+    np.testing.assert_allclose(r @ model.M_free @ r, expected, rtol=1e-13)
+
+
+@pytest.mark.parametrize("n_elements", [1, 4, 9])
+def test_clamped_matrices_symmetric_positive_definite(n_elements):
+    cfg = SmartBeamConfig(patch=None, mesh=replace(SmartBeamConfig().mesh, n_elements=n_elements))
+    model = assemble(cfg)
+    for mat in (model.M, model.K, model.C):
+        np.testing.assert_array_equal(mat, mat.T)
+        assert np.linalg.eigvalsh(mat).min() > 0
+    assert state_space_matrices(cfg).n_states == 4 * n_elements
+
+
+def test_patch_spanning_several_elements_and_sensor_actuator_placement():
+    cfg = SmartBeamConfig(mesh=replace(SmartBeamConfig().mesh, n_elements=8))  # patch = elements 3 and 4
+    model = assemble(cfg)
+    assert model.is_piezo.tolist() == [False, False, True, True, False, False, False, False]
+    m = state_space_matrices(cfg)
+    n = model.n_dof
+    # force_pair: actuator on w of nodes 2 and 4; sensor on θ of nodes 2 and 4.
+    h = model.M @ m.B[n:, 0]
+    assert set(np.flatnonzero(np.abs(h) > 1e-15)) == {model.w_dof(2), model.w_dof(4)}
+    assert set(np.flatnonzero(m.C[0, n:])) == {model.theta_dof(2), model.theta_dof(4)}
+    np.testing.assert_allclose(h[model.w_dof(2)], -h[model.w_dof(4)], rtol=1e-12)
+
+
+def test_state_space_names_and_static_gain():
+    cfg = reference_config(2)
+    sys = state_space(cfg)
+    assert sys.input_labels == ["actuator_voltage", "tip_force"]
+    assert sys.output_labels == ["sensor_voltage", "tip_displacement", "tip_velocity"]
+    # DC gain tip_force -> tip_displacement is the static compliance e_tipᵀ K⁻¹ e_tip.
+    dc = control.dcgain(sys[1, 1])
+    np.testing.assert_allclose(dc, static_deflection(assemble(cfg), 1.0)[-2], rtol=1e-8)
+    x0 = initial_state(cfg)
+    np.testing.assert_allclose(state_space_matrices(cfg).C[1] @ x0, cfg.experiment.initial_tip_displacement, rtol=1e-14)
+
+
+def test_zoh_against_python_control():
+    m = state_space_matrices(reference_config(2))
+    Phi, Gam = zoh(m.A, m.B, 1e-3)
+    d = control.c2d(control.ss(m.A, m.B, m.C, m.D), 1e-3, method="zoh")
+    np.testing.assert_allclose(Phi, d.A, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(Gam, d.B, rtol=1e-10, atol=1e-18)
+
+
+def test_balanced_truncation_keeps_three_lowest_modes_for_force_pair():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DroppedModeWarning)
+        red = balanced_truncation(reference_config(2), 6)
+    assert red.retained_modes == (1, 2, 3)
+    for mode in red.retained:
+        assert mode.relative_frequency_error < 0.01
+
+
+def test_moment_pair_balanced_drops_low_mode_and_modal_keeps_them():
+    cfg = reference_config(2, actuator_model="moment_pair")
+    with pytest.warns(DroppedModeWarning, match="dropped lower mode"):
+        red = balanced_truncation(cfg, 6)
+    assert 1 in red.dropped_low_modes
+    modal = modal_truncation(cfg, 6)
+    assert modal.retained_modes == (1, 2, 3)
+    np.testing.assert_allclose([m.reduced_frequency_hz for m in modal.retained], natural_frequencies(cfg, 3), rtol=1e-12)
+
+
+def test_balanced_truncation_error_bound():
+    cfg = reference_config(2)
+    red = balanced_truncation(cfg, 6)
+    m = state_space_matrices(cfg)
+    full = control.ss(m.A, m.B[:, :1], m.C[:1], m.D[:1, :1])
+    err = control.linfnorm(full - red.as_statespace())[0]
+    bound = 2 * red.hankel_singular_values[6:].sum()  # Glover 1984: ‖G − G_r‖∞ ≤ 2 Σ_{i>r} σ_i
+    assert err <= bound
+
+
+def test_closed_loop_poles_inside_unit_circle():
+    cfg = reference_config(2)
+    red = balanced_truncation(cfg, 6)
+    comp = design_compensator(red.A, red.B, red.C, ControllerSettings())
+    poles = closed_loop_poles(cfg, comp)
+    assert len(poles) == 16 + 6
+    assert np.abs(poles).max() < 1.0
+    # The placed regulator and observer poles are the eigenvalues they were asked to be.
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(comp.Phi - comp.Gamma @ comp.K)),
+                               np.sort_complex(comp.regulator_poles), rtol=1e-9)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(comp.Phi - comp.L @ comp.C)),
+                               np.sort_complex(comp.observer_poles), rtol=1e-9)
+
+
+def test_closed_loop_settles_ten_times_faster_within_voltage_limit():
+    cfg = reference_config(2)
+    settings = ControllerSettings()
+    red = balanced_truncation(cfg, 6)
+    comp = design_compensator(red.A, red.B, red.C, settings)
+    closed = simulate(cfg, comp, stop_time=10.0)
+    # Open loop barely decays in 10 s (first-mode damping ratio ~1.5e-3): simulate long enough.
+    opened = simulate(cfg, None, stop_time=150.0, step_size=1e-3)
+    w0 = cfg.experiment.initial_tip_displacement
+    t_closed = settling_time(closed["time"], closed["tip_displacement"], w0)
+    t_open = settling_time(opened["time"], opened["tip_displacement"], w0)
+    assert np.isfinite(t_open) and t_closed * 10 <= t_open
+    assert np.abs(closed["actuator_voltage"]).max() <= settings.voltage_limit
+    assert np.abs(closed["actuator_voltage"]).max() == settings.voltage_limit  # the reference run saturates
+
+
+def _bad_configs():
+    ok = SmartBeamConfig()
+    return [
+        ("BeamProperties.length", lambda: replace(ok.beam, length=-0.3)),
+        ("BeamProperties.width", lambda: replace(ok.beam, width=0.0)),
+        ("BeamProperties.thickness", lambda: replace(ok.beam, thickness=float("nan"))),
+        ("BeamProperties.youngs_modulus", lambda: replace(ok.beam, youngs_modulus=float("inf"))),
+        ("BeamProperties.density", lambda: replace(ok.beam, density=-1.0)),
+        ("PiezoPatch.thickness", lambda: replace(ok.patch, thickness=0.0)),
+        ("PiezoPatch.youngs_modulus", lambda: replace(ok.patch, youngs_modulus=-68e9)),
+        ("PiezoPatch.density", lambda: replace(ok.patch, density=float("nan"))),
+        ("PiezoPatch.length", lambda: replace(ok.patch, length=0.0)),
+        ("Mesh.n_elements", lambda: replace(ok.mesh, n_elements=0)),
+        ("leaves the beam", lambda: replace(ok, patch=replace(ok.patch, start=0.25))),
+        ("PiezoPatch.start = 0.08 m does not fall on an element node", lambda: replace(ok, patch=replace(ok.patch, start=0.08))),
+        ("PiezoPatch.start+length = 0.145", lambda: replace(ok, patch=replace(ok.patch, length=0.07))),
+        ("SmartBeamConfig.actuator_model", lambda: replace(ok, actuator_model="bimorph")),
+        ("ControllerSettings.target_damping_ratio", lambda: ControllerSettings(target_damping_ratio=1.5)),
+        ("ControllerSettings.voltage_limit", lambda: ControllerSettings(voltage_limit=0.0)),
+        ("ControllerSettings.reduction_order", lambda: ControllerSettings(reduction_order=5)),
+    ]
+
+
+@pytest.mark.parametrize("field,make", _bad_configs(), ids=[f for f, _ in _bad_configs()])
+def test_bad_configuration_names_the_field(field, make):
+    with pytest.raises(ValueError) as err:
+        make()
+    assert field in str(err.value)
+    assert "must" in str(err.value)  # says what is allowed
+
+
+def test_from_parameters_rejects_unknown_name():
+    with pytest.raises(ValueError, match="unknown beam parameter 'beam_lenght'"):
+        SmartBeamConfig.from_parameters({"beam_lenght": 0.3})
