@@ -63,6 +63,25 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _load_design(args):
+    from .config import ControllerSettings, SmartBeamConfig, load_config_file
+
+    if getattr(args, "config", None):
+        return load_config_file(args.config)
+    return SmartBeamConfig(), ControllerSettings()
+
+
+def _cmd_build(args) -> int:
+    from .fmubuild import build_fmus
+
+    config, settings = _load_design(args)
+    try:
+        build_fmus(args.out, config, settings, check=not args.no_validate)
+    except RuntimeError as exc:
+        raise UserError(str(exc).replace("\n", "; ")) from None
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="smartbeam",
@@ -76,6 +95,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--element", type=int, nargs="+", default=[2, 4], choices=[1, 2, 3, 4],
                    help="patch position(s): element number of 4 (default: 2 4)")
     p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("build", help="build SmartBeam.fmu and AvcController.fmu",
+                       description="Build both FMUs, complete their model descriptions and validate them with FMPy.")
+    p.add_argument("--out", default="build/fmus", help="output folder (default: build/fmus)")
+    p.add_argument("--config", help="TOML or JSON file describing another beam ([beam]) and design ([controller])")
+    p.add_argument("--no-validate", action="store_true", help="skip FMPy validation")
+    p.set_defaults(func=_cmd_build)
     return parser
 
 

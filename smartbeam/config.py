@@ -28,6 +28,7 @@ __all__ = [
     "reference_config",
     "PARAMETER_UNITS",
     "load_config_file",
+    "validate_parameter",
 ]
 
 #: Actuator load models of MODEL.md §3.
@@ -419,3 +420,30 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
     beam = data.pop("beam", {})
     beam = {**data, **beam}
     return SmartBeamConfig.from_parameters(beam), ControllerSettings(**ctrl)
+
+
+# Defaults of each parameter group, for validating one FMU parameter on its own.
+def _group_defaults() -> dict[str, Any]:
+    return {"mesh": Mesh(), "beam": BeamProperties(), "patch": PiezoPatch(), "damping": Damping(),
+            "experiment": Experiment()}
+
+
+def validate_parameter(name: str, value: Any) -> None:
+    """Check one beam FMU parameter on its own (cross-field checks come at assembly).
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, its value and what is allowed.
+    """
+    if name == "actuator_model":
+        if value not in ACTUATOR_MODELS:
+            raise ValueError(f"parameter actuator_model = {value!r} is invalid: must be one of {', '.join(ACTUATOR_MODELS)}")
+        return
+    if name not in _PARAMETER_MAP:
+        raise ValueError(f"unknown beam parameter {name!r}")
+    group, attr = _PARAMETER_MAP[name]
+    try:
+        replace(_group_defaults()[group], **{attr: value})
+    except ValueError as exc:
+        raise ValueError(f"parameter {name} = {value!r} is invalid: {str(exc).split('is invalid: ', 1)[-1]}") from None

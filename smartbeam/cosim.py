@@ -1,0 +1,331 @@
+"""FMPy co-simulation master for a plant FMU and a controller FMU (MODEL.md §8).
+
+At every communication point ``t_k = k h`` the master reads the plant's
+measurement and the controller's command, records them, sets each into the
+other, and steps both FMUs over ``[t_k, t_k + h]``. With the controller of
+MODEL.md §6 (its output depends only on samples before ``t_k``) this loop has
+no algebraic coupling and equals the monolithic discrete-time closed loop to
+round-off.
+
+Instances are kept between runs and reset (``fmi2Reset``) instead of being
+re-extracted and re-instantiated, so a sweep costs one set-up.
+
+.. note:: Loading pythonfmu FMUs in a Python process: import numpy, scipy and
+   python-control *before* the FMUs are instantiated (this module does), or
+   the interpreter can abort at exit ("corrupted double-linked list") when
+   the FMUs' code is the first to import them.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from ctypes import byref
+from dataclasses import dataclass
+from pathlib import Path
+
+# Imported here, before any FMU is loaded: see the module note.
+import numpy as np
+import scipy.linalg  # noqa: F401
+import scipy.signal  # noqa: F401
+import control  # noqa: F401
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy.util import write_csv
+
+__all__ = ["CosimError", "FMUInstance", "CoSimulation", "Wiring", "default_fmu_dir", "cosimulate", "write_csv"]
+
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+class CosimError(RuntimeError):
+    """A co-simulation failed: names the FMU, the call and the FMU's own log messages."""
+
+
+def default_fmu_dir() -> Path:
+    """Where ``smartbeam build`` puts the FMUs by default (``build/fmus`` of the working directory)."""
+    return Path("build") / "fmus"
+
+
+class FMUInstance:
+    """One loaded, instantiated FMI 2.0 CS FMU, with its variables by name and its log kept.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.fmu`` file.
+    instance_name : str
+    """
+
+    def __init__(self, path: str | Path, instance_name: str):
+        path = Path(path)
+        if not path.is_file():
+            raise CosimError(f"FMU not found: {path} (build it with `smartbeam build`)")
+        self.path = path
+        self.md = read_model_description(str(path))
+        if self.md.coSimulation is None:
+            raise CosimError(f"{path.name} is not a Co-Simulation FMU")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+        self._unzipdir = extract(str(path))
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        from fmpy import calloc, free
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(byref(self._callbacks))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self.name = instance_name
+
+    def _log(self, env, instance, status, category, message):
+        self.messages.append((int(status), message.decode("utf-8", "replace") if message else ""))
+
+    def last_messages(self, n: int = 3) -> str:
+        return " | ".join(m for _, m in self.messages[-n:])
+
+    def vr(self, name: str) -> int:
+        try:
+            return self.variables[name].valueReference
+        except KeyError:
+            raise CosimError(f"{self.path.name} has no variable {name!r}; it has: "
+                             + ", ".join(sorted(self.variables))) from None
+
+    def set(self, name: str, value) -> None:
+        """Set a variable of any type by name (the value is converted to the variable's type)."""
+        v = self.variables.get(name) or self.vr(name)
+        vr = [v.valueReference]
+        try:
+            if v.type == "Real":
+                self.fmu.setReal(vr, [float(value)])
+            elif v.type in ("Integer", "Enumeration"):
+                if float(value) != int(float(value)):
+                    raise ValueError
+                self.fmu.setInteger(vr, [int(float(value))])
+            elif v.type == "Boolean":
+                if isinstance(value, str):
+                    if value.lower() not in ("true", "false", "1", "0"):
+                        raise ValueError
+                    value = value.lower() in ("true", "1")
+                self.fmu.setBoolean(vr, [bool(value)])
+            else:
+                self.fmu.setString(vr, [str(value)])
+        except ValueError:
+            raise CosimError(f"{self.path.name}: {name} = {value!r} is not a valid {v.type}") from None
+        except FMICallException as exc:
+            raise CosimError(f"{self.path.name}: setting {name} = {value!r} failed "
+                             f"({_STATUS[exc.status]}): {self.last_messages(1)}") from None
+
+    def get_real(self, names: Sequence[str]) -> list[float]:
+        return self.fmu.getReal([self.vr(n) for n in names])
+
+    def reset(self) -> None:
+        self.fmu.reset()
+        self.messages.clear()
+
+    def free(self) -> None:
+        try:
+            self.fmu.terminate()
+        except Exception:  # noqa: BLE001 - terminate may legitimately fail after an error; free anyway
+            pass
+        try:
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+
+@dataclass(frozen=True)
+class Wiring:
+    """Variable names that connect plant and controller (defaults: our FMUs' names)."""
+
+    plant_measurement: str = "sensor_voltage"
+    plant_command: str = "actuator_voltage"
+    plant_disturbance: str | None = "tip_force"
+    controller_measurement: str = "sensor_voltage"
+    controller_command: str = "actuator_voltage"
+    plant_records: tuple[str, ...] = ("tip_displacement", "tip_velocity", "sensor_voltage")
+
+
+class CoSimulation:
+    """A plant FMU and an optional controller FMU, co-simulated by FMPy at a fixed step.
+
+    Use as a context manager (instances are freed at exit, also on error),
+    and call :meth:`run` as often as needed: later runs reset the instances.
+
+    Parameters
+    ----------
+    plant_fmu, controller_fmu : path-like, optional
+        Default ``build/fmus/SmartBeam.fmu`` and ``build/fmus/AvcController.fmu``;
+        ``controller_fmu=False`` runs the plant alone (open loop).
+    wiring : Wiring
+    """
+
+    def __init__(self, plant_fmu=None, controller_fmu=None, wiring: Wiring = Wiring()):
+        d = default_fmu_dir()
+        self.wiring = wiring
+        self.plant = FMUInstance(plant_fmu or d / "SmartBeam.fmu", "plant")
+        self.controller = None
+        try:
+            if controller_fmu is not False:
+                self.controller = FMUInstance(controller_fmu or d / "AvcController.fmu", "controller")
+        except Exception:
+            self.plant.free()
+            raise
+        self._runs = 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        for inst in (self.plant, self.controller):
+            if inst is not None:
+                inst.free()
+        self.plant = self.controller = None
+
+    def _instances(self):
+        return [i for i in (self.plant, self.controller) if i is not None]
+
+    def run(
+        self,
+        stop_time: float = 10.0,
+        step_size: float = 1e-3,
+        plant_parameters: Mapping[str, object] | None = None,
+        controller_parameters: Mapping[str, object] | None = None,
+        tip_force: Callable[[float], float] | None = None,
+        progress: bool = False,
+    ) -> np.ndarray:
+        """Run one co-simulation from t = 0 and return the structured result.
+
+        Parameters
+        ----------
+        stop_time, step_size : float
+            [s]; ``step_size`` is the communication step ``h``.
+        plant_parameters, controller_parameters : mapping, optional
+            Start values set before initialisation, by variable name.
+        tip_force : callable, optional
+            Disturbance ``F(t)`` [N] set into the plant at every ``t_k`` (held over the step).
+        progress : bool
+            Show a progress bar on stderr.
+
+        Returns
+        -------
+        numpy structured array: ``time``, the plant's recorded outputs, and
+        ``actuator_voltage`` (the command applied over ``[t_k, t_k + h]``).
+        """
+        if not (math.isfinite(step_size) and step_size > 0):
+            raise CosimError(f"step_size = {step_size!r} s is invalid: must be a finite number > 0")
+        if not (math.isfinite(stop_time) and stop_time > 0):
+            raise CosimError(f"stop_time = {stop_time!r} s is invalid: must be a finite number > 0")
+        w = self.wiring
+        plant, ctrl = self.plant, self.controller
+        if plant is None:
+            raise CosimError("this CoSimulation is closed")
+        if self._runs:
+            for inst in self._instances():
+                inst.reset()
+        self._runs += 1
+        current = plant
+        try:
+            for inst, params in ((plant, plant_parameters), (ctrl, controller_parameters)):
+                if inst is None:
+                    continue
+                current = inst
+                for name, value in (params or {}).items():
+                    inst.set(name, value)
+                inst.fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
+                inst.fmu.enterInitializationMode()
+                inst.fmu.exitInitializationMode()
+            n = int(round(stop_time / step_size))
+            records = list(w.plant_records)
+            cols = ["time", *records, "actuator_voltage"]
+            out = np.zeros(n + 1, dtype=[(c, float) for c in cols])
+            rec_vrs = [plant.vr(r) for r in records]
+            meas_vr, cmd_vr = plant.vr(w.plant_measurement), plant.vr(w.plant_command)
+            dist_vr = plant.vr(w.plant_disturbance) if tip_force is not None else None
+            pf = plant.fmu
+            if ctrl is not None:
+                cf = ctrl.fmu
+                c_meas_vr, c_cmd_vr = [ctrl.vr(w.controller_measurement)], [ctrl.vr(w.controller_command)]
+            bar = _Progress(n) if progress else None
+            get_plant = pf.getReal
+            meas_idx = rec_vrs.index(meas_vr) if meas_vr in rec_vrs else None
+            all_vrs = rec_vrs if meas_idx is not None else rec_vrs + [meas_vr]
+            meas_idx = meas_idx if meas_idx is not None else len(rec_vrs)
+            data = np.empty((n + 1, len(cols)))
+            for k in range(n + 1):
+                t = k * step_size
+                y = get_plant(all_vrs)
+                u = cf.getReal(c_cmd_vr)[0] if ctrl is not None else 0.0
+                data[k, 0] = t
+                data[k, 1 : 1 + len(records)] = y[: len(records)]
+                data[k, -1] = u
+                if k == n:
+                    break
+                if ctrl is not None:
+                    current = ctrl
+                    cf.setReal(c_meas_vr, [y[meas_idx]])
+                current = plant
+                if dist_vr is not None:
+                    pf.setReal([cmd_vr, dist_vr], [u, float(tip_force(t))])
+                else:
+                    pf.setReal([cmd_vr], [u])
+                pf.doStep(t, step_size)
+                if ctrl is not None:
+                    current = ctrl
+                    cf.doStep(t, step_size)
+                if bar is not None:
+                    bar.update(k + 1)
+            if bar is not None:
+                bar.close()
+            for i, c in enumerate(cols):
+                out[c] = data[:, i]
+            return out
+        except FMICallException as exc:
+            raise CosimError(f"{current.path.name} ({current.name}): {exc} -- FMU log: "
+                             f"{current.last_messages()}") from None
+
+
+def cosimulate(plant_fmu=None, controller_fmu=None, **run_kwargs) -> np.ndarray:
+    """One co-simulation (see :meth:`CoSimulation.run`), instances freed afterwards."""
+    with CoSimulation(plant_fmu, controller_fmu) as cs:
+        return cs.run(**run_kwargs)
+
+
+class _Progress:
+    """A minimal text progress bar on stderr (only if the run takes more than a second)."""
+
+    def __init__(self, total: int, label: str = "co-simulation"):
+        self.total, self.label = max(total, 1), label
+        self.start = time.perf_counter()
+        self.shown = False
+        self._next = 0
+
+    def update(self, done: int) -> None:
+        if done < self._next:
+            return
+        self._next = done + max(self.total // 50, 1)
+        elapsed = time.perf_counter() - self.start
+        if elapsed < 1.0 and not self.shown:
+            return
+        self.shown = True
+        frac = done / self.total
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}% {elapsed:5.1f} s")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.shown:
+            self.update(self.total)
+            sys.stderr.write("\n")
+            sys.stderr.flush()
