@@ -83,7 +83,7 @@ class FMUInstance:
         addLoggerProxy(byref(self._callbacks))
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self.name = instance_name
 
     def _log(self, env, instance, status, category, message):
