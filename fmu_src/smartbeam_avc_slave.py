@@ -28,7 +28,7 @@ PARAMETERS = {
     "voltage_limit": (100.0, "V", "actuator saturation V_max (|actuator_voltage| <= V_max)"),
     "target_damping_ratio": (0.1, "1", "closed-loop damping ratio of every retained mode, in (0, 1)"),
     "observer_speed": (2.0, "1", "observer decay rate / regulator decay rate at the same frequencies (> 1)"),
-    "direct_gain": (1.0e6, "1", "gain g of the direct output feedback mode: u[k+1] = sat(-g V_s[k])"),
+    "direct_gain": (1.0e7, "1", "gain g of the direct output feedback mode: u[k+1] = sat(-g V_s[k])"),
 }
 
 

@@ -82,6 +82,90 @@ def _cmd_build(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from .report import run_report
+
+    _, settings = _load_design(args)
+    rep = run_report(args.out, args.fmu_dir, args.stop_time, settings, progress=not args.quiet)
+    print()
+    print(rep["text"])
+    print(f"results written to {rep['out']}/ (report.txt, summary.json, CSV of every run, "
+          f"{len(rep['figures'])} PNG figures)")
+    return 0
+
+
+def _parse_assignments(items):
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UserError(f"--param {item!r}: expected NAME=VALUE")
+        name, value = item.split("=", 1)
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _cmd_simulate(args) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from .analysis import integrated_squared, settling_time
+    from .cosim import CoSimulation, CosimError, write_csv
+    from .config import reference_config
+
+    element = int(args.case.replace("element", ""))
+    fmu_dir = Path(args.fmu_dir) if args.fmu_dir else Path("build/fmus")
+    plant_fmu = fmu_dir / "SmartBeam.fmu"
+    ctrl_fmu = fmu_dir / "AvcController.fmu"
+    if not args.fmu_dir and not plant_fmu.is_file():
+        from .report import ensure_fmus
+        from .config import ControllerSettings
+
+        ensure_fmus(fmu_dir, 2, ControllerSettings())
+    cfg = reference_config(element)
+    params = _parse_assignments(args.param)
+    try:
+        with CoSimulation(plant_fmu, False if args.open_loop else ctrl_fmu) as cs:
+            plant_p = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length}
+            ctrl_p = {}
+            for name, value in params.items():
+                if name in cs.plant.variables:
+                    plant_p[name] = value
+                elif cs.controller is not None and name in cs.controller.variables:
+                    ctrl_p[name] = value
+                else:
+                    known = sorted(v.name for v in cs.plant.md.modelVariables if v.causality == "parameter")
+                    if cs.controller is not None:
+                        known += sorted(v.name for v in cs.controller.md.modelVariables if v.causality == "parameter")
+                    raise UserError(f"unknown parameter {name!r}; known parameters: {', '.join(known)}")
+            r = cs.run(args.stop_time, args.step, plant_p, ctrl_p, progress=True)
+    except CosimError as exc:
+        raise UserError(str(exc)) from None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = f"{'open' if args.open_loop else 'closed'}_loop_{args.case}.csv"
+    write_csv(str(out / name), r)
+    w0 = r["tip_displacement"][0]
+    print(_table(["quantity", "value"], [
+        ("case", f"patch on element {element}" + (" (open loop)" if args.open_loop else " (closed loop)")),
+        ("initial tip displacement [m]", f"{w0:.6g}"),
+        ("2 % settling time [s]", "not settled" if not np.isfinite(settling_time(r['time'], r['tip_displacement'], w0))
+         else f"{settling_time(r['time'], r['tip_displacement'], w0):.4f}"),
+        ("peak |actuator_voltage| [V]", f"{np.abs(r['actuator_voltage']).max():.3f}"),
+        ("integral of w_tip^2 [m^2 s]", f"{integrated_squared(r['time'], r['tip_displacement']):.4e}"),
+        ("result file", str(out / name)),
+    ]))
+    return 0
+
+
+def _cmd_host_env(args) -> int:
+    from .hostenv import host_environment
+
+    for line in host_environment(shell=args.shell):
+        print(line)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="smartbeam",
@@ -102,6 +186,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help="TOML or JSON file describing another beam ([beam]) and design ([controller])")
     p.add_argument("--no-validate", action="store_true", help="skip FMPy validation")
     p.set_defaults(func=_cmd_build)
+
+    p = sub.add_parser("report", help="the main job: build the FMUs if missing, co-simulate, print and plot",
+                       description="Reference-case report: natural frequencies, retained modes, controller poles, "
+                                   "open/closed-loop 2%% settling times [s] and peak actuator voltage [V] for the "
+                                   "patch on element 2 and on element 4, from FMPy co-simulations of the FMUs; "
+                                   "writes report.txt, summary.json, CSV results and PNG figures.")
+    p.add_argument("--out", default="results", help="output folder (default: results)")
+    p.add_argument("--fmu-dir", default="build/fmus",
+                   help="FMU folder (default: build/fmus; element 4's FMUs in its subfolder element4)")
+    p.add_argument("--stop-time", type=float, default=10.0, help="co-simulation stop time [s] (default: 10)")
+    p.add_argument("--config", help="TOML/JSON file with [controller] design settings")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("simulate", help="co-simulate one case, open or closed loop",
+                       description="Co-simulate SmartBeam.fmu (+ AvcController.fmu) with FMPy and write a CSV.")
+    p.add_argument("--case", choices=["element2", "element4"], default="element2",
+                   help="patch position (default: element2)")
+    p.add_argument("--open-loop", action="store_true", help="without the controller")
+    p.add_argument("--stop-time", type=float, default=10.0, help="stop time [s] (default: 10)")
+    p.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default: 0.001)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE",
+                   help="set an FMU parameter by its variable name, in its unit (SI), e.g. rayleigh_beta=2e-4 or "
+                        "target_damping_ratio=0.2; repeatable")
+    p.add_argument("--fmu-dir", help="folder with SmartBeam.fmu and AvcController.fmu (default: build/fmus, built if missing)")
+    p.add_argument("--out", default="results", help="output folder for the CSV (default: results)")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("host-env", help="print the environment a non-Python FMI host needs for our FMUs",
+                       description="Print LD_PRELOAD (libpython) and PYTHONPATH (site-packages) lines for this Python.")
+    p.add_argument("--shell", choices=["sh", "powershell"], default="sh", help="syntax (default: sh)")
+    p.set_defaults(func=_cmd_host_env)
     return parser
 
 

@@ -21,6 +21,7 @@ import math
 import shutil
 import sys
 import time
+import weakref
 from collections.abc import Callable, Mapping, Sequence
 from ctypes import byref
 from dataclasses import dataclass
@@ -52,6 +53,32 @@ def default_fmu_dir() -> Path:
     return Path("build") / "fmus"
 
 
+_LIVE: "weakref.WeakValueDictionary[str, FMUInstance]" = weakref.WeakValueDictionary()
+_instance_counter = 0
+_CALLBACKS = None
+
+
+def _dispatch_log(env, instance, status, category, message):
+    inst = _LIVE.get(instance.decode("utf-8", "replace") if instance else "")
+    if inst is not None:
+        inst.messages.append((int(status), message.decode("utf-8", "replace") if message else ""))
+
+
+def _callbacks():
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        from fmpy import calloc, free
+        from fmpy.logging import addLoggerProxy
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_dispatch_log)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(cb))
+        _CALLBACKS = cb
+    return _CALLBACKS
+
+
 class FMUInstance:
     """One loaded, instantiated FMI 2.0 CS FMU, with its variables by name and its log kept.
 
@@ -73,24 +100,20 @@ class FMUInstance:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages: list[tuple[int, str]] = []
         self._unzipdir = extract(str(path))
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        from fmpy import calloc, free
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(byref(self._callbacks))
+        # FMPy's logger proxy keeps one Python logger for all FMUs: ours dispatches by
+        # instance name, so every instance gets a unique one.
+        global _instance_counter
+        _instance_counter += 1
+        self.name = f"{instance_name}-{_instance_counter}"
+        _LIVE[self.name] = self
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
-        self.name = instance_name
-
-    def _log(self, env, instance, status, category, message):
-        self.messages.append((int(status), message.decode("utf-8", "replace") if message else ""))
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        self.fmu.instantiate(callbacks=_callbacks(), loggingOn=True)
 
     def last_messages(self, n: int = 3) -> str:
-        return " | ".join(m for _, m in self.messages[-n:])
+        """The last ``n`` non-empty log messages, on one line."""
+        msgs = [" ".join(m.split()) for _, m in self.messages if m.strip()]
+        return " | ".join(msgs[-n:])
 
     def vr(self, name: str) -> int:
         try:
@@ -316,7 +339,7 @@ class _Progress:
             return
         self._next = done + max(self.total // 50, 1)
         elapsed = time.perf_counter() - self.start
-        if elapsed < 1.0 and not self.shown:
+        if (elapsed < 1.0 and not self.shown) or not sys.stderr.isatty():
             return
         self.shown = True
         frac = done / self.total

@@ -1,0 +1,298 @@
+"""The reference-case report (``smartbeam report``): the study's figures, reproduced from the FMUs.
+
+Every time response in the report comes from the FMUs co-simulated by FMPy
+(:mod:`smartbeam.cosim`); frequency responses come from the library's models.
+"""
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .analysis import integrated_squared, settling_time
+from .compensator import closed_loop_poles, design_compensator
+from .config import ControllerSettings, reference_config
+from .cosim import CoSimulation, write_csv
+from .fem import natural_frequencies
+from .reduction import DroppedModeWarning, reduce_model
+from .statespace import state_space_matrices, zoh
+
+__all__ = ["CaseResult", "run_report", "ensure_fmus"]
+
+ELEMENTS = (2, 4)
+METHODS = ("balanced", "modal")
+# Open loop barely decays in 10 s (first-mode damping ratio ~1e-3): its settling
+# time comes from a longer run of the beam FMU alone (exact for any step size).
+OPEN_LOOP_LONG_RUN = (400.0, 2e-3)
+
+
+@dataclass
+class CaseResult:
+    element: int
+    frequencies_hz: np.ndarray
+    retained: dict  # method -> (retained modes, dropped low modes)
+    poles: dict  # method -> regulator z-poles
+    max_closed_loop_pole: dict  # method -> max |z| of full plant + compensator
+    open_loop: np.ndarray
+    closed_loop: dict  # method -> result
+    open_settling: float
+    closed_settling: dict
+    peak_voltage: dict
+    ise_open: float
+    ise_closed: dict
+
+
+def ensure_fmus(fmu_dir: Path, element: int, settings: ControllerSettings, verbose: bool = True) -> dict:
+    """Build the FMUs for the patch on ``element`` into ``fmu_dir`` unless they are there."""
+    from .fmubuild import build_fmus
+
+    paths = {m: fmu_dir / f"{m}.fmu" for m in ("SmartBeam", "AvcController")}
+    if all(p.is_file() for p in paths.values()):
+        return paths
+    return build_fmus(fmu_dir, reference_config(element), settings, verbose=verbose)
+
+
+def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: float, out: Path,
+          progress: bool) -> CaseResult:
+    cfg = reference_config(element)
+    fmus = ensure_fmus(fmu_dir, element, settings, verbose=progress)
+    w0 = cfg.experiment.initial_tip_displacement
+    retained, poles, maxpole, closed, t_closed, peak, ise_closed = {}, {}, {}, {}, {}, {}, {}
+    beam_params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length}
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        for method in METHODS:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DroppedModeWarning)  # reported in the table instead
+                red = reduce_model(cfg, settings.reduction_order, method)
+            comp = design_compensator(red.A, red.B, red.C, settings)
+            retained[method] = (red.retained_modes, red.dropped_low_modes)
+            poles[method] = comp.regulator_poles
+            maxpole[method] = float(np.abs(closed_loop_poles(cfg, comp)).max())
+            r = cs.run(stop_time, settings.sample_period, beam_params, {"reduction_method": method}, progress=progress)
+            closed[method] = r
+            write_csv(str(out / f"closed_loop_element{element}_{method}.csv"), r)
+            t_closed[method] = settling_time(r["time"], r["tip_displacement"], w0)
+            peak[method] = float(np.abs(r["actuator_voltage"]).max())
+            ise_closed[method] = integrated_squared(r["time"], r["tip_displacement"])
+    with CoSimulation(fmus["SmartBeam"], controller_fmu=False) as cs:
+        opened = cs.run(stop_time, settings.sample_period, beam_params, progress=progress)
+        write_csv(str(out / f"open_loop_element{element}.csv"), opened)
+        long_stop, long_step = OPEN_LOOP_LONG_RUN
+        long = cs.run(long_stop, long_step, beam_params, progress=progress)
+        write_csv(str(out / f"open_loop_element{element}_long.csv"), long)
+    return CaseResult(element, natural_frequencies(cfg, 3), retained, poles, maxpole, opened, closed,
+                      settling_time(long["time"], long["tip_displacement"], w0), t_closed, peak,
+                      integrated_squared(opened["time"], opened["tip_displacement"]), ise_closed)
+
+
+def _fmt_t(t: float) -> str:
+    return "not settled" if not np.isfinite(t) else f"{t:.3f}"
+
+
+def _tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
+    from .cli import _table
+
+    lines = ["Natural frequencies [Hz] (full model, 4 elements)"]
+    lines.append(_table(["patch on", "f1", "f2", "f3"],
+                        [(f"element {c.element}", *(f"{f:.4f}" for f in c.frequencies_hz)) for c in cases]))
+    lines.append("\nReduced models (order %d): retained full-model modes" % settings.reduction_order)
+    lines.append(_table(["patch on", "method", "retained modes", "dropped low modes"],
+                        [(f"element {c.element}", m, str(list(c.retained[m][0])),
+                          str(list(c.retained[m][1])) if c.retained[m][1] else "none")
+                         for c in cases for m in METHODS]))
+    lines.append(f"\nController poles (z-plane, T_s = {settings.sample_period:g} s, "
+                 f"zeta_d = {settings.target_damping_ratio:g}); largest |z| of full plant + compensator")
+    rows = []
+    for c in cases:
+        for m in METHODS:
+            p = [z for z in c.poles[m] if z.imag >= 0]
+            rows.append((f"element {c.element}", m, "  ".join(f"{abs(z):.5f}∠{np.angle(z):.4f}" for z in p),
+                         f"{c.max_closed_loop_pole[m]:.6f}" + ("" if c.max_closed_loop_pole[m] < 1 else " UNSTABLE")))
+    lines.append(_table(["patch on", "method", "regulator poles |z|∠arg", "max |z| closed loop"], rows))
+    lines.append(f"\nTip displacement, 2 % settling time [s] (band 0.2 mm of the 1 cm release) and peak "
+                 f"actuator voltage [V] (limit {settings.voltage_limit:g} V)")
+    rows = []
+    for c in cases:
+        rows.append((f"element {c.element}", "open loop", _fmt_t(c.open_settling), "0", f"{c.ise_open:.3e}", "1"))
+        for m in METHODS:
+            ratio = c.open_settling / c.closed_settling[m] if np.isfinite(c.closed_settling[m]) else float("nan")
+            rows.append((f"element {c.element}", f"closed ({m})", _fmt_t(c.closed_settling[m]),
+                         f"{c.peak_voltage[m]:.1f}", f"{c.ise_closed[m]:.3e}",
+                         f"{ratio:.1f}" if np.isfinite(ratio) else "-"))
+    lines.append(_table(["patch on", "loop", "settling [s]", "peak |u| [V]", "∫w² dt (10 s) [m²s]",
+                         "open/closed settling"], rows))
+    lines.append(f"(open-loop settling from a {OPEN_LOOP_LONG_RUN[0]:g} s run of the beam FMU at "
+                 f"{OPEN_LOOP_LONG_RUN[1]:g} s steps; closed loop from the {cases[0].closed_loop['balanced']['time'][-1]:g} s "
+                 "co-simulation)")
+    return "\n".join(lines)
+
+
+def _conclusion(cases: list[CaseResult]) -> str:
+    by = {c.element: c for c in cases}
+    e2, e4 = by.get(2), by.get(4)
+    if e2 is None or e4 is None:
+        return ""
+    t2, t4 = e2.closed_settling["balanced"], e4.closed_settling["balanced"]
+    t4m = e4.closed_settling["modal"]
+    better = t2 < t4
+    text = (f"Patch on element 2 suppresses vibration better than on element 4 by closed-loop 2 % settling time "
+            f"with the study's (balanced) design: {_fmt_t(t2)} s against {_fmt_t(t4)}"
+            if better else
+            f"Our physics does NOT confirm the study here: element 2 settles in {_fmt_t(t2)} s, element 4 in {_fmt_t(t4)} s")
+    text += (f"; with modal designs {_fmt_t(e2.closed_settling['modal'])} s against {_fmt_t(t4m)} s"
+             f" (by integrated squared tip displacement over 10 s the modal designs are close: "
+             f"{e2.ise_closed['modal']:.3e} against {e4.ise_closed['modal']:.3e} m²s)."
+             f" For element 4, balanced truncation keeps modes {list(e4.retained['balanced'][0])}: the first mode, "
+             "which dominates the tip displacement, is left uncontrolled.")
+    return text
+
+
+def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    T = settings.sample_period
+    c2 = cases[0]
+    cfg = reference_config(c2.element)
+    m = state_space_matrices(cfg)
+    red = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedModeWarning)
+        red = {meth: reduce_model(cfg, settings.reduction_order, meth) for meth in METHODS}
+    f = np.logspace(0, np.log10(0.5 / T), 800)
+    s = 2j * np.pi * f
+
+    def freqresp(A, B, C, s):
+        n = A.shape[0]
+        return np.array([(C @ np.linalg.solve(si * np.eye(n) - A, B)).item() for si in s])
+
+    G = freqresp(m.A, m.B[:, :1], m.C[:1], s)
+    Gb = freqresp(red["balanced"].A, red["balanced"].B, red["balanced"].C, s)
+
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for H, lab, st in ((G, "full model (16 states)", "-"), (Gb, "balanced reduced (6 states)", "--")):
+        ax[0].semilogx(f, 20 * np.log10(np.abs(H)), st, label=lab)
+        ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(H))), st, label=lab)
+    ax[0].set_ylabel("|V_s / V_a| [dB]")
+    ax[1].set_ylabel("phase [deg]")
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[0].set_title(f"Actuator → sensor, patch on element {c2.element}: full vs balanced-reduced model")
+    ax[0].legend()
+    ax[0].grid(True, which="both", alpha=0.3)
+    ax[1].grid(True, which="both", alpha=0.3)
+    files.append(_save(fig, out / "bode_full_vs_reduced.png"))
+
+    # Full, reduced and closed-loop (input disturbance at the actuator → sensor), in discrete time.
+    red_b = red["balanced"]
+    comp = design_compensator(red_b.A, red_b.B, red_b.C, settings)
+    Phi, Gam = zoh(m.A, m.B[:, :1], T)
+    Cs = m.C[:1]
+    Acl = np.block([[Phi, -Gam @ comp.K], [comp.L @ Cs, comp.Phi - comp.Gamma @ comp.K - comp.L @ comp.C]])
+    Bcl = np.vstack([Gam, comp.Gamma])
+    Ccl = np.hstack([Cs, np.zeros((1, comp.Phi.shape[0]))])
+    z = np.exp(s * T)
+    Gd = freqresp(Phi, Gam, Cs, z)
+    Gcl = freqresp(Acl, Bcl, Ccl, z)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.semilogx(f, 20 * np.log10(np.abs(G)), label="full model")
+    ax.semilogx(f, 20 * np.log10(np.abs(Gb)), "--", label="balanced reduced model")
+    ax.semilogx(f, 20 * np.log10(np.abs(Gcl)), label="closed loop (full plant + compensator)")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("|V_s / V_a| [dB]")
+    ax.set_title(f"Patch on element {c2.element}: open and closed loop (input at the actuator)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    files.append(_save(fig, out / "bode_full_reduced_closed.png"))
+    del Gd
+
+    fig, axes = plt.subplots(len(cases), 1, figsize=(8, 3 * len(cases)), sharex=True, squeeze=False)
+    for ax, c in zip(axes[:, 0], cases):
+        ax.plot(c.open_loop["time"], 1e3 * c.open_loop["tip_displacement"], lw=0.8)
+        ax.set_ylabel("tip displacement [mm]")
+        ax.set_title(f"Free response from 1 cm tip displacement, patch on element {c.element}")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    files.append(_save(fig, out / "free_response.png"))
+
+    for c in cases:
+        fig, ax = plt.subplots(figsize=(8, 4))
+        ax.plot(c.open_loop["time"], 1e3 * c.open_loop["tip_displacement"], lw=0.6, label="uncontrolled", color="0.6")
+        for meth, col in zip(METHODS, ("C0", "C3")):
+            r = c.closed_loop[meth]
+            ax.plot(r["time"], 1e3 * r["tip_displacement"], lw=0.9, color=col,
+                    label=f"controlled, {meth} design (modes {list(c.retained[meth][0])})")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("tip displacement [mm]")
+        ax.set_title(f"Controlled vs uncontrolled tip response, patch on element {c.element}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        files.append(_save(fig, out / f"controlled_vs_uncontrolled_element{c.element}.png"))
+
+    fig, axes = plt.subplots(len(cases), 1, figsize=(8, 3 * len(cases)), sharex=True, squeeze=False)
+    for ax, c in zip(axes[:, 0], cases):
+        for meth, col in zip(METHODS, ("C0", "C3")):
+            r = c.closed_loop[meth]
+            ax.plot(r["time"], r["actuator_voltage"], lw=0.8, color=col, label=f"{meth} design")
+        ax.axhline(settings.voltage_limit, color="k", ls=":", lw=0.8)
+        ax.axhline(-settings.voltage_limit, color="k", ls=":", lw=0.8)
+        ax.set_ylabel("actuator voltage [V]")
+        ax.set_title(f"Actuator voltage, patch on element {c.element} (limit ±{settings.voltage_limit:g} V)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[-1, 0].set_xlabel("time [s]")
+    files.append(_save(fig, out / "actuator_voltage.png"))
+    return files
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmus", stop_time: float = 10.0,
+               settings: ControllerSettings | None = None, progress: bool = True) -> dict:
+    """Produce the reference-case report into ``out_dir``; return its figures.
+
+    FMUs: ``fmu_dir`` for the patch on element 2 (built if missing) and
+    ``fmu_dir/element4`` for element 4.
+    """
+    settings = settings or ControllerSettings()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu_dir = Path(fmu_dir)
+    cases = []
+    for element in ELEMENTS:
+        d = fmu_dir if element == 2 else fmu_dir / f"element{element}"
+        if progress:
+            print(f"patch on element {element}: co-simulating open and closed loop ...", flush=True)
+        cases.append(_case(element, d, settings, stop_time, out, progress))
+    tables = _tables(cases, settings)
+    conclusion = _conclusion(cases)
+    figures = _plots(cases, settings, out)
+    text = tables + "\n\n" + conclusion + "\n"
+    (out / "report.txt").write_text(text)
+    summary = {
+        f"element{c.element}": {
+            "frequencies_hz": c.frequencies_hz.tolist(),
+            "open_loop_settling_s": c.open_settling,
+            **{f"{m}_retained_modes": list(c.retained[m][0]) for m in METHODS},
+            **{f"{m}_closed_loop_settling_s": c.closed_settling[m] for m in METHODS},
+            **{f"{m}_peak_actuator_voltage_V": c.peak_voltage[m] for m in METHODS},
+            **{f"{m}_max_closed_loop_pole": c.max_closed_loop_pole[m] for m in METHODS},
+            "open_loop_ise": c.ise_open,
+            **{f"{m}_ise": c.ise_closed[m] for m in METHODS},
+        }
+        for c in cases
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
+    return {"text": text, "figures": figures, "summary": summary, "cases": cases, "out": out}

@@ -1,0 +1,133 @@
+"""Co-simulation through FMPy against the library's monolithic references; report; CLI; examples."""
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import control
+import matplotlib.image
+import numpy as np
+import pytest
+
+from smartbeam.analysis import settling_time
+from smartbeam.compensator import design_compensator, simulate
+from smartbeam.config import ControllerSettings, reference_config
+from smartbeam.cosim import CoSimulation
+from smartbeam.reduction import balanced_truncation
+from smartbeam.statespace import initial_state, state_space
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def rel_err(a, b):
+    return np.max(np.abs(a - b)) / np.max(np.abs(b))
+
+
+@pytest.mark.parametrize("voltage_limit", [100.0, 20.0])
+def test_cosim_closed_loop_equals_monolithic(fmus, voltage_limit):
+    cfg = reference_config(2)
+    settings = ControllerSettings(voltage_limit=voltage_limit)
+    red = balanced_truncation(cfg, 6)
+    mono = simulate(cfg, design_compensator(red.A, red.B, red.C, settings), stop_time=10.0)
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        co = cs.run(10.0, 1e-3, controller_parameters={"voltage_limit": voltage_limit})
+    assert np.abs(co["actuator_voltage"]).max() == voltage_limit  # the actuator saturates in this run
+    for c in ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage"):
+        assert rel_err(co[c], mono[c]) <= 1e-9, c
+
+
+def test_open_loop_equals_exact_continuous_free_response(fmus):
+    cfg = reference_config(2)
+    with CoSimulation(fmus["SmartBeam"], controller_fmu=False) as cs:
+        co = cs.run(10.0, 1e-3)
+    sys_ = state_space(cfg)
+    resp = control.initial_response(sys_, T=co["time"], X0=initial_state(cfg))
+    y = np.asarray(resp.outputs)
+    assert rel_err(co["tip_displacement"], y[1]) <= 1e-9
+    assert rel_err(co["sensor_voltage"], y[0]) <= 1e-9
+
+
+def test_reused_instances_give_identical_runs(fmus):
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        a = cs.run(1.0, 1e-3)
+        cs.run(0.5, 1e-3, plant_parameters={"rayleigh_beta": 2e-4})
+        b = cs.run(1.0, 1e-3)
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.fixture(scope="module")
+def report(fmus, tmp_path_factory):
+    from smartbeam.report import run_report
+
+    d = tmp_path_factory.mktemp("report")
+    fmu_dir = d / "fmus"
+    fmu_dir.mkdir()
+    for p in fmus.values():
+        (fmu_dir / p.name).write_bytes(p.read_bytes())
+    return run_report(d / "results", fmu_dir, progress=False)
+
+
+def test_report_reference_case_figures(report):
+    s = report["summary"]["element2"]
+    assert s["balanced_closed_loop_settling_s"] * 10 <= s["open_loop_settling_s"]
+    assert s["balanced_peak_actuator_voltage_V"] <= ControllerSettings().voltage_limit
+    r = report["cases"][0].closed_loop["balanced"]
+    assert np.abs(r["actuator_voltage"]).max() <= ControllerSettings().voltage_limit
+    # The study's conclusion, by settling time: element 2 suppresses vibration better than element 4.
+    s4 = report["summary"]["element4"]
+    assert s["balanced_closed_loop_settling_s"] < s4["balanced_closed_loop_settling_s"]
+    assert s["modal_closed_loop_settling_s"] < s4["modal_closed_loop_settling_s"]
+    assert s4["balanced_retained_modes"] == [2, 3, 4] and s4["modal_retained_modes"] == [1, 2, 3]
+    assert "dropped low modes" in report["text"]
+
+
+def test_report_writes_every_figure_and_csv(report):
+    names = {p.name for p in report["figures"]}
+    assert names == {"bode_full_vs_reduced.png", "bode_full_reduced_closed.png", "free_response.png",
+                     "controlled_vs_uncontrolled_element2.png", "controlled_vs_uncontrolled_element4.png",
+                     "actuator_voltage.png"}
+    for p in report["figures"]:
+        img = matplotlib.image.imread(p)
+        assert img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0
+    csvs = sorted(p.name for p in report["out"].glob("*.csv"))
+    assert len(csvs) == 8
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "smartbeam.cli", *args], capture_output=True, text=True,
+                          timeout=300, cwd=cwd)
+
+
+@pytest.mark.parametrize("command", ["info", "build", "simulate", "report", "host-env"])
+def test_cli_help(command):
+    r = cli(command, "--help")
+    assert r.returncode == 0 and "usage: smartbeam" in r.stdout
+
+
+@pytest.mark.parametrize("param,text", [("beam_lenght=0.3", "unknown parameter 'beam_lenght'"),
+                                        ("rayleigh_beta=abc", "rayleigh_beta = 'abc' is not a valid Real"),
+                                        ("beam_length=-1", "beam_length = -1.0 is invalid")])
+def test_cli_bad_parameter_is_one_line_error(fmus, param, text, tmp_path):
+    r = cli("simulate", "--fmu-dir", str(fmus["SmartBeam"].parent), "--stop-time", "0.01", "--param", param,
+            "--out", str(tmp_path))
+    assert r.returncode != 0
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and text in lines[0], r.stderr
+
+
+def test_cli_simulate_writes_csv(fmus, tmp_path):
+    r = cli("simulate", "--fmu-dir", str(fmus["SmartBeam"].parent), "--stop-time", "0.5", "--param",
+            "target_damping_ratio=0.2", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "closed_loop_element2.csv").is_file() and "settling" in r.stdout
+
+
+@pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection"])
+def test_examples_run(fmus, name, tmp_path):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    result = mod.run(show_plot=True, fmu_dir=fmus["SmartBeam"].parent, out_dir=tmp_path)
+    assert result is not None
+    assert list(tmp_path.glob("*.png"))
