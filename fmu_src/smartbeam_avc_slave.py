@@ -50,6 +50,8 @@ class AvcController(Fmi2Slave):
         self._time = 0.0
         self._law = None
         self._law_params = None
+        self._fast_h = None  # sample period of the built law (fast stepping path)
+        self._on_grid = False  # is the current time a sample instant?
         for name, (_, _, text) in PARAMETERS.items():
             self.register_variable(Real(
                 name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
@@ -124,12 +126,15 @@ class AvcController(Fmi2Slave):
             model = json.loads(resource.read_text())["models"][p["reduction_method"]]
             law = design_compensator(model["A"], model["B"], model["C"], settings)
         self._law, self._law_params = law, dict(p)
+        self._fast_h = settings.sample_period
 
     def exit_initialization_mode(self):
         self._build()
         self._law.reset()
         self._last_u = self._law.output() if self._params["enabled"] else 0.0
         self.actuator_voltage = self._last_u
+        e = self._samples(self._time)
+        self._on_grid = abs(e - round(e)) <= TIME_TOL * max(1.0, abs(e))
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._time = float(start_time)
@@ -141,6 +146,14 @@ class AvcController(Fmi2Slave):
         return t / self._params["sample_period"]
 
     def do_step(self, current_time, step_size):
+        # Fast path: one sample period from a sample instant (the usual co-simulation step).
+        if (step_size == self._fast_h and current_time == self._time and self._on_grid
+                and self._bad_input is None):
+            law = self._law
+            self._last_u = law.step(self.sensor_voltage)
+            self.actuator_voltage = law.output() if self._params["enabled"] else 0.0
+            self._time = current_time + step_size
+            return True
         msg = step_error(current_time, step_size, self._time) or self._bad_input
         if msg is None and self._law is None:
             msg = "doStep before initialization: call fmi2ExitInitializationMode first"
@@ -165,6 +178,7 @@ class AvcController(Fmi2Slave):
         u = law.output() if at_sample else self._last_u
         self.actuator_voltage = u if self._params["enabled"] else 0.0
         self._time = end
+        self._on_grid = at_sample
         return True
 
     # --- FMU state ---------------------------------------------------------
@@ -173,7 +187,7 @@ class AvcController(Fmi2Slave):
         law = self._law
         state = {"params": dict(self._params), "sensor_voltage": self.sensor_voltage,
                  "actuator_voltage": self.actuator_voltage, "last_u": self._last_u, "time": self._time,
-                 "bad_input": self._bad_input, "law_state": None}
+                 "bad_input": self._bad_input, "on_grid": self._on_grid, "law_state": None}
         if law is not None:
             state["law_state"] = law.u_next if hasattr(law, "u_next") else law.x_hat.tolist()
         return state
@@ -185,6 +199,7 @@ class AvcController(Fmi2Slave):
         self._last_u = state["last_u"]
         self._time = float(state["time"])
         self._bad_input = state["bad_input"]
+        self._on_grid = state["on_grid"]
         if state["law_state"] is None:
             self._law = None
             return

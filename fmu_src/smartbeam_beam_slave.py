@@ -7,8 +7,6 @@ discretisation cached per step size.
 """
 from __future__ import annotations
 
-import math
-
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -127,7 +125,7 @@ class SmartBeam(Fmi2Slave):
             self.log(f"step rejected, state kept at t = {self._time!r} s: {msg}", Fmi2Status.error)
             return False
         y = self._plant.step(step_size, self._inputs["actuator_voltage"], self._inputs["tip_force"])
-        self._outputs = [float(y[0]), float(y[1]), float(y[2])]
+        self._outputs = y.tolist()
         self._time = current_time + step_size
         return True
 
