@@ -158,6 +158,38 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_regress(args) -> int:
+    from pathlib import Path
+
+    from .regress import REFERENCE_DIR, compare, run_cases, update
+
+    fmu_dir = Path(args.fmu_dir)
+    overrides = _parse_assignments(args.param)
+    ref_dir = Path(args.reference_dir) if args.reference_dir else REFERENCE_DIR
+    from .cosim import CosimError
+
+    try:
+        results = run_cases(fmu_dir, overrides)
+    except CosimError as exc:
+        raise UserError(str(exc)) from None
+    if args.update:
+        for line in update(results, fmu_dir, ref_dir):
+            print(line)
+        print(f"references written to {ref_dir}")
+        return 0
+    if not (ref_dir / "reference.json").is_file():
+        raise UserError(f"no references in {ref_dir}: run `smartbeam regress --update` first")
+    rows = compare(results, ref_dir)
+    print(_table(["case", "signal", "outliers", "max dev / range", "result"],
+                 [(c, s, f"{f:.1%}", f"{d:.2e}", "pass" if ok else "FAIL") for c, s, f, d, ok in rows]))
+    failed = [f"{c}.{s}" for c, s, _, _, ok in rows if not ok]
+    if failed:
+        print(f"REGRESSION in {len(failed)} signal(s): {', '.join(failed)}", file=sys.stderr)
+        return 1
+    print(f"all {len(rows)} signals within tolerance")
+    return 0
+
+
 def _cmd_host_env(args) -> int:
     from .hostenv import host_environment
 
@@ -213,6 +245,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir", help="folder with SmartBeam.fmu and AvcController.fmu (default: build/fmus, built if missing)")
     p.add_argument("--out", default="results", help="output folder for the CSV (default: results)")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("regress", help="re-run the reference runs and compare with tests/reference/",
+                       description="Re-run the open- and closed-loop reference runs of both patch positions through "
+                                   "the FMUs and compare every signal with the committed references (FMPy "
+                                   "validate_signal tolerance tube); exit 1 on a regression.")
+    p.add_argument("--fmu-dir", default="build/fmus", help="FMU folder (default: build/fmus, built if missing)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a beam parameter (repeatable)")
+    p.add_argument("--update", action="store_true", help="rewrite the references and say what changed")
+    p.add_argument("--reference-dir", help="reference folder (default: tests/reference of the project)")
+    p.set_defaults(func=_cmd_regress)
 
     p = sub.add_parser("host-env", help="print the environment a non-Python FMI host needs for our FMUs",
                        description="Print LD_PRELOAD (libpython) and PYTHONPATH (site-packages) lines for this Python.")

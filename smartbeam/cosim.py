@@ -32,6 +32,10 @@ import numpy as np
 import scipy.linalg  # noqa: F401
 import scipy.signal  # noqa: F401
 import control  # noqa: F401
+# pythonfmu FMUs bundle a copy of pythonfmu (without its binaries) and put their
+# resources first on sys.path: import the installed one first, so that a later
+# build in this process finds the binaries.
+import pythonfmu  # noqa: F401
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException

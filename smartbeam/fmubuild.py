@@ -133,6 +133,11 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     """
     from pythonfmu import FmuBuilder
 
+    if not FmuBuilder.has_binary():
+        import pythonfmu
+
+        raise RuntimeError(f"pythonfmu imported from {Path(pythonfmu.__file__).parent} has no binary for this "
+                           "platform (an FMU's bundled copy shadows the installed one?)")
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
     out = Path(out_dir)
