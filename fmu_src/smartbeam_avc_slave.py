@@ -18,7 +18,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from smartbeam.config import REDUCTION_METHODS, ControllerSettings
-from smartbeam.fmu_runtime import TIME_TOL, input_error, state_from_bytes, state_to_bytes, step_error
+from smartbeam.fmu_runtime import TIME_TOL, JsonFMUState, input_error, step_error
 
 CONTROL_MODES = ("observer", "direct")
 
@@ -32,7 +32,7 @@ PARAMETERS = {
 }
 
 
-class AvcController(Fmi2Slave):
+class AvcController(JsonFMUState, Fmi2Slave):
     author = "smartbeam developers"
     description = "Observer-based pole-placement vibration controller of the smart beam (discrete time, saturated)"
     version = "0.1.0"
@@ -210,11 +210,3 @@ class AvcController(Fmi2Slave):
             import numpy as np
 
             self._law.x_hat = np.array(state["law_state"], dtype=float)
-
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return state_to_bytes(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(data):
-        return state_from_bytes(data)

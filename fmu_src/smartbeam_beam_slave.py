@@ -12,7 +12,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from smartbeam.config import PARAMETER_UNITS, SmartBeamConfig, validate_parameter
-from smartbeam.fmu_runtime import input_error, state_from_bytes, state_to_bytes, step_error
+from smartbeam.fmu_runtime import JsonFMUState, input_error, step_error
 from smartbeam.statespace import DiscretePlant, initial_state, state_space_matrices
 
 PARAMETER_DESCRIPTIONS = {
@@ -43,7 +43,7 @@ OUTPUTS = {
 }
 
 
-class SmartBeam(Fmi2Slave):
+class SmartBeam(JsonFMUState, Fmi2Slave):
     author = "smartbeam developers"
     description = "Smart flexible cantilever beam with piezoelectric sensor/actuator pair (Euler-Bernoulli FEM)"
     version = "0.1.0"
@@ -154,11 +154,3 @@ class SmartBeam(Fmi2Slave):
             import numpy as np
 
             self._plant.x = np.array(state["x"], dtype=float)
-
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return state_to_bytes(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(data):
-        return state_from_bytes(data)

@@ -8,7 +8,7 @@ import json
 import math
 from typing import Any
 
-__all__ = ["TIME_TOL", "step_error", "input_error", "state_to_bytes", "state_from_bytes"]
+__all__ = ["TIME_TOL", "step_error", "input_error", "state_to_bytes", "state_from_bytes", "JsonFMUState"]
 
 #: Relative tolerance for comparing communication times.
 TIME_TOL = 1e-9
@@ -38,3 +38,15 @@ def state_to_bytes(state: dict) -> bytes:
 
 def state_from_bytes(data: bytes) -> dict:
     return json.loads(bytes(data).decode("utf-8"))
+
+
+class JsonFMUState:
+    """Mixin for a pythonfmu slave: its FMU state (a dict) serialised as JSON."""
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return state_to_bytes(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        return state_from_bytes(data)
