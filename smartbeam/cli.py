@@ -111,6 +111,7 @@ def _cmd_simulate(args) -> int:
 
     from .analysis import integrated_squared, settling_time
     from .cosim import CoSimulation, CosimError, write_csv
+    from .report import _fmt_t
     from .config import reference_config
 
     element = int(args.case.replace("element", ""))
@@ -149,8 +150,7 @@ def _cmd_simulate(args) -> int:
     print(_table(["quantity", "value"], [
         ("case", f"patch on element {element}" + (" (open loop)" if args.open_loop else " (closed loop)")),
         ("initial tip displacement [m]", f"{w0:.6g}"),
-        ("2 % settling time [s]", "not settled" if not np.isfinite(settling_time(r['time'], r['tip_displacement'], w0))
-         else f"{settling_time(r['time'], r['tip_displacement'], w0):.4f}"),
+        ("2 % settling time [s]", _fmt_t(settling_time(r["time"], r["tip_displacement"], w0))),
         ("peak |actuator_voltage| [V]", f"{np.abs(r['actuator_voltage']).max():.3f}"),
         ("integral of w_tip^2 [m^2 s]", f"{integrated_squared(r['time'], r['tip_displacement']):.4e}"),
         ("result file", str(out / name)),

@@ -197,7 +197,6 @@ def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> 
     Bcl = np.vstack([Gam, comp.Gamma])
     Ccl = np.hstack([Cs, np.zeros((1, comp.Phi.shape[0]))])
     z = np.exp(s * T)
-    Gd = freqresp(Phi, Gam, Cs, z)
     Gcl = freqresp(Acl, Bcl, Ccl, z)
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.semilogx(f, 20 * np.log10(np.abs(G)), label="full model")
@@ -209,7 +208,6 @@ def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> 
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     files.append(_save(fig, out / "bode_full_reduced_closed.png"))
-    del Gd
 
     fig, axes = plt.subplots(len(cases), 1, figsize=(8, 3 * len(cases)), sharex=True, squeeze=False)
     for ax, c in zip(axes[:, 0], cases):
