@@ -76,7 +76,7 @@ def _cmd_build(args) -> int:
 
     config, settings = _load_design(args)
     try:
-        build_fmus(args.out, config, settings, check=not args.no_validate)
+        build_fmus(args.out, config, settings, check=not args.no_validate, container=args.container)
     except RuntimeError as exc:
         raise UserError(str(exc).replace("\n", "; ")) from None
     return 0
@@ -212,11 +212,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="patch position(s): element number of 4 (default: 2 4)")
     p.set_defaults(func=_cmd_info)
 
-    p = sub.add_parser("build", help="build SmartBeam.fmu and AvcController.fmu",
-                       description="Build both FMUs, complete their model descriptions and validate them with FMPy.")
+    p = sub.add_parser("build", help="build SmartBeam.fmu, AvcController.fmu and SmartBeamAVC.ssp",
+                       description="Build both FMUs, complete their model descriptions and validate them with FMPy; "
+                                   "write the closed loop as the SSP SmartBeamAVC.ssp (validated against FMPy's "
+                                   "SSP schema) and, with --container, as one FMPy container FMU SmartBeamAVC.fmu.")
     p.add_argument("--out", default="build/fmus", help="output folder (default: build/fmus)")
     p.add_argument("--config", help="TOML or JSON file describing another beam ([beam]) and design ([controller])")
-    p.add_argument("--no-validate", action="store_true", help="skip FMPy validation")
+    p.add_argument("--no-validate", action="store_true", help="skip FMPy validation of the two FMUs")
+    p.add_argument("--container", action="store_true",
+                   help="also build the closed loop as one container FMU SmartBeamAVC.fmu (fmpy.container_fmu)")
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser("report", help="the main job: build the FMUs if missing, co-simulate, print and plot",

@@ -1,5 +1,7 @@
 """Build SmartBeam.fmu and AvcController.fmu (pythonfmu), complete their model
-descriptions (units, InitialUnknowns, descriptions) and validate them.
+descriptions (units, InitialUnknowns, descriptions) and validate them; write
+the closed loop as the SSP ``SmartBeamAVC.ssp`` and, on request, as the FMPy
+container FMU ``SmartBeamAVC.fmu``.
 
 ``python build_fmu.py`` and ``smartbeam build`` both call :func:`build_fmus`.
 """
@@ -119,12 +121,17 @@ def _controller_resource(config: SmartBeamConfig, settings: ControllerSettings) 
 
 
 def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | None = None,
-               settings: ControllerSettings | None = None, check: bool = True, verbose: bool = True) -> dict[str, Path]:
+               settings: ControllerSettings | None = None, check: bool = True, verbose: bool = True,
+               ssp: bool = True, container: bool = False) -> dict[str, Path]:
     """Build both FMUs into ``out_dir`` for ``config`` (default: the reference case).
 
     The beam FMU's parameter start values are the configuration's; the
     controller FMU carries the reduced models of the configuration and the
     design settings as parameter start values.
+
+    With ``ssp`` also ``SmartBeamAVC.ssp`` (key ``"ssp"``), with ``container``
+    also the container FMU ``SmartBeamAVC.fmu`` (key ``"container"``), both
+    with the controller's sample period as fixed step; both are validated.
 
     Raises
     ------
@@ -170,9 +177,23 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                 if problems:
                     raise RuntimeError(f"{fmu.name} failed validation:\n" + "\n".join(map(str, problems)))
             built[model] = fmu
+    if ssp:
+        from .ssp import write_ssp
+
+        if verbose:
+            print("writing SmartBeamAVC.ssp ...", flush=True)
+        built["ssp"] = write_ssp(out / "SmartBeamAVC.ssp", built["SmartBeam"], built["AvcController"],
+                                 settings.sample_period)
+    if container:
+        from .container import build_container_fmu
+
+        if verbose:
+            print("building the container SmartBeamAVC.fmu ...", flush=True)
+        built["container"] = build_container_fmu(out / "SmartBeamAVC.fmu", built["SmartBeam"],
+                                                 built["AvcController"], settings.sample_period)
     if verbose:
         for model, fmu in built.items():
-            print(f"  {fmu}  (validated: no problems)" if check else f"  {fmu}")
+            print(f"  {fmu}  (validated: no problems)" if check or model in ("ssp", "container") else f"  {fmu}")
     return built
 
 

@@ -1,0 +1,156 @@
+"""The closed loop as one FMU: ``SmartBeamAVC.fmu``, an FMPy container FMU.
+
+``fmpy.container_fmu`` packs both FMUs into one FMI 2.0 Co-Simulation FMU
+whose binary (FMPy's prebuilt container) instantiates them, exchanges the
+connections and steps them at a fixed internal step (the controller's sample
+period). Its interface:
+
+================  ========  ===================================================
+variable          kind      mapped to
+================  ========  ===================================================
+tip_force         input     beam.tip_force [N]
+voltage_limit     parameter controller.voltage_limit [V]
+controller_on     parameter controller.enabled
+tip_displacement  output    beam.tip_displacement [m]
+tip_velocity      output    beam.tip_velocity [m/s]
+sensor_voltage    output    beam.sensor_voltage [V]
+actuator_voltage  output    controller.actuator_voltage [V]
+================  ========  ===================================================
+
+The nested FMUs are pythonfmu FMUs: the container inherits their host
+requirements (see README, "Using the FMUs in another simulator").
+"""
+from __future__ import annotations
+
+import tempfile
+import uuid
+from pathlib import Path
+
+__all__ = ["build_container_fmu", "CONTAINER_NAME", "CONTAINER_VARIABLES"]
+
+CONTAINER_NAME = "SmartBeamAVC"
+#: container variable -> (component, component variable, causality, variability, description)
+CONTAINER_VARIABLES = {
+    "tip_force": ("beam", "tip_force", "input", "continuous", "Transverse force at the beam tip (disturbance)"),
+    "voltage_limit": ("controller", "voltage_limit", "parameter", "fixed", "Actuator saturation |u| <= limit"),
+    "controller_on": ("controller", "enabled", "parameter", "fixed", "Controller on (false: zero command)"),
+    "tip_displacement": ("beam", "tip_displacement", "output", "continuous", "Tip displacement w(L, t)"),
+    "tip_velocity": ("beam", "tip_velocity", "output", "continuous", "Tip velocity"),
+    "sensor_voltage": ("beam", "sensor_voltage", "output", "continuous", "Piezo sensor voltage"),
+    "actuator_voltage": ("controller", "actuator_voltage", "output", "discrete",
+                         "Actuator voltage commanded by the controller"),
+}
+_CONNECTIONS = (("beam", "sensor_voltage", "controller", "sensor_voltage"),
+                ("controller", "actuator_voltage", "beam", "actuator_voltage"))
+
+
+def _float64_view(variable):
+    """A copy of an FMI 2 ``Real`` variable typed ``Float64`` for a container connection.
+
+    FMPy 0.3.32's ``write_configuration`` writes a connection's type as the
+    component variable's type (``Real`` for FMI 2) while its container binary
+    only accepts FMI 3 type names (``Float64``) and fails to instantiate. Only
+    the type and value reference of this copy are read.
+    """
+    from fmpy.model_description import ModelVariable
+
+    if variable.type != "Real":
+        raise ValueError(f"container connection {variable.name}: type {variable.type} is not supported here")
+    return ModelVariable(name=variable.name, valueReference=variable.valueReference, type="Float64")
+
+
+def _drop_member(fmu: Path, member: str) -> None:
+    """Rewrite the zip ``fmu`` without ``member``.
+
+    FMPy 0.3.32's ``create_container_fmu`` writes its archive inside the folder
+    it is archiving, so the FMU contains a stray partial ``Container.zip``.
+    """
+    import zipfile
+
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename != member:
+                zout.writestr(item, zin.read(item.filename))
+    tmp.replace(fmu)
+
+
+def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: str | Path,
+                        step_size: float, stop_time: float = 10.0) -> Path:
+    """Build ``SmartBeamAVC.fmu`` (the closed loop in one FMU) and validate it with FMPy.
+
+    Parameters
+    ----------
+    out : path-like
+        The container FMU to write.
+    beam_fmu, controller_fmu : path-like
+        The FMUs to embed (``SmartBeam.fmu`` and ``AvcController.fmu``).
+    step_size : float
+        The container's fixed internal step [s] (the controller's sample period);
+        ``doStep`` accepts multiples of it.
+
+    Raises
+    ------
+    RuntimeError
+        If ``fmpy validate`` reports a problem.
+    """
+    from fmpy import read_model_description
+    from fmpy.container_fmu.cli import create_container_fmu
+    from fmpy.container_fmu.config import Component, Configuration, Connection
+    from fmpy.model_description import (BaseUnit, CoSimulation, DefaultExperiment, ModelDescription,
+                                        ModelVariable, Unit, Unknown)
+
+    from .fmubuild import UNITS, validate
+
+    out = Path(out)
+    paths = {"beam": Path(beam_fmu), "controller": Path(controller_fmu)}
+    mds = {name: read_model_description(str(p)) for name, p in paths.items()}
+    comps = {name: Component(name=name, filename=paths[name], modelDescription=mds[name]) for name in paths}
+    cvars = {name: {v.name: v for v in md.modelVariables} for name, md in mds.items()}
+
+    # The container binary reads value reference 0 as the time and k >= 1 as the k-th mapped
+    # variable, so the independent variable comes first (as in FMPy's own container examples).
+    time_var = ModelVariable(name="time", type="Real", causality="independent", variability="continuous",
+                             description="Simulation time")
+    time_var.unit = "s"
+    variables, mappings, outputs, used_units = [time_var], {}, [], ["s"]
+    for name, (comp, var, causality, variability, description) in CONTAINER_VARIABLES.items():
+        src = cvars[comp][var]
+        v = ModelVariable(name=name, type=src.type, causality=causality, variability=variability,
+                          description=description, start=src.start if causality != "output" else None)
+        v.unit = src.unit
+        if src.unit and src.unit not in used_units:
+            used_units.append(src.unit)
+        variables.append(v)
+        mappings[v] = [(comps[comp], src)]
+        if causality == "output":
+            outputs.append(Unknown(variable=v))
+    md = ModelDescription(
+        fmiVersion="2.0", modelName=CONTAINER_NAME, instantiationToken="{" + str(uuid.uuid4()) + "}",  # the FMI 2 guid
+        description="Smart beam + active vibration controller, closed loop (FMPy container of "
+                    f"{paths['beam'].name} and {paths['controller'].name})",
+        generationTool="smartbeam (fmpy.container_fmu)",
+        coSimulation=CoSimulation(modelIdentifier=CONTAINER_NAME, fixedInternalStepSize=step_size),
+        defaultExperiment=DefaultExperiment(startTime="0.0", stopTime=repr(stop_time), stepSize=repr(step_size)),
+        unitDefinitions=[Unit(name=u, baseUnit=BaseUnit(**UNITS[u])) for u in used_units],
+        modelVariables=variables,
+    )
+    md.outputs = outputs
+    md.initialUnknowns = list(outputs)
+    connections = [Connection(startElement=comps[a], startConnectors=[_float64_view(cvars[a][av])],
+                              endElement=comps[b], endConnectors=[_float64_view(cvars[b][bv])])
+                   for a, av, b, bv in _CONNECTIONS]
+    config = Configuration(parallelDoStep=False, modelDescription=md, components=list(comps.values()),
+                           connections=connections, variableMappings=mappings)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="smartbeam_container_") as tmp:
+        staged = Path(tmp) / "container.fmu"
+        unzipped = Path(tmp) / "unzipped"
+        unzipped.mkdir()  # create_container_fmu starts by removing it
+        create_container_fmu(config, unzipped, staged)
+        problems = validate(staged)
+        if problems:
+            raise RuntimeError(f"{out.name} failed validation:\n" + "\n".join(map(str, problems)))
+        _drop_member(staged, "Container.zip")
+        staged.replace(out)
+    return out

@@ -1,0 +1,289 @@
+"""Run the closed loop in engines other than our FMPy master (MODEL.md §8).
+
+* :func:`run_libcosim` -- the OSP co-simulation engine (``libcosimpy``), from
+  ``SmartBeamAVC.ssp`` or from the two FMUs wired by hand.
+* :func:`run_fmpy_ssp` -- ``fmpy.ssp.simulation.simulate_ssp`` on ``SmartBeamAVC.ssp``.
+* :func:`run_container` -- ``fmpy.simulate_fmu`` on the container ``SmartBeamAVC.fmu``.
+
+Each returns a structured array with ``time`` and the fields of our master's
+result (:meth:`smartbeam.cosim.CoSimulation.run`): ``tip_displacement``,
+``tip_velocity``, ``sensor_voltage``, ``actuator_voltage``, with the same
+meaning at the same ``time``, so results compare row by row.
+
+Exchange order. All three engines, like our master, are Jacobi-type fixed-step
+masters: at every communication point each FMU's inputs get the other's
+outputs of that point, then both step. The controller's output at ``t_k``
+depends only on samples before ``t_k`` (MODEL.md §6), so no engine has to
+iterate and all of them give the same sequence. What differs, and is
+handled here, is bookkeeping:
+
+* libcosim's time-series observer records after every step, so its series
+  starts at ``t_1 = h`` (no row for ``t = 0``); times are integer nanoseconds.
+* ``simulate_ssp`` labels the outputs *after* the step ``[t_k, t_k + h]`` with
+  ``t_k``: they are the values at ``t_{k+1}`` and are relabelled here. It
+  accumulates ``time += h`` and may run one step past ``stop_time`` (dropped).
+  It starts every connector at 0 instead of the FMUs' initial outputs (our
+  loop's initial sensor voltage and command are both 0, so this is exact for
+  the reference experiment; :func:`run_fmpy_ssp` checks it). It ignores the
+  SSD's parameter bindings (they are passed here explicitly) and cannot set
+  String parameters (they must equal the FMUs' start values, which is checked).
+  A system input reaches the beam one step late (the value set at ``t_k`` is
+  applied over ``[t_{k+1}, t_{k+2}]``, and 0 over the first step): the
+  disturbance is therefore passed to it one step early (sampled at ``k h``, not
+  at the engine's accumulated time), and ``F(0)`` must be 0.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+# Before any FMU is loaded (see smartbeam.cosim).
+from .cosim import CosimError  # noqa: F401  (imports numpy, scipy, control, pythonfmu first)
+
+import numpy as np
+
+__all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "FIELDS"]
+
+FIELDS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
+_SOURCE = {"tip_displacement": "beam", "tip_velocity": "beam", "sensor_voltage": "beam",
+           "actuator_voltage": "controller"}
+_NS_PER_S = 1_000_000_000
+
+
+def _steps(stop_time: float, step_size: float) -> int:
+    if not (math.isfinite(step_size) and step_size > 0):
+        raise ValueError(f"step_size = {step_size!r} s is invalid: must be a finite number > 0")
+    if not (math.isfinite(stop_time) and stop_time > 0):
+        raise ValueError(f"stop_time = {stop_time!r} s is invalid: must be a finite number > 0")
+    n = round(stop_time / step_size)
+    if abs(n * step_size - stop_time) > 1e-9 * stop_time:
+        raise ValueError(f"stop_time = {stop_time!r} s is not a multiple of step_size = {step_size!r} s")
+    return n
+
+
+def _result(time: np.ndarray, columns: dict[str, np.ndarray]) -> np.ndarray:
+    out = np.zeros(len(time), dtype=[("time", float)] + [(f, float) for f in FIELDS])
+    out["time"] = time
+    for f in FIELDS:
+        out[f] = columns[f]
+    return out
+
+
+# --- libcosim -----------------------------------------------------------------
+
+def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Path | None = None,
+                 beam_fmu: str | Path | None = None, controller_fmu: str | Path | None = None,
+                 tip_force: Callable[[float], float] | None = None) -> np.ndarray:
+    """The closed loop in libcosim: from ``ssp`` or from the two FMUs wired here.
+
+    With ``ssp`` the SSP's libcosim variant (``SmartBeamAVC_osp.ssd``, the same
+    system without the system-level connector libcosim cannot read) is loaded
+    with its parameter sets and OSP fixed-step algorithm; ``step_size`` must
+    equal its ``baseStepSize``. Without, ``beam_fmu`` and ``controller_fmu`` are
+    added as local slaves and connected in code. ``tip_force(t)`` [N] is set
+    into ``beam.tip_force`` before each step by an override manipulator.
+
+    Returns the result at ``t_1 .. t_n`` (libcosim records after each step).
+    """
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    from libcosimpy._internal import get_last_error_message
+
+    n = _steps(stop_time, step_size)
+    h_ns = round(step_size * _NS_PER_S)
+    if abs(h_ns / _NS_PER_S - step_size) > 1e-15 * max(step_size, 1.0):
+        raise ValueError(f"step_size = {step_size!r} s is not a whole number of nanoseconds (libcosim's time unit)")
+    log_output_level(CosimLogLevel.WARNING)
+    tmp = Path(tempfile.mkdtemp(prefix="smartbeam_libcosim_"))
+    try:
+        if ssp is not None:
+            from .ssp import extract_osp_variant, read_base_step
+
+            base = read_base_step(ssp)
+            if base is not None and abs(base - step_size) > 1e-15:
+                raise ValueError(f"step_size = {step_size!r} s differs from the SSP's OSP baseStepSize = {base!r} s")
+            try:
+                ex = CosimExecution.from_ssp_file(str(extract_osp_variant(ssp, tmp)))
+            except AssertionError:
+                raise CosimError(f"libcosim could not load {Path(ssp).name}: {get_last_error_message()}") from None
+            index = {s.name.decode(): s.index for s in ex.slave_infos()}
+        else:
+            if beam_fmu is None or controller_fmu is None:
+                raise ValueError("run_libcosim needs ssp, or both beam_fmu and controller_fmu")
+            ex = CosimExecution.from_step_size(h_ns)
+            index = {}
+            for name, fmu in (("beam", beam_fmu), ("controller", controller_fmu)):
+                if not Path(fmu).is_file():
+                    raise CosimError(f"FMU not found: {fmu}")
+                index[name] = ex.add_local_slave(CosimLocalSlave(fmu_path=str(Path(fmu).resolve()),
+                                                                 instance_name=name))
+                if index[name] < 0:
+                    raise CosimError(f"libcosim could not load {fmu}: {get_last_error_message()}")
+        vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for name, i in index.items()}
+        if ssp is None:
+            for a, av, b, bv in (("beam", "sensor_voltage", "controller", "sensor_voltage"),
+                                 ("controller", "actuator_voltage", "beam", "actuator_voltage")):
+                ex.connect_real_variables(index[a], vr[a][av], index[b], vr[b][bv])
+        obs = CosimObserver.create_time_series()
+        ex.add_observer(obs)
+        for f in FIELDS:
+            obs.start_time_series(index[_SOURCE[f]], vr[_SOURCE[f]][f], CosimVariableType.REAL)
+        if tip_force is None:
+            ok = ex.step(n)
+        else:
+            manip = CosimManipulator.create_override()
+            ex.add_manipulator(manip)
+            b, f_vr = index["beam"], vr["beam"]["tip_force"]
+            ok = True
+            for k in range(n):
+                manip.slave_real_values(b, [f_vr], [float(tip_force(k * step_size))])  # at t_k = k h, as ours
+                if not ex.step(1):
+                    ok = False
+                    break
+        if not ok:
+            raise CosimError(f"libcosim step failed: {get_last_error_message()}")
+        cols, time = {}, None
+        for f in FIELDS:
+            t_ns, steps, values = obs.time_series_real_samples(index[_SOURCE[f]], vr[_SOURCE[f]][f], 1, n)
+            if len(values) != n or list(steps) != list(range(1, n + 1)):
+                raise CosimError(f"libcosim returned {len(values)} samples of {f}, expected {n}")
+            cols[f] = np.asarray(values, dtype=float)
+            time = np.asarray(t_ns, dtype=np.int64) / _NS_PER_S
+        return _result(time, cols)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+# --- FMPy simulate_ssp ------------------------------------------------------------
+
+def _fmpy_parameter_set(ssp: Path):
+    """The SSD's parameter bindings as the ParameterSet ``simulate_ssp`` applies (it ignores the SSD's)."""
+    from fmpy import read_model_description
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    from .ssp import COMPONENTS, read_parameter_sets
+
+    pset = ParameterSet(name="reference")
+    with tempfile.TemporaryDirectory() as tmp:
+        import zipfile
+
+        with zipfile.ZipFile(ssp) as z:
+            z.extractall(tmp)
+        starts = {comp: {v.name: v.start for v in read_model_description(str(Path(tmp) / "resources" / fmu))
+                         .modelVariables} for comp, fmu in COMPONENTS.items()}
+    for comp, params in read_parameter_sets(ssp).items():
+        for name, (typ, value) in params.items():
+            if typ == "String":
+                if value != starts[comp][name]:
+                    raise ValueError(f"{comp}.{name} = {value!r}: FMPy's simulate_ssp cannot set String "
+                                     f"parameters, and the FMU's start value is {starts[comp][name]!r}")
+                continue
+            if typ == "Real":
+                v = float(value)
+            elif typ == "Integer":
+                v = int(value)
+            elif typ == "Boolean":
+                # simulate_ssp sets a Boolean as `value != 0.0`: the literal "false" would become true.
+                v = 1.0 if value.strip().lower() in ("true", "1") else 0.0
+            else:
+                raise ValueError(f"{comp}.{name}: parameter type {typ} is not supported by simulate_ssp")
+            pset.parameters.append(Parameter(name=f"{comp}.{name}", type=typ, value=v))
+    return pset
+
+
+def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e-3,
+                 tip_force: Callable[[float], float] | None = None) -> np.ndarray:
+    """The closed loop of ``ssp`` run by FMPy's ``simulate_ssp``, relabelled to our master's times.
+
+    ``tip_force(t)`` [N] drives the system input ``tip_force``; it is passed one
+    step early to cancel the engine's one-step delay of system inputs, and
+    ``tip_force(0)`` must be 0 (the engine applies 0 over the first step).
+
+    Returns the result at ``t_1 .. t_n``.
+
+    Raises
+    ------
+    ValueError
+        If ``tip_force(0) != 0``, or a String parameter of the SSP differs from the FMU's.
+    CosimError
+        If the run's first step was not exact: the FMUs' initial outputs are
+        not the zeros ``simulate_ssp`` starts its connectors at.
+    """
+    from fmpy.ssp.simulation import simulate_ssp
+
+    ssp = Path(ssp)
+    n = _steps(stop_time, step_size)
+    inputs = {}
+    if tip_force is not None:
+        f0 = float(tip_force(0.0))
+        if f0 != 0.0:
+            raise ValueError(f"tip_force(0) = {f0!r} N: simulate_ssp applies 0 over the first step "
+                             "(its connectors start at 0), so the disturbance must start at 0")
+        # Sampled at our master's t_k = k h (simulate_ssp's own time is accumulated, time += h, and
+        # drifts by round-off), looked up one step early.
+        f = [float(tip_force(k * step_size)) for k in range(n + 2)]
+        inputs["tip_force"] = lambda t: f[min(round(t / step_size) + 1, n + 1)]
+    _check_zero_start(ssp, step_size)
+    raw = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size,
+                       parameter_set=_fmpy_parameter_set(ssp), input=inputs)
+    if len(raw) < n:
+        raise CosimError(f"simulate_ssp returned {len(raw)} rows, expected {n}")
+    raw = raw[:n]  # it may take one step past stop_time (time accumulated as time += h)
+    cols = {f: raw[f"{_SOURCE[f]}.{f}"] for f in FIELDS}
+    return _result((np.arange(n) + 1) * step_size, cols)
+
+
+def _check_zero_start(ssp: Path, step_size: float) -> None:
+    """Raise unless the initial sensor voltage and command of ``ssp``'s FMUs are 0 (simulate_ssp's start)."""
+    import zipfile
+
+    from .cosim import CoSimulation
+    from .ssp import COMPONENTS, read_parameter_sets
+
+    sets = read_parameter_sets(ssp)
+    with tempfile.TemporaryDirectory() as tmp:
+        with zipfile.ZipFile(ssp) as z:
+            z.extractall(tmp)
+        res = Path(tmp) / "resources"
+        with CoSimulation(res / COMPONENTS["beam"], res / COMPONENTS["controller"]) as cs:
+            r = cs.run(step_size, step_size, {k: v for k, (_, v) in sets["beam"].items()},
+                       {k: v for k, (_, v) in sets["controller"].items()})  # one step: t_0 values
+    y0, u0 = r["sensor_voltage"][0], r["actuator_voltage"][0]
+    if y0 != 0.0 or u0 != 0.0:
+        raise CosimError(f"simulate_ssp starts its connectors at 0, but the FMUs start at sensor_voltage = "
+                         f"{y0!r} V, actuator_voltage = {u0!r} V: its first step is not the closed loop's")
+
+
+# --- container FMU --------------------------------------------------------------
+
+def run_container(fmu: str | Path, stop_time: float = 10.0, step_size: float = 1e-3,
+                  tip_force: Callable[[float], float] | None = None) -> np.ndarray:
+    """``fmpy.simulate_fmu`` on the container ``SmartBeamAVC.fmu``; the result at ``t_0 .. t_n``.
+
+    ``tip_force(t)`` is sampled at every ``t_k`` and given to FMPy as a
+    piecewise-constant input (held over ``[t_k, t_k + h]``, like our master).
+    """
+    from fmpy import simulate_fmu
+
+    n = _steps(stop_time, step_size)
+    t = np.arange(n + 1) * step_size
+    kwargs = {}
+    if tip_force is not None:
+        # FMPy treats a repeated time stamp as a step change: hold each value over its step.
+        f = np.array([float(tip_force(tk)) for tk in t])
+        tt = np.repeat(t, 2)[1:-1]
+        sig = np.zeros(len(tt), dtype=[("time", float), ("tip_force", float)])
+        sig["time"], sig["tip_force"] = tt, np.repeat(f[:-1], 2)
+        kwargs["input"] = sig
+    raw = simulate_fmu(str(fmu), stop_time=stop_time, step_size=step_size, output_interval=step_size,
+                       output=list(FIELDS), **kwargs)
+    if len(raw) != n + 1:
+        raise CosimError(f"simulate_fmu returned {len(raw)} rows, expected {n + 1}")
+    return _result(t, {f: raw[f] for f in FIELDS})

@@ -1,0 +1,172 @@
+"""Interoperability: SmartBeamAVC.ssp in libcosim and FMPy's simulate_ssp, the container FMU.
+
+Reference: our FMPy master (smartbeam.cosim), which equals the monolithic
+closed loop to round-off (test_cosim.py). Every engine here is a Jacobi-type
+fixed-step master like ours (see smartbeam.engines), so the expected
+agreement is round-off, with the engines' bookkeeping differences (no t = 0
+row, the one-step label shift of simulate_ssp) accounted for exactly by
+comparing rows of equal time.
+"""
+import shutil
+import zipfile
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+from smartbeam.container import build_container_fmu
+from smartbeam.cosim import CoSimulation
+from smartbeam.engines import FIELDS, run_container, run_fmpy_ssp, run_libcosim
+from smartbeam.fmubuild import validate
+from smartbeam.ssp import NS, OSP_VARIANT, read_base_step, read_parameter_sets, validate_ssp
+
+pytestmark = pytest.mark.integration
+H, STOP = 1e-3, 10.0
+
+
+def disturbance(t):
+    """A 0.05 N burst at the first natural frequency (4.738 Hz, MODEL.md) for 2 s, zero at t = 0."""
+    return 0.05 * np.sin(2 * np.pi * 4.738 * t) if t < 2.0 else 0.0
+
+
+@pytest.fixture(scope="module")
+def master(fmus):
+    """Our FMPy master's closed loop: free response and with the disturbance."""
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        return {"free": cs.run(STOP, H), "forced": cs.run(STOP, H, tip_force=disturbance)}
+
+
+def deviation(result, reference):
+    """Largest deviation over FIELDS, relative to each signal's range, on rows of equal time."""
+    idx = np.rint(result["time"] / H).astype(int)
+    np.testing.assert_allclose(result["time"], reference["time"][idx], rtol=0, atol=1e-12)
+    return max(np.abs(result[f] - reference[f][idx]).max() / np.ptp(reference[f]) for f in FIELDS)
+
+
+# --- the SSP archive ---------------------------------------------------------------
+
+def test_ssp_is_valid_and_complete(fmus):
+    ssp = fmus["ssp"]
+    assert validate_ssp(ssp) == []
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    assert {"SystemStructure.ssd", OSP_VARIANT, "resources/SmartBeam.fmu", "resources/AvcController.fmu"} <= names
+    q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
+    system = root.find(q("ssd", "System"))
+    conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+             for c in system.iter(q("ssd", "Connection"))}
+    assert conns == {("beam", "sensor_voltage", "controller", "sensor_voltage"),
+                     ("controller", "actuator_voltage", "beam", "actuator_voltage"),
+                     (None, "tip_force", "beam", "tip_force")}
+    # fixed-step annotations at the controller's sample period (ControllerSettings default 1 ms)
+    assert read_base_step(ssp) == H
+    fsm = system.find(f"{q('ssd', 'Annotations')}//{q('oms', 'FixedStepMaster')}")
+    assert float(fsm.get("stepSize")) == H
+    # the reference parameter set is the FMUs' build values
+    params = read_parameter_sets(ssp)
+    assert params["beam"]["beam_length"] == ("Real", "0.3")
+    assert params["beam"]["n_elements"] == ("Integer", "4")
+    assert params["controller"]["reduction_method"] == ("String", "balanced")
+
+
+@pytest.mark.parametrize("mutation, expected", [
+    (lambda s: s.replace('endConnector="sensor_voltage"', 'endConnector="sensor_volts"'),
+     "no connector controller.sensor_volts"),
+    (lambda s: s.replace('<ssd:Connector name="tip_velocity" kind="output"',
+                         '<ssd:Connector name="tip_velocity" kind="input"'), "beam.tip_velocity (input)"),
+    (lambda s: s.replace('ssd:System name="SmartBeamAVC"', 'ssd:System'), "name"),  # schema: name required
+])
+def test_ssp_validation_finds_problems(fmus, tmp_path, mutation, expected):
+    bad = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(fmus["ssp"]) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "SystemStructure.ssd":
+                changed = mutation(data.decode())
+                assert changed != data.decode()
+                data = changed.encode()
+            zout.writestr(item, data)
+    problems = validate_ssp(bad)
+    assert any(expected in p for p in problems), problems
+
+
+# --- libcosim ---------------------------------------------------------------------------
+
+def test_libcosim_runs_the_ssp_like_our_master(fmus, master):
+    r = run_libcosim(STOP, H, ssp=fmus["ssp"])
+    assert len(r) == round(STOP / H) and r["time"][0] == H  # libcosim records from t_1
+    # Not bit-identical: libcosim's first differences are ~1e-17 m at step 8 and grow to ~3e-11 of
+    # range through the saturating loop; the same FMU calls from Python are bit-identical.
+    assert deviation(r, master["free"]) <= 1e-8
+
+
+def test_libcosim_hand_wired_with_disturbance(fmus, master):
+    r = run_libcosim(STOP, H, beam_fmu=fmus["SmartBeam"], controller_fmu=fmus["AvcController"],
+                     tip_force=disturbance)
+    assert deviation(r, master["forced"]) <= 1e-8
+    assert deviation(r, master["free"]) > 1e-3  # the disturbance mattered
+
+
+def test_libcosim_rejects_a_step_other_than_the_ssp_base_step(fmus):
+    with pytest.raises(ValueError, match="baseStepSize"):
+        run_libcosim(1.0, 2e-3, ssp=fmus["ssp"])
+
+
+# --- FMPy simulate_ssp -------------------------------------------------------------------
+
+def test_fmpy_simulate_ssp_equals_our_master(fmus, master):
+    r = run_fmpy_ssp(fmus["ssp"], STOP, H)
+    assert len(r) == round(STOP / H)
+    assert deviation(r, master["free"]) == 0.0  # same calls in the same order: bit-identical
+    f = run_fmpy_ssp(fmus["ssp"], STOP, H, tip_force=disturbance)
+    assert deviation(f, master["forced"]) == 0.0  # the one-step input delay is compensated exactly
+
+
+def test_fmpy_simulate_ssp_refuses_a_force_at_t0(fmus):
+    with pytest.raises(ValueError, match=r"tip_force\(0\) = 0.5 N"):
+        run_fmpy_ssp(fmus["ssp"], 0.01, H, tip_force=lambda t: 0.5)
+
+
+# --- the container FMU ----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def container(fmus, tmp_path_factory):
+    return build_container_fmu(tmp_path_factory.mktemp("container") / "SmartBeamAVC.fmu",
+                               fmus["SmartBeam"], fmus["AvcController"], H)
+
+
+def test_container_fmu_validates(container):
+    from fmpy import read_model_description
+
+    assert validate(container) == []
+    md = read_model_description(str(container))
+    outputs = {v.name for v in md.modelVariables if v.causality == "output"}
+    assert {"tip_displacement", "actuator_voltage"} <= outputs
+    assert "Container.zip" not in zipfile.ZipFile(container).namelist()
+
+
+def test_container_fmu_equals_the_two_fmu_run(container, master):
+    r = run_container(container, STOP, H)
+    assert len(r) == round(STOP / H) + 1 and r["time"][0] == 0.0
+    assert deviation(r, master["free"]) == 0.0
+    f = run_container(container, STOP, H, tip_force=disturbance)
+    assert deviation(f, master["forced"]) == 0.0
+
+
+def test_container_parameter_reaches_the_controller(container, fmus):
+    from fmpy import simulate_fmu
+
+    r = simulate_fmu(str(container), stop_time=1.0, step_size=H, output_interval=H,
+                     start_values={"voltage_limit": 20.0})
+    assert np.abs(r["actuator_voltage"]).max() == 20.0
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        ref = cs.run(1.0, H, controller_parameters={"voltage_limit": 20.0})
+    np.testing.assert_array_equal(r["tip_displacement"], ref["tip_displacement"])
+
+
+def test_ssp_copied_elsewhere_still_runs(fmus, tmp_path, master):
+    """The archive is self-contained: FMUs resolved relative to it."""
+    ssp = shutil.copy(fmus["ssp"], tmp_path / "moved.ssp")
+    r = run_fmpy_ssp(ssp, 1.0, H)
+    assert deviation(r, master["free"][: round(1.0 / H) + 1]) == 0.0
