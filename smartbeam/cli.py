@@ -168,8 +168,10 @@ def _cmd_regress(args) -> int:
     ref_dir = Path(args.reference_dir) if args.reference_dir else REFERENCE_DIR
     from .cosim import CosimError
 
+    if args.update and args.fmus:
+        raise UserError("--update rewrites every reference from the FMUs in --fmu-dir: give no FMU files with it")
     try:
-        results = run_cases(fmu_dir, overrides)
+        results = run_cases(fmu_dir, overrides, args.fmus)
     except CosimError as exc:
         raise UserError(str(exc)) from None
     if args.update:
@@ -254,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Re-run the open- and closed-loop reference runs of both patch positions through "
                                    "the FMUs and compare every signal with the committed references (FMPy "
                                    "validate_signal tolerance tube); exit 1 on a regression.")
+    p.add_argument("fmus", nargs="*", metavar="FMU",
+                   help="FMU files to regress instead of those in --fmu-dir (a SmartBeam FMU: all cases; an "
+                        "AvcController FMU: the closed-loop cases of the patch position it was designed for)")
     p.add_argument("--fmu-dir", default="build/fmus", help="FMU folder (default: build/fmus, built if missing)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a beam parameter (repeatable)")
     p.add_argument("--update", action="store_true", help="rewrite the references and say what changed")

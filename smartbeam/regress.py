@@ -31,19 +31,66 @@ DECIMATE = 10
 RANGE_TOL = 1e-6
 
 
-def run_cases(fmu_dir: Path, plant_overrides: dict | None = None) -> dict[str, np.ndarray]:
-    """Run every case through the FMUs (element 4's from ``fmu_dir/element4``)."""
+def classify_fmus(paths) -> dict[int, dict[str, Path]]:
+    """Which cases the given FMU files serve: ``{element: {"SmartBeam"|"AvcController": path}}``.
+
+    The beam FMU is parametric in the patch position, so a SmartBeam FMU
+    serves both elements; a controller FMU serves the element whose beam it
+    was designed for (the beam parameters in its ``reduced_plant.json``).
+
+    Raises
+    ------
+    ValueError
+        For a file that is not one of our FMUs or a controller built for neither reference case.
+    """
+    import zipfile
+
+    from fmpy import read_model_description
+
+    out: dict[int, dict[str, Path]] = {2: {}, 4: {}}
+    for path in map(Path, paths or []):
+        if not path.is_file():
+            raise ValueError(f"FMU {path}: no such file")
+        try:
+            name = read_model_description(str(path)).modelName
+        except Exception as exc:  # noqa: BLE001 - not a zip, no modelDescription.xml, invalid XML ...
+            raise ValueError(f"FMU {path}: not an FMU ({' '.join(str(exc).split())})") from None
+        if name == "SmartBeam":
+            out[2][name] = out[4][name] = path
+        elif name == "AvcController":
+            with zipfile.ZipFile(path) as z:
+                beam = json.loads(z.read("resources/reduced_plant.json"))["beam_parameters"]
+            elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]
+            if not elements:
+                raise ValueError(f"FMU {path}: a controller designed for neither reference patch position "
+                                 f"(piezo_start = {beam.get('piezo_start')!r} m; the cases use element 2 or 4)")
+            out[elements[0]][name] = path
+        else:
+            raise ValueError(f"FMU {path}: model {name!r} is neither SmartBeam nor AvcController")
+    return out
+
+
+def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None) -> dict[str, np.ndarray]:
+    """Run the cases through the FMUs (element 4's from ``fmu_dir/element4``).
+
+    ``fmus``: FMU files to regress instead of those in ``fmu_dir`` (see
+    :func:`classify_fmus`); then only the cases they take part in are run.
+    """
     from .report import ensure_fmus
 
+    given = classify_fmus(fmus) if fmus else None
     out = {}
     for element in (2, 4):
+        if given is not None and not given[element]:
+            continue
         d = fmu_dir if element == 2 else fmu_dir / f"element{element}"
-        fmus = ensure_fmus(d, element, ControllerSettings(), verbose=False)
+        fmus_e = dict(ensure_fmus(d, element, ControllerSettings(), verbose=False))
+        fmus_e.update(given[element] if given else {})
         cfg = reference_config(element)
         params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length, **(plant_overrides or {})}
-        with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        with CoSimulation(fmus_e["SmartBeam"], fmus_e["AvcController"]) as cs:
             for name, (e, closed) in CASES.items():
-                if e == element:
+                if e == element and (given is None or closed or "SmartBeam" in given[element]):
                     out[name] = cs.run(STOP_TIME, STEP, params, None if closed else {"enabled": False})
     return out
 

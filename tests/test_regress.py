@@ -30,3 +30,19 @@ def test_regress_fails_and_names_signal_when_damping_doubles(fmu_dir):
     r = regress(fmu_dir, "--param", "rayleigh_beta=2e-4")  # reference value 1e-4 (MODEL.md §1), doubled
     assert r.returncode == 1
     assert "REGRESSION" in r.stderr and "open_loop_element2.tip_displacement" in r.stderr
+
+
+def test_regress_named_fmus_run_the_cases_they_serve(fmu_dir, fmus):
+    # the controller FMU of the session fixture is designed for the reference patch (element 2)
+    r = regress(fmu_dir, str(fmus["AvcController"]))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "all 4 signals within tolerance" in r.stdout and "closed_loop_element2" in r.stdout
+    assert "open_loop" not in r.stdout
+    r = regress(fmu_dir, str(fmus["SmartBeam"]))  # the parametric beam: all four cases
+    assert r.returncode == 0 and "all 16 signals within tolerance" in r.stdout, r.stdout + r.stderr
+
+
+def test_regress_rejects_a_file_that_is_not_our_fmu(fmu_dir, fmus):
+    r = regress(fmu_dir, str(fmus["ssp"]))
+    assert r.returncode == 2
+    assert "SmartBeamAVC.ssp" in r.stderr and "error" in r.stderr
