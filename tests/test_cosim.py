@@ -123,7 +123,7 @@ def test_cli_simulate_writes_csv(fmus, tmp_path):
     assert (tmp_path / "closed_loop_element2.csv").is_file() and "settling" in r.stdout
 
 
-@pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection"])
+@pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection", "ssp_engines"])
 def test_examples_run(fmus, name, tmp_path):
     spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
