@@ -93,8 +93,8 @@ class AvcController(JsonFMUState, Fmi2Slave):
         self._params[name] = value
 
     def _set_input(self, value):
-        msg = input_error("sensor_voltage", value)
-        if msg is not None:
+        if value - value != 0.0:  # inf or nan (the finite case costs one subtraction)
+            msg = input_error("sensor_voltage", value)
             self._bad_input = msg
             self.log(msg, Fmi2Status.error)
             return
@@ -127,6 +127,8 @@ class AvcController(JsonFMUState, Fmi2Slave):
             law = design_compensator(model["A"], model["B"], model["C"], settings)
         self._law, self._law_params = law, dict(p)
         self._fast_h = settings.sample_period
+        self._fast_tol, self._fast_tol_until = TIME_TOL, 1.0  # TIME_TOL · max(1, t), updated as t doubles
+        self._enabled = bool(p["enabled"])
 
     def exit_initialization_mode(self):
         self._build()
@@ -147,12 +149,17 @@ class AvcController(JsonFMUState, Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         # Fast path: one sample period from a sample instant (the usual co-simulation step).
-        if (step_size == self._fast_h and current_time == self._time and self._on_grid
-                and self._bad_input is None):
+        # (The master's t_k = k h and our t_{k-1} + h may differ in the last bits: compare with tolerance.)
+        d = current_time - self._time
+        if (step_size == self._fast_h and self._on_grid and self._bad_input is None
+                and -self._fast_tol <= d <= self._fast_tol):
             law = self._law
             self._last_u = law.step(self.sensor_voltage)
-            self.actuator_voltage = law.output() if self._params["enabled"] else 0.0
+            self.actuator_voltage = law.output() if self._enabled else 0.0
             self._time = current_time + step_size
+            if current_time > self._fast_tol_until:
+                self._fast_tol = TIME_TOL * current_time
+                self._fast_tol_until = 2.0 * current_time
             return True
         msg = step_error(current_time, step_size, self._time) or self._bad_input
         if msg is None and self._law is None:
@@ -189,7 +196,8 @@ class AvcController(JsonFMUState, Fmi2Slave):
                  "actuator_voltage": self.actuator_voltage, "last_u": self._last_u, "time": self._time,
                  "bad_input": self._bad_input, "on_grid": self._on_grid, "law_state": None}
         if law is not None:
-            state["law_state"] = law.u_next if hasattr(law, "u_next") else law.x_hat.tolist()
+            state["law_state"] = (law.u_next if hasattr(law, "u_next")
+                                  else {"x_hat": law.x_hat.tolist(), "u": law.output()})
         return state
 
     def _set_fmu_state(self, state):
@@ -200,6 +208,7 @@ class AvcController(JsonFMUState, Fmi2Slave):
         self._time = float(state["time"])
         self._bad_input = state["bad_input"]
         self._on_grid = state["on_grid"]
+        self._fast_tol, self._fast_tol_until = TIME_TOL, 1.0
         if state["law_state"] is None:
             self._law = None
             return
@@ -209,4 +218,4 @@ class AvcController(JsonFMUState, Fmi2Slave):
         else:
             import numpy as np
 
-            self._law.x_hat = np.array(state["law_state"], dtype=float)
+            self._law.set_state(np.array(state["law_state"]["x_hat"], dtype=float), state["law_state"]["u"])

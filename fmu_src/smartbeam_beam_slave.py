@@ -12,7 +12,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from smartbeam.config import PARAMETER_UNITS, SmartBeamConfig, validate_parameter
-from smartbeam.fmu_runtime import JsonFMUState, input_error, step_error
+from smartbeam.fmu_runtime import TIME_TOL, JsonFMUState, input_error, step_error
 from smartbeam.statespace import DiscretePlant, initial_state, state_space_matrices
 
 PARAMETER_DESCRIPTIONS = {
@@ -54,11 +54,14 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
         self._params = SmartBeamConfig().to_parameters()
         self._params.update(globals().get("BUILD_START_VALUES", {}))  # set by build_fmu.py
         self._inputs = {name: 0.0 for name in INPUTS}
+        self._u_a = self._f_tip = 0.0  # the inputs, as attributes for the step's hot path
         self._outputs = [0.0, 0.0, 0.0]  # sensor_voltage, tip_displacement, tip_velocity
         self._bad_input = None
         self._plant = None
         self._plant_params = None
         self._time = 0.0
+        self._last_h = None  # step size of the last accepted step (fast path)
+        self._tol, self._tol_until = TIME_TOL, 1.0  # TIME_TOL · max(1, t), updated as t doubles
         for name in self._params:
             kind = Integer if name == "n_elements" else String if name == "actuator_model" else Real
             self.register_variable(kind(
@@ -88,12 +91,16 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
         self._params[name] = value
 
     def _set_input(self, name, value):
-        msg = input_error(name, value)
-        if msg is not None:
+        if value - value != 0.0:  # inf or nan (the finite case costs one subtraction)
+            msg = input_error(name, value)
             self._bad_input = msg
             self.log(msg, Fmi2Status.error)
             return
         self._inputs[name] = value
+        if name == "actuator_voltage":
+            self._u_a = value
+        else:
+            self._f_tip = value
         if self._bad_input is not None and self._bad_input.startswith(f"input {name} "):
             self._bad_input = None
 
@@ -106,6 +113,7 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
         self._build()
         self._plant.x = initial_state(self._plant.matrices.model)
         self._outputs = list(self._plant.output())
+        self._last_h = None
 
     def _build(self):
         if self._plant is not None and self._plant_params == self._params:
@@ -118,15 +126,24 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
         self._plant_params = dict(self._params)
 
     def do_step(self, current_time, step_size):
+        # Fast path: the usual contiguous step of the size used last, no pending bad input.
+        d = current_time - self._time
+        if step_size == self._last_h and self._bad_input is None and -self._tol <= d <= self._tol:
+            self._outputs = self._plant.step(step_size, self._u_a, self._f_tip).tolist()
+            self._time = current_time + step_size
+            if current_time > self._tol_until:
+                self._tol, self._tol_until = TIME_TOL * current_time, 2.0 * current_time
+            return True
         msg = step_error(current_time, step_size, self._time) or self._bad_input
         if msg is None and self._plant is None:
             msg = "doStep before initialization: call fmi2ExitInitializationMode first"
         if msg is not None:
             self.log(f"step rejected, state kept at t = {self._time!r} s: {msg}", Fmi2Status.error)
             return False
-        y = self._plant.step(step_size, self._inputs["actuator_voltage"], self._inputs["tip_force"])
+        y = self._plant.step(step_size, self._u_a, self._f_tip)
         self._outputs = y.tolist()
         self._time = current_time + step_size
+        self._last_h = step_size
         return True
 
     # --- FMU state ---------------------------------------------------------
@@ -138,7 +155,9 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
             "outputs": list(self._outputs),
             "time": self._time,
             "bad_input": self._bad_input,
-            "x": None if self._plant is None else self._plant.x.tolist(),
+            # the plant's internal (modal) state, so that a restore is exact
+            "x": None if self._plant is None else self._plant.state.tolist(),
+            "coordinates": None if self._plant is None else self._plant.coordinates,
         }
 
     def _set_fmu_state(self, state):
@@ -147,10 +166,14 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
         self._outputs = list(state["outputs"])
         self._time = float(state["time"])
         self._bad_input = state["bad_input"]
+        self._last_h = None
+        self._tol, self._tol_until = TIME_TOL, 1.0
+        self._u_a, self._f_tip = self._inputs["actuator_voltage"], self._inputs["tip_force"]
         if state["x"] is None:
             self._plant = None
         else:
             self._build()
-            import numpy as np
-
-            self._plant.x = np.array(state["x"], dtype=float)
+            if state.get("coordinates") != self._plant.coordinates:
+                raise ValueError(f"FMU state in {state.get('coordinates')!r} coordinates cannot be restored into a "
+                                 f"plant in {self._plant.coordinates!r} coordinates")
+            self._plant.state = state["x"]

@@ -55,27 +55,52 @@ class ObserverCompensator:
     x_hat: np.ndarray = field(default=None)
 
     def __post_init__(self) -> None:
-        # Precomputed for the hot path: x̂⁺ = F x̂ + G u + L y.
-        self._F = self.Phi - self.L @ self.C
-        self._G = self.Gamma[:, 0].copy()
-        self._Lv = self.L[:, 0].copy()
+        # Hot path, one mat-vec per sample: with z = [x̂; u; y],
+        #   [x̂⁺; v⁺] = W z,  W = [[F, G, L], [−K F, −K G, −K L]],  F = Φ − L C,
+        # so v⁺ = −K x̂⁺ (the next command before saturation) comes with the update.
+        F = self.Phi - self.L @ self.C
+        top = np.hstack([F, self.Gamma[:, :1], self.L[:, :1]])
+        self._W = np.vstack([top, -self.K[:1] @ top])
+        r = self.Phi.shape[0]
+        self._r = r
+        self._z = np.zeros(r + 2)
+        self._w = np.zeros(r + 1)
         self._Kv = -self.K[0].copy()
-        if self.x_hat is None:
-            self.x_hat = np.zeros(self.Phi.shape[0])
+        self.set_state(np.zeros(r) if self.x_hat is None else self.x_hat)
+
+    def _sat(self, v: float) -> float:
+        lim = self.voltage_limit
+        return lim if v > lim else (-lim if v < -lim else v)
+
+    def set_state(self, x_hat, u: float | None = None) -> None:
+        """Set the observer state ``x̂`` and its command ``u`` (default ``sat(−K x̂)``).
+
+        Pass the ``u`` saved with ``x̂`` to restore a run exactly: the running
+        command comes from the fused update and may differ from ``sat(−K x̂)``
+        in the last bit.
+        """
+        self._z[: self._r] = np.asarray(x_hat, dtype=float)
+        self.x_hat = self._z[: self._r]  # a view: always the current state
+        self._u = self._sat(float(self._Kv @ self.x_hat)) if u is None else float(u)
 
     def reset(self) -> None:
-        self.x_hat = np.zeros(self.Phi.shape[0])
+        self.set_state(np.zeros(self._r))
 
     def output(self) -> float:
         """The saturated command ``u_k`` for the current state [V]."""
-        u = float(self._Kv @ self.x_hat)
-        lim = self.voltage_limit
-        return lim if u > lim else (-lim if u < -lim else u)
+        return self._u
 
     def step(self, y: float) -> float:
         """Advance one sample with measurement ``y_k`` [V]; return the applied ``u_k`` [V]."""
-        u = self.output()
-        self.x_hat = self._F @ self.x_hat + self._G * u + self._Lv * y
+        u = self._u
+        z, w, r = self._z, self._w, self._r
+        z[r] = u
+        z[r + 1] = y
+        np.dot(self._W, z, out=w)
+        z[:r] = w[:r]
+        v = float(w[r])
+        lim = self.voltage_limit
+        self._u = lim if v > lim else (-lim if v < -lim else v)
         return u
 
 

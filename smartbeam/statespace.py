@@ -136,45 +136,179 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float):
     return E[:n, :n].copy(), E[:n, n:].copy()
 
 
+def modal_blocks(matrices: StateSpaceMatrices, rtol: float = 1e-10):
+    """The plant in mass-normalised modal coordinates, or None if its damping is not classical.
+
+    With ``K φ = ω² M φ``, ``Φᵀ M Φ = I`` and Rayleigh damping ``C = αM + βK``,
+    the modal coordinates ``η`` (``q = Φ η``) decouple exactly:
+    ``η̈_i + c_i η̇_i + ω_i² η_i = φ_iᵀ f``, ``c_i = φ_iᵀ C φ_i``.
+
+    Returns ``(Phi, omega2, c, b, C_modal)``: mode shapes (columns), ``ω²``,
+    ``c``, modal input matrix ``b = Φᵀ [h, e_tip]`` (n×2) and the output
+    matrix for the modal state ``[η; η̇]`` (3×2n). None when ``ΦᵀCΦ`` has
+    off-diagonal terms above ``rtol`` of its diagonal (non-classical damping).
+    """
+    model = matrices.model
+    w2, Phi = scipy.linalg.eigh(model.K, model.M)
+    cm = Phi.T @ model.C @ Phi
+    c = np.diag(cm).copy()
+    if np.abs(cm - np.diag(c)).max() > rtol * np.abs(c).max():
+        return None
+    n = model.n_dof
+    p, h = sensor_actuator_vectors(model)
+    e_tip = np.zeros(n)
+    e_tip[model.tip_dof] = 1.0
+    b = Phi.T @ np.column_stack([h, e_tip])
+    Cm = np.zeros((3, 2 * n))
+    Cm[0, n:] = p @ Phi
+    Cm[1, :n] = Phi[model.tip_dof]
+    Cm[2, n:] = Phi[model.tip_dof]
+    return Phi, w2, c, b, Cm
+
+
 class DiscretePlant:
     """The plant stepped exactly over held inputs, for any step size.
 
-    ``Φ(h), Γ(h)`` are computed once per distinct step size and cached (the
-    last one used is checked first). ``step`` advances ``x`` in place of the
-    caller's bookkeeping and returns the new output vector ``C x``.
+    ``Φ(h), Γ(h)`` are computed once per distinct step size and cached.
+    ``step`` advances the state and returns the new output vector ``C x``.
+
+    With classical (Rayleigh) damping the state is kept in modal coordinates
+    ``[η; η̇]`` (:func:`modal_blocks`), where ``Φ(h)`` is block-diagonal with
+    one exact 2×2 block per mode (scipy ``expm`` of each mode's augmented
+    4×4 matrix, in one batched call). A step then costs O(n): elementwise
+    products above :attr:`DENSE_MAX` states, one fused mat-vec below it
+    (cheaper for small n). Without classical damping it falls back to the
+    dense ``zoh`` of the physical state. :attr:`x` is always the physical
+    state ``[q; q̇]``; :attr:`state` the internal one (what an FMU saves).
     """
 
-    def __init__(self, matrices: StateSpaceMatrices, x0: np.ndarray | None = None, cache_size: int = 8):
+    #: Largest state count stepped with one fused dense mat-vec; above it, elementwise per mode.
+    DENSE_MAX = 64
+
+    def __init__(self, matrices: StateSpaceMatrices, x0: np.ndarray | None = None, cache_size: int = 8,
+                 coordinates: str = "auto"):
+        if coordinates not in ("auto", "modal", "physical"):
+            raise ValueError(f"coordinates = {coordinates!r} is invalid: allowed are auto, modal, physical")
         self.matrices = matrices
-        self.C = matrices.C
-        self.x = np.zeros(matrices.n_states) if x0 is None else np.array(x0, dtype=float)
-        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        n = matrices.n_states
+        self.n_states = n
+        self._modal = None if coordinates == "physical" else modal_blocks(matrices)
+        if coordinates == "modal" and self._modal is None:
+            raise ValueError("coordinates = 'modal' is invalid for this plant: its damping is not classical")
+        self.coordinates = "modal" if self._modal is not None else "physical"
+        self.C = self._modal[4] if self._modal is not None else matrices.C
+        self._dense = self._modal is None or n <= self.DENSE_MAX
+        self._cache: dict[float, tuple] = {}
         self._cache_size = cache_size
         self._h = None
-        self._Phi = self._Gam = None
-        self._u = np.zeros(2)
+        self._step_data = None
+        self._z = np.zeros(n + 2)  # [state; actuator_voltage; tip_force]
+        self._w = np.zeros(n + 3)  # [state⁺; y⁺]
+        self._t1 = np.zeros(n)
+        self._t2 = np.zeros(n)
+        self.x = np.zeros(n) if x0 is None else x0
+
+    # --- state -------------------------------------------------------------
+
+    @property
+    def state(self) -> np.ndarray:
+        """The internal state (modal ``[η; η̇]`` or physical ``[q; q̇]``; a view)."""
+        return self._z[: self.n_states]
+
+    @state.setter
+    def state(self, value) -> None:
+        self._z[: self.n_states] = np.asarray(value, dtype=float)
+
+    @property
+    def x(self) -> np.ndarray:
+        """The physical state ``[q; q̇]`` (a copy)."""
+        if self._modal is None:
+            return self.state.copy()
+        Phi = self._modal[0]
+        n = Phi.shape[0]
+        s = self.state
+        return np.concatenate([Phi @ s[:n], Phi @ s[n:]])
+
+    @x.setter
+    def x(self, value) -> None:
+        value = np.asarray(value, dtype=float)
+        if value.shape != (self.n_states,):
+            raise ValueError(f"state of shape {value.shape} is invalid: must be ({self.n_states},)")
+        if self._modal is None:
+            self.state = value
+            return
+        Phi = self._modal[0]
+        n = Phi.shape[0]
+        PtM = Phi.T @ self.matrices.model.M  # Φ⁻¹ = Φᵀ M
+        self.state = np.concatenate([PtM @ value[:n], PtM @ value[n:]])
+
+    # --- discretisation ------------------------------------------------------
+
+    def _modal_zoh(self, h: float):
+        """Per-mode exact ZOH: ``E`` (n,2,2) and ``G`` (n,2,2: rows η, η̇; columns the two inputs)."""
+        _, w2, c, b, _ = self._modal
+        n = len(w2)
+        aug = np.zeros((n, 4, 4))
+        aug[:, 0, 1] = 1.0
+        aug[:, 1, 0] = -w2
+        aug[:, 1, 1] = -c
+        aug[:, 1, 2:] = b
+        E = scipy.linalg.expm(aug * h)
+        return E[:, :2, :2], E[:, :2, 2:]
 
     def discretisation(self, h: float):
-        """``(Φ, Γ)`` for step ``h`` [s] (cached)."""
-        if h != self._h:
-            pair = self._cache.get(h)
-            if pair is None:
-                if len(self._cache) >= self._cache_size:
-                    self._cache.pop(next(iter(self._cache)))
-                pair = self._cache[h] = zoh(self.matrices.A, self.matrices.B, h)
-            self._h = h
-            self._Phi, self._Gam = pair
-        return self._Phi, self._Gam
+        """``(Φ, Γ)`` for step ``h`` [s] in the internal coordinates (cached; dense matrices)."""
+        if self._modal is None:
+            return zoh(self.matrices.A, self.matrices.B, h)
+        E, G = self._modal_zoh(h)
+        n = E.shape[0]
+        i = np.arange(n)
+        Phi = np.zeros((2 * n, 2 * n))
+        Phi[i, i], Phi[i, n + i], Phi[n + i, i], Phi[n + i, n + i] = E[:, 0, 0], E[:, 0, 1], E[:, 1, 0], E[:, 1, 1]
+        return Phi, np.vstack([G[:, 0, :], G[:, 1, :]])
+
+    def _prepare(self, h: float):
+        data = self._cache.get(h)
+        if data is None:
+            if len(self._cache) >= self._cache_size:
+                self._cache.pop(next(iter(self._cache)))
+            if self._dense:
+                Phi, Gam = self.discretisation(h)
+                top = np.hstack([Phi, Gam])
+                data = np.vstack([top, self.C @ top])  # [x⁺; y⁺] = [[Φ, Γ], [CΦ, CΓ]] [x; u]
+            else:
+                E, G = self._modal_zoh(h)
+                # Halves η and η̇: s⁺ = D ∘ s + O ∘ swap(s) + Γ u, as two stacked (2, n) products.
+                data = (np.stack([E[:, 0, 0], E[:, 1, 0]]), np.stack([E[:, 0, 1], E[:, 1, 1]]),
+                        np.vstack([G[:, 0, :], G[:, 1, :]]))
+            self._cache[h] = data
+        self._h, self._step_data = h, data
+        return data
+
+    # --- stepping --------------------------------------------------------------
 
     def output(self) -> np.ndarray:
         """``[sensor_voltage, tip_displacement, tip_velocity]`` at the current state."""
-        return self.C @ self.x
+        return self.C @ self.state
 
     def step(self, h: float, actuator_voltage: float, tip_force: float) -> np.ndarray:
-        """Advance by ``h`` with the inputs held; return the new outputs."""
-        Phi, Gam = self.discretisation(h)
-        u = self._u
-        u[0] = actuator_voltage
-        u[1] = tip_force
-        self.x = Phi @ self.x + Gam @ u
-        return self.C @ self.x
+        """Advance by ``h`` with the inputs held; return the new outputs (a view, valid until the next step)."""
+        data = self._step_data if h == self._h else self._prepare(h)
+        n, z, w = self.n_states, self._z, self._w
+        z[n] = actuator_voltage
+        z[n + 1] = tip_force
+        if self._dense:
+            np.dot(data, z, out=w)
+            z[:n] = w[:n]
+            return w[n:]
+        Eq, Ev, Gam = data  # columns of the 2×2 blocks acting on η and on η̇
+        m = n // 2
+        s = z[:n]
+        t1, t2 = self._t1, self._t2
+        np.multiply(Eq, s[:m], out=t1.reshape(2, m))
+        np.multiply(Ev, s[m:], out=t2.reshape(2, m))
+        t1 += t2
+        np.dot(Gam, z[n:], out=t2)
+        np.add(t1, t2, out=s)
+        np.dot(self.C, s, out=w[n:])
+        return w[n:]
