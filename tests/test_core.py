@@ -12,7 +12,9 @@ from smartbeam.compensator import closed_loop_poles, design_compensator, simulat
 from smartbeam.config import ControllerSettings, SmartBeamConfig, reference_config
 from smartbeam.fem import assemble, natural_frequencies, static_deflection
 from smartbeam.reduction import DroppedModeWarning, balanced_truncation, modal_truncation
-from smartbeam.statespace import initial_state, state_space, state_space_matrices, zoh
+from smartbeam.config import Mesh
+from smartbeam.statespace import (DiscretePlant, StateSpaceMatrices, initial_state, modal_blocks, state_space,
+                                  state_space_matrices, zoh)
 from smartbeam.analysis import settling_time
 
 # Roots of cos(βL) cosh(βL) = -1 (clamped–free Euler–Bernoulli beam), e.g.
@@ -115,6 +117,77 @@ def test_zoh_against_python_control():
     d = control.c2d(control.ss(m.A, m.B, m.C, m.D), 1e-3, method="zoh")
     np.testing.assert_allclose(Phi, d.A, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(Gam, d.B, rtol=1e-10, atol=1e-18)
+
+
+def analytic_free_tip_response(m, t):
+    """Free response from the initial state, mode by mode in closed form (all modes underdamped here).
+
+    η_i(t) = e^{−ζωt} (η_i0 cos ω_d t + ζω η_i0 / ω_d sin ω_d t), q = Φ η (mass-normalised Φ).
+    """
+    import scipy.linalg
+
+    model = m.model
+    w2, Phi = scipy.linalg.eigh(model.K, model.M)
+    w = np.sqrt(w2)
+    zeta = np.diag(Phi.T @ model.C @ Phi) / (2 * w)
+    assert zeta.max() < 1
+    eta0 = Phi.T @ model.M @ initial_state(model)[: model.n_dof]
+    wd = w * np.sqrt(1 - zeta**2)
+    decay = np.exp(-np.outer(t, zeta * w))
+    eta = decay * (eta0 * np.cos(np.outer(t, wd)) + zeta * w * eta0 / wd * np.sin(np.outer(t, wd)))
+    return eta @ Phi[model.tip_dof]
+
+
+def test_plant_steps_the_free_response_exactly():
+    """The modal ZOH of DiscretePlant reproduces the closed-form modal solution to round-off."""
+    m = state_space_matrices(reference_config(2))
+    t = np.arange(10001) * 1e-3
+    ref = analytic_free_tip_response(m, t)
+    plant = DiscretePlant(m, initial_state(m.model))
+    assert plant.coordinates == "modal"
+    w = np.array([plant.output()[1]] + [plant.step(1e-3, 0.0, 0.0)[1] for _ in t[1:]])
+    assert np.abs(w - ref).max() <= 1e-12 * np.abs(ref).max()
+    # The dense expm of the physical state (Φ = e^{A h} of the stiff 16-state A) is less accurate
+    # (5.7e-10 of range here): kept as a fallback for non-classical damping, bounded loosely.
+    dense = DiscretePlant(m, initial_state(m.model), coordinates="physical")
+    w_dense = np.array([dense.output()[1]] + [dense.step(1e-3, 0.0, 0.0)[1] for _ in t[1:]])
+    assert np.abs(w_dense - ref).max() <= 1e-8 * np.abs(ref).max()
+
+
+def test_plant_elementwise_and_fused_paths_agree_with_inputs():
+    """Above DENSE_MAX states the modal step is elementwise; below, one fused mat-vec: same numbers."""
+    cfg = replace(reference_config(2), mesh=Mesh(32))  # 128 states > DENSE_MAX
+    m = state_space_matrices(cfg)
+    fast = DiscretePlant(m, initial_state(m.model))
+    assert fast.n_states > DiscretePlant.DENSE_MAX and not fast._dense
+    fused = DiscretePlant(m, initial_state(m.model))
+    fused._dense = True
+    rng = np.random.default_rng(3)
+    for h in (1e-3, 2.5e-4, 1e-3):  # several step sizes, cached
+        for _ in range(300):
+            u, f = rng.normal(0, 50), rng.normal(0, 0.01)
+            a, b = fast.step(h, u, f), fused.step(h, u, f)
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+    np.testing.assert_allclose(fast.x, fused.x, rtol=0, atol=1e-12 * np.abs(fused.x).max())
+    # the physical state round-trips through the modal coordinates
+    x = fast.x
+    fast.x = x
+    np.testing.assert_allclose(fast.x, x, rtol=0, atol=1e-12 * np.abs(x).max())
+
+
+def test_plant_falls_back_to_physical_coordinates_for_nonclassical_damping():
+    m = state_space_matrices(reference_config(2))
+    C = m.model.C.copy()
+    C[0, 0] *= 3.0  # a local damper: no longer C = αM + βK
+    m2 = state_space_matrices(replace(m.model, C=C))
+    assert modal_blocks(m2) is None
+    plant = DiscretePlant(m2, initial_state(m2.model))
+    assert plant.coordinates == "physical"
+    Phi, Gam = zoh(m2.A, m2.B, 1e-3)
+    y = plant.step(1e-3, 10.0, 0.0)
+    np.testing.assert_allclose(y, m2.C @ (Phi @ initial_state(m2.model) + Gam @ [10.0, 0.0]), rtol=1e-12)
+    with pytest.raises(ValueError, match="coordinates = 'modal' is invalid"):
+        DiscretePlant(m2, coordinates="modal")
 
 
 def test_balanced_truncation_keeps_three_lowest_modes_for_force_pair():
