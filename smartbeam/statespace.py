@@ -244,30 +244,37 @@ class DiscretePlant:
 
     # --- discretisation ------------------------------------------------------
 
-    def _modal_zoh(self, h: float):
-        """Per-mode exact ZOH: ``E`` (n,2,2) and ``G`` (n,2,2: rows η, η̇; columns the two inputs)."""
+    def _modal_step_data(self, h: float):
+        """The per-mode exact ZOH for step ``h``, as the elementwise step uses it.
+
+        Returns ``(Eq, Ev, Γ)``: the columns of the 2×2 blocks that act on ``η``
+        and on ``η̇``, each (2, n) with rows for ``η⁺`` and ``η̇⁺``, and ``Γ``
+        (2n, 2) for the two inputs. One batched scipy ``expm`` of each mode's
+        augmented 4×4 matrix.
+        """
         _, w2, c, b, _ = self._modal
-        n = len(w2)
-        aug = np.zeros((n, 4, 4))
+        aug = np.zeros((len(w2), 4, 4))
         aug[:, 0, 1] = 1.0
         aug[:, 1, 0] = -w2
         aug[:, 1, 1] = -c
         aug[:, 1, 2:] = b
         E = scipy.linalg.expm(aug * h)
-        return E[:, :2, :2], E[:, :2, 2:]
+        return (np.stack([E[:, 0, 0], E[:, 1, 0]]), np.stack([E[:, 0, 1], E[:, 1, 1]]),
+                np.vstack([E[:, 0, 2:], E[:, 1, 2:]]))
 
     def discretisation(self, h: float):
-        """``(Φ, Γ)`` for step ``h`` [s] in the internal coordinates (cached; dense matrices)."""
+        """``(Φ, Γ)`` for step ``h`` [s] in the internal coordinates, as dense matrices (not cached)."""
         if self._modal is None:
             return zoh(self.matrices.A, self.matrices.B, h)
-        E, G = self._modal_zoh(h)
-        n = E.shape[0]
+        Eq, Ev, Gam = self._modal_step_data(h)
+        n = Eq.shape[1]
         i = np.arange(n)
         Phi = np.zeros((2 * n, 2 * n))
-        Phi[i, i], Phi[i, n + i], Phi[n + i, i], Phi[n + i, n + i] = E[:, 0, 0], E[:, 0, 1], E[:, 1, 0], E[:, 1, 1]
-        return Phi, np.vstack([G[:, 0, :], G[:, 1, :]])
+        Phi[i, i], Phi[n + i, i], Phi[i, n + i], Phi[n + i, n + i] = Eq[0], Eq[1], Ev[0], Ev[1]
+        return Phi, Gam
 
     def _prepare(self, h: float):
+        """Make ``h`` the current step size: its step data, from the cache or computed and cached."""
         data = self._cache.get(h)
         if data is None:
             if len(self._cache) >= self._cache_size:
@@ -277,10 +284,7 @@ class DiscretePlant:
                 top = np.hstack([Phi, Gam])
                 data = np.vstack([top, self.C @ top])  # [x⁺; y⁺] = [[Φ, Γ], [CΦ, CΓ]] [x; u]
             else:
-                E, G = self._modal_zoh(h)
-                # Halves η and η̇: s⁺ = D ∘ s + O ∘ swap(s) + Γ u, as two stacked (2, n) products.
-                data = (np.stack([E[:, 0, 0], E[:, 1, 0]]), np.stack([E[:, 0, 1], E[:, 1, 1]]),
-                        np.vstack([G[:, 0, :], G[:, 1, :]]))
+                data = self._modal_step_data(h)
             self._cache[h] = data
         self._h, self._step_data = h, data
         return data
