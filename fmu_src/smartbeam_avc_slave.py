@@ -127,13 +127,12 @@ class AvcController(JsonFMUState, Fmi2Slave):
             law = design_compensator(model["A"], model["B"], model["C"], settings)
         self._law, self._law_params = law, dict(p)
         self._fast_h = settings.sample_period
-        self._fast_tol, self._fast_tol_until = TIME_TOL, 1.0  # TIME_TOL · max(1, t), updated as t doubles
         self._enabled = bool(p["enabled"])
 
     def exit_initialization_mode(self):
         self._build()
         self._law.reset()
-        self._last_u = self._law.output() if self._params["enabled"] else 0.0
+        self._last_u = self._law.output() if self._enabled else 0.0
         self.actuator_voltage = self._last_u
         e = self._samples(self._time)
         self._on_grid = abs(e - round(e)) <= TIME_TOL * max(1.0, abs(e))
@@ -149,17 +148,16 @@ class AvcController(JsonFMUState, Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         # Fast path: one sample period from a sample instant (the usual co-simulation step).
-        # (The master's t_k = k h and our t_{k-1} + h may differ in the last bits: compare with tolerance.)
-        d = current_time - self._time
+        # The master's t_k = k h and our t_{k-1} + h may differ in the last bits: compare with
+        # TIME_TOL · max(1, t), which never exceeds step_error's tolerance.
+        t = self._time
+        tol = TIME_TOL * (t if t > 1.0 else 1.0)
         if (step_size == self._fast_h and self._on_grid and self._bad_input is None
-                and -self._fast_tol <= d <= self._fast_tol):
+                and -tol <= current_time - t <= tol):
             law = self._law
             self._last_u = law.step(self.sensor_voltage)
             self.actuator_voltage = law.output() if self._enabled else 0.0
             self._time = current_time + step_size
-            if current_time > self._fast_tol_until:
-                self._fast_tol = TIME_TOL * current_time
-                self._fast_tol_until = 2.0 * current_time
             return True
         msg = step_error(current_time, step_size, self._time) or self._bad_input
         if msg is None and self._law is None:
@@ -183,7 +181,7 @@ class AvcController(JsonFMUState, Fmi2Slave):
         e = self._samples(end)
         at_sample = abs(e - round(e)) <= TIME_TOL * max(1.0, e)
         u = law.output() if at_sample else self._last_u
-        self.actuator_voltage = u if self._params["enabled"] else 0.0
+        self.actuator_voltage = u if self._enabled else 0.0
         self._time = end
         self._on_grid = at_sample
         return True
@@ -208,7 +206,6 @@ class AvcController(JsonFMUState, Fmi2Slave):
         self._time = float(state["time"])
         self._bad_input = state["bad_input"]
         self._on_grid = state["on_grid"]
-        self._fast_tol, self._fast_tol_until = TIME_TOL, 1.0
         if state["law_state"] is None:
             self._law = None
             return

@@ -36,6 +36,7 @@ PARAMETER_DESCRIPTIONS = {
     "actuator_model": "actuator load model: force_pair (reference study) or moment_pair",
 }
 INPUTS = {"actuator_voltage": "voltage applied to the actuator layer", "tip_force": "transverse force at the free end"}
+_INPUT_ATTRS = {"actuator_voltage": "_u_a", "tip_force": "_f_tip"}  # attributes, for the step's hot path
 OUTPUTS = {
     "sensor_voltage": "sensor-layer voltage after signal conditioning",
     "tip_displacement": "transverse displacement of the free end",
@@ -53,15 +54,13 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
         super().__init__(**kwargs)
         self._params = SmartBeamConfig().to_parameters()
         self._params.update(globals().get("BUILD_START_VALUES", {}))  # set by build_fmu.py
-        self._inputs = {name: 0.0 for name in INPUTS}
-        self._u_a = self._f_tip = 0.0  # the inputs, as attributes for the step's hot path
+        self._u_a = self._f_tip = 0.0  # the inputs actuator_voltage and tip_force (see _INPUT_ATTRS)
         self._outputs = [0.0, 0.0, 0.0]  # sensor_voltage, tip_displacement, tip_velocity
         self._bad_input = None
         self._plant = None
         self._plant_params = None
         self._time = 0.0
         self._last_h = None  # step size of the last accepted step (fast path)
-        self._tol, self._tol_until = TIME_TOL, 1.0  # TIME_TOL · max(1, t), updated as t doubles
         for name in self._params:
             kind = Integer if name == "n_elements" else String if name == "actuator_model" else Real
             self.register_variable(kind(
@@ -71,7 +70,7 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
         for name, text in INPUTS.items():
             self.register_variable(Real(
                 name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                description=text, getter=lambda n=name: self._inputs[n],
+                description=text, getter=lambda a=_INPUT_ATTRS[name]: getattr(self, a),
                 setter=lambda v, n=name: self._set_input(n, v)))
         for k, (name, text) in enumerate(OUTPUTS.items()):
             self.register_variable(Real(
@@ -96,7 +95,6 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
             self._bad_input = msg
             self.log(msg, Fmi2Status.error)
             return
-        self._inputs[name] = value
         if name == "actuator_voltage":
             self._u_a = value
         else:
@@ -126,13 +124,13 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
         self._plant_params = dict(self._params)
 
     def do_step(self, current_time, step_size):
-        # Fast path: the usual contiguous step of the size used last, no pending bad input.
-        d = current_time - self._time
-        if step_size == self._last_h and self._bad_input is None and -self._tol <= d <= self._tol:
+        # Fast path: the usual contiguous step of the size used last, no pending bad input. Its time
+        # tolerance TIME_TOL · max(1, t) never exceeds step_error's, so it accepts no step the checks refuse.
+        t = self._time
+        tol = TIME_TOL * (t if t > 1.0 else 1.0)
+        if step_size == self._last_h and self._bad_input is None and -tol <= current_time - t <= tol:
             self._outputs = self._plant.step(step_size, self._u_a, self._f_tip).tolist()
             self._time = current_time + step_size
-            if current_time > self._tol_until:
-                self._tol, self._tol_until = TIME_TOL * current_time, 2.0 * current_time
             return True
         msg = step_error(current_time, step_size, self._time) or self._bad_input
         if msg is None and self._plant is None:
@@ -151,7 +149,7 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
     def _get_fmu_state(self):
         return {
             "params": dict(self._params),
-            "inputs": dict(self._inputs),
+            "inputs": {name: getattr(self, attr) for name, attr in _INPUT_ATTRS.items()},
             "outputs": list(self._outputs),
             "time": self._time,
             "bad_input": self._bad_input,
@@ -162,13 +160,12 @@ class SmartBeam(JsonFMUState, Fmi2Slave):
 
     def _set_fmu_state(self, state):
         self._params = dict(state["params"])
-        self._inputs = dict(state["inputs"])
         self._outputs = list(state["outputs"])
         self._time = float(state["time"])
         self._bad_input = state["bad_input"]
         self._last_h = None
-        self._tol, self._tol_until = TIME_TOL, 1.0
-        self._u_a, self._f_tip = self._inputs["actuator_voltage"], self._inputs["tip_force"]
+        for name, attr in _INPUT_ATTRS.items():
+            setattr(self, attr, state["inputs"][name])
         if state["x"] is None:
             self._plant = None
         else:
