@@ -41,7 +41,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 # Before any FMU is loaded (see smartbeam.cosim).
-from .cosim import CosimError  # noqa: F401  (imports numpy, scipy, control, pythonfmu first)
+from .cosim import CoSimulation, CosimError  # (imports numpy, scipy, control, pythonfmu first)
 
 import numpy as np
 
@@ -163,22 +163,20 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
 
 # --- FMPy simulate_ssp ------------------------------------------------------------
 
-def _fmpy_parameter_set(ssp: Path):
-    """The SSD's parameter bindings as the ParameterSet ``simulate_ssp`` applies (it ignores the SSD's)."""
+def _fmpy_parameter_set(sets: dict, resources: Path):
+    """The SSD's parameter sets ``sets`` as the ParameterSet ``simulate_ssp`` applies (it ignores the SSD's).
+
+    ``resources``: the extracted archive's ``resources/`` (the FMUs' String start values are checked).
+    """
     from fmpy import read_model_description
     from fmpy.ssp.ssd import Parameter, ParameterSet
 
-    from .ssp import COMPONENTS, read_parameter_sets
+    from .ssp import COMPONENTS
 
+    starts = {comp: {v.name: v.start for v in read_model_description(str(resources / fmu)).modelVariables}
+              for comp, fmu in COMPONENTS.items()}
     pset = ParameterSet(name="reference")
-    with tempfile.TemporaryDirectory() as tmp:
-        import zipfile
-
-        with zipfile.ZipFile(ssp) as z:
-            z.extractall(tmp)
-        starts = {comp: {v.name: v.start for v in read_model_description(str(Path(tmp) / "resources" / fmu))
-                         .modelVariables} for comp, fmu in COMPONENTS.items()}
-    for comp, params in read_parameter_sets(ssp).items():
+    for comp, params in sets.items():
         for name, (typ, value) in params.items():
             if typ == "String":
                 if value != starts[comp][name]:
@@ -196,6 +194,19 @@ def _fmpy_parameter_set(ssp: Path):
                 raise ValueError(f"{comp}.{name}: parameter type {typ} is not supported by simulate_ssp")
             pset.parameters.append(Parameter(name=f"{comp}.{name}", type=typ, value=v))
     return pset
+
+
+def _check_zero_start(sets: dict, resources: Path, step_size: float) -> None:
+    """Raise unless the FMUs' initial sensor voltage and command are 0 (where simulate_ssp starts them)."""
+    from .ssp import COMPONENTS
+
+    with CoSimulation(resources / COMPONENTS["beam"], resources / COMPONENTS["controller"]) as cs:
+        r = cs.run(step_size, step_size, {k: v for k, (_, v) in sets["beam"].items()},
+                   {k: v for k, (_, v) in sets["controller"].items()})  # one step: the t_0 values
+    y0, u0 = r["sensor_voltage"][0], r["actuator_voltage"][0]
+    if y0 != 0.0 or u0 != 0.0:
+        raise CosimError(f"simulate_ssp starts its connectors at 0, but the FMUs start at sensor_voltage = "
+                         f"{y0!r} V, actuator_voltage = {u0!r} V: its first step is not the closed loop's")
 
 
 def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e-3,
@@ -216,7 +227,11 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
         If the run's first step was not exact: the FMUs' initial outputs are
         not the zeros ``simulate_ssp`` starts its connectors at.
     """
+    import zipfile
+
     from fmpy.ssp.simulation import simulate_ssp
+
+    from .ssp import read_parameter_sets
 
     ssp = Path(ssp)
     n = _steps(stop_time, step_size)
@@ -230,35 +245,19 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
         # drifts by round-off), looked up one step early.
         f = [float(tip_force(k * step_size)) for k in range(n + 2)]
         inputs["tip_force"] = lambda t: f[min(round(t / step_size) + 1, n + 1)]
-    _check_zero_start(ssp, step_size)
-    raw = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size,
-                       parameter_set=_fmpy_parameter_set(ssp), input=inputs)
+    sets = read_parameter_sets(ssp)
+    with tempfile.TemporaryDirectory(prefix="smartbeam_ssp_") as tmp:
+        with zipfile.ZipFile(ssp) as z:
+            z.extractall(tmp)
+        resources = Path(tmp) / "resources"
+        _check_zero_start(sets, resources, step_size)
+        pset = _fmpy_parameter_set(sets, resources)
+    raw = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size, parameter_set=pset, input=inputs)
     if len(raw) < n:
         raise CosimError(f"simulate_ssp returned {len(raw)} rows, expected {n}")
     raw = raw[:n]  # it may take one step past stop_time (time accumulated as time += h)
     cols = {f: raw[f"{_SOURCE[f]}.{f}"] for f in FIELDS}
     return _result((np.arange(n) + 1) * step_size, cols)
-
-
-def _check_zero_start(ssp: Path, step_size: float) -> None:
-    """Raise unless the initial sensor voltage and command of ``ssp``'s FMUs are 0 (simulate_ssp's start)."""
-    import zipfile
-
-    from .cosim import CoSimulation
-    from .ssp import COMPONENTS, read_parameter_sets
-
-    sets = read_parameter_sets(ssp)
-    with tempfile.TemporaryDirectory() as tmp:
-        with zipfile.ZipFile(ssp) as z:
-            z.extractall(tmp)
-        res = Path(tmp) / "resources"
-        with CoSimulation(res / COMPONENTS["beam"], res / COMPONENTS["controller"]) as cs:
-            r = cs.run(step_size, step_size, {k: v for k, (_, v) in sets["beam"].items()},
-                       {k: v for k, (_, v) in sets["controller"].items()})  # one step: t_0 values
-    y0, u0 = r["sensor_voltage"][0], r["actuator_voltage"][0]
-    if y0 != 0.0 or u0 != 0.0:
-        raise CosimError(f"simulate_ssp starts its connectors at 0, but the FMUs start at sensor_voltage = "
-                         f"{y0!r} V, actuator_voltage = {u0!r} V: its first step is not the closed loop's")
 
 
 # --- container FMU --------------------------------------------------------------
