@@ -59,22 +59,6 @@ def _float64_view(variable):
     return ModelVariable(name=variable.name, valueReference=variable.valueReference, type="Float64")
 
 
-def _drop_member(fmu: Path, member: str) -> None:
-    """Rewrite the zip ``fmu`` without ``member``.
-
-    FMPy 0.3.32's ``create_container_fmu`` writes its archive inside the folder
-    it is archiving, so the FMU contains a stray partial ``Container.zip``.
-    """
-    import zipfile
-
-    tmp = fmu.with_suffix(".tmp")
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            if item.filename != member:
-                zout.writestr(item, zin.read(item.filename))
-    tmp.replace(fmu)
-
-
 def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: str | Path,
                         step_size: float, stop_time: float = 10.0) -> Path:
     """Build ``SmartBeamAVC.fmu`` (the closed loop in one FMU) and validate it with FMPy.
@@ -100,7 +84,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     from fmpy.model_description import (BaseUnit, CoSimulation, DefaultExperiment, ModelDescription,
                                         ModelVariable, Unit, Unknown)
 
-    from .fmubuild import UNITS, validate
+    from .fmubuild import UNITS, rewrite_zip, validate
 
     out = Path(out)
     paths = {"beam": Path(beam_fmu), "controller": Path(controller_fmu)}
@@ -151,6 +135,8 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
         problems = validate(staged)
         if problems:
             raise RuntimeError(f"{out.name} failed validation:\n" + "\n".join(map(str, problems)))
-        _drop_member(staged, "Container.zip")
+        # FMPy 0.3.32's create_container_fmu writes its archive inside the folder it is archiving,
+        # so the FMU holds a stray partial Container.zip: leave it out.
+        rewrite_zip(staged, lambda name, data: None if name == "Container.zip" else data)
         staged.replace(out)
     return out

@@ -86,15 +86,23 @@ def complete_model_description(xml: bytes, model: str) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def _rewrite_model_description(fmu: Path, model: str) -> None:
-    tmp = fmu.with_suffix(".tmp")
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+def rewrite_zip(path: Path, edit) -> None:
+    """Rewrite the zip archive ``path`` member by member (deflated).
+
+    ``edit(name, data)`` returns the member's new bytes, or None to leave the member out.
+    """
+    tmp = path.with_suffix(".tmp")
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = complete_model_description(data, model)
-            zout.writestr(item.filename, data)
-    tmp.replace(fmu)
+            data = edit(item.filename, zin.read(item.filename))
+            if data is not None:
+                zout.writestr(item.filename, data)
+    tmp.replace(path)
+
+
+def _rewrite_model_description(fmu: Path, model: str) -> None:
+    rewrite_zip(fmu, lambda name, data: complete_model_description(data, model)
+                if name == "modelDescription.xml" else data)
 
 
 def validate(fmu: Path) -> list[str]:

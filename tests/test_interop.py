@@ -17,7 +17,7 @@ import pytest
 from smartbeam.container import build_container_fmu
 from smartbeam.cosim import CoSimulation
 from smartbeam.engines import FIELDS, run_container, run_fmpy_ssp, run_libcosim
-from smartbeam.fmubuild import validate
+from smartbeam.fmubuild import rewrite_zip, validate
 from smartbeam.ssp import NS, OSP_VARIANT, read_base_step, read_parameter_sets, validate_ssp
 
 pytestmark = pytest.mark.integration
@@ -78,15 +78,16 @@ def test_ssp_is_valid_and_complete(fmus):
     (lambda s: s.replace('ssd:System name="SmartBeamAVC"', 'ssd:System'), "name"),  # schema: name required
 ])
 def test_ssp_validation_finds_problems(fmus, tmp_path, mutation, expected):
-    bad = tmp_path / "bad.ssp"
-    with zipfile.ZipFile(fmus["ssp"]) as zin, zipfile.ZipFile(bad, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "SystemStructure.ssd":
-                changed = mutation(data.decode())
-                assert changed != data.decode()
-                data = changed.encode()
-            zout.writestr(item, data)
+    bad = shutil.copy(fmus["ssp"], tmp_path / "bad.ssp")
+
+    def edit(name, data):
+        if name != "SystemStructure.ssd":
+            return data
+        changed = mutation(data.decode())
+        assert changed != data.decode()
+        return changed.encode()
+
+    rewrite_zip(bad, edit)
     problems = validate_ssp(bad)
     assert any(expected in p for p in problems), problems
 
