@@ -10,6 +10,18 @@ def fmu_paths(fmu_dir=None):
     return ensure_fmus(Path(fmu_dir or "build/fmus"), 2, ControllerSettings(), verbose=False)
 
 
+def tip_axes():
+    """A figure and axes for tip-displacement traces [mm] over time [s] (Agg backend: no window)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.set(xlabel="time [s]", ylabel="tip displacement [mm]")
+    return fig, ax
+
+
 def save(fig, name, out_dir=None):
     out = Path(out_dir or "results")
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402  (numpy, scipy, control before the FMUs: smartb
 
 from smartbeam.analysis import settling_time  # noqa: E402
 from smartbeam.cosim import CoSimulation  # noqa: E402
-from _common import fmu_paths, save  # noqa: E402
+from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 
 def run(show_plot=False, fmu_dir=None, out_dir=None):
@@ -23,15 +23,9 @@ def run(show_plot=False, fmu_dir=None, out_dir=None):
     print(f"closed loop: 2 % settling time {t_cl:.3f} s, peak actuator voltage "
           f"{np.abs(closed['actuator_voltage']).max():.1f} V")
     if show_plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(8, 4))
+        fig, ax = tip_axes()
         ax.plot(opened["time"], 1e3 * opened["tip_displacement"], color="0.6", lw=0.6, label="controller disabled")
         ax.plot(closed["time"], 1e3 * closed["tip_displacement"], label="closed loop")
-        ax.set(xlabel="time [s]", ylabel="tip displacement [mm]")
         ax.legend()
         print("figure:", save(fig, "example_closed_loop.png", out_dir))
     return closed

@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import numpy as np  # noqa: E402
 
 from smartbeam.cosim import CoSimulation  # noqa: E402
-from _common import fmu_paths, save  # noqa: E402
+from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 PULSE = (0.5, 0.55, 0.05)  # start [s], end [s], force [N]
 
@@ -29,16 +29,10 @@ def run(show_plot=False, fmu_dir=None, out_dir=None):
     print(f"tip amplitude after 3 s: open loop {np.abs(opened['tip_displacement'][late]).max() * 1e3:.3f} mm, "
           f"closed loop {np.abs(closed['tip_displacement'][late]).max() * 1e3:.3f} mm")
     if show_plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(8, 4))
+        fig, ax = tip_axes()
         ax.plot(opened["time"], 1e3 * opened["tip_displacement"], color="0.6", lw=0.6, label="uncontrolled")
         ax.plot(closed["time"], 1e3 * closed["tip_displacement"], label="controlled")
         ax.axvspan(PULSE[0], PULSE[1], color="C1", alpha=0.3, label=f"{PULSE[2]} N tip-force pulse")
-        ax.set(xlabel="time [s]", ylabel="tip displacement [mm]")
         ax.legend()
         print("figure:", save(fig, "example_disturbance.png", out_dir))
     return opened, closed

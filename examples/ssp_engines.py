@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 
 from smartbeam.cosim import CoSimulation  # noqa: E402  (imports numpy, scipy, control before the FMUs)
 from smartbeam.engines import run_container, run_fmpy_ssp, run_libcosim  # noqa: E402
-from _common import fmu_paths, save  # noqa: E402
+from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 
 def run(show_plot=False, fmu_dir=None, out_dir=None, stop_time=10.0, step=1e-3):
@@ -38,17 +38,11 @@ def run(show_plot=False, fmu_dir=None, out_dir=None, stop_time=10.0, step=1e-3):
         dev = np.abs(r["tip_displacement"] - ours["tip_displacement"][idx]).max()
         print(f"{name:>20}: {len(r)} rows, max |w_tip - ours| = {dev:.2e} m")
     if show_plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(8, 4))
+        fig, ax = tip_axes()
         ax.plot(ours["time"], 1e3 * ours["tip_displacement"], lw=2.5, color="0.8", label="our FMPy master")
         for (name, r), ls in zip(runs.items(), ["-", "--", ":"]):
             ax.plot(r["time"], 1e3 * r["tip_displacement"], ls, lw=0.8, label=name)
-        ax.set(xlabel="time [s]", ylabel="tip displacement [mm]", xlim=(0, min(stop_time, 3.0)),
-               title="Closed loop, reference case: one system, four engines")
+        ax.set(xlim=(0, min(stop_time, 3.0)), title="Closed loop, reference case: one system, four engines")
         ax.legend()
         print("figure:", save(fig, "example_ssp_engines.png", out_dir))
     return runs

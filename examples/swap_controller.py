@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 
 from smartbeam.analysis import integrated_squared  # noqa: E402
 from smartbeam.cosim import CoSimulation  # noqa: E402
-from _common import fmu_paths, save  # noqa: E402
+from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 
 def run(show_plot=False, fmu_dir=None, out_dir=None, gain=1e7):
@@ -29,15 +29,9 @@ def run(show_plot=False, fmu_dir=None, out_dir=None, gain=1e7):
         print(f"{name:>8}: integral of w_tip^2 over 10 s = {integrated_squared(r['time'], r['tip_displacement']):.3e} m^2 s,"
               f" peak |u| = {np.abs(r['actuator_voltage']).max():.1f} V")
     if show_plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(8, 4))
+        fig, ax = tip_axes()
         for name, r in results.items():
             ax.plot(r["time"], 1e3 * r["tip_displacement"], lw=0.7, label=name)
-        ax.set(xlabel="time [s]", ylabel="tip displacement [mm]")
         ax.legend()
         print("figure:", save(fig, "example_swap_controller.png", out_dir))
     return results
