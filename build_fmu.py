@@ -5,7 +5,7 @@
 """
 import sys
 
-from smartbeam.cli import main
+from smartbeam.tools.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["build", *sys.argv[1:]]))

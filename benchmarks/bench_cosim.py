@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smartbeam.cosim import CoSimulation, FMUInstance  # imports numpy/scipy/control before the FMUs
+from smartbeam.tools.cosim import CoSimulation, FMUInstance  # imports numpy/scipy/control before the FMUs
 
 HERE = Path(__file__).resolve().parent
 
@@ -54,10 +54,10 @@ def main(argv=None):
     n_steps = int(round(stop / 1e-3))
     print(f"machine: {platform.processor() or platform.machine()}, {platform.system()} {platform.release()}, "
           f"Python {platform.python_version()}; repeat {rep}; median (min–max)\n")
-    from smartbeam.compensator import design_compensator, simulate
-    from smartbeam.config import ControllerSettings, reference_config
-    from smartbeam.fmubuild import build_fmus
-    from smartbeam.reduction import balanced_truncation
+    from smartbeam.design.compensator import design_compensator, simulate
+    from smartbeam.runtime.config import ControllerSettings, reference_config
+    from smartbeam.tools.fmubuild import build_fmus
+    from smartbeam.design.reduction import balanced_truncation
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -9,8 +9,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import numpy as np  # noqa: E402  (numpy, scipy, control before the FMUs: smartbeam.cosim imports them)
 
-from smartbeam.analysis import settling_time  # noqa: E402
-from smartbeam.cosim import CoSimulation  # noqa: E402
+from smartbeam.design.analysis import settling_time  # noqa: E402
+from smartbeam.tools.cosim import CoSimulation  # noqa: E402
 from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 

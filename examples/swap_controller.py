@@ -13,8 +13,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import numpy as np  # noqa: E402
 
-from smartbeam.analysis import integrated_squared  # noqa: E402
-from smartbeam.cosim import CoSimulation  # noqa: E402
+from smartbeam.design.analysis import integrated_squared  # noqa: E402
+from smartbeam.tools.cosim import CoSimulation  # noqa: E402
 from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 

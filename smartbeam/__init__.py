@@ -2,12 +2,20 @@
 and its active vibration controller, as a library and as two FMI 2.0
 Co-Simulation FMUs.
 
-The package import is light (numpy and scipy are loaded by the submodules that
-need them; python-control only where reduction and design need it).
-"""
-from .config import ControllerSettings, SmartBeamConfig, reference_config, PRESETS
+Layout:
 
-__version__ = "0.1.0"
+* :mod:`smartbeam.runtime` -- the FMU runtime core (numpy only): configuration,
+  FEM, modal model, exact stepping, the controller's run-time step, the FMU
+  slaves and their one interface description. This, and only this, is what
+  an FMU bundles.
+* :mod:`smartbeam.design` -- host-side modelling and design (scipy,
+  python-control): reduction, pole placement, the monolithic reference run.
+* :mod:`smartbeam.tools` -- building, co-simulating and checking the FMUs:
+  build, SSP, container, FMPy master, other engines, report, regression, CLI.
+"""
+from .runtime.config import PRESETS, ControllerSettings, SmartBeamConfig, reference_config
+
+__version__ = "0.2.0"
 
 __all__ = [
     "SmartBeamConfig",

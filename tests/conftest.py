@@ -1,37 +1,30 @@
-"""Shared fixtures.
-
-numpy, scipy and python-control are imported before any FMU is loaded: a
-Python host whose pythonfmu FMUs are the first to import them can abort at
-interpreter exit (see README, "Using the FMUs in another simulator").
-"""
-import json
+"""Shared fixtures."""
 import sys
 from pathlib import Path
 
-import control  # noqa: F401
-import numpy  # noqa: F401
-import scipy.linalg  # noqa: F401
-import scipy.signal  # noqa: F401
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "fmu_src"))  # the slave modules, for the unit tier
+sys.path.insert(0, str(ROOT / "fmu_src"))  # the slave templates, for the unit tier
 
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
     """Both FMUs of the reference case, built once into a temporary folder."""
-    from smartbeam.fmubuild import build_fmus
+    from smartbeam.tools.fmubuild import build_fmus
 
     return build_fmus(tmp_path_factory.mktemp("fmus"), verbose=False)
 
 
 @pytest.fixture(scope="session")
-def controller_resources(tmp_path_factory):
-    """A resources folder as the controller FMU carries it (for the unit tier)."""
-    from smartbeam.config import ControllerSettings, SmartBeamConfig
-    from smartbeam.fmubuild import _controller_resource
+def resources(tmp_path_factory):
+    """Resources folders as the two FMUs carry them, for the slave classes run directly (unit tier)."""
+    from smartbeam.tools.fmubuild import build_records, write_build_record
 
-    d = tmp_path_factory.mktemp("resources")
-    (d / "reduced_plant.json").write_text(json.dumps(_controller_resource(SmartBeamConfig(), ControllerSettings())))
-    return d
+    records = build_records()
+    out = {}
+    for model, record in records.items():
+        d = tmp_path_factory.mktemp(model)
+        write_build_record(d, record)
+        out[model] = d
+    return out

@@ -8,14 +8,15 @@ import control
 import numpy as np
 import pytest
 
-from smartbeam.compensator import closed_loop_poles, design_compensator, simulate
-from smartbeam.config import ControllerSettings, SmartBeamConfig, reference_config
-from smartbeam.fem import assemble, natural_frequencies, static_deflection
-from smartbeam.reduction import DroppedModeWarning, balanced_truncation, modal_truncation
-from smartbeam.config import Mesh
-from smartbeam.statespace import (DiscretePlant, StateSpaceMatrices, initial_state, modal_blocks, state_space,
-                                  state_space_matrices, zoh)
-from smartbeam.analysis import settling_time
+from smartbeam.design.compensator import closed_loop_poles, design_compensator, simulate
+from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, reference_config
+from smartbeam.runtime.fem import assemble, natural_frequencies, static_deflection
+from smartbeam.design.reduction import DroppedModeWarning, balanced_truncation, modal_truncation
+from smartbeam.runtime.config import Mesh
+from smartbeam.design.statespace import StateSpaceMatrices, state_space, state_space_matrices, zoh
+from smartbeam.runtime.model import initial_state, modal_model
+from smartbeam.runtime.plant import DiscretePlant
+from smartbeam.design.analysis import settling_time
 
 # Roots of cos(βL) cosh(βL) = -1 (clamped–free Euler–Bernoulli beam), e.g.
 # Blevins, "Formulas for Natural Frequency and Mode Shape", Table 8-1.
@@ -124,12 +125,11 @@ def analytic_free_tip_response(m, t):
 
     η_i(t) = e^{−ζωt} (η_i0 cos ω_d t + ζω η_i0 / ω_d sin ω_d t), q = Φ η (mass-normalised Φ).
     """
-    import scipy.linalg
-
     model = m.model
-    w2, Phi = scipy.linalg.eigh(model.K, model.M)
+    mm = modal_model(model)  # the plant's own modes: this checks the stepping, not the eigensolver
+    w2, Phi = mm.w2, mm.Phi
     w = np.sqrt(w2)
-    zeta = np.diag(Phi.T @ model.C @ Phi) / (2 * w)
+    zeta = mm.c / (2 * w)
     assert zeta.max() < 1
     eta0 = Phi.T @ model.M @ initial_state(model)[: model.n_dof]
     wd = w * np.sqrt(1 - zeta**2)
@@ -143,21 +143,24 @@ def test_plant_steps_the_free_response_exactly():
     m = state_space_matrices(reference_config(2))
     t = np.arange(10001) * 1e-3
     ref = analytic_free_tip_response(m, t)
-    plant = DiscretePlant(m, initial_state(m.model))
-    assert plant.coordinates == "modal"
+    plant = DiscretePlant(modal_model(m.model), initial_state(m.model))
     w = np.array([plant.output()[1]] + [plant.step(1e-3, 0.0, 0.0)[1] for _ in t[1:]])
     assert np.abs(w - ref).max() <= 1e-12 * np.abs(ref).max()
     # The dense expm of the physical state (Φ = e^{A h} of the stiff 16-state A) is less accurate
-    # (5.7e-10 of range here): kept as a fallback for non-classical damping, bounded loosely.
-    dense = DiscretePlant(m, initial_state(m.model), coordinates="physical")
-    w_dense = np.array([dense.output()[1]] + [dense.step(1e-3, 0.0, 0.0)[1] for _ in t[1:]])
-    assert np.abs(w_dense - ref).max() <= 1e-8 * np.abs(ref).max()
+    # (5.7e-10 of range here), bounded loosely: the reason the plant is stepped per mode.
+    Phi, _ = zoh(m.A, m.B, 1e-3)
+    x = initial_state(m.model)
+    w_dense = [x[m.model.tip_dof]]
+    for _ in t[1:]:
+        x = Phi @ x
+        w_dense.append(x[m.model.tip_dof])
+    assert np.abs(np.array(w_dense) - ref).max() <= 1e-8 * np.abs(ref).max()
 
 
 def test_plant_elementwise_and_fused_paths_agree_with_inputs():
     """Above DENSE_MAX states the modal step is elementwise; below, one fused mat-vec: same numbers."""
     cfg = replace(reference_config(2), mesh=Mesh(32))  # 128 states > DENSE_MAX
-    m = state_space_matrices(cfg)
+    m = modal_model(cfg)
     fast = DiscretePlant(m, initial_state(m.model))
     assert fast.n_states > DiscretePlant.DENSE_MAX and not fast._dense
     fused = DiscretePlant(m, initial_state(m.model))
@@ -173,21 +176,6 @@ def test_plant_elementwise_and_fused_paths_agree_with_inputs():
     x = fast.x
     fast.x = x
     np.testing.assert_allclose(fast.x, x, rtol=0, atol=1e-12 * np.abs(x).max())
-
-
-def test_plant_falls_back_to_physical_coordinates_for_nonclassical_damping():
-    m = state_space_matrices(reference_config(2))
-    C = m.model.C.copy()
-    C[0, 0] *= 3.0  # a local damper: no longer C = αM + βK
-    m2 = state_space_matrices(replace(m.model, C=C))
-    assert modal_blocks(m2) is None
-    plant = DiscretePlant(m2, initial_state(m2.model))
-    assert plant.coordinates == "physical"
-    Phi, Gam = zoh(m2.A, m2.B, 1e-3)
-    y = plant.step(1e-3, 10.0, 0.0)
-    np.testing.assert_allclose(y, m2.C @ (Phi @ initial_state(m2.model) + Gam @ [10.0, 0.0]), rtol=1e-12)
-    with pytest.raises(ValueError, match="coordinates = 'modal' is invalid"):
-        DiscretePlant(m2, coordinates="modal")
 
 
 def test_balanced_truncation_keeps_three_lowest_modes_for_force_pair():
@@ -263,7 +251,24 @@ def _bad_configs():
         ("PiezoPatch.length", lambda: replace(ok.patch, length=0.0)),
         ("Mesh.n_elements", lambda: replace(ok.mesh, n_elements=0)),
         ("leaves the beam", lambda: replace(ok, patch=replace(ok.patch, start=0.25))),
-        ("PiezoPatch.start = 0.08 m does not fall on an element node", lambda: replace(ok, patch=replace(ok.patch, start=0.08))),
+        ("PiezoPatch.start = 0.08 m does not fall on an element node",
+         lambda: replace(ok, patch=replace(ok.patch, start=0.08))),
+        # bounds from physics and cost (config.BOUNDS): values that would overflow or never finish
+        ("BeamProperties.youngs_modulus = 1e+308 is invalid: must lie in [1000, 1e+13]",
+         lambda: replace(ok.beam, youngs_modulus=1e308)),
+        ("Damping.beta = 1e+300 is invalid: must lie in [0, 1]", lambda: replace(ok.damping, beta=1e300)),
+        ("Mesh.n_elements = 2147483647 is invalid: must be an integer in [1, 1000]",
+         lambda: replace(ok.mesh, n_elements=2**31 - 1)),
+        # within the node tolerance (1e-9 of the beam length) of its start: it would snap to no element
+        ("piezo_length = 5e-07 m is invalid: the patch must cover at least one element",
+         lambda: SmartBeamConfig.from_parameters({"beam_length": 1000.0, "piezo_start": 250.0,
+                                                  "piezo_length": 5e-7})),
+        ("ControllerSettings.sample_period = 1e-300 is invalid: must lie in [1e-06, 10]",
+         lambda: ControllerSettings(sample_period=1e-300)),
+        # the flat (FMU) names where the user gave flat names
+        ("piezo_start = 0.08 m does not fall on an element node",
+         lambda: SmartBeamConfig.from_parameters({"piezo_start": 0.08})),
+        ("beam_thickness = -0.001 is invalid", lambda: SmartBeamConfig.from_parameters({"beam_thickness": -1e-3})),
         ("PiezoPatch.start+length = 0.145", lambda: replace(ok, patch=replace(ok.patch, length=0.07))),
         ("SmartBeamConfig.actuator_model", lambda: replace(ok, actuator_model="bimorph")),
         ("ControllerSettings.target_damping_ratio", lambda: ControllerSettings(target_damping_ratio=1.5)),

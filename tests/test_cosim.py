@@ -9,12 +9,13 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from smartbeam.analysis import settling_time
-from smartbeam.compensator import design_compensator, simulate
-from smartbeam.config import ControllerSettings, reference_config
-from smartbeam.cosim import CoSimulation
-from smartbeam.reduction import balanced_truncation
-from smartbeam.statespace import initial_state, state_space
+from smartbeam.design.analysis import settling_time
+from smartbeam.design.compensator import design_compensator, simulate
+from smartbeam.runtime.config import ControllerSettings, reference_config
+from smartbeam.tools.cosim import CoSimulation
+from smartbeam.design.reduction import balanced_truncation
+from smartbeam.design.statespace import state_space
+from smartbeam.runtime.model import initial_state
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,7 +59,7 @@ def test_reused_instances_give_identical_runs(fmus):
 
 @pytest.fixture(scope="module")
 def report(fmus, tmp_path_factory):
-    from smartbeam.report import run_report
+    from smartbeam.tools.report import run_report
 
     d = tmp_path_factory.mktemp("report")
     fmu_dir = d / "fmus"
@@ -95,7 +96,7 @@ def test_report_writes_every_figure_and_csv(report):
 
 
 def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "smartbeam.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "smartbeam.tools.cli", *args], capture_output=True, text=True,
                           timeout=300, cwd=cwd)
 
 

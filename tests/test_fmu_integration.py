@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from smartbeam.analysis import dominant_frequency
-from smartbeam.config import reference_config
-from smartbeam.cosim import FMUInstance
-from smartbeam.fem import natural_frequencies
-from smartbeam.fmubuild import validate
-from smartbeam.statespace import DiscretePlant, initial_state, state_space_matrices
+from smartbeam.design.analysis import dominant_frequency
+from smartbeam.runtime.config import reference_config
+from smartbeam.tools.cosim import FMUInstance
+from smartbeam.runtime.fem import natural_frequencies
+from smartbeam.tools.fmubuild import validate
+from smartbeam.runtime.model import initial_state, modal_model
+from smartbeam.runtime.plant import DiscretePlant
 
 pytestmark = pytest.mark.integration
 OUT = ["sensor_voltage", "tip_displacement", "tip_velocity"]
@@ -38,7 +39,7 @@ def test_fmpy_validate_reports_no_problem(fmus, model):
 def test_beam_fmu_reproduces_exact_discrete_response(fmus):
     inst = started(fmus["SmartBeam"])
     try:
-        m = state_space_matrices(reference_config(2))
+        m = modal_model(reference_config(2))
         ref = DiscretePlant(m, initial_state(m.model))
         rng = np.random.default_rng(5)
         steps = [1e-3] * 20 + [2e-4] * 10 + list(rng.uniform(1e-4, 5e-3, 30)) + [5e-2] * 4
@@ -135,7 +136,7 @@ def test_two_beam_instances_keep_their_own_parameters(fmus):
             b.fmu.doStep(k * 1e-3, 1e-3)
         wa, wb = a.get_real(["tip_displacement"])[0], b.get_real(["tip_displacement"])[0]
         for inst, cfg in ((a, reference_config(2)), (b, reference_config(2, beam_thickness=1e-3, initial_tip_displacement=0.02))):
-            m = state_space_matrices(cfg)
+            m = modal_model(cfg)
             ref = DiscretePlant(m, initial_state(m.model))
             for k in range(100):
                 y = ref.step(1e-3, 0.0, 0.0)
@@ -159,13 +160,22 @@ def test_reset_returns_to_start_values(fmus):
         a.free()
 
 
-def test_bad_parameter_gives_error_status_logged_and_keeps_values(fmus):
+def test_bad_parameter_is_logged_kept_and_discards_the_first_step(fmus):
+    # pythonfmu can return only fmi2OK or fmi2Fatal from setters and initialisation (and its fatal
+    # path corrupts the host): a refusal returns OK, logs the reason, keeps the value, and the
+    # first doStep returns fmi2Discard saying why.
     inst = FMUInstance(fmus["SmartBeam"], "bad")
     try:
-        with pytest.raises(FMICallException):
-            inst.fmu.setReal([inst.vr("beam_length")], [-1.0])
+        inst.fmu.setReal([inst.vr("beam_length")], [-1.0])
         assert "beam_length = -1.0 is invalid" in inst.last_messages()
         assert inst.get_real(["beam_length"]) == [0.3]
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.fmu.enterInitializationMode()
+        inst.fmu.exitInitializationMode()
+        with pytest.raises(FMICallException) as exc:
+            inst.fmu.doStep(0.0, 1e-3)
+        assert exc.value.status == 2  # fmi2Discard
+        assert "a refused value or call is pending (parameter beam_length = -1.0" in inst.last_messages(1)
     finally:
         inst.free()
     inst = FMUInstance(fmus["SmartBeam"], "bad2")
@@ -174,9 +184,10 @@ def test_bad_parameter_gives_error_status_logged_and_keeps_values(fmus):
         inst.fmu.setReal([inst.vr("piezo_start")], [0.08])
         inst.fmu.setupExperiment(startTime=0.0)
         inst.fmu.enterInitializationMode()
+        inst.fmu.exitInitializationMode()
+        assert "piezo_start = 0.08 m does not fall on an element node" in inst.last_messages()
         with pytest.raises(FMICallException):
-            inst.fmu.exitInitializationMode()
-        assert "PiezoPatch.start = 0.08 m does not fall on an element node" in inst.last_messages()
+            inst.fmu.doStep(0.0, 1e-3)
         assert inst.get_real(["tip_displacement"]) == [0.0]
     finally:
         inst.free()

@@ -5,36 +5,55 @@ import numpy as np
 import pytest
 from pythonfmu.enums import Fmi2Status
 
-from smartbeam.compensator import design_compensator
-from smartbeam.config import ControllerSettings, reference_config
-from smartbeam.reduction import balanced_truncation
-from smartbeam.statespace import DiscretePlant, initial_state, state_space_matrices
+from smartbeam.design.compensator import design_compensator
+from smartbeam.design.reduction import balanced_truncation
+from smartbeam.runtime.config import ControllerSettings, reference_config
+from smartbeam.runtime.model import initial_state, modal_model
+from smartbeam.runtime.plant import DiscretePlant
 from smartbeam_avc_slave import AvcController
 from smartbeam_beam_slave import SmartBeam
+
+OUT = ("sensor_voltage", "tip_displacement", "tip_velocity")
 
 
 def vr(slave, name):
     return next(v.value_reference for v in slave.vars.values() if v.name == name)
 
 
-def beam(**params):
-    s = SmartBeam(instance_name="beam", resources=".")
+def set_values(s, **params):
     for name, value in params.items():
-        var = s.vars[vr(s, name)]
-        var.setter(value)
+        t = type(s.vars[vr(s, name)]).__name__
+        getattr(s, f"set_{t.lower()}")([vr(s, name)], [value])
+
+
+def start(s, **params):
+    set_values(s, **params)
     s.setup_experiment(0.0)
     s.enter_initialization_mode()
     s.exit_initialization_mode()
     return s
 
 
+def beam(resources, **params):
+    return start(SmartBeam(instance_name="beam", resources=str(resources["SmartBeam"])), **params)
+
+
+def controller(resources, **params):
+    return start(AvcController(instance_name="ctrl", resources=str(resources["AvcController"])), **params)
+
+
 def outputs(s):
-    return s.get_real([vr(s, n) for n in ("sensor_voltage", "tip_displacement", "tip_velocity")])
+    return s.get_real([vr(s, n) for n in OUT])
 
 
-def test_beam_slave_steps_exactly_with_variable_step_sizes():
-    s = beam()
-    m = state_space_matrices(reference_config(2))
+def last_error(s):
+    errors = [m for m in s.log_queue if m.status == Fmi2Status.error]
+    return errors[-1].msg if errors else ""
+
+
+def test_beam_slave_steps_exactly_with_variable_step_sizes(resources):
+    s = beam(resources)
+    m = modal_model(reference_config(2))
     ref = DiscretePlant(m, initial_state(m.model))
     rng = np.random.default_rng(1)
     t = 0.0
@@ -44,56 +63,69 @@ def test_beam_slave_steps_exactly_with_variable_step_sizes():
         assert s.do_step(t, h)
         t += h
         y = ref.step(h, u, f)
-        np.testing.assert_allclose(outputs(s), y, rtol=1e-12, atol=0)
+        assert outputs(s) == y  # same arithmetic: bit-identical
 
 
-def test_beam_slave_bad_parameter_is_refused_and_named():
-    s = SmartBeam(instance_name="beam", resources=".")
-    with pytest.raises(ValueError, match=r"beam_length = -0.3 is invalid: must be a finite number > 0"):
-        s.set_real([vr(s, "beam_length")], [-0.3])
+def test_beam_slave_bad_parameter_is_refused_named_and_kept(resources):
+    s = SmartBeam(instance_name="beam", resources=str(resources["SmartBeam"]))
+    s.set_real([vr(s, "beam_length")], [-0.3])  # no exception: pythonfmu would make it fmi2Fatal
+    assert "beam_length = -0.3 is invalid: must be > 0" in last_error(s)
     assert s.get_real([vr(s, "beam_length")]) == [0.3]  # the previous value is kept
-    with pytest.raises(ValueError, match="n_elements = 0 is invalid"):
-        s.set_integer([vr(s, "n_elements")], [0])
-    with pytest.raises(ValueError, match="actuator_model = 'bimorph' is invalid"):
-        s.set_string([vr(s, "actuator_model")], ["bimorph"])
+    s.set_integer([vr(s, "n_elements")], [0])
+    assert "n_elements = 0 is invalid" in last_error(s)
+    s.set_integer([vr(s, "actuator_model")], [3])
+    assert "actuator_model = 3 is invalid: must be one of 1 = force_pair, 2 = moment_pair" in last_error(s)
+    start(s)
+    assert not s.do_step(0.0, 1e-3)  # refusals are pending: fmi2Discard
+    assert "a refused value or call is pending" in last_error(s)
+    set_values(s, beam_length=0.3)  # too late for a fixed parameter: refused again
+    assert "fixed parameter" in last_error(s)
 
 
-def test_beam_slave_misaligned_patch_fails_initialization_with_exact_message():
-    s = SmartBeam(instance_name="beam", resources=".")
-    s.set_real([vr(s, "piezo_start")], [0.08])
-    s.setup_experiment(0.0)
-    with pytest.raises(ValueError, match=r"PiezoPatch.start = 0.08 m does not fall on an element node"):
-        s.exit_initialization_mode()
+def test_beam_slave_good_value_clears_only_its_own_refusal(resources):
+    s = SmartBeam(instance_name="beam", resources=str(resources["SmartBeam"]))
+    set_values(s, beam_length=-1.0, beam_width=-1.0)
+    set_values(s, beam_length=0.3)
+    start(s)
+    assert not s.do_step(0.0, 1e-3)
+    assert "beam_width = -1.0" in last_error(s) and "beam_length" not in last_error(s)
 
 
-def test_beam_slave_bad_input_and_bad_steps_are_discarded_and_state_kept():
-    s = beam()
+def test_beam_slave_misaligned_patch_fails_initialization_with_exact_message(resources):
+    s = SmartBeam(instance_name="beam", resources=str(resources["SmartBeam"]))
+    start(s, piezo_start=0.08)
+    assert "piezo_start = 0.08 m does not fall on an element node" in last_error(s)
+    assert not s.do_step(0.0, 1e-3)
+
+
+def test_beam_slave_bad_input_and_bad_steps_are_discarded_and_state_kept(resources):
+    s = beam(resources)
     assert s.do_step(0.0, 1e-3)
     before = outputs(s)
     s.set_real([vr(s, "actuator_voltage")], [math.nan])
-    assert s.log_queue[-1].status == Fmi2Status.error and "actuator_voltage = nan" in s.log_queue[-1].msg
+    assert "actuator_voltage = nan is invalid" in last_error(s)
     assert not s.do_step(1e-3, 1e-3)
     assert outputs(s) == before
-    s.set_real([vr(s, "actuator_voltage")], [1.0])  # a valid value clears the rejection
+    s.set_real([vr(s, "actuator_voltage")], [1.0])  # a valid value clears the refusal
     for t, h, text in [(1e-3, 0.0, "communicationStepSize = 0.0"), (1e-3, -1e-3, "communicationStepSize = -0.001"),
                        (5e-3, 1e-3, "currentCommunicationPoint = 0.005")]:
         assert not s.do_step(t, h)
-        assert text in s.log_queue[-1].msg
+        assert text in last_error(s)
         assert outputs(s) == before
     assert s.do_step(1e-3, 1e-3)
 
 
-def controller(resources, **params):
-    c = AvcController(instance_name="ctrl", resources=str(resources))
-    for name, value in params.items():
-        c.vars[vr(c, name)].setter(value)
-    c.setup_experiment(0.0)
-    c.exit_initialization_mode()
-    return c
+def test_beam_outputs_are_valid_in_initialization_mode(resources):
+    s = SmartBeam(instance_name="beam", resources=str(resources["SmartBeam"]))
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    assert s.get_real([vr(s, "tip_displacement")]) == [pytest.approx(0.01, rel=1e-12)]
+    set_values(s, initial_tip_displacement=0.02)
+    assert s.get_real([vr(s, "tip_displacement")]) == [pytest.approx(0.02, rel=1e-12)]
 
 
-def test_controller_slave_matches_library_compensator(controller_resources):
-    c = controller(controller_resources)
+def test_controller_slave_matches_library_compensator(resources):
+    c = controller(resources)
     red = balanced_truncation(reference_config(2), 6)
     comp = design_compensator(red.A, red.B, red.C, ControllerSettings())
     rng = np.random.default_rng(2)
@@ -105,10 +137,10 @@ def test_controller_slave_matches_library_compensator(controller_resources):
         assert c.do_step(k * 1e-3, 1e-3)
 
 
-def test_controller_slave_divisor_steps_hold_output_between_samples(controller_resources):
+def test_controller_slave_divisor_steps_hold_output_between_samples(resources):
     T = 1e-3
-    a = controller(controller_resources)
-    b = controller(controller_resources)
+    a = controller(resources)
+    b = controller(resources)
     ys = np.random.default_rng(3).normal(0, 1e-4, 50)
     for k, y in enumerate(ys):
         a.set_real([vr(a, "sensor_voltage")], [y])
@@ -122,9 +154,9 @@ def test_controller_slave_divisor_steps_hold_output_between_samples(controller_r
         assert b.get_real([vr(b, "actuator_voltage")])[0] == a.get_real([vr(a, "actuator_voltage")])[0]
 
 
-def test_controller_slave_multiple_steps_and_rejects_other_steps(controller_resources):
-    a = controller(controller_resources)
-    b = controller(controller_resources)
+def test_controller_slave_multiple_steps_and_rejects_other_steps(resources):
+    a = controller(resources)
+    b = controller(resources)
     for k in range(3):
         a.set_real([vr(a, "sensor_voltage")], [1e-4])
         assert a.do_step(k * 1e-3, 1e-3)
@@ -133,24 +165,26 @@ def test_controller_slave_multiple_steps_and_rejects_other_steps(controller_reso
     np.testing.assert_array_equal(a.get_real([vr(a, "actuator_voltage")]), b.get_real([vr(b, "actuator_voltage")]))
     before = b.get_real([vr(b, "actuator_voltage")])
     assert not b.do_step(3e-3, 1.5e-3)
-    assert "must be a divisor or a multiple of sample_period" in b.log_queue[-1].msg
+    assert "must be a divisor or a multiple of sample_period" in last_error(b)
     assert b.get_real([vr(b, "actuator_voltage")]) == before
 
 
-def test_controller_slave_bad_parameters(controller_resources):
-    c = AvcController(instance_name="ctrl", resources=str(controller_resources))
-    with pytest.raises(ValueError, match="sample_period = -0.001 is invalid"):
-        c.set_real([vr(c, "sample_period")], [-1e-3])
-    with pytest.raises(ValueError, match="control_mode = 'pid' is invalid"):
-        c.set_string([vr(c, "control_mode")], ["pid"])
-    c.set_real([vr(c, "target_damping_ratio")], [1.5])
-    c.setup_experiment(0.0)
-    with pytest.raises(ValueError, match="target_damping_ratio = 1.5 is invalid"):
-        c.exit_initialization_mode()
+def test_controller_slave_bad_and_structural_parameters(resources):
+    c = AvcController(instance_name="ctrl", resources=str(resources["AvcController"]))
+    set_values(c, voltage_limit=-1.0)
+    assert "voltage_limit = -1.0 is invalid" in last_error(c)
+    set_values(c, control_mode=7)
+    assert "control_mode = 7 is invalid: must be one of 1 = observer, 2 = direct" in last_error(c)
+    set_values(c, target_damping_ratio=0.2)
+    assert "target_damping_ratio = 0.2 refused: this FMU's design was made at build time for" in last_error(c)
+    assert c.get_real([vr(c, "target_damping_ratio")]) == [0.1]
+    set_values(c, target_damping_ratio=0.1, voltage_limit=50.0, control_mode=1)  # the build value is accepted
+    start(c)
+    assert c.do_step(0.0, 1e-3)
 
 
-def test_controller_disabled_outputs_zero(controller_resources):
-    c = controller(controller_resources, enabled=False)
+def test_controller_disabled_outputs_zero(resources):
+    c = controller(resources, enabled=False)
     for k in range(10):
         c.set_real([vr(c, "sensor_voltage")], [1e-3])
         assert c.do_step(k * 1e-3, 1e-3)

@@ -14,11 +14,11 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from smartbeam.container import build_container_fmu
-from smartbeam.cosim import CoSimulation
-from smartbeam.engines import FIELDS, run_container, run_fmpy_ssp, run_libcosim
-from smartbeam.fmubuild import rewrite_zip, validate
-from smartbeam.ssp import NS, OSP_VARIANT, read_base_step, read_parameter_sets, validate_ssp
+from smartbeam.tools.container import build_container_fmu
+from smartbeam.tools.cosim import CoSimulation
+from smartbeam.tools.engines import FIELDS, run_container, run_fmpy_ssp, run_libcosim
+from smartbeam.tools.fmufiles import rewrite_zip, validate
+from smartbeam.tools.ssp import NS, OSP_VARIANT, read_base_step, read_parameter_sets, validate_ssp
 
 pytestmark = pytest.mark.integration
 H, STOP = 1e-3, 10.0
@@ -67,7 +67,7 @@ def test_ssp_is_valid_and_complete(fmus):
     params = read_parameter_sets(ssp)
     assert params["beam"]["beam_length"] == ("Real", "0.3")
     assert params["beam"]["n_elements"] == ("Integer", "4")
-    assert params["controller"]["reduction_method"] == ("String", "balanced")
+    assert params["controller"]["reduction_method"] == ("Integer", "1")  # Enumeration item 1: balanced
 
 
 @pytest.mark.parametrize("mutation, expected", [

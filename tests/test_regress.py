@@ -1,4 +1,4 @@
-"""Regression of FMU outputs against tests/reference (written by `smartbeam regress --update`)."""
+"""Regression of FMU outputs against the committed references in smartbeam/tools/reference (written by `smartbeam regress --update`)."""
 import subprocess
 import sys
 
@@ -8,7 +8,7 @@ pytestmark = pytest.mark.integration
 
 
 def regress(fmu_dir, *extra):
-    return subprocess.run([sys.executable, "-m", "smartbeam.cli", "regress", "--fmu-dir", str(fmu_dir), *extra],
+    return subprocess.run([sys.executable, "-m", "smartbeam.tools.cli", "regress", "--fmu-dir", str(fmu_dir), *extra],
                           capture_output=True, text=True, timeout=600)
 
 

@@ -5,6 +5,8 @@ import numpy as np
 
 __all__ = ["settling_time", "integrated_squared", "dominant_frequency"]
 
+_trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy >= 2 / numpy 1.x
+
 
 def settling_time(time: np.ndarray, signal: np.ndarray, reference: float, band: float = 0.02) -> float:
     """First time after which ``|signal|`` stays within ``band · |reference|`` [s].
@@ -20,7 +22,7 @@ def settling_time(time: np.ndarray, signal: np.ndarray, reference: float, band: 
 
 def integrated_squared(time: np.ndarray, signal: np.ndarray) -> float:
     """``∫ signal² dt`` by the trapezoidal rule."""
-    return float(np.trapezoid(np.asarray(signal) ** 2, time))
+    return float(_trapezoid(np.asarray(signal) ** 2, time))
 
 
 def dominant_frequency(time: np.ndarray, signal: np.ndarray) -> float:

@@ -1,10 +1,16 @@
-"""Configuration of the smart beam: frozen, validated dataclasses.
+"""Configuration of the smart beam: frozen, validated dataclasses (standard library only).
 
-Every quantity is in SI units. Defaults are the reference case of
-``shared/MODEL.md`` §1 (patch on element 2 of 4). Each dataclass validates
-itself at construction and raises a :class:`ValueError` that names the field,
-its value and what is allowed; vary a configuration with
-:func:`dataclasses.replace` (which validates the copy again).
+Every quantity is in SI units. Defaults are the reference case (patch on
+element 2 of 4). Each dataclass validates itself at construction and raises
+a :class:`ValueError` that names the field, its value and what is allowed;
+vary a configuration with :func:`dataclasses.replace` (which validates the
+copy again).
+
+Every value is bounded (:data:`BOUNDS`): by physics where physics sets a
+range (no beam material is stiffer than 1e13 Pa), and by cost where a value
+would make the model unaffordable or its arithmetic overflow (the mesh size,
+the sample period). The same bounds hold in the library, the FMUs, the
+command line and on an FMU state restore.
 """
 from __future__ import annotations
 
@@ -26,33 +32,82 @@ __all__ = [
     "ControllerSettings",
     "PRESETS",
     "reference_config",
-    "PARAMETER_UNITS",
+    "BOUNDS",
+    "N_ELEMENTS_MAX",
     "load_config_file",
     "validate_parameter",
+    "flat_names",
 ]
 
-#: Actuator load models of MODEL.md §3.
+#: Actuator load models (the reference study's force pair, or the pin-force moment pair).
 ACTUATOR_MODELS = ("force_pair", "moment_pair")
-#: Model-reduction methods of MODEL.md §5.
+#: Model-reduction methods of the controller design.
 REDUCTION_METHODS = ("balanced", "modal")
 
 # Relative tolerance for "this coordinate falls on an element node".
 _NODE_TOL = 1e-9
 
+#: Largest mesh. Cost: the FMU assembles dense (2n)×(2n) matrices and solves a dense
+#: symmetric eigenproblem at initialisation: 1000 elements are 2000 DOFs, 32 MB per
+#: matrix and a few seconds of set-up; 2³¹ elements would exhaust any machine.
+N_ELEMENTS_MAX = 1000
+
+#: (owner, field) -> (lowest, highest, reason) for every bounded number (closed intervals).
+BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {
+    ("BeamProperties", "length"): (1e-4, 1e3, "a beam from 0.1 mm to 1 km"),
+    ("BeamProperties", "width"): (1e-6, 10.0, "from 1 µm to 10 m"),
+    ("BeamProperties", "thickness"): (1e-7, 1.0, "from 0.1 µm to 1 m"),
+    ("BeamProperties", "youngs_modulus"): (1e3, 1e13, "from soft elastomers (1e3 Pa) to beyond diamond (1.2e12 Pa)"),
+    ("BeamProperties", "density"): (1.0, 1e5, "from foams (1 kg/m3) to beyond osmium (2.26e4 kg/m3)"),
+    ("PiezoPatch", "start"): (0.0, 1e3, "from the clamp, within the beam"),
+    ("PiezoPatch", "length"): (1e-7, 1e3, "at least one element, within the beam"),
+    ("PiezoPatch", "thickness"): (1e-7, 1.0, "from 0.1 µm to 1 m"),
+    ("PiezoPatch", "youngs_modulus"): (1e3, 1e13, "from soft polymers to beyond diamond"),
+    ("PiezoPatch", "density"): (1.0, 1e5, "from foams to beyond osmium"),
+    ("PiezoPatch", "d31"): (-1e-6, 1e-6, "|d31| <= 1e-6 m/V (PZT: ~1e-10 m/V)"),
+    ("PiezoPatch", "e31"): (-1e4, 1e4, "|e31| <= 1e4 (PZT: ~10 C/m2)"),
+    ("PiezoPatch", "signal_gain"): (-1e9, 1e9, "|G_c| <= 1e9"),
+    ("Damping", "alpha"): (0.0, 1e6, "0 to 1e6 1/s (mass-proportional damping)"),
+    ("Damping", "beta"): (0.0, 1.0, "0 to 1 s (stiffness-proportional damping; the reference is 1e-4 s)"),
+    ("Experiment", "initial_tip_displacement"): (-1e3, 1e3, "|w0| <= 1 km (a linear model: keep it small "
+                                                 "against the beam length)"),
+    ("Experiment", "stop_time"): (1e-9, 1e9, "from 1 ns to 1e9 s"),
+    ("ControllerSettings", "sample_period"): (1e-6, 10.0, "from 1 µs (1 MHz) to 10 s: a shorter period "
+                                              "makes every simulated second cost millions of samples"),
+    ("ControllerSettings", "voltage_limit"): (1e-6, 1e5, "from 1 µV to 100 kV"),
+    ("ControllerSettings", "observer_speed"): (1.0, 1e3, "an observer faster than the regulator"),
+}
+
+
+def _fmt_bounds(owner: str, name: str) -> str:
+    lo, hi, why = BOUNDS[(owner, name)]
+    return f"must lie in [{lo:g}, {hi:g}] ({why})"
+
+
+def _check_number(owner: str, name: str, value: Any, positive: bool = False) -> None:
+    """A finite real number within BOUNDS (and > 0 when ``positive``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} = {value!r} is invalid: must be a finite number")
+    bounds = BOUNDS.get((owner, name))
+    if positive and value <= 0:
+        raise ValueError(f"{owner}.{name} = {value!r} is invalid: must be > 0"
+                         + (f" and {_fmt_bounds(owner, name)[5:]}" if bounds else ""))
+    if bounds and not bounds[0] <= value <= bounds[1]:
+        raise ValueError(f"{owner}.{name} = {value!r} is invalid: {_fmt_bounds(owner, name)}")
+
 
 def _check_positive(owner: str, name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{owner}.{name} = {value!r} is invalid: must be a finite number > 0")
+    _check_number(owner, name, value, positive=True)
 
 
 def _check_nonnegative(owner: str, name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+    _check_number(owner, name, value)
+    if value < 0:
         raise ValueError(f"{owner}.{name} = {value!r} is invalid: must be a finite number >= 0")
 
 
 def _check_finite(owner: str, name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} = {value!r} is invalid: must be a finite number")
+    _check_number(owner, name, value)
 
 
 @dataclass(frozen=True)
@@ -129,8 +184,9 @@ class Mesh:
 
     def __post_init__(self) -> None:
         n = self.n_elements
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ValueError(f"Mesh.n_elements = {n!r} is invalid: must be an integer >= 1")
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= N_ELEMENTS_MAX:
+            raise ValueError(f"Mesh.n_elements = {n!r} is invalid: must be an integer in [1, {N_ELEMENTS_MAX}] "
+                             f"(cost: dense matrices of (2n)^2 values and an O(n^3) eigenproblem at set-up)")
 
 
 @dataclass(frozen=True)
@@ -220,9 +276,14 @@ class SmartBeamConfig:
                     f"it must be one of the node positions {nodes_txt} m ({n} elements)"
                 )
             nodes.append(int(k))
+        if nodes[1] <= nodes[0]:
+            raise ValueError(
+                f"PiezoPatch.length = {p.length!r} m is invalid: the patch must cover at least one element "
+                f"(element length {self.element_length:.6g} m, {n} elements)"
+            )
         return nodes[0], nodes[1]
 
-    # --- flat parameter view (the FMU's parameter names, MODEL.md §7) ---------
+    # --- flat parameter view (the FMU's parameter names) ---------
 
     def to_parameters(self) -> dict[str, Any]:
         """The configuration as the flat ``name: value`` set of the beam FMU's parameters."""
@@ -241,8 +302,16 @@ class SmartBeamConfig:
         Raises
         ------
         ValueError
-            For an unknown parameter name or an invalid value.
+            For an unknown parameter name or an invalid value; the message names
+            the parameters by their flat (FMU) names, as the user wrote them.
         """
+        try:
+            return cls._from_parameters(params, base)
+        except ValueError as exc:
+            raise ValueError(flat_names(str(exc))) from None
+
+    @classmethod
+    def _from_parameters(cls, params, base):
         base = base if base is not None else cls()
         groups: dict[str, dict[str, Any]] = {}
         kwargs: dict[str, Any] = {}
@@ -261,6 +330,21 @@ class SmartBeamConfig:
                 current = PiezoPatch()
             kwargs[group] = replace(current, **values)
         return replace(base, **kwargs)
+
+
+_CLASS_OF_GROUP = {"mesh": "Mesh", "beam": "BeamProperties", "patch": "PiezoPatch", "damping": "Damping",
+                   "experiment": "Experiment"}
+
+
+def flat_names(message: str) -> str:
+    """``message`` with ``PiezoPatch.start`` etc. replaced by the flat names ``piezo_start`` etc."""
+    import re
+
+    names = {f"{_CLASS_OF_GROUP[g]}.{a}": n for n, (g, a) in _PARAMETER_MAP.items()}
+    names["SmartBeamConfig.actuator_model"] = "actuator_model"
+    names["PiezoPatch.start+length"] = "piezo_start + piezo_length"
+    return re.sub(r"\b(" + "|".join(re.escape(k) for k in sorted(names, key=len, reverse=True)) + r")\b",
+                  lambda m: names[m.group(1)], message)
 
 
 #: FMU parameter name -> (config group, attribute).
@@ -284,31 +368,9 @@ _PARAMETER_MAP: dict[str, tuple[str, str]] = {
     "initial_tip_displacement": ("experiment", "initial_tip_displacement"),
 }
 
-#: Unit of every beam FMU parameter (FMI unit names; "1" is dimensionless).
-PARAMETER_UNITS: dict[str, str] = {
-    "n_elements": "1",
-    "beam_length": "m",
-    "beam_width": "m",
-    "beam_thickness": "m",
-    "beam_youngs_modulus": "Pa",
-    "beam_density": "kg/m3",
-    "piezo_start": "m",
-    "piezo_length": "m",
-    "piezo_thickness": "m",
-    "piezo_youngs_modulus": "Pa",
-    "piezo_density": "kg/m3",
-    "d31": "m/V",
-    "e31": "1",
-    "signal_gain": "1",
-    "rayleigh_alpha": "1/s",
-    "rayleigh_beta": "s",
-    "initial_tip_displacement": "m",
-}
-
-
 @dataclass(frozen=True)
 class ControllerSettings:
-    """Design settings of the digital compensator of MODEL.md §6.
+    """Design settings of the digital observer-based compensator.
 
     Parameters
     ----------
@@ -349,7 +411,7 @@ class ControllerSettings:
             raise ValueError(
                 f"ControllerSettings.target_damping_ratio = {z!r} is invalid: must lie in (0, 1)"
             )
-        _check_positive("ControllerSettings", "observer_speed", self.observer_speed)
+        _check_number("ControllerSettings", "observer_speed", self.observer_speed)
         if not (self.observer_speed > 1 and self.observer_speed * z < 1):
             raise ValueError(
                 f"ControllerSettings.observer_speed = {self.observer_speed!r} is invalid: must be > 1 (an observer "

@@ -1,6 +1,6 @@
 """Regression of FMU outputs against committed reference results (``smartbeam regress``).
 
-References live in ``tests/reference/``: one CSV per run (every
+References live in ``smartbeam/tools/reference/`` (package data): one CSV per run (every
 ``DECIMATE``-th communication point of the run, where results are compared) and ``reference.json``
 saying which FMUs, parameters, step and tolerance produced them. Results are
 compared with FMPy's ``validate_signal`` (the FMI Cross-Check tolerance tube
@@ -15,12 +15,20 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ControllerSettings, reference_config
+from ..runtime.config import ControllerSettings, reference_config
 from .cosim import CoSimulation, write_csv
 
 __all__ = ["CASES", "REFERENCE_DIR", "run_cases", "compare", "update"]
 
-REFERENCE_DIR = Path(__file__).resolve().parents[1] / "tests" / "reference"
+#: The committed references: package data, installed with smartbeam.
+REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
+
+
+def source_checkout() -> Path | None:
+    """The project folder when smartbeam runs from a source checkout (editable install), else None."""
+    root = Path(__file__).resolve().parents[2]
+    pyproject = root / "pyproject.toml"
+    return root if pyproject.is_file() and 'name = "smartbeam"' in pyproject.read_text() else None
 SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
 CASES = {f"{loop}_loop_element{e}": (e, loop == "closed") for e in (2, 4) for loop in ("open", "closed")}
 STOP_TIME, STEP = 10.0, 1e-3
@@ -36,16 +44,16 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
 
     The beam FMU is parametric in the patch position, so a SmartBeam FMU
     serves both elements; a controller FMU serves the element whose beam it
-    was designed for (the beam parameters in its ``reduced_plant.json``).
+    was designed for (the beam parameters in its build record).
 
     Raises
     ------
     ValueError
         For a file that is not one of our FMUs or a controller built for neither reference case.
     """
-    import zipfile
-
     from fmpy import read_model_description
+
+    from .fmufiles import read_build_info
 
     out: dict[int, dict[str, Path]] = {2: {}, 4: {}}
     for path in map(Path, paths or []):
@@ -58,8 +66,7 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
         if name == "SmartBeam":
             out[2][name] = out[4][name] = path
         elif name == "AvcController":
-            with zipfile.ZipFile(path) as z:
-                beam = json.loads(z.read("resources/reduced_plant.json"))["beam_parameters"]
+            beam = read_build_info(path)["beam_parameters"]
             elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]
             if not elements:
                 raise ValueError(f"FMU {path}: a controller designed for neither reference patch position "
@@ -71,7 +78,7 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
 
 
 def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None) -> dict[str, np.ndarray]:
-    """Run the cases through the FMUs (element 4's from ``fmu_dir/element4``).
+    """Run the cases through FMUs built for them (from ``fmu_dir``, or matched builds below it).
 
     ``fmus``: FMU files to regress instead of those in ``fmu_dir`` (see
     :func:`classify_fmus`); then only the cases they take part in are run.
@@ -83,8 +90,7 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None) -> 
     for element in (2, 4):
         if given is not None and not given[element]:
             continue
-        d = fmu_dir if element == 2 else fmu_dir / f"element{element}"
-        fmus_e = dict(ensure_fmus(d, element, ControllerSettings(), verbose=False))
+        fmus_e = dict(ensure_fmus(fmu_dir, element, ControllerSettings(), verbose=False))
         fmus_e.update(given[element] if given else {})
         cfg = reference_config(element)
         params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length, **(plant_overrides or {})}

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import integrated_squared, settling_time
-from .compensator import closed_loop_poles, design_compensator
-from .config import ControllerSettings, reference_config
+from ..design.analysis import integrated_squared, settling_time
+from ..design.compensator import closed_loop_poles, design_compensator
+from ..runtime.config import ControllerSettings, reference_config
 from .cosim import CoSimulation, write_csv
-from .fem import natural_frequencies
-from .reduction import DroppedModeWarning, reduce_model
-from .statespace import state_space_matrices, zoh
+from ..runtime.fem import natural_frequencies
+from ..design.reduction import DroppedModeWarning, reduce_model
+from ..design.statespace import state_space_matrices, zoh
 
 __all__ = ["CaseResult", "run_report", "ensure_fmus"]
 
@@ -46,13 +46,14 @@ class CaseResult:
 
 
 def ensure_fmus(fmu_dir: Path, element: int, settings: ControllerSettings, verbose: bool = True) -> dict:
-    """Build the FMUs for the patch on ``element`` into ``fmu_dir`` unless they are there."""
-    from .fmubuild import build_fmus
+    """FMUs built for the reference beam with the patch on ``element`` and ``settings``.
 
-    paths = {m: fmu_dir / f"{m}.fmu" for m in ("SmartBeam", "AvcController")}
-    if all(p.is_file() for p in paths.values()):
-        return paths
-    return build_fmus(fmu_dir, reference_config(element), settings, verbose=verbose)
+    Those in ``fmu_dir`` if their build records say so, else a matching pair
+    (built once) in ``fmu_dir/matched/<key>`` (:func:`~smartbeam.tools.matched.matched_fmus`).
+    """
+    from .matched import matched_fmus
+
+    return matched_fmus(reference_config(element), settings, fmu_dir, verbose=verbose)
 
 
 def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: float, out: Path,
@@ -93,7 +94,7 @@ def _fmt_t(t: float) -> str:
 
 
 def _tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
-    from .cli import _table
+    from .text import table as _table
 
     lines = ["Natural frequencies [Hz] (full model, 4 elements)"]
     lines.append(_table(["patch on", "f1", "f2", "f3"],
@@ -270,7 +271,7 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
     fmu_dir = Path(fmu_dir)
     cases = []
     for element in ELEMENTS:
-        d = fmu_dir if element == 2 else fmu_dir / f"element{element}"
+        d = fmu_dir
         if progress:
             print(f"patch on element {element}: co-simulating open and closed loop ...", flush=True)
         cases.append(_case(element, d, settings, stop_time, out, progress))

@@ -87,7 +87,7 @@ def _connectors(parent, variables, units: dict):
 
 
 def _parameter_binding(parent, variables, set_name: str, description: str):
-    from .fmubuild import UNITS
+    from ..runtime.interface import UNITS
 
     bindings = _sub(parent, "ssd", "ParameterBindings")
     binding = _sub(bindings, "ssd", "ParameterBinding")
@@ -102,8 +102,9 @@ def _parameter_binding(parent, variables, set_name: str, description: str):
             _sub(p, "ssv", "Real", value=_fmt(v.start), **({"unit": v.unit} if v.unit else {}))
         elif v.type == "Boolean":
             _sub(p, "ssv", "Boolean", value=str(v.start).lower())
-        else:  # Integer, String
-            _sub(p, "ssv", v.type, value=v.start)
+        else:  # Integer, and Enumeration as its Integer value (libcosim and OMSimulator read
+            # Real, Integer, Boolean and String parameter values, not ssv:Enumeration)
+            _sub(p, "ssv", "Integer", value=v.start)
     used = sorted({v.unit for v in variables if v.causality == "parameter" and v.type == "Real" and v.unit})
     if used:  # the units the parameter values name are defined in the parameter set itself
         ud = _sub(pset, "ssv", "Units")
@@ -114,7 +115,7 @@ def _parameter_binding(parent, variables, set_name: str, description: str):
 def system_structure(beam_fmu: Path, controller_fmu: Path, step_size: float, stop_time: float = 10.0,
                      system_connector: bool = True) -> bytes:
     """The ``SystemStructure.ssd`` document (bytes, UTF-8) for the two FMUs."""
-    from .fmubuild import UNITS
+    from ..runtime.interface import UNITS
 
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=SSP_NAME,
                       description="Smart cantilever beam (piezo sensor/actuator) with its active vibration "

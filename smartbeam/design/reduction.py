@@ -1,4 +1,4 @@
-"""Model reduction of the actuator→sensor channel (MODEL.md §5).
+"""Model reduction of the actuator→sensor channel.
 
 Balanced truncation (python-control's ``balred``, which calls SLICOT's
 ``ab09ad`` through slycot; the reference study used MATLAB ``balreal`` +
@@ -22,8 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import REDUCTION_METHODS, SmartBeamConfig
-from .fem import assemble, modes
+from ..runtime.config import REDUCTION_METHODS, SmartBeamConfig
+from ..runtime.fem import assemble, modes
+from ..runtime.model import sensor_actuator_vectors
 from .statespace import state_space_matrices
 
 __all__ = [
@@ -208,7 +209,6 @@ def modal_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
     k = order // 2
     w = omega[:k]
     Phi_k = Phi[:, :k]
-    from .statespace import sensor_actuator_vectors
 
     p, h = sensor_actuator_vectors(model)
     Ar = np.zeros((order, order))

@@ -84,7 +84,8 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     from fmpy.model_description import (BaseUnit, CoSimulation, DefaultExperiment, ModelDescription,
                                         ModelVariable, Unit, Unknown)
 
-    from .fmubuild import UNITS, rewrite_zip, validate
+    from ..runtime.interface import UNITS
+    from .fmufiles import rewrite_zip, validate
 
     out = Path(out)
     paths = {"beam": Path(beam_fmu), "controller": Path(controller_fmu)}

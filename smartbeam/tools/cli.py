@@ -9,7 +9,8 @@ import argparse
 import sys
 import warnings
 
-from . import __version__
+from .. import __version__
+from .text import table as _table
 
 __all__ = ["main", "UserError"]
 
@@ -18,22 +19,13 @@ class UserError(Exception):
     """An error the user can fix: printed as one line, exit code 2."""
 
 
-def _table(headers, rows) -> str:
-    cells = [[str(h) for h in headers]] + [[str(c) for c in r] for r in rows]
-    widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
-    line = "  ".join("-" * w for w in widths)
-    out = ["  ".join(c.rjust(w) for c, w in zip(cells[0], widths)), line]
-    out += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in cells[1:]]
-    return "\n".join(out)
-
-
 def _cmd_info(args) -> int:
     import numpy as np
 
-    from .compensator import closed_loop_poles, design_compensator
-    from .config import ControllerSettings, reference_config
-    from .fem import natural_frequencies
-    from .reduction import full_modes, reduce_model
+    from ..design.compensator import closed_loop_poles, design_compensator
+    from ..runtime.config import ControllerSettings, reference_config
+    from ..runtime.fem import natural_frequencies
+    from ..design.reduction import full_modes, reduce_model
 
     settings = ControllerSettings()
     for element in args.element:
@@ -64,7 +56,7 @@ def _cmd_info(args) -> int:
 
 
 def _load_design(args):
-    from .config import ControllerSettings, SmartBeamConfig, load_config_file
+    from ..runtime.config import ControllerSettings, SmartBeamConfig, load_config_file
 
     if getattr(args, "config", None):
         return load_config_file(args.config)
@@ -104,51 +96,71 @@ def _parse_assignments(items):
     return out
 
 
+def _typed(var, value: str):
+    """A command-line value as the FMU variable ``var`` takes it (Enumerations by item name)."""
+    try:
+        if var.type == "Real":
+            return float(value)
+        if var.type == "Integer":
+            return int(value)
+        if var.type == "Boolean":
+            if value.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return value.lower() in ("true", "1")
+        if value not in var.items:
+            raise UserError(f"--param {var.name}={value}: must be one of {', '.join(var.items)}")
+        return value
+    except ValueError:
+        raise UserError(f"--param {var.name}={value}: {var.name} = {value!r} is not a valid {var.type}") from None
+
+
 def _cmd_simulate(args) -> int:
+    from dataclasses import replace
     from pathlib import Path
 
     import numpy as np
 
-    from .analysis import integrated_squared, settling_time
+    from ..design.analysis import integrated_squared, settling_time
+    from ..runtime.config import ControllerSettings, SmartBeamConfig, reference_config
+    from ..runtime.interface import by_name
     from .cosim import CoSimulation, CosimError, write_csv
+    from .matched import matched_fmus
     from .report import _fmt_t
-    from .config import reference_config
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {args.out}: exists and is not a folder")
     element = int(args.case.replace("element", ""))
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else Path("build/fmus")
-    plant_fmu = fmu_dir / "SmartBeam.fmu"
-    ctrl_fmu = fmu_dir / "AvcController.fmu"
-    if not args.fmu_dir and not plant_fmu.is_file():
-        from .report import ensure_fmus
-        from .config import ControllerSettings
-
-        ensure_fmus(fmu_dir, 2, ControllerSettings())
-    cfg = reference_config(element)
-    params = _parse_assignments(args.param)
+    beam_vars, ctrl_vars = by_name("SmartBeam"), by_name("AvcController")
+    beam_p, design_p, ctrl_p = {}, {}, {}
+    for name, value in _parse_assignments(args.param).items():
+        if name in beam_vars and beam_vars[name].causality == "parameter":
+            beam_p[name] = _typed(beam_vars[name], value)
+        elif name in ctrl_vars and ctrl_vars[name].causality == "parameter":
+            v = _typed(ctrl_vars[name], value)
+            (design_p if ctrl_vars[name].structural else ctrl_p)[name] = v
+        else:
+            known = [v.name for v in (*beam_vars.values(), *ctrl_vars.values()) if v.causality == "parameter"]
+            raise UserError(f"unknown parameter {name!r}; known parameters: {', '.join(known)}")
+    if args.open_loop and (design_p or ctrl_p):
+        raise UserError(f"--open-loop runs no controller: {', '.join([*design_p, *ctrl_p])} would have no effect")
+    config = SmartBeamConfig.from_parameters(beam_p, reference_config(element))
+    settings = replace(ControllerSettings(), **design_p)
     try:
-        with CoSimulation(plant_fmu, False if args.open_loop else ctrl_fmu) as cs:
-            plant_p = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length}
-            ctrl_p = {}
-            for name, value in params.items():
-                if name in cs.plant.variables:
-                    plant_p[name] = value
-                elif cs.controller is not None and name in cs.controller.variables:
-                    ctrl_p[name] = value
-                else:
-                    known = sorted(v.name for v in cs.plant.md.modelVariables if v.causality == "parameter")
-                    if cs.controller is not None:
-                        known += sorted(v.name for v in cs.controller.md.modelVariables if v.causality == "parameter")
-                    raise UserError(f"unknown parameter {name!r}; known parameters: {', '.join(known)}")
-            r = cs.run(args.stop_time, args.step, plant_p, ctrl_p, progress=True)
+        # a controller designed for this very beam and these settings (built once per configuration)
+        fmus = matched_fmus(config, settings, fmu_dir)
+        with CoSimulation(fmus["SmartBeam"], False if args.open_loop else fmus["AvcController"]) as cs:
+            r = cs.run(args.stop_time, args.step, config.to_parameters(), ctrl_p, progress=True)
     except CosimError as exc:
         raise UserError(str(exc)) from None
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     name = f"{'open' if args.open_loop else 'closed'}_loop_{args.case}.csv"
     write_csv(str(out / name), r)
     w0 = r["tip_displacement"][0]
     print(_table(["quantity", "value"], [
         ("case", f"patch on element {element}" + (" (open loop)" if args.open_loop else " (closed loop)")),
+        ("FMUs", str(fmus["SmartBeam"].parent)),
         ("initial tip displacement [m]", f"{w0:.6g}"),
         ("2 % settling time [s]", _fmt_t(settling_time(r["time"], r["tip_displacement"], w0))),
         ("peak |actuator_voltage| [V]", f"{np.abs(r['actuator_voltage']).max():.3f}"),
@@ -161,13 +173,16 @@ def _cmd_simulate(args) -> int:
 def _cmd_regress(args) -> int:
     from pathlib import Path
 
-    from .regress import REFERENCE_DIR, compare, run_cases, update
+    from .regress import REFERENCE_DIR, compare, run_cases, source_checkout, update
 
     fmu_dir = Path(args.fmu_dir)
     overrides = _parse_assignments(args.param)
     ref_dir = Path(args.reference_dir) if args.reference_dir else REFERENCE_DIR
     from .cosim import CosimError
 
+    if args.update and not args.reference_dir and source_checkout() is None:
+        raise UserError("--update would rewrite the references inside the installed package: give "
+                        "--reference-dir DIR, or run it from a source checkout")
     if args.update and args.fmus:
         raise UserError("--update rewrites every reference from the FMUs in --fmu-dir: give no FMU files with it")
     try:
@@ -252,7 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder for the CSV (default: results)")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("regress", help="re-run the reference runs and compare with tests/reference/",
+    p = sub.add_parser("regress", help="re-run the reference runs and compare with the committed references",
                        description="Re-run the open- and closed-loop reference runs of both patch positions through "
                                    "the FMUs and compare every signal with the committed references (FMPy "
                                    "validate_signal tolerance tube); exit 1 on a regression.")
@@ -262,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir", default="build/fmus", help="FMU folder (default: build/fmus, built if missing)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a beam parameter (repeatable)")
     p.add_argument("--update", action="store_true", help="rewrite the references and say what changed")
-    p.add_argument("--reference-dir", help="reference folder (default: tests/reference of the project)")
+    p.add_argument("--reference-dir", help="reference folder (default: the references installed with smartbeam)")
     p.set_defaults(func=_cmd_regress)
 
     p = sub.add_parser("host-env", help="print the environment a non-Python FMI host needs for our FMUs",

@@ -1,4 +1,4 @@
-"""Digital output-feedback compensator by pole placement (MODEL.md §6).
+"""Digital output-feedback compensator by pole placement: the design, made at build time.
 
 The reduced model is discretised with zero-order hold at ``T_s``; each retained
 mode keeps its natural frequency and gets the target damping ratio; the
@@ -10,12 +10,14 @@ is checked against.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from .config import ControllerSettings, SmartBeamConfig
-from .statespace import DiscretePlant, initial_state, state_space_matrices, zoh
+from ..runtime.config import ControllerSettings, SmartBeamConfig
+from ..runtime.interface import RESULT_COLUMNS
+from ..runtime.laws import DirectFeedback, ObserverCompensator
+from ..runtime.model import initial_state, modal_model
+from ..runtime.plant import DiscretePlant
+from .statespace import state_space_matrices, zoh
 
 __all__ = [
     "ObserverCompensator",
@@ -26,110 +28,6 @@ __all__ = [
     "simulate",
     "RESULT_COLUMNS",
 ]
-
-#: Columns of a simulation result (after ``time``).
-RESULT_COLUMNS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
-
-
-@dataclass
-class ObserverCompensator:
-    """Discrete observer-based compensator running at ``sample_period``.
-
-    ``u_k = sat(−K x̂_k, ±V_max)``;
-    ``x̂_{k+1} = Φ x̂_k + Γ u_k + L (y_k − C x̂_k)``.
-
-    Attributes ``Phi``, ``Gamma``, ``C`` are the discretised reduced model,
-    ``K`` (1×r) and ``L`` (r×1) the gains, ``regulator_poles`` and
-    ``observer_poles`` the placed z-plane poles; ``x_hat`` is the running state.
-    """
-
-    Phi: np.ndarray
-    Gamma: np.ndarray
-    C: np.ndarray
-    K: np.ndarray
-    L: np.ndarray
-    sample_period: float
-    voltage_limit: float
-    regulator_poles: np.ndarray
-    observer_poles: np.ndarray
-    x_hat: np.ndarray = field(default=None)
-
-    def __post_init__(self) -> None:
-        # Hot path, one mat-vec per sample: with z = [x̂; u; y],
-        #   [x̂⁺; v⁺] = W z,  W = [[F, G, L], [−K F, −K G, −K L]],  F = Φ − L C,
-        # so v⁺ = −K x̂⁺ (the next command before saturation) comes with the update.
-        F = self.Phi - self.L @ self.C
-        top = np.hstack([F, self.Gamma[:, :1], self.L[:, :1]])
-        self._W = np.vstack([top, -self.K[:1] @ top])
-        r = self.Phi.shape[0]
-        self._r = r
-        self._z = np.zeros(r + 2)
-        self._w = np.zeros(r + 1)
-        self._Kv = -self.K[0].copy()
-        self.set_state(np.zeros(r) if self.x_hat is None else self.x_hat)
-
-    def _sat(self, v: float) -> float:
-        lim = self.voltage_limit
-        return lim if v > lim else (-lim if v < -lim else v)
-
-    def set_state(self, x_hat, u: float | None = None) -> None:
-        """Set the observer state ``x̂`` and its command ``u`` (default ``sat(−K x̂)``).
-
-        Pass the ``u`` saved with ``x̂`` to restore a run exactly: the running
-        command comes from the fused update and may differ from ``sat(−K x̂)``
-        in the last bit.
-        """
-        self._z[: self._r] = np.asarray(x_hat, dtype=float)
-        self.x_hat = self._z[: self._r]  # a view: always the current state
-        self._u = self._sat(float(self._Kv @ self.x_hat)) if u is None else float(u)
-
-    def reset(self) -> None:
-        self.set_state(np.zeros(self._r))
-
-    def output(self) -> float:
-        """The saturated command ``u_k`` for the current state [V]."""
-        return self._u
-
-    def step(self, y: float) -> float:
-        """Advance one sample with measurement ``y_k`` [V]; return the applied ``u_k`` [V]."""
-        u = self._u
-        z, w, r = self._z, self._w, self._r
-        z[r] = u
-        z[r + 1] = y
-        np.dot(self._W, z, out=w)
-        z[:r] = w[:r]
-        v = float(w[r])
-        lim = self.voltage_limit
-        self._u = lim if v > lim else (-lim if v < -lim else v)
-        return u
-
-
-@dataclass
-class DirectFeedback:
-    """Direct output feedback ``u_{k+1} = sat(−g y_k)``: one sample of computation delay.
-
-    The delay keeps the loop free of algebraic coupling, as for the observer
-    compensator. ``gain`` ``g`` [V/V].
-    """
-
-    gain: float
-    sample_period: float
-    voltage_limit: float
-    u_next: float = 0.0
-
-    def reset(self) -> None:
-        self.u_next = 0.0
-
-    def output(self) -> float:
-        return self.u_next
-
-    def step(self, y: float) -> float:
-        u = self.u_next
-        v = -self.gain * y
-        lim = self.voltage_limit
-        self.u_next = lim if v > lim else (-lim if v < -lim else v)
-        return u
-
 
 def design_poles(A_r: np.ndarray, settings: ControllerSettings):
     """Continuous regulator and observer poles for the reduced model ``A_r``.
@@ -159,7 +57,13 @@ def design_poles(A_r: np.ndarray, settings: ControllerSettings):
 
 
 def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverCompensator:
-    """Design the discrete observer-based compensator of MODEL.md §6.
+    """Design the discrete observer-based compensator.
+
+    The reduced model is discretised with zero-order hold at ``T_s``; each
+    retained mode keeps its natural frequency and gets the target damping
+    ratio (:func:`design_poles`); ``K`` and the prediction observer's ``L``
+    come from ``control.place`` (Tits–Yang robust assignment, as MATLAB
+    ``place``).
 
     Parameters
     ----------
@@ -209,7 +113,10 @@ def simulate(
 
     At every communication point ``t_k = k h`` the plant outputs and the
     command ``u_k`` held over ``[t_k, t_k + h]`` are recorded; the compensator
-    is stepped once per sample. ``compensator=None`` is open loop.
+    is stepped once per sample, from its reset state, on a copy (the caller's
+    object is not touched, so repeated calls agree). ``compensator=None`` is
+    open loop. The plant is the FMU's (:class:`~smartbeam.runtime.plant.DiscretePlant`),
+    so that a co-simulation of the FMUs equals this to round-off.
 
     Parameters
     ----------
@@ -232,14 +139,18 @@ def simulate(
             f"step_size = {step_size!r} s is invalid: must equal the compensator's sample period "
             f"{compensator.sample_period!r} s"
         )
-    m = state_space_matrices(config)
-    plant = DiscretePlant(m, initial_state(m.model) if x0 is None else x0)
+    if isinstance(compensator, ObserverCompensator):
+        compensator = ObserverCompensator.from_design(compensator.to_design())
+    elif isinstance(compensator, DirectFeedback):
+        compensator = DirectFeedback(compensator.gain, compensator.sample_period, compensator.voltage_limit)
+    modal = modal_model(config)
+    plant = DiscretePlant(modal, initial_state(modal.model) if x0 is None else x0)
     n_steps = int(round(stop_time / step_size))
     out = np.zeros(n_steps + 1, dtype=[("time", float)] + [(c, float) for c in RESULT_COLUMNS])
-    y = plant.output()
+    y = plant.output().tolist()
     for k in range(n_steps + 1):
         t = k * step_size
-        u = compensator.step(float(y[0])) if compensator is not None else 0.0
+        u = compensator.step(y[0]) if compensator is not None else 0.0
         out[k] = (t, y[1], y[2], y[0], u)
         if k == n_steps:
             break

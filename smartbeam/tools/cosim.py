@@ -1,4 +1,4 @@
-"""FMPy co-simulation master for a plant FMU and a controller FMU (MODEL.md §8).
+"""FMPy co-simulation master for a plant FMU and a controller FMU.
 
 At every communication point ``t_k = k h`` the master reads the plant's
 measurement and the controller's command, records them, sets each into the
@@ -10,10 +10,10 @@ round-off.
 Instances are kept between runs and reset (``fmi2Reset``) instead of being
 re-extracted and re-instantiated, so a sweep costs one set-up.
 
-.. note:: Loading pythonfmu FMUs in a Python process: import numpy, scipy and
-   python-control *before* the FMUs are instantiated (this module does), or
-   the interpreter can abort at exit ("corrupted double-linked list") when
-   the FMUs' code is the first to import them.
+.. note:: Our FMUs import numpy only; this module imports numpy and the
+   installed pythonfmu before any FMU is loaded (an FMU's bundled copy of
+   pythonfmu carries no binaries, and would shadow the installed one for a
+   later build in the same process).
 """
 from __future__ import annotations
 
@@ -29,12 +29,6 @@ from pathlib import Path
 
 # Imported here, before any FMU is loaded: see the module note.
 import numpy as np
-import scipy.linalg  # noqa: F401
-import scipy.signal  # noqa: F401
-import control  # noqa: F401
-# pythonfmu FMUs bundle a copy of pythonfmu (without its binaries) and put their
-# resources first on sys.path: import the installed one first, so that a later
-# build in this process finds the binaries.
 import pythonfmu  # noqa: F401
 
 from fmpy import extract, read_model_description
@@ -133,6 +127,12 @@ class FMUInstance:
         try:
             if v.type == "Real":
                 self.fmu.setReal(vr, [float(value)])
+            elif v.type == "Enumeration" and isinstance(value, str) and not value.strip().lstrip("-").isdigit():
+                items = {i.name: int(i.value) for i in v.declaredType.items}
+                if value not in items:
+                    raise CosimError(f"{self.path.name}: {name} = {value!r} is not one of its items: "
+                                     + ", ".join(items))
+                self.fmu.setInteger(vr, [items[value]])
             elif v.type in ("Integer", "Enumeration"):
                 if float(value) != int(float(value)):
                     raise ValueError

@@ -1,0 +1,3 @@
+"""Host-side modelling and design: state-space objects, model reduction, the
+compensator design and the monolithic reference simulation (scipy and
+python-control). Nothing here runs inside an FMU."""

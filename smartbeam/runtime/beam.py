@@ -1,0 +1,139 @@
+"""The slave of ``SmartBeam.fmu``: the smart cantilever beam (plant).
+
+The model is assembled at initialisation from the parameters (numpy only);
+each step is exact for inputs held over the step (closed-form zero-order
+hold per mode), for any step size, at O(n) cost.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import SmartBeamConfig, validate_parameter
+from .model import initial_state, modal_model
+from .plant import DiscretePlant
+from .slave import SafeSlave
+
+__all__ = ["BeamSlave"]
+
+_OUTPUTS = ("sensor_voltage", "tip_displacement", "tip_velocity")  # the plant's output order
+
+
+class BeamSlave(SafeSlave):
+    MODEL = "SmartBeam"
+    description = "Smart flexible cantilever beam with piezoelectric sensor/actuator pair (Euler-Bernoulli FEM)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.version = self._build.get("smartbeam_version", "0")
+        self._plant = None
+        self._last_h = None
+        self._stale = True  # outputs do not yet follow the parameters (initialization mode)
+
+    # --- variables ---------------------------------------------------------
+
+    def _apply_parameter(self, name, value):
+        validate_parameter(name, value)
+
+    def _parameters_changed(self):
+        self._stale = True
+
+    def _output_getter(self, name):
+        values = self._values
+
+        def get():
+            if self._stale and self._mode == "initialization":
+                self._initial_outputs()
+            return values[name]
+        return get
+
+    def _initial_outputs(self):
+        """Outputs in initialization mode: those of the current parameters (when they are consistent)."""
+        self._stale = False
+        try:
+            self._build_plant()
+        except ValueError:
+            return  # reported by fmi2ExitInitializationMode
+        self._set_outputs(self._plant.output().tolist())
+
+    def _set_outputs(self, y):
+        v = self._values
+        v["sensor_voltage"], v["tip_displacement"], v["tip_velocity"] = y
+
+    # --- life cycle --------------------------------------------------------
+
+    def _build_plant(self):
+        config = SmartBeamConfig.from_parameters(self._params)
+        modal = modal_model(config)
+        self._plant = DiscretePlant(modal, initial_state(modal.model))
+        self._plant_params = dict(self._params)
+
+    def _initialize(self):
+        if self._plant is None or self._plant_params != self._params:
+            self._build_plant()
+        else:
+            self._plant.x = initial_state(self._plant.modal.model)
+        self._set_outputs(self._plant.output().tolist())
+        self._last_h = None
+        self._stale = False
+
+    def _do_step(self, current_time, step_size):
+        # Fast path: the usual contiguous step of the size used last, nothing pending.
+        t = self._time
+        if step_size == self._last_h and not self._refused and self._mode == "step":
+            tol = 1e-9 * (t if t > 1.0 else 1.0)
+            if tol > 1e-3 * step_size:
+                tol = 1e-3 * step_size
+            if -tol <= current_time - t <= tol:
+                v = self._values
+                self._set_outputs(self._plant.step(step_size, v["actuator_voltage"], v["tip_force"]))
+                self._time = current_time + step_size
+                return True
+        msg = self._check_step(current_time, step_size)
+        if msg is not None:
+            self._error(f"step refused, state kept at t = {self._time!r} s: {msg}")
+            return False
+        v = self._values
+        self._set_outputs(self._plant.step(step_size, v["actuator_voltage"], v["tip_force"]))
+        self._time = current_time + step_size
+        self._last_h = step_size
+        return True
+
+    # --- FMU state ---------------------------------------------------------
+
+    def _save(self):
+        p = self._plant
+        return {"x": None if p is None else p.state.tolist(),
+                "plant_params": None if p is None else dict(self._plant_params)}
+
+    def _restore(self, state):
+        x = state.get("x")
+        params = state["params"]
+        if x is None:
+            def commit():
+                self._plant = None
+                self._last_h = None
+            return commit
+        if not isinstance(x, list) or not all(isinstance(e, (int, float)) and not isinstance(e, bool)
+                                              and math.isfinite(e) for e in x):
+            raise ValueError("the state's plant state must be a list of finite numbers")
+        plant_params = state.get("plant_params")
+        if plant_params != params:
+            raise ValueError("the state's plant was built with other parameters than the state's")
+        if self._plant is not None and self._plant_params == plant_params:
+            plant = self._plant
+        else:
+            config = SmartBeamConfig.from_parameters(plant_params)  # validates every value and the patch
+            modal = modal_model(config)
+            plant = DiscretePlant(modal)
+        if len(x) != plant.n_states:
+            raise ValueError(f"the state's plant state has {len(x)} values; the plant has {plant.n_states}")
+        xs = np.array(x, dtype=float)
+
+        def commit():
+            plant.state = xs
+            self._plant, self._plant_params = plant, dict(plant_params)
+            self._last_h = None
+            self._stale = False
+        return commit

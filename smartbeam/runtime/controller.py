@@ -1,0 +1,220 @@
+"""The slave of ``AvcController.fmu``: the digital active-vibration controller.
+
+The design (reduced models, pole placement, observer) is made at build time
+and carried in ``resources/build.json``; at initialisation the FMU only
+loads it (numpy only). ``reduction_method`` chooses between the two designs
+the build made (balanced and modal truncation); ``voltage_limit``,
+``enabled`` and ``direct_gain`` are applied at run time; ``sample_period``,
+``target_damping_ratio`` and ``observer_speed`` are the design's and fixed
+by the build (any other value is refused: rebuild with the new settings).
+
+Samples fall at multiples of ``sample_period``: a communication step that
+divides it holds the output between samples; one that is a multiple runs
+that many samples with the input held; any other step is refused.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import BOUNDS
+from .laws import DirectFeedback, ObserverCompensator
+from .slave import SafeSlave, TIME_RTOL
+
+__all__ = ["ControllerSlave", "MAX_SAMPLES_PER_STEP", "DIRECT_GAIN_MAX"]
+
+#: Most samples one communication step may cover (each costs a Python call): 1e6 samples are
+#: about two seconds of computation; split longer steps.
+MAX_SAMPLES_PER_STEP = 1_000_000
+#: |direct_gain| bound [V/V]: beyond it any sensor noise saturates the command.
+DIRECT_GAIN_MAX = 1e12
+
+
+class ControllerSlave(SafeSlave):
+    MODEL = "AvcController"
+    description = "Observer-based pole-placement vibration controller of the smart beam (discrete time, saturated)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.version = self._build.get("smartbeam_version", "0")
+        self._law = None
+        self._law_key = None
+        self._last_u = 0.0
+        self._on_grid = False
+
+    # --- variables ---------------------------------------------------------
+
+    def _apply_parameter(self, name, value):
+        var = self._vars[name]
+        build = self._build.get("start_values", {})
+        if var.structural:
+            if value != build.get(name):
+                raise ValueError(
+                    f"parameter {name} = {value!r} refused: this FMU's design was made at build time for "
+                    f"{name} = {build.get(name)!r} and is fixed (rebuild with `smartbeam build --config FILE` "
+                    f"and `{name} = {value!r}` under [controller] for another design)")
+        elif name == "voltage_limit":
+            lo, hi, why = BOUNDS[("ControllerSettings", "voltage_limit")]
+            if not (math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"parameter voltage_limit = {value!r} is invalid: must lie in [{lo:g}, {hi:g}] V "
+                                 f"({why})")
+        elif name == "direct_gain":
+            if not (math.isfinite(value) and abs(value) <= DIRECT_GAIN_MAX):
+                raise ValueError(f"parameter direct_gain = {value!r} is invalid: must be a finite number with "
+                                 f"|g| <= {DIRECT_GAIN_MAX:g}")
+
+    def _parameters_changed(self):
+        law, p = self._law, self._params
+        if law is not None:  # tunable parameters act from the next sample
+            law.voltage_limit = p["voltage_limit"]
+            if isinstance(law, DirectFeedback):
+                law.gain = p["direct_gain"]
+            if self._mode == "step":
+                self._values["actuator_voltage"] = self._command(self._last_u)
+        if self._mode == "initialization":
+            self._values["actuator_voltage"] = 0.0  # both laws start from a zero command
+
+    def _command(self, u):
+        return u if self._params["enabled"] else 0.0
+
+    # --- design ------------------------------------------------------------
+
+    def _make_law(self):
+        p = self._params
+        key = (p["control_mode"], p["reduction_method"])
+        if self._law is not None and self._law_key == key:
+            law = self._law
+            law.voltage_limit = p["voltage_limit"]
+        elif p["control_mode"] == "direct":
+            law = DirectFeedback(p["direct_gain"], p["sample_period"], p["voltage_limit"])
+        else:
+            designs = self._build.get("designs", {})
+            if p["reduction_method"] not in designs:
+                raise ValueError(f"this FMU carries no design for reduction_method = {p['reduction_method']!r} "
+                                 f"(it has {', '.join(designs)})")
+            law = ObserverCompensator.from_design(designs[p["reduction_method"]]["compensator"],
+                                                  voltage_limit=p["voltage_limit"])
+        if isinstance(law, DirectFeedback):
+            law.gain = p["direct_gain"]
+        return law, key
+
+    def _initialize(self):
+        law, key = self._make_law()
+        law.reset()
+        self._law, self._law_key = law, key
+        self._last_u = law.output()
+        self._values["actuator_voltage"] = self._command(self._last_u)
+        e = self._time / self._params["sample_period"]
+        self._on_grid = abs(e - round(e)) <= TIME_RTOL * max(1.0, abs(e))
+
+    # --- stepping ----------------------------------------------------------
+
+    def _do_step(self, current_time, step_size):
+        # Fast path: one sample period from a sample instant (the usual co-simulation step).
+        T = self._params["sample_period"]
+        t = self._time
+        if step_size == T and self._on_grid and not self._refused and self._mode == "step":
+            tol = 1e-9 * (t if t > 1.0 else 1.0)
+            if tol > 1e-3 * step_size:
+                tol = 1e-3 * step_size
+            if -tol <= current_time - t <= tol:
+                law = self._law
+                self._last_u = law.step(self._values["sensor_voltage"])  # raises before any change
+                self._values["actuator_voltage"] = law.output() if self._params["enabled"] else 0.0
+                self._time = current_time + step_size
+                return True
+        msg = self._check_step(current_time, step_size)
+        if msg is None:
+            r = step_size / T
+            m = round(r) if r >= 1 else round(1 / r)
+            if m > MAX_SAMPLES_PER_STEP:
+                msg = (f"communicationStepSize = {step_size!r} s is invalid: "
+                       + (f"it covers {m} samples, at most {MAX_SAMPLES_PER_STEP} are allowed (split the step)"
+                          if r >= 1 else f"it divides sample_period = {T!r} s into {m} parts, at most "
+                          f"{MAX_SAMPLES_PER_STEP} are allowed"))
+            elif abs((r if r >= 1 else 1 / r) - m) > 1e-9 * m:
+                msg = (f"communicationStepSize = {step_size!r} s is invalid: must be a divisor or a multiple "
+                       f"of sample_period = {T!r} s")
+        if msg is not None:
+            self._error(f"step refused, state kept at t = {self._time!r} s: {msg}")
+            return False
+        end = current_time + step_size
+        first = math.ceil(current_time / T - TIME_RTOL)
+        stop = math.ceil(end / T - TIME_RTOL)  # samples first..stop-1 lie in [t, t + h)
+        law, y = self._law, self._values["sensor_voltage"]
+        saved = self._law_state()
+        last_u = self._last_u
+        try:
+            for _ in range(first, stop):
+                last_u = law.step(y)
+        except FloatingPointError:
+            self._set_law_state(saved)  # all or nothing
+            raise
+        self._last_u = last_u
+        e = end / T
+        at_sample = abs(e - round(e)) <= TIME_RTOL * max(1.0, e)
+        u = law.output() if at_sample else self._last_u
+        self._values["actuator_voltage"] = self._command(u)
+        self._time = end
+        self._on_grid = at_sample
+        return True
+
+    # --- FMU state ---------------------------------------------------------
+
+    def _law_state(self):
+        law = self._law
+        if law is None:
+            return None
+        if isinstance(law, DirectFeedback):
+            return {"u_next": law.u_next}
+        return {"x_hat": law.x_hat.tolist(), "u": law.output()}
+
+    def _set_law_state(self, s):
+        if isinstance(self._law, DirectFeedback):
+            self._law.u_next = float(s["u_next"])
+        else:
+            self._law.set_state(np.array(s["x_hat"], dtype=float), s["u"])
+
+    def _save(self):
+        return {"law": self._law_state(), "law_key": None if self._law_key is None else list(self._law_key),
+                "last_u": self._last_u, "on_grid": self._on_grid}
+
+    def _restore(self, state):
+        params, law_state = state["params"], state.get("law")
+        for name, value in params.items():
+            self._apply_parameter(name, value)  # bounds and the build's structural values
+        last_u, on_grid = state.get("last_u"), state.get("on_grid")
+        if not isinstance(last_u, (int, float)) or not math.isfinite(last_u) or not isinstance(on_grid, bool):
+            raise ValueError("the state's last command or sample flag is invalid")
+        if law_state is None:
+            def commit():
+                self._law, self._law_key, self._last_u, self._on_grid = None, None, float(last_u), on_grid
+            return commit
+        old = self._params
+        self._params = dict(params)
+        try:
+            law, key = self._make_law()
+        finally:
+            self._params = old
+        if list(key) != state.get("law_key"):
+            raise ValueError("the state's control law is not the one its parameters choose")
+        if isinstance(law, DirectFeedback):
+            u = law_state.get("u_next") if isinstance(law_state, dict) else None
+            if not isinstance(u, (int, float)) or not math.isfinite(u):
+                raise ValueError("the state's direct-feedback command is invalid")
+        else:
+            xh = law_state.get("x_hat") if isinstance(law_state, dict) else None
+            u = law_state.get("u") if isinstance(law_state, dict) else None
+            if (not isinstance(xh, list) or len(xh) != law.Phi.shape[0]
+                    or not all(isinstance(e, (int, float)) and math.isfinite(e) for e in xh)
+                    or not isinstance(u, (int, float)) or not math.isfinite(u)):
+                raise ValueError("the state's observer state is invalid")
+
+        def commit():
+            self._law, self._law_key = law, key
+            self._set_law_state(law_state)
+            self._last_u, self._on_grid = float(last_u), on_grid
+        return commit
+
+

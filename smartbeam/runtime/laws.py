@@ -1,0 +1,157 @@
+"""The controller's run-time step: observer-based compensator and direct feedback (numpy only).
+
+The design (reduction, pole placement, discretisation) is made at build time
+by :mod:`smartbeam.design.compensator`; an FMU carries it as plain numbers
+(:meth:`ObserverCompensator.to_design` / :meth:`~ObserverCompensator.from_design`)
+and only runs it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["saturate", "ObserverCompensator", "DirectFeedback"]
+
+
+def saturate(v: float, limit: float) -> float:
+    """``v`` clipped to ``[−limit, limit]``; a NaN maps to 0 (any input gives a finite command)."""
+    if v > limit:
+        return limit
+    if v < -limit:
+        return -limit
+    return v if v == v else 0.0
+
+
+@dataclass
+class ObserverCompensator:
+    """Discrete observer-based compensator running at ``sample_period``.
+
+    ``u_k = sat(−K x̂_k, ±V_max)``;
+    ``x̂_{k+1} = Φ x̂_k + Γ u_k + L (y_k − C x̂_k)`` (a prediction observer that
+    sees the saturated command, so there is no wind-up).
+
+    Attributes ``Phi``, ``Gamma``, ``C`` are the discretised reduced model,
+    ``K`` (1×r) and ``L`` (r×1) the gains, ``regulator_poles`` and
+    ``observer_poles`` the placed z-plane poles; ``x_hat`` is the running state.
+    """
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    L: np.ndarray
+    sample_period: float
+    voltage_limit: float
+    regulator_poles: np.ndarray
+    observer_poles: np.ndarray
+    x_hat: np.ndarray = field(default=None)
+
+    def __post_init__(self) -> None:
+        # Hot path, one mat-vec per sample: with z = [x̂; u; y],
+        #   [x̂⁺; v⁺] = W z,  W = [[F, G, L], [−K F, −K G, −K L]],  F = Φ − L C,
+        # so v⁺ = −K x̂⁺ (the next command before saturation) comes with the update.
+        F = self.Phi - self.L @ self.C
+        top = np.hstack([F, self.Gamma[:, :1], self.L[:, :1]])
+        self._W = np.vstack([top, -self.K[:1] @ top])
+        r = self.Phi.shape[0]
+        self._r = r
+        self._z = np.zeros(r + 2)
+        self._w = np.zeros(r + 1)
+        self._Kv = -self.K[0].copy()
+        self.set_state(np.zeros(r) if self.x_hat is None else self.x_hat)
+
+    # --- design as plain data (the FMU's resource) ---------------------------
+
+    def to_design(self) -> dict:
+        """The design as JSON-ready numbers (complex poles as ``[re, im]`` pairs)."""
+        def mat(a):
+            return np.asarray(a, dtype=float).tolist()
+
+        def poles(p):
+            return [[float(z.real), float(z.imag)] for z in np.asarray(p, dtype=complex)]
+
+        return {"Phi": mat(self.Phi), "Gamma": mat(self.Gamma), "C": mat(self.C), "K": mat(self.K),
+                "L": mat(self.L), "sample_period": float(self.sample_period),
+                "voltage_limit": float(self.voltage_limit),
+                "regulator_poles": poles(self.regulator_poles), "observer_poles": poles(self.observer_poles)}
+
+    @classmethod
+    def from_design(cls, design: dict, voltage_limit: float | None = None) -> "ObserverCompensator":
+        """Rebuild from :meth:`to_design` (optionally with another saturation limit)."""
+        def arr(name):
+            return np.array(design[name], dtype=float)
+
+        def poles(name):
+            return np.array([complex(re, im) for re, im in design[name]])
+
+        return cls(arr("Phi"), arr("Gamma"), arr("C"), arr("K"), arr("L"), float(design["sample_period"]),
+                   float(design["voltage_limit"] if voltage_limit is None else voltage_limit),
+                   poles("regulator_poles"), poles("observer_poles"))
+
+    # --- running -------------------------------------------------------------
+
+    def set_state(self, x_hat, u: float | None = None) -> None:
+        """Set the observer state ``x̂`` and its command ``u`` (default ``sat(−K x̂)``).
+
+        Pass the ``u`` saved with ``x̂`` to restore a run exactly: the running
+        command comes from the fused update and may differ from ``sat(−K x̂)``
+        in the last bit.
+        """
+        self._z[: self._r] = np.asarray(x_hat, dtype=float)
+        self.x_hat = self._z[: self._r]  # a view: always the current state
+        self._u = saturate(float(self._Kv @ self.x_hat), self.voltage_limit) if u is None else float(u)
+
+    def reset(self) -> None:
+        self.set_state(np.zeros(self._r))
+
+    def output(self) -> float:
+        """The saturated command ``u_k`` for the current state [V]."""
+        return self._u
+
+    def step(self, y: float) -> float:
+        """Advance one sample with measurement ``y_k`` [V]; return the applied ``u_k`` [V].
+
+        Raises
+        ------
+        FloatingPointError
+            If the update would make the observer state non-finite (the state is then unchanged).
+        """
+        u = self._u
+        z, w, r = self._z, self._w, self._r
+        z[r] = u
+        z[r + 1] = y
+        np.dot(self._W, z, out=w)
+        v = float(w[r])
+        if v - v != 0.0:  # inf or nan: refuse before the state is touched
+            raise FloatingPointError(f"the observer state would become non-finite (command {v!r})")
+        z[:r] = w[:r]
+        lim = self.voltage_limit
+        self._u = lim if v > lim else (-lim if v < -lim else v)
+        return u
+
+
+@dataclass
+class DirectFeedback:
+    """Direct output feedback ``u_{k+1} = sat(−g y_k)``: one sample of computation delay.
+
+    The delay keeps the loop free of algebraic coupling, as for the observer
+    compensator. ``gain`` ``g`` [V/V].
+    """
+
+    gain: float
+    sample_period: float
+    voltage_limit: float
+    u_next: float = 0.0
+
+    def reset(self) -> None:
+        self.u_next = 0.0
+
+    def output(self) -> float:
+        return self.u_next
+
+    def step(self, y: float) -> float:
+        u = self.u_next
+        self.u_next = saturate(-self.gain * y, self.voltage_limit)
+        return u
+

@@ -1,0 +1,144 @@
+"""The beam stepped exactly over held inputs, for any step size (numpy only).
+
+The state is kept in modal coordinates ``[η; η̇]`` (:class:`~.model.ModalModel`):
+each mode's exact zero-order hold is a 2×2 block in closed form
+(:func:`~.zoh.modal_zoh`), so a step costs O(n) and is exact for inputs held
+over it, whatever the step size.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .model import ModalModel
+from .zoh import modal_zoh
+
+__all__ = ["DiscretePlant"]
+
+
+class DiscretePlant:
+    """Exact sampled-data plant over held inputs.
+
+    ``step(h, actuator_voltage, tip_force)`` advances the modal state and
+    returns the outputs ``[sensor_voltage, tip_displacement, tip_velocity]``.
+    The step data of the last :attr:`CACHE_SIZE` step sizes are cached.
+    Up to :attr:`DENSE_MAX` states a step is one fused mat-vec
+    ``[s⁺; y⁺] = [[Φ, Γ], [CΦ, CΓ]] [s; u]`` into preallocated buffers
+    (cheapest for small n); above it six elementwise O(n) operations.
+
+    :attr:`x` is the physical state ``[q; q̇]``, :attr:`state` the modal one
+    (what an FMU saves).
+    """
+
+    DENSE_MAX = 64
+    CACHE_SIZE = 8
+
+    def __init__(self, modal: ModalModel, x0: np.ndarray | None = None):
+        self.modal = modal
+        n = modal.n_states
+        self.n_states = n
+        self.C = modal.C
+        self._dense = n <= self.DENSE_MAX
+        self._cache: dict[float, object] = {}
+        self._h = None
+        self._step_data = None
+        self._z = np.zeros(n + 2)  # [state; actuator_voltage; tip_force]
+        self._w = np.zeros(n + 3)  # [state⁺; y⁺]
+        self._t1 = np.zeros(n)
+        self._t2 = np.zeros(n)
+        if x0 is not None:
+            self.x = x0
+
+    # --- state -------------------------------------------------------------
+
+    @property
+    def state(self) -> np.ndarray:
+        """The modal state ``[η; η̇]`` (a view)."""
+        return self._z[: self.n_states]
+
+    @state.setter
+    def state(self, value) -> None:
+        self._z[: self.n_states] = np.asarray(value, dtype=float)
+
+    @property
+    def x(self) -> np.ndarray:
+        """The physical state ``[q; q̇]`` (a copy)."""
+        return self.modal.to_physical(self.state)
+
+    @x.setter
+    def x(self, value) -> None:
+        value = np.asarray(value, dtype=float)
+        if value.shape != (self.n_states,):
+            raise ValueError(f"state of shape {value.shape} is invalid: must be ({self.n_states},)")
+        self.state = self.modal.to_modal(value)
+
+    # --- discretisation ----------------------------------------------------
+
+    def discretisation(self, h: float):
+        """``(Φ, Γ)`` of the modal state for step ``h`` [s], as dense matrices (not cached)."""
+        m = self.modal
+        Eq, Ev, Gam = modal_zoh(m.w2, m.c, m.b, h)
+        n = Eq.shape[1]
+        i = np.arange(n)
+        Phi = np.zeros((2 * n, 2 * n))
+        Phi[i, i], Phi[n + i, i], Phi[i, n + i], Phi[n + i, n + i] = Eq[0], Eq[1], Ev[0], Ev[1]
+        return Phi, Gam
+
+    def _prepare(self, h: float):
+        data = self._cache.get(h)
+        if data is None:
+            if len(self._cache) >= self.CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))
+            if self._dense:
+                Phi, Gam = self.discretisation(h)
+                top = np.hstack([Phi, Gam])
+                data = np.vstack([top, self.C @ top])
+            else:
+                m = self.modal
+                data = modal_zoh(m.w2, m.c, m.b, h)
+            self._cache[h] = data
+        self._h, self._step_data = h, data
+        return data
+
+    # --- stepping ----------------------------------------------------------
+
+    def output(self) -> np.ndarray:
+        """``[sensor_voltage, tip_displacement, tip_velocity]`` at the current state."""
+        return self.C @ self.state
+
+    def step(self, h: float, actuator_voltage: float, tip_force: float) -> list:
+        """Advance by ``h`` with the inputs held; return the new outputs as a list of floats.
+
+        Raises
+        ------
+        FloatingPointError
+            If the new outputs would not be finite (the state is then unchanged). Every
+            mode of a cantilever moves its tip, so a non-finite state always shows here.
+        """
+        data = self._step_data if h == self._h else self._prepare(h)
+        n, z, w = self.n_states, self._z, self._w
+        z[n] = actuator_voltage
+        z[n + 1] = tip_force
+        if self._dense:
+            np.dot(data, z, out=w)
+            y = w[n:].tolist()
+            s = y[0] + y[1] + y[2]
+            if s - s != 0.0:
+                raise FloatingPointError(f"the step of {h!r} s would make the beam's outputs non-finite {y}")
+            z[:n] = w[:n]
+            return y
+        Eq, Ev, Gam = data
+        m = n // 2
+        s = z[:n]
+        t1, t2 = self._t1, self._t2
+        np.multiply(Eq, s[:m], out=t1.reshape(2, m))
+        np.multiply(Ev, s[m:], out=t2.reshape(2, m))
+        t1 += t2
+        np.dot(Gam, z[n:], out=t2)
+        t1 += t2
+        np.dot(self.C, t1, out=w[n:])
+        y = w[n:].tolist()
+        c = y[0] + y[1] + y[2]
+        if c - c != 0.0:
+            raise FloatingPointError(f"the step of {h!r} s would make the beam's outputs non-finite {y}")
+        s[:] = t1
+        return y

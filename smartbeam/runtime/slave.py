@@ -1,0 +1,464 @@
+"""The base of both FMU slaves: a refusal path that cannot corrupt the host.
+
+pythonfmu 0.7.0 reports every exception that leaves a slave callback as
+``fmi2Fatal``, and its fatal path leaves the instance's Python references
+dangling (the second refusal on an instance crashes the host). So no
+exception leaves a slave here:
+
+* every callback pythonfmu calls (``set_*``, ``get_*``, ``setup_experiment``,
+  ``enter/exit_initialization_mode``, ``do_step``, ``terminate``, the FMU
+  state functions) catches everything;
+* a refused value keeps the previous one, logs an error (category
+  ``logStatusError``) naming the variable, the value and what is allowed,
+  and is remembered **per variable** until that variable gets a good value;
+* while any refusal (or a failed initialisation or state restore) is
+  pending, ``doStep`` returns ``False`` -- pythonfmu's ``fmi2Discard``, the
+  only non-fatal failure status it can return -- and says why, with the
+  state kept.
+
+The interface (:mod:`.interface`) and the build's start values and stamp
+(``resources/build.json``) come from one place; FMU states carry the stamp
+and are validated in full before anything is changed.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
+
+from .interface import Variable, enumeration_name, enumeration_value, variables
+
+__all__ = ["SafeSlave", "BUILD_FILE", "STATE_FORMAT", "TIME_RTOL", "STEP_FRACTION", "STEP_MAX",
+           "step_error", "read_build"]
+
+BUILD_FILE = "build.json"
+#: Version of the FMU-state layout; a state of another layout is refused.
+STATE_FORMAT = 2
+#: Communication points are compared with tolerance min(TIME_RTOL · max(1, |t|), STEP_FRACTION · h):
+#: loose enough for a master that accumulates t += h, tight enough that no skipped or repeated
+#: point passes, at any time.
+TIME_RTOL = 1e-9
+STEP_FRACTION = 1e-3
+#: Longest communication step [s]: beyond it the time itself has lost sub-millisecond resolution.
+STEP_MAX = 1e9
+
+_VARIABILITY = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
+                "continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete}
+_CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
+              "output": Fmi2Causality.output}
+_KIND = {"Real": Real, "Integer": Integer, "Enumeration": Integer, "Boolean": Boolean}
+_FMI_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}
+
+
+def time_tolerance(t: float, h: float) -> float:
+    tol = TIME_RTOL * (abs(t) if abs(t) > 1.0 else 1.0)
+    return tol if tol < STEP_FRACTION * h else STEP_FRACTION * h
+
+
+def step_error(current_time: float, step_size: float, model_time: float) -> str | None:
+    """Why a ``doStep(current_time, step_size)`` is invalid, or None if it is valid."""
+    if not (isinstance(step_size, float) and math.isfinite(step_size) and 0 < step_size <= STEP_MAX):
+        return f"communicationStepSize = {step_size!r} s is invalid: must be a finite number in (0, {STEP_MAX:g}]"
+    if not math.isfinite(current_time) or abs(current_time - model_time) > time_tolerance(model_time, step_size):
+        return (f"currentCommunicationPoint = {current_time!r} s is invalid: must equal the FMU's current time "
+                f"{model_time!r} s (steps must be contiguous; use fmi2SetFMUstate to go back)")
+    return None
+
+
+def read_build(resources: str | None, model: str) -> dict:
+    """The build record of an FMU (``resources/build.json``).
+
+    Raises
+    ------
+    ValueError
+        If it is missing, unreadable or made for another model.
+    """
+    if not resources:
+        raise ValueError("the FMU has no resources folder (fmi2Instantiate gave no fmuResourceLocation)")
+    path = Path(resources) / BUILD_FILE
+    try:
+        build = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot read the build record {path}: {exc}") from None
+    if build.get("model") != model:
+        raise ValueError(f"{path} is the build record of {build.get('model')!r}, not of {model!r}")
+    return build
+
+
+class Refusal(ValueError):
+    """A value or call the FMU refuses (the message says why)."""
+
+
+class SafeSlave(Fmi2Slave):
+    """Base of the smartbeam slaves (see the module docstring).
+
+    Subclasses set :attr:`MODEL`, implement :meth:`_apply_parameter`,
+    :meth:`_initialize`, :meth:`_step`, :meth:`_save`, :meth:`_restore`, and
+    keep their inputs and outputs in ``self._values`` (name -> value).
+    """
+
+    MODEL = ""
+    author = "smartbeam developers"
+    description = ""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        cls = type(self)  # Fmi2Slave.__init__ blanks these instance attributes: take the class's
+        self.author, self.description = cls.author, cls.description
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
+        self._refused: dict[str, str] = {}   # variable (or "initialization", "state") -> message
+        self._mode = "instantiated"          # -> "initialization" -> "step" -> "terminated"
+        self._time = 0.0
+        self._values: dict[str, Any] = {}
+        self._vars = {v.name: v for v in variables(self.MODEL)}
+        try:
+            self._build = read_build(self.resources, self.MODEL)
+        except ValueError as exc:
+            self._build = {"start_values": {}, "stamp": None}
+            self._refuse("build", str(exc))
+        self.stamp = self._build.get("stamp")
+        self._params = dict(self._build.get("start_values", {}))
+        for var in self._vars.values():
+            if var.causality != "parameter":
+                self._values[var.name] = 0.0
+            self._register(var)
+
+    # --- registration ------------------------------------------------------
+
+    def _register(self, var: Variable) -> None:
+        kind = _KIND[var.type]
+        kwargs = dict(causality=_CAUSALITY[var.causality], variability=_VARIABILITY[var.variability],
+                      description=var.description)
+        if var.initial == "exact":
+            kwargs["initial"] = Fmi2Initial.exact
+        elif var.initial == "calculated":
+            kwargs["initial"] = Fmi2Initial.calculated
+        name = var.name
+        if var.causality == "parameter":
+            getter = (lambda n=name, v=var: enumeration_value(v, self._params[n])) if var.type == "Enumeration" \
+                else (lambda n=name: self._params.get(n))
+            setter = lambda value, n=name: self._set_parameter(n, value)  # noqa: E731
+        elif var.causality == "input":
+            getter = lambda n=name: self._values[n]  # noqa: E731
+            setter = self._input_setter(name)
+        else:
+            getter = self._output_getter(name)
+            setter = None
+        self.register_variable(kind(name, getter=getter, setter=setter, **kwargs))
+
+    def _input_setter(self, name: str):
+        values, refused = self._values, self._refused
+
+        def set_input(value):
+            if value - value != 0.0:  # inf or nan (the finite case costs one subtraction)
+                self._refuse(name, f"input {name} = {value!r} is invalid: must be a finite number "
+                                   f"(the previous value {values[name]!r} is kept)")
+                return
+            values[name] = value
+            if refused and name in refused:
+                del refused[name]
+        return set_input
+
+    def _output_getter(self, name: str):
+        values = self._values
+        return lambda: values[name]
+
+    # --- refusals ----------------------------------------------------------
+
+    def _refuse(self, key: str, message: str) -> None:
+        self._refused[key] = message
+        try:
+            self.log(message, Fmi2Status.error)
+        except Exception:  # noqa: BLE001 - logging must never fail a callback
+            pass
+
+    def _error(self, message: str) -> None:
+        try:
+            self.log(message, Fmi2Status.error)
+        except Exception:  # noqa: BLE001
+            pass
+
+    def _pending(self) -> str | None:
+        if not self._refused:
+            return None
+        return "; ".join(f"{m}" for m in self._refused.values())
+
+    def _set_parameter(self, name: str, value) -> None:
+        var = self._vars[name]
+        if self._mode in ("step", "terminated") and var.variability != "tunable":
+            raise Refusal(f"parameter {name} = {value!r} refused: {name} is a fixed parameter and can only be set "
+                          f"before fmi2ExitInitializationMode (it stays {self._params[name]!r})")
+        if var.type == "Enumeration":
+            try:
+                index = int(value)
+                if not 1 <= index <= len(var.items):
+                    raise IndexError
+                value = enumeration_name(var, index)
+            except (IndexError, ValueError, TypeError):
+                allowed = ", ".join(f"{i + 1} = {n}" for i, n in enumerate(var.items))
+                raise Refusal(f"parameter {name} = {value!r} is invalid: must be one of {allowed}") from None
+        elif var.type == "Boolean":
+            value = bool(value)
+        elif var.type == "Integer":
+            value = int(value)
+        else:
+            value = float(value)
+        self._apply_parameter(name, value)  # raises ValueError with the reason
+        self._params[name] = value
+
+    def _safe_set(self, vrs, values, fmi_type: str) -> None:
+        for vr, value in zip(vrs, values):
+            var = self.vars.get(vr)
+            if var is None:
+                self._error(f"set{fmi_type}: there is no variable with value reference {vr}")
+                continue
+            spec = self._vars[var.name]
+            if _FMI_TYPE[spec.type] != fmi_type:
+                self._refuse(var.name, f"set{fmi_type} on {var.name} refused: it is a {spec.type} variable")
+                continue
+            if var.setter is None:
+                self._refuse(var.name, f"set{fmi_type} on {var.name} refused: {spec.causality} {var.name} "
+                                       "cannot be set")
+                continue
+            if self._mode == "terminated":
+                self._refuse(var.name, f"set{fmi_type} on {var.name} refused after fmi2Terminate")
+                continue
+            try:
+                var.setter(value)
+            except Exception as exc:  # noqa: BLE001 - a refusal, never an exception into pythonfmu
+                self._refuse(var.name, str(exc) if isinstance(exc, ValueError) else
+                             f"setting {var.name} = {value!r} failed: {exc!r}")
+            else:
+                if spec.causality == "parameter":
+                    self._refused.pop(var.name, None)
+                    self._parameters_changed()
+
+    def _parameters_changed(self) -> None:
+        """Hook: a parameter got a new value (outputs in initialization mode follow it)."""
+
+    def _safe_get(self, vrs, fmi_type: str, default):
+        out = []
+        for vr in vrs:
+            var = self.vars.get(vr)
+            try:
+                if var is None or _FMI_TYPE[self._vars[var.name].type] != fmi_type:
+                    raise Refusal(f"get{fmi_type}: value reference {vr} is not a {fmi_type} variable")
+                out.append(var.getter())
+            except Exception as exc:  # noqa: BLE001
+                self._error(str(exc))
+                out.append(default)
+        return out
+
+    # --- the callbacks pythonfmu calls (none may raise) ----------------------
+
+    def set_real(self, vrs, values):
+        try:
+            setters = self._real_setters
+            for vr, value in zip(vrs, values):
+                setters[vr](value)
+        except Exception:  # noqa: BLE001 - an unknown reference or a parameter: the careful path
+            self._safe_set(vrs, values, "Real")
+
+    def get_real(self, vrs):
+        try:
+            getters = self._real_getters
+            return [getters[vr]() for vr in vrs]
+        except Exception:  # noqa: BLE001
+            return [float(x) for x in self._safe_get(vrs, "Real", float("nan"))]
+
+    def set_integer(self, vrs, values):
+        self._safe_set(vrs, values, "Integer")
+
+    def get_integer(self, vrs):
+        return [int(x) for x in self._safe_get(vrs, "Integer", 0)]
+
+    def set_boolean(self, vrs, values):
+        self._safe_set(vrs, values, "Boolean")
+
+    def get_boolean(self, vrs):
+        return [bool(x) for x in self._safe_get(vrs, "Boolean", False)]
+
+    def set_string(self, vrs, values):
+        for vr in vrs:
+            self._error(f"setString: value reference {vr} is not a String variable (this FMU has none)")
+
+    def get_string(self, vrs):
+        for vr in vrs:
+            self._error(f"getString: value reference {vr} is not a String variable (this FMU has none)")
+        return ["" for _ in vrs]
+
+    @property
+    def _real_setters(self):
+        """Value reference -> setter of the Real inputs (the hot path); parameters go the careful way."""
+        try:
+            return self.__real_setters
+        except AttributeError:
+            self.__real_setters = {vr: v.setter for vr, v in self.vars.items()
+                                   if self._vars[v.name].causality == "input"}
+            return self.__real_setters
+
+    @property
+    def _real_getters(self):
+        try:
+            return self.__real_getters
+        except AttributeError:
+            self.__real_getters = {vr: v.getter for vr, v in self.vars.items() if isinstance(v, Real)}
+            return self.__real_getters
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        try:
+            if self._mode != "instantiated":
+                self._refuse("setup", f"fmi2SetupExperiment refused in {self._mode} mode")
+                return
+            t = float(start_time)
+            if not math.isfinite(t) or abs(t) > STEP_MAX:
+                self._refuse("setup", f"startTime = {start_time!r} s is invalid: must be finite, |t| <= {STEP_MAX:g}")
+                return
+            self._refused.pop("setup", None)
+            self._time = t
+        except Exception as exc:  # noqa: BLE001
+            self._refuse("setup", f"fmi2SetupExperiment failed: {exc!r}")
+
+    def enter_initialization_mode(self):
+        try:
+            self._mode = "initialization"
+            self._parameters_changed()
+        except Exception as exc:  # noqa: BLE001
+            self._refuse("initialization", f"fmi2EnterInitializationMode failed: {exc!r}")
+
+    def exit_initialization_mode(self):
+        try:
+            self._mode = "step"
+            if "build" in self._refused:
+                return
+            self._initialize()
+            self._refused.pop("initialization", None)
+        except Exception as exc:  # noqa: BLE001 - refused; every doStep says so until fmi2Reset
+            self._refuse("initialization", f"{self.MODEL} initialization failed, the FMU will not step: "
+                         + (str(exc) if isinstance(exc, ValueError) else repr(exc)))
+
+    def do_step(self, current_time, step_size):
+        try:
+            return self._do_step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001
+            self._error(f"step refused, state kept at t = {self._time!r} s: "
+                        + (str(exc) if isinstance(exc, (ValueError, ArithmeticError)) else f"internal error {exc!r}"))
+            return False
+
+    def _check_step(self, current_time, step_size) -> str | None:
+        """Why this step cannot be taken (None: it can)."""
+        if self._mode != "step":
+            return {"instantiated": "doStep before initialization: call fmi2ExitInitializationMode first",
+                    "initialization": "doStep in initialization mode: call fmi2ExitInitializationMode first",
+                    "terminated": "doStep after fmi2Terminate: call fmi2Reset first"}[self._mode]
+        pending = self._pending()
+        if pending is not None:
+            return f"a refused value or call is pending ({pending})"
+        return step_error(current_time, step_size, self._time)
+
+    def terminate(self):
+        self._mode = "terminated"
+
+    # --- FMU state ---------------------------------------------------------
+
+    def _get_fmu_state(self):
+        try:
+            state = {"format": STATE_FORMAT, "model": self.MODEL, "stamp": self.stamp, "mode": self._mode,
+                     "time": self._time, "params": dict(self._params), "values": dict(self._values),
+                     "refused": dict(self._refused)}
+            state.update(self._save())
+            return state
+        except Exception as exc:  # noqa: BLE001
+            self._refuse("state", f"fmi2GetFMUstate failed: {exc!r}")
+            return {"invalid": f"fmi2GetFMUstate failed: {exc!r}"}
+
+    def _set_fmu_state(self, state):
+        try:
+            self._restore_checked(state)
+            self._refused.pop("state", None)
+        except Exception as exc:  # noqa: BLE001 - nothing changed; every doStep refuses until a good restore
+            self._refuse("state", "fmi2SetFMUstate refused, nothing was changed: "
+                         + (str(exc) if isinstance(exc, ValueError) else repr(exc)))
+
+    def _restore_checked(self, state) -> None:
+        if not isinstance(state, dict):
+            raise ValueError(f"the state is a {type(state).__name__}, not a smartbeam FMU state")
+        if "invalid" in state:
+            raise ValueError(str(state["invalid"]))
+        if state.get("format") != STATE_FORMAT or state.get("model") != self.MODEL:
+            raise ValueError(f"the state is of {state.get('model')!r} format {state.get('format')!r}; this FMU "
+                             f"takes {self.MODEL!r} format {STATE_FORMAT}")
+        if state.get("stamp") != self.stamp:
+            raise ValueError(f"the state comes from another build (stamp {state.get('stamp')!r}; this FMU is "
+                             f"{self.stamp!r})")
+        mode = state.get("mode")
+        if mode not in ("instantiated", "initialization", "step", "terminated"):
+            raise ValueError(f"state mode {mode!r} is invalid")
+        t = state.get("time")
+        if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t) or abs(t) > STEP_MAX:
+            raise ValueError(f"state time {t!r} is invalid")
+        params = state.get("params")
+        if not isinstance(params, dict) or set(params) != set(self._params):
+            raise ValueError("the state's parameters are not this FMU's")
+        for name, v in params.items():
+            var = self._vars[name]
+            ok = (v in var.items if var.type == "Enumeration" else isinstance(v, bool) if var.type == "Boolean"
+                  else isinstance(v, int) and not isinstance(v, bool) if var.type == "Integer"
+                  else isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
+            if not ok:
+                raise ValueError(f"state parameter {name} = {v!r} is invalid for a {var.type} parameter")
+        values = state.get("values")
+        if not isinstance(values, dict) or set(values) != set(self._values):
+            raise ValueError("the state's inputs and outputs are not this FMU's")
+        for name, v in values.items():
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+                raise ValueError(f"state value {name} = {v!r} is invalid: must be a finite number")
+        refused = state.get("refused")
+        if not isinstance(refused, dict) or not all(isinstance(m, str) for m in refused.values()):
+            raise ValueError("the state's pending refusals are invalid")
+        commit = self._restore(state)  # validates the rest; returns the commit (nothing changed yet)
+        self._mode, self._time = mode, float(t)
+        self._params = dict(params)
+        self._values.update({k: float(v) for k, v in values.items()})
+        self._refused = {k: v for k, v in refused.items() if k != "state"}
+        commit()
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        try:
+            return json.dumps(state, allow_nan=False).encode("utf-8")
+        except Exception as exc:  # noqa: BLE001 - the restore of these bytes will say so
+            return json.dumps({"invalid": f"the state could not be serialized: {exc!r}"}).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        try:
+            state = json.loads(bytes(data).decode("utf-8"),
+                               parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"{c} in the state")))
+            return state if isinstance(state, dict) else {"invalid": "the serialized state is not an object"}
+        except Exception as exc:  # noqa: BLE001
+            return {"invalid": f"the serialized state is not a smartbeam FMU state ({exc})"}
+
+    # --- to implement --------------------------------------------------------
+
+    def _apply_parameter(self, name: str, value) -> None:
+        """Validate (raise ValueError naming the parameter) and apply a new parameter value."""
+        raise NotImplementedError
+
+    def _initialize(self) -> None:
+        raise NotImplementedError
+
+    def _do_step(self, current_time: float, step_size: float) -> bool:
+        raise NotImplementedError
+
+    def _save(self) -> dict:
+        raise NotImplementedError
+
+    def _restore(self, state: dict):
+        """Validate the subclass part of ``state``; return a function that applies it."""
+        raise NotImplementedError

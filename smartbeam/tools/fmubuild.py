@@ -1,0 +1,243 @@
+"""Build SmartBeam.fmu and AvcController.fmu (pythonfmu), complete their model
+descriptions from the one interface description, validate them, and write the
+closed loop as the SSP ``SmartBeamAVC.ssp`` and, on request, as the FMPy
+container FMU ``SmartBeamAVC.fmu``.
+
+Each FMU bundles only :mod:`smartbeam.runtime` (numpy only), under a package
+name derived from the runtime's sources (``smartbeam_runtime_<hash>``), and
+its slave under a module name of its own build (``smartbeam_beam_<stamp>``):
+pythonfmu imports the slave module by name and Python caches modules by
+name, so two differently built FMUs in one process each run their own code
+and their own start values. Start values, the controller's design and the
+build stamp travel in ``resources/build.json`` (:func:`build_records`).
+
+``python build_fmu.py`` and ``smartbeam build`` both call :func:`build_fmus`.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import tempfile
+import warnings
+from dataclasses import asdict
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from .. import __version__
+from ..runtime.config import ControllerSettings, SmartBeamConfig
+from ..runtime.interface import INTERFACES, UNITS
+from ..runtime.slave import BUILD_FILE
+from .fmufiles import read_build_info, rewrite_zip, validate
+
+__all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_package_name",
+           "write_build_record", "FMU_NAMES", "validate", "read_build_info"]
+
+FMU_NAMES = ("SmartBeam", "AvcController")
+_RUNTIME_DIR = Path(__file__).resolve().parents[1] / "runtime"
+_SLAVE_TEMPLATES = {"SmartBeam": ("smartbeam_beam_slave.py", "smartbeam_beam"),
+                    "AvcController": ("smartbeam_avc_slave.py", "smartbeam_avc")}
+
+
+def _runtime_sources() -> list[Path]:
+    return sorted(p for p in _RUNTIME_DIR.glob("*.py"))
+
+
+def runtime_package_name() -> str:
+    """``smartbeam_runtime_<hash>``: the name the FMUs bundle the runtime under (a hash of its sources)."""
+    h = hashlib.sha256()
+    for p in _runtime_sources():
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return f"smartbeam_runtime_{h.hexdigest()[:12]}"
+
+
+def _slave_dir() -> Path:
+    """fmu_src/ (installed as the package smartbeam.fmu_src)."""
+    import smartbeam.fmu_src as fmu_src  # noqa: PLC0415
+
+    return Path(fmu_src.__path__[0])
+
+
+def _stamp(record: dict) -> str:
+    text = json.dumps(record, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -> dict:
+    """Both designs the controller FMU carries (balanced and modal truncation), made with python-control."""
+    import numpy as np
+
+    from ..design.compensator import closed_loop_poles, design_compensator
+    from ..design.reduction import DroppedModeWarning, reduce_model
+
+    designs = {}
+    for method in ("balanced", "modal"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DroppedModeWarning)  # recorded in the design instead
+            red = reduce_model(config, settings.reduction_order, method)
+        comp = design_compensator(red.A, red.B, red.C, settings)
+        designs[method] = {
+            "compensator": comp.to_design(),
+            "reduced_model": red.to_dict(),
+            "retained_modes": list(red.retained_modes),
+            "dropped_low_modes": list(red.dropped_low_modes),
+            "max_closed_loop_pole": float(np.abs(closed_loop_poles(config, comp)).max()),
+        }
+    return designs
+
+
+def build_records(config: SmartBeamConfig | None = None, settings: ControllerSettings | None = None) -> dict:
+    """The ``build.json`` records of both FMUs for ``config`` and ``settings`` (with their stamps)."""
+    config = config or SmartBeamConfig()
+    settings = settings or ControllerSettings()
+    runtime = runtime_package_name()
+    beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime,
+            "start_values": config.to_parameters()}
+    ctrl = {"model": "AvcController", "smartbeam_version": __version__, "runtime": runtime,
+            "start_values": {"sample_period": settings.sample_period, "voltage_limit": settings.voltage_limit,
+                             "target_damping_ratio": settings.target_damping_ratio,
+                             "observer_speed": settings.observer_speed, "direct_gain": 1.0e7, "enabled": True,
+                             "control_mode": "observer", "reduction_method": settings.reduction_method},
+            "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
+            "designs": _controller_designs(config, settings)}
+    for rec in (beam, ctrl):
+        rec["stamp"] = _stamp(rec)
+    return {"SmartBeam": beam, "AvcController": ctrl}
+
+
+def write_build_record(folder: str | Path, record: dict) -> Path:
+    """Write ``record`` as ``folder/build.json`` (a resources folder for the slave classes)."""
+    path = Path(folder) / BUILD_FILE
+    path.write_text(json.dumps(record, indent=1))
+    return path
+
+
+def complete_model_description(xml: bytes, model: str) -> bytes:
+    """Units, enumeration types, InitialUnknowns and output dependencies from the interface description."""
+    root = ET.fromstring(xml)
+    spec = {v.name: v for v in INTERFACES[model]}
+    variables = root.find("ModelVariables")
+    svs = variables.findall("ScalarVariable")
+    index = {sv.get("name"): i for i, sv in enumerate(svs, start=1)}
+    if set(index) != set(spec):
+        raise ValueError(f"{model}: the slave's variables {sorted(index)} are not the interface's {sorted(spec)}")
+    used_units, enums = [], []
+    for sv in svs:
+        v = spec[sv.get("name")]
+        if sv.get("description") != v.description:
+            raise ValueError(f"{model}: variable {v.name}'s description differs from the interface")
+        if v.type == "Real":
+            sv.find("Real").set("unit", v.unit)
+            if v.unit not in used_units:
+                used_units.append(v.unit)
+        elif v.type == "Enumeration":
+            el = sv.find("Integer")
+            el.tag = "Enumeration"
+            el.set("declaredType", v.type_name)
+            enums.append(v)
+    children = list(root)
+    at = next(i for i, c in enumerate(children) if c.tag not in ("CoSimulation", "ModelExchange"))
+    ud = ET.Element("UnitDefinitions")
+    for name in used_units:
+        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    root.insert(at, ud)
+    if enums:
+        td = ET.Element("TypeDefinitions")
+        for v in enums:
+            e = ET.SubElement(ET.SubElement(td, "SimpleType", name=v.type_name, description=v.description),
+                              "Enumeration")
+            for k, item in enumerate(v.items, start=1):
+                ET.SubElement(e, "Item", name=item, value=str(k))
+        root.insert(at + 1, td)
+    structure = root.find("ModelStructure")
+    outputs = structure.find("Outputs")
+    for unknown in outputs.findall("Unknown"):
+        v = spec[svs[int(unknown.get("index")) - 1].get("name")]
+        unknown.set("dependencies", " ".join(str(index[d]) for d in v.depends_on))  # "": no direct feedthrough
+    init = structure.find("InitialUnknowns")
+    if init is None:
+        init = ET.SubElement(structure, "InitialUnknowns")
+    for v in INTERFACES[model]:
+        if v.causality == "output":
+            ET.SubElement(init, "Unknown", index=str(index[v.name]))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | None = None,
+               settings: ControllerSettings | None = None, check: bool = True, verbose: bool = True,
+               ssp: bool = True, container: bool = False) -> dict[str, Path]:
+    """Build both FMUs into ``out_dir`` for ``config`` (default: the reference case).
+
+    The beam FMU's parameter start values are the configuration's; the
+    controller FMU carries its two designs (balanced and modal truncation,
+    made here with python-control for ``settings``) and the design settings
+    as its start values.
+
+    With ``ssp`` also ``SmartBeamAVC.ssp`` (key ``"ssp"``), with ``container``
+    also the container FMU ``SmartBeamAVC.fmu`` (key ``"container"``), both
+    with the controller's sample period as fixed step; both are validated.
+
+    Raises
+    ------
+    RuntimeError
+        If validation reports any problem (``check=True``).
+    """
+    from pythonfmu import FmuBuilder
+
+    if not FmuBuilder.has_binary():
+        import pythonfmu
+
+        raise RuntimeError(f"pythonfmu imported from {Path(pythonfmu.__file__).parent} has no binary for this "
+                           "platform (an FMU's bundled copy shadows the installed one?)")
+    config = config or SmartBeamConfig()
+    settings = settings or ControllerSettings()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    records = build_records(config, settings)
+    runtime = records["SmartBeam"]["runtime"]
+    slaves = _slave_dir()
+    built = {}
+    with tempfile.TemporaryDirectory(prefix="smartbeam_build_") as tmp:
+        tmp = Path(tmp)
+        for model in FMU_NAMES:
+            record = records[model]
+            template, prefix = _SLAVE_TEMPLATES[model]
+            work = tmp / model
+            pkg = work / runtime  # beside the slave script: pythonfmu imports it from there at build time
+            pkg.mkdir(parents=True)
+            for src in _runtime_sources():
+                shutil.copy2(src, pkg / src.name)
+            resource = write_build_record(work, record)
+            src = work / f"{prefix}_{record['stamp']}.py"
+            src.write_text((slaves / template).read_text().replace("smartbeam.runtime", runtime))
+            if verbose:
+                print(f"building {model}.fmu ...", flush=True)
+            fmu = Path(FmuBuilder.build_FMU(src, dest=out / f"{model}.fmu", project_files=[pkg, resource],
+                                            canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+            rewrite_zip(fmu, lambda name, data, m=model: complete_model_description(data, m)
+                        if name == "modelDescription.xml" else data)
+            if check:
+                problems = validate(fmu)
+                if problems:
+                    raise RuntimeError(f"{fmu.name} failed validation:\n" + "\n".join(map(str, problems)))
+            built[model] = fmu
+    if ssp:
+        from .ssp import write_ssp
+
+        if verbose:
+            print("writing SmartBeamAVC.ssp ...", flush=True)
+        built["ssp"] = write_ssp(out / "SmartBeamAVC.ssp", built["SmartBeam"], built["AvcController"],
+                                 settings.sample_period)
+    if container:
+        from .container import build_container_fmu
+
+        if verbose:
+            print("building the container SmartBeamAVC.fmu ...", flush=True)
+        built["container"] = build_container_fmu(out / "SmartBeamAVC.fmu", built["SmartBeam"],
+                                                 built["AvcController"], settings.sample_period)
+    if verbose:
+        for model, fmu in built.items():
+            print(f"  {fmu}  (validated: no problems)" if check or model in ("ssp", "container") else f"  {fmu}")
+    return built

@@ -1,0 +1,50 @@
+"""Reading and rewriting FMU archives: FMPy validation, zip rewriting, build records."""
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+__all__ = ["rewrite_zip", "validate", "read_build_info", "BUILD_MEMBER"]
+
+BUILD_MEMBER = "resources/build.json"
+
+
+def rewrite_zip(path: Path, edit) -> None:
+    """Rewrite the zip archive ``path`` member by member (deflated).
+
+    ``edit(name, data)`` returns the member's new bytes, or None to leave the member out.
+    """
+    path = Path(path)
+    tmp = path.with_suffix(".tmp")
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = edit(item.filename, zin.read(item.filename))
+            if data is not None:
+                zout.writestr(item.filename, data)
+    tmp.replace(path)
+
+
+def validate(fmu: Path) -> list[str]:
+    """FMPy's validation problems of ``fmu`` (empty list: none)."""
+    from fmpy.validation import validate_fmu
+
+    return list(validate_fmu(str(fmu)))
+
+
+def read_build_info(fmu: str | Path) -> dict:
+    """The build record a smartbeam FMU carries: model, stamp, start values, design, versions.
+
+    Raises
+    ------
+    ValueError
+        If ``fmu`` is not a smartbeam FMU of this generation (no ``resources/build.json``).
+    """
+    fmu = Path(fmu)
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return json.loads(z.read(BUILD_MEMBER))
+    except FileNotFoundError:
+        raise ValueError(f"FMU {fmu}: no such file") from None
+    except (KeyError, zipfile.BadZipFile, ValueError) as exc:
+        raise ValueError(f"FMU {fmu}: not a smartbeam FMU with a build record ({exc})") from None

@@ -1,0 +1,81 @@
+"""FMUs matched to a job: the pair built for exactly this beam and this design.
+
+Every FMU carries its build record (``resources/build.json``): the beam
+parameters it was built for, the controller's design settings, the runtime
+it bundles. :func:`matched_fmus` returns FMUs whose records match a
+configuration and design -- those in the folder given, if they do, or a pair
+built (once) into a subfolder keyed by the configuration.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+from .. import __version__
+from ..runtime.config import ControllerSettings, SmartBeamConfig
+from .fmufiles import read_build_info
+
+__all__ = ["design_key", "fmus_match", "matched_fmus", "MATCHED_DIR"]
+
+#: Subfolder of an FMU folder that holds builds for other configurations, one folder per key.
+MATCHED_DIR = "matched"
+
+
+def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
+    """A short key of what a pair of FMUs is built for (version, runtime, beam, design)."""
+    from .fmubuild import runtime_package_name
+
+    text = json.dumps({"version": __version__, "runtime": runtime_package_name(),
+                       "beam": config.to_parameters(), "design": asdict(settings)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def fmus_match(folder: str | Path, config: SmartBeamConfig, settings: ControllerSettings) -> str | None:
+    """None if ``folder`` holds a pair built for ``config`` and ``settings``; else why not."""
+    from .fmubuild import runtime_package_name
+
+    folder = Path(folder)
+    beam, ctrl = folder / "SmartBeam.fmu", folder / "AvcController.fmu"
+    if not beam.is_file() or not ctrl.is_file():
+        return f"no SmartBeam.fmu and AvcController.fmu in {folder}"
+    try:
+        b, c = read_build_info(beam), read_build_info(ctrl)
+    except ValueError as exc:
+        return str(exc)
+    runtime = runtime_package_name()
+    if b.get("runtime") != runtime or c.get("runtime") != runtime:
+        return f"the FMUs in {folder} were built by another smartbeam (runtime {b.get('runtime')})"
+    params = config.to_parameters()
+    if b.get("start_values") != params:
+        diff = sorted(k for k in params if b.get("start_values", {}).get(k) != params[k])
+        return f"the beam FMU in {folder} was built for other beam parameters ({', '.join(diff)})"
+    if c.get("beam_parameters") != params:
+        diff = sorted(k for k in params if c.get("beam_parameters", {}).get(k) != params[k])
+        return f"the controller FMU in {folder} was designed for another beam ({', '.join(diff)})"
+    if c.get("design_settings") != asdict(settings):
+        return f"the controller FMU in {folder} was designed with other settings"
+    return None
+
+
+def matched_fmus(config: SmartBeamConfig, settings: ControllerSettings, folder: str | Path,
+                 verbose: bool = True) -> dict[str, Path]:
+    """``{"SmartBeam": path, "AvcController": path}`` built for ``config`` and ``settings``.
+
+    The pair in ``folder`` if it matches (or built there, if ``folder`` holds
+    no FMUs yet); otherwise the pair in ``folder/matched/<key>``, built there
+    first if it is missing or stale.
+    """
+    from .fmubuild import build_fmus
+
+    folder = Path(folder)
+    if fmus_match(folder, config, settings) is None:
+        return {m: folder / f"{m}.fmu" for m in ("SmartBeam", "AvcController")}
+    empty = not any((folder / f"{m}.fmu").exists() for m in ("SmartBeam", "AvcController"))
+    target = folder if empty else folder / MATCHED_DIR / design_key(config, settings)
+    if fmus_match(target, config, settings) is not None:
+        if verbose:
+            print(f"building FMUs for this configuration into {target} ...", flush=True)
+        build_fmus(target, config, settings, verbose=False, ssp=False)
+    return {m: target / f"{m}.fmu" for m in ("SmartBeam", "AvcController")}
