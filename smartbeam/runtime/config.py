@@ -14,10 +14,8 @@ command line and on an FMU state restore.
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
 from typing import Any, Mapping
 
 __all__ = [
@@ -34,7 +32,6 @@ __all__ = [
     "reference_config",
     "BOUNDS",
     "N_ELEMENTS_MAX",
-    "load_config_file",
     "validate_parameter",
     "flat_names",
 ]
@@ -449,39 +446,6 @@ PRESETS: dict[str, SmartBeamConfig] = {
     "element2": reference_config(2),
     "element4": reference_config(4),
 }
-
-
-def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSettings]:
-    """Read a TOML or JSON file describing another beam and design.
-
-    The file holds flat beam parameter names (as the FMU's) at the top level
-    or under ``[beam]``, and controller settings under ``[controller]``::
-
-        [beam]
-        n_elements = 8
-        piezo_start = 0.0375
-        piezo_length = 0.0375
-        [controller]
-        target_damping_ratio = 0.2
-    """
-    path = Path(path)
-    text = path.read_text()
-    if path.suffix.lower() == ".toml":
-        try:
-            import tomllib
-        except ImportError:  # Python 3.10
-            import tomli as tomllib
-
-        data = tomllib.loads(text)
-    elif path.suffix.lower() == ".json":
-        data = json.loads(text)
-    else:
-        raise ValueError(f"config file {str(path)!r}: suffix {path.suffix!r} is not supported, use .toml or .json")
-    data = dict(data)
-    ctrl = data.pop("controller", {})
-    beam = data.pop("beam", {})
-    beam = {**data, **beam}
-    return SmartBeamConfig.from_parameters(beam), ControllerSettings(**ctrl)
 
 
 # Defaults of each parameter group, for validating one FMU parameter on its own.

@@ -56,7 +56,8 @@ def _cmd_info(args) -> int:
 
 
 def _load_design(args):
-    from ..runtime.config import ControllerSettings, SmartBeamConfig, load_config_file
+    from ..runtime.config import ControllerSettings, SmartBeamConfig
+    from .configfile import load_config_file
 
     if getattr(args, "config", None):
         return load_config_file(args.config)

@@ -3,12 +3,13 @@ descriptions from the one interface description, validate them, and write the
 closed loop as the SSP ``SmartBeamAVC.ssp`` and, on request, as the FMPy
 container FMU ``SmartBeamAVC.fmu``.
 
-Each FMU bundles only :mod:`smartbeam.runtime` (numpy only), under a package
-name derived from the runtime's sources (``smartbeam_runtime_<hash>``), and
-its slave under a module name of its own build (``smartbeam_beam_<stamp>``):
-pythonfmu imports the slave module by name and Python caches modules by
-name, so two differently built FMUs in one process each run their own code
-and their own start values. Start values, the controller's design and the
+Each FMU bundles only :mod:`smartbeam.runtime` (numpy only), and both the
+runtime and its slave under names of its own build
+(``smartbeam_runtime_<stamp>``, ``smartbeam_beam_<stamp>``): pythonfmu
+imports the slave module by name and Python caches modules by name, so two
+differently built FMUs in one process each run their own code and start
+values, and no FMU depends on modules cached from another FMU's (possibly
+deleted) extraction folder. Start values, the controller's design and the
 build stamp travel in ``resources/build.json`` (:func:`build_records`).
 
 ``python build_fmu.py`` and ``smartbeam build`` both call :func:`build_fmus`.
@@ -44,12 +45,12 @@ def _runtime_sources() -> list[Path]:
 
 
 def runtime_package_name() -> str:
-    """``smartbeam_runtime_<hash>``: the name the FMUs bundle the runtime under (a hash of its sources)."""
+    """``runtime-<hash>``: which runtime the FMUs bundle (a hash of its sources; part of each build record)."""
     h = hashlib.sha256()
     for p in _runtime_sources():
         h.update(p.name.encode())
         h.update(p.read_bytes())
-    return f"smartbeam_runtime_{h.hexdigest()[:12]}"
+    return f"runtime-{h.hexdigest()[:12]}"
 
 
 def _slave_dir() -> Path:
@@ -196,7 +197,6 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records = build_records(config, settings)
-    runtime = records["SmartBeam"]["runtime"]
     slaves = _slave_dir()
     built = {}
     with tempfile.TemporaryDirectory(prefix="smartbeam_build_") as tmp:
@@ -205,6 +205,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
             record = records[model]
             template, prefix = _SLAVE_TEMPLATES[model]
             work = tmp / model
+            runtime = f"smartbeam_runtime_{record['stamp']}"
             pkg = work / runtime  # beside the slave script: pythonfmu imports it from there at build time
             pkg.mkdir(parents=True)
             for src in _runtime_sources():

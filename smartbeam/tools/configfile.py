@@ -1,0 +1,42 @@
+"""Configuration files (TOML or JSON) for the command line: another beam and design."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..runtime.config import ControllerSettings, SmartBeamConfig
+
+__all__ = ["load_config_file"]
+
+
+def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSettings]:
+    """Read a TOML or JSON file describing another beam and design.
+
+    The file holds flat beam parameter names (as the FMU's) at the top level
+    or under ``[beam]``, and controller settings under ``[controller]``::
+
+        [beam]
+        n_elements = 8
+        piezo_start = 0.0375
+        piezo_length = 0.0375
+        [controller]
+        target_damping_ratio = 0.2
+    """
+    path = Path(path)
+    text = path.read_text()
+    if path.suffix.lower() == ".toml":
+        try:
+            import tomllib
+        except ImportError:  # Python 3.10
+            import tomli as tomllib
+
+        data = tomllib.loads(text)
+    elif path.suffix.lower() == ".json":
+        data = json.loads(text)
+    else:
+        raise ValueError(f"config file {str(path)!r}: suffix {path.suffix!r} is not supported, use .toml or .json")
+    data = dict(data)
+    ctrl = data.pop("controller", {})
+    beam = data.pop("beam", {})
+    beam = {**data, **beam}
+    return SmartBeamConfig.from_parameters(beam), ControllerSettings(**ctrl)

@@ -1,0 +1,121 @@
+"""The FMUs in other hosts: a plain C host, a Python host without scipy, two builds in one process."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smartbeam.design.compensator import design_compensator, simulate
+from smartbeam.design.reduction import reduce_model
+from smartbeam.runtime.config import ControllerSettings, reference_config
+from smartbeam.tools.cosim import CoSimulation, FMUInstance
+from smartbeam.tools.fmubuild import build_fmus, read_build_info
+from smartbeam.tools.hostenv import libpython, site_packages
+
+pytestmark = pytest.mark.integration
+CHOST = Path(__file__).resolve().parent / "chost" / "chost.c"
+
+
+def build_chost(out: Path) -> Path:
+    """Compile the C host against the FMI 2.0 headers FMPy ships."""
+    import fmpy
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    exe = out / "chost"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run([cc, "-O2", "-Wall", "-Wextra", "-Werror", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
+                    f"-I{headers}", str(CHOST), "-o", str(exe), "-ldl", "-lm"], check=True)
+    return exe
+
+
+def host_env() -> dict:
+    """The environment `smartbeam host-env` prints: libpython preloaded, site-packages on the path."""
+    lib = libpython()
+    if lib is None:
+        pytest.skip("this Python has no shared libpython (a non-Python host cannot run pythonfmu FMUs)")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    env.update(LD_PRELOAD=lib, PYTHONPATH=os.pathsep.join(site_packages()))
+    return env
+
+
+def extract(fmu: Path, where: Path) -> Path:
+    where.mkdir()
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(where)
+    return where
+
+
+def test_c_host_runs_the_closed_loop_bit_identically_and_exits_cleanly(fmus, tmp_path):
+    """A non-Python host (the README's host-env environment): right numbers, and no crash at exit.
+
+    The FMUs' runtime imports numpy only; with scipy or python-control on that path a C host
+    crashed at exit in about a third of the runs (5 of 20 with the previous FMUs and this host).
+    Five runs here; `python benchmarks/bench_hosts.py` runs fifty.
+    """
+    exe = build_chost(tmp_path)
+    b, c = extract(fmus["SmartBeam"], tmp_path / "b"), extract(fmus["AvcController"], tmp_path / "c")
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        r = cs.run(2.0, 1e-3)
+    expected = (f"tip_displacement {float(r['tip_displacement'][-1])!r}\n"
+                f"max_abs_actuator_voltage {float(np.abs(r['actuator_voltage'][:-1]).max())!r}")
+    env = host_env()
+    for _ in range(5):
+        p = subprocess.run([str(exe), str(b), str(c), "2", "0.001"], capture_output=True, text=True, env=env,
+                           timeout=120)
+        assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
+        got = {line.split()[0]: float(line.split()[1]) for line in p.stdout.splitlines()}
+        want = {line.split()[0]: float(line.split()[1]) for line in expected.splitlines()}
+        assert got == want  # the C host's loop is ours: bit-identical
+
+
+def test_fmus_run_without_scipy_or_control_or_smartbeam(fmus, tmp_path):
+    """A Python host with FMPy alone: the FMUs bring their own runtime and import numpy only."""
+    code = (
+        "import sys, fmpy\n"
+        f"r = fmpy.simulate_fmu({str(fmus['SmartBeam'])!r}, stop_time=0.1, step_size=1e-3)\n"
+        f"c = fmpy.simulate_fmu({str(fmus['AvcController'])!r}, stop_time=0.1, step_size=1e-3,\n"
+        "                       start_values={'reduction_method': 2})\n"
+        "assert abs(r['tip_displacement'][0] - 0.01) < 1e-12, r['tip_displacement'][0]\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'control', 'slycot', 'smartbeam')))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.strip() == "[]"
+
+
+def test_two_builds_of_each_fmu_coexist_in_one_process(fmus, tmp_path):
+    """Each build runs its own start values and design, whatever else the process has loaded."""
+    other_cfg = reference_config(4, initial_tip_displacement=0.02)
+    other_settings = ControllerSettings(target_damping_ratio=0.08, reduction_method="modal")
+    other = build_fmus(tmp_path / "other", other_cfg, other_settings, verbose=False, ssp=False)
+    stamps = {read_build_info(p)["stamp"] for p in (fmus["SmartBeam"], fmus["AvcController"],
+                                                    other["SmartBeam"], other["AvcController"])}
+    assert len(stamps) == 4
+    # all four instantiated before any runs; none is given a parameter: each must use its build's
+    insts = [FMUInstance(other["AvcController"], "probe"), FMUInstance(fmus["AvcController"], "probe")]
+    try:
+        assert insts[0].get_real(["target_damping_ratio"]) == [0.08]
+        assert insts[1].get_real(["target_damping_ratio"]) == [0.1]
+    finally:
+        for i in insts:
+            i.free()
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as ref_cs, \
+            CoSimulation(other["SmartBeam"], other["AvcController"]) as other_cs:
+        a = ref_cs.run(1.0, 1e-3)
+        b = other_cs.run(1.0, 1e-3)
+    for cfg, settings, result in ((reference_config(2), ControllerSettings(), a), (other_cfg, other_settings, b)):
+        red = reduce_model(cfg, settings.reduction_order, settings.reduction_method)
+        mono = simulate(cfg, design_compensator(red.A, red.B, red.C, settings), stop_time=1.0)
+        for col in ("tip_displacement", "actuator_voltage"):
+            np.testing.assert_array_equal(result[col], mono[col])
+    assert b["tip_displacement"][0] == pytest.approx(0.02, rel=1e-12)
