@@ -1,8 +1,19 @@
-"""Shared fixtures."""
+"""Shared fixtures.
+
+The extension-heavy modules the tests use are imported before any FMU is
+loaded: a Python host that first imports one of them after instantiating a
+pythonfmu FMU can abort at interpreter exit (see smartbeam.tools.cosim).
+"""
 import sys
 from pathlib import Path
 
-import pytest
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot  # noqa: E402,F401
+import pytest  # noqa: E402
+
+import smartbeam.tools.cosim  # noqa: E402,F401  (numpy, scipy, python-control, pythonfmu)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "fmu_src"))  # the slave templates, for the unit tier

@@ -10,10 +10,14 @@ round-off.
 Instances are kept between runs and reset (``fmi2Reset``) instead of being
 re-extracted and re-instantiated, so a sweep costs one set-up.
 
-.. note:: Our FMUs import numpy only; this module imports numpy and the
-   installed pythonfmu before any FMU is loaded (an FMU's bundled copy of
-   pythonfmu carries no binaries, and would shadow the installed one for a
-   later build in the same process).
+.. note:: Our FMUs import numpy only. In a Python host, pythonfmu FMUs share
+   the host's interpreter, and an extension-heavy module (scipy,
+   python-control) first imported *after* a pythonfmu FMU was instantiated
+   can make the interpreter abort at exit ("corrupted double-linked list";
+   4 of 8 runs of a ``regress`` that built FMUs after running others). This
+   module therefore imports numpy, scipy, python-control and the installed
+   pythonfmu before any FMU is loaded (an FMU's bundled copy of pythonfmu
+   carries no binaries and would shadow the installed one for a later build).
 """
 from __future__ import annotations
 
@@ -29,6 +33,10 @@ from pathlib import Path
 
 # Imported here, before any FMU is loaded: see the module note.
 import numpy as np
+import scipy.linalg  # noqa: F401
+import scipy.ndimage  # noqa: F401  (fmpy.util.validate_signal)
+import scipy.signal  # noqa: F401
+import control  # noqa: F401
 import pythonfmu  # noqa: F401
 
 from fmpy import extract, read_model_description

@@ -1,7 +1,7 @@
 """The reference-case report (``smartbeam report``): the study's figures, reproduced from the FMUs.
 
 Every time response in the report comes from the FMUs co-simulated by FMPy
-(:mod:`smartbeam.cosim`); frequency responses come from the library's models.
+(:mod:`smartbeam.tools.cosim`); frequency responses come from the library's models.
 """
 from __future__ import annotations
 
@@ -10,7 +10,12 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+# matplotlib (an extension-heavy import) before any FMU is loaded: see smartbeam.tools.cosim.
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot  # noqa: E402,F401
+import numpy as np  # noqa: E402
 
 from ..design.analysis import integrated_squared, settling_time
 from ..design.compensator import closed_loop_poles, design_compensator
