@@ -1,4 +1,4 @@
-"""Co-simulation cost: ours against the FMI floor and a monolithic simulation; scaling; start-up.
+"""Co-simulation cost: ours against the FMI floor and a monolithic simulation; cold runs; scaling; start-up.
 
     python benchmarks/bench_cosim.py [--repeat 5] [--quick]
 
@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -20,6 +21,23 @@ import numpy as np
 from smartbeam.tools.cosim import CoSimulation, FMUInstance  # imports numpy/scipy/control before the FMUs
 
 HERE = Path(__file__).resolve().parent
+
+# One cold closed loop in a fresh process: the FMUs' import, instantiation, initialisation and first
+# step are all in the timed part (the host's own imports are not: they are the host's business).
+COLD = """
+import sys, time
+from smartbeam.tools.cosim import CoSimulation
+t0 = time.perf_counter()
+with CoSimulation(sys.argv[1], sys.argv[2]) as cs:
+    cs.run(float(sys.argv[3]), 1e-3)
+print(time.perf_counter() - t0)
+"""
+
+
+def cold(beam, ctrl, stop):
+    out = subprocess.run([sys.executable, "-c", COLD, str(beam), str(ctrl), str(stop)], capture_output=True,
+                         text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def timed(fn, repeat):
@@ -74,13 +92,22 @@ def main(argv=None):
         cfg = reference_config(2)
         red = balanced_truncation(cfg, 6)
         comp = design_compensator(red.A, red.B, red.C, ControllerSettings())
-        t_mono = timed(lambda: (comp.reset(), simulate(cfg, comp, stop)), rep)
+        t_mono = timed(lambda: simulate(cfg, comp, stop), rep)
+        c_ours, c_null = [], []
+        for _ in range(rep):  # interleaved, so that both see the same machine load
+            c_ours.append(cold(ours["SmartBeam"], ours["AvcController"], stop))
+            c_null.append(cold(null_beam, null_ctrl, stop))
         us = 1e6 / n_steps
-        print(f"1. closed loop, {stop:g} s at 1 ms ({n_steps} communication steps), per step:")
+        print(f"0. cold closed loop, {stop:g} s at 1 ms in a fresh process (FMU load, instantiation, "
+              "initialisation and first step included):")
+        print(f"   ours: {fmt(c_ours)}   null FMUs: {fmt(c_null)}")
+        print(f"   ratio ours / floor (cold): {statistics.median(c_ours) / statistics.median(c_null):.2f}   "
+              "(target ≤ 1.3)\n")
+        print(f"1. closed loop, {stop:g} s at 1 ms ({n_steps} communication steps), warm, per step:")
         print(f"   ours (SmartBeam + AvcController): {fmt(t_ours, us, 'µs')}")
         print(f"   FMI floor (null FMUs, same master): {fmt(t_null, us, 'µs')}")
         print(f"   ratio ours / floor: {statistics.median(t_ours) / statistics.median(t_null):.2f}   (target ≤ 1.3)")
-        print(f"2. monolithic (smartbeam.compensator.simulate): {fmt(t_mono, us, 'µs')}")
+        print(f"2. monolithic (smartbeam.design.compensator.simulate): {fmt(t_mono, us, 'µs')}")
         print(f"   ratio co-simulation / monolithic: {statistics.median(t_ours) / statistics.median(t_mono):.2f}\n")
 
         # 3. scaling with the mesh (beam FMU alone)
@@ -88,7 +115,7 @@ def main(argv=None):
         k_steps = 200 if args.quick else 1000
         rows = []
         for n in sizes:
-            init_t, step_t = [], []
+            init_t, step_t, first_t = [], [], []
             for _ in range(max(1, rep // 2)):
                 t0 = time.perf_counter()
                 inst = FMUInstance(ours["SmartBeam"], "beam")
@@ -96,8 +123,11 @@ def main(argv=None):
                 inst.fmu.setupExperiment(startTime=0.0)
                 inst.fmu.enterInitializationMode()
                 inst.fmu.exitInitializationMode()
+                t1 = time.perf_counter()
                 inst.fmu.doStep(0.0, 1e-3)  # the first step computes (and caches) the discretisation
-                init_t.append(time.perf_counter() - t0)
+                t2 = time.perf_counter()
+                init_t.append(t2 - t0)
+                first_t.append(t2 - t1)
                 vr = [inst.vr("tip_displacement")]
                 t0 = time.perf_counter()
                 for k in range(1, k_steps + 1):
@@ -105,11 +135,13 @@ def main(argv=None):
                     inst.fmu.getReal(vr)
                 step_t.append((time.perf_counter() - t0) / k_steps)
                 inst.free()
-            rows.append((n, 4 * n, statistics.median(init_t), statistics.median(step_t), init_t, step_t))
-        print("3. beam FMU vs mesh (instantiate + initialise + first step; then per doStep + getReal):")
-        print("   n_elements  states   init [s] (min–max)          step [µs] (min–max)")
-        for n, ns, ti, ts, til, tsl in rows:
+            rows.append((n, 4 * n, statistics.median(init_t), statistics.median(step_t), init_t, step_t, first_t))
+        print("3. beam FMU vs mesh (instantiate + initialise + first step; the first step alone; "
+              "then per doStep + getReal):")
+        print("   n_elements  states   init [s] (min–max)          first step [ms]        step [µs] (min–max)")
+        for n, ns, ti, ts, til, tsl, tfl in rows:
             print(f"   {n:10d} {ns:7d}   {ti:8.4f} ({min(til):.4f}–{max(til):.4f})   "
+                  f"{statistics.median(tfl) * 1e3:7.3f} ({min(tfl) * 1e3:.3f}–{max(tfl) * 1e3:.3f})   "
                   f"{ts * 1e6:9.1f} ({min(tsl) * 1e6:.1f}–{max(tsl) * 1e6:.1f})")
         states = np.array([r[1] for r in rows], float)
         steps = np.array([r[3] for r in rows])

@@ -78,18 +78,25 @@ class BeamSlave(SafeSlave):
         self._last_h = None
         self._stale = False
 
-    def _do_step(self, current_time, step_size):
-        # Fast path: the usual contiguous step of the size used last, nothing pending.
-        t = self._time
-        if step_size == self._last_h and not self._refused and self._mode == "step":
-            tol = 1e-9 * (t if t > 1.0 else 1.0)
-            if tol > 1e-3 * step_size:
-                tol = 1e-3 * step_size
-            if -tol <= current_time - t <= tol:
-                v = self._values
-                self._set_outputs(self._plant.step(step_size, v["actuator_voltage"], v["tip_force"]))
-                self._time = current_time + step_size
-                return True
+    def do_step(self, current_time, step_size):
+        try:
+            # Fast path: the usual contiguous step of the size used last, nothing pending.
+            t = self._time
+            if step_size == self._last_h and not self._refused and self._mode == "step":
+                tol = 1e-9 * (t if t > 1.0 else 1.0)
+                if tol > 1e-3 * step_size:
+                    tol = 1e-3 * step_size
+                if -tol <= current_time - t <= tol:
+                    v = self._values
+                    v["sensor_voltage"], v["tip_displacement"], v["tip_velocity"] = self._plant.step(
+                        step_size, v["actuator_voltage"], v["tip_force"])
+                    self._time = current_time + step_size
+                    return True
+            return self._step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - never into pythonfmu (it would be fmi2Fatal)
+            return self._step_failed(exc)
+
+    def _step(self, current_time, step_size):
         msg = self._check_step(current_time, step_size)
         if msg is not None:
             self._error(f"step refused, state kept at t = {self._time!r} s: {msg}")

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .config import BOUNDS
+from .bounds import BOUNDS
 from .laws import DirectFeedback, ObserverCompensator
 from .slave import SafeSlave, TIME_RTOL
 
@@ -42,6 +42,8 @@ class ControllerSlave(SafeSlave):
         self._law_key = None
         self._last_u = 0.0
         self._on_grid = False
+        self._fast_h = None  # the sample period, once initialised (the fast path's step)
+        self._enabled = bool(self._params.get("enabled", True))
 
     # --- variables ---------------------------------------------------------
 
@@ -66,6 +68,7 @@ class ControllerSlave(SafeSlave):
 
     def _parameters_changed(self):
         law, p = self._law, self._params
+        self._enabled = bool(p.get("enabled", True))
         if law is not None:  # tunable parameters act from the next sample
             law.voltage_limit = p["voltage_limit"]
             if isinstance(law, DirectFeedback):
@@ -103,6 +106,8 @@ class ControllerSlave(SafeSlave):
         law, key = self._make_law()
         law.reset()
         self._law, self._law_key = law, key
+        self._fast_h = self._params["sample_period"]
+        self._enabled = bool(self._params["enabled"])
         self._last_u = law.output()
         self._values["actuator_voltage"] = self._command(self._last_u)
         e = self._time / self._params["sample_period"]
@@ -110,20 +115,26 @@ class ControllerSlave(SafeSlave):
 
     # --- stepping ----------------------------------------------------------
 
-    def _do_step(self, current_time, step_size):
-        # Fast path: one sample period from a sample instant (the usual co-simulation step).
+    def do_step(self, current_time, step_size):
+        try:
+            # Fast path: one sample period from a sample instant (the usual co-simulation step).
+            t = self._time
+            if step_size == self._fast_h and self._on_grid and not self._refused and self._mode == "step":
+                tol = 1e-9 * (t if t > 1.0 else 1.0)
+                if tol > 1e-3 * step_size:
+                    tol = 1e-3 * step_size
+                if -tol <= current_time - t <= tol:
+                    law, v = self._law, self._values
+                    self._last_u = law.step(v["sensor_voltage"])  # raises before any change
+                    v["actuator_voltage"] = law._u if self._enabled else 0.0
+                    self._time = current_time + step_size
+                    return True
+            return self._step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - never into pythonfmu (it would be fmi2Fatal)
+            return self._step_failed(exc)
+
+    def _step(self, current_time, step_size):
         T = self._params["sample_period"]
-        t = self._time
-        if step_size == T and self._on_grid and not self._refused and self._mode == "step":
-            tol = 1e-9 * (t if t > 1.0 else 1.0)
-            if tol > 1e-3 * step_size:
-                tol = 1e-3 * step_size
-            if -tol <= current_time - t <= tol:
-                law = self._law
-                self._last_u = law.step(self._values["sensor_voltage"])  # raises before any change
-                self._values["actuator_voltage"] = law.output() if self._params["enabled"] else 0.0
-                self._time = current_time + step_size
-                return True
         msg = self._check_step(current_time, step_size)
         if msg is None:
             r = step_size / T
@@ -190,6 +201,7 @@ class ControllerSlave(SafeSlave):
         if law_state is None:
             def commit():
                 self._law, self._law_key, self._last_u, self._on_grid = None, None, float(last_u), on_grid
+                self._fast_h, self._enabled = None, bool(params["enabled"])
             return commit
         old = self._params
         self._params = dict(params)
@@ -215,6 +227,8 @@ class ControllerSlave(SafeSlave):
             self._law, self._law_key = law, key
             self._set_law_state(law_state)
             self._last_u, self._on_grid = float(last_u), on_grid
+            self._fast_h = params["sample_period"]
+            self._enabled = bool(params["enabled"])
         return commit
 
 

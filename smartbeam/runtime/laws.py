@@ -33,7 +33,8 @@ class ObserverCompensator:
 
     Attributes ``Phi``, ``Gamma``, ``C`` are the discretised reduced model,
     ``K`` (1×r) and ``L`` (r×1) the gains, ``regulator_poles`` and
-    ``observer_poles`` the placed z-plane poles; ``x_hat`` is the running state.
+    ``observer_poles`` the placed z-plane poles; ``x_hat0`` an initial observer
+    state (default zero); :attr:`x_hat` is the running state.
     """
 
     Phi: np.ndarray
@@ -45,7 +46,7 @@ class ObserverCompensator:
     voltage_limit: float
     regulator_poles: np.ndarray
     observer_poles: np.ndarray
-    x_hat: np.ndarray = field(default=None)
+    x_hat0: np.ndarray = field(default=None)
 
     def __post_init__(self) -> None:
         # Hot path, one mat-vec per sample: with z = [x̂; u; y],
@@ -53,13 +54,22 @@ class ObserverCompensator:
         # so v⁺ = −K x̂⁺ (the next command before saturation) comes with the update.
         F = self.Phi - self.L @ self.C
         top = np.hstack([F, self.Gamma[:, :1], self.L[:, :1]])
-        self._W = np.vstack([top, -self.K[:1] @ top])
         r = self.Phi.shape[0]
+        # one zero row more, so that the product fills a whole buffer (no slicing on the hot path)
+        self._W = np.vstack([top, -self.K[:1] @ top, np.zeros((1, r + 2))])
         self._r = r
-        self._z = np.zeros(r + 2)
-        self._w = np.zeros(r + 1)
+        # two buffers [x̂; u; y]: a sample maps one into the other's [x̂⁺; v⁺] and swaps them
+        self._bufs = (np.zeros(r + 2), np.zeros(r + 2))
+        self._mvs = tuple(memoryview(b) for b in self._bufs)  # scalar access at half numpy's cost
+        self._cur = 0
+        self._z = self._bufs[0]
         self._Kv = -self.K[0].copy()
-        self.set_state(np.zeros(r) if self.x_hat is None else self.x_hat)
+        self.set_state(np.zeros(r) if self.x_hat0 is None else self.x_hat0)
+
+    @property
+    def x_hat(self) -> np.ndarray:
+        """The observer state ``x̂`` (a view of the current buffer, valid until the next sample)."""
+        return self._z[: self._r]
 
     # --- design as plain data (the FMU's resource) ---------------------------
 
@@ -99,7 +109,6 @@ class ObserverCompensator:
         in the last bit.
         """
         self._z[: self._r] = np.asarray(x_hat, dtype=float)
-        self.x_hat = self._z[: self._r]  # a view: always the current state
         self._u = saturate(float(self._Kv @ self.x_hat), self.voltage_limit) if u is None else float(u)
 
     def reset(self) -> None:
@@ -117,21 +126,22 @@ class ObserverCompensator:
         FloatingPointError
             If the update would make the observer state non-finite (the state is then unchanged).
         """
-        u = self._u
-        z, w, r = self._z, self._w, self._r
-        z[r] = u
-        z[r + 1] = y
-        np.dot(self._W, z, out=w)
-        v = float(w[r])
+        u, r, cur = self._u, self._r, self._cur
+        mz = self._mvs[cur]
+        mz[r] = u
+        mz[r + 1] = y
+        w = self._bufs[1 - cur]
+        np.dot(self._W, self._z, out=w)
+        v = self._mvs[1 - cur][r]
         if v - v != 0.0:  # inf or nan: refuse before the state is touched
             raise FloatingPointError(f"the observer state would become non-finite (command {v!r})")
-        z[:r] = w[:r]
+        self._cur = 1 - cur
+        self._z = w
         lim = self.voltage_limit
         self._u = lim if v > lim else (-lim if v < -lim else v)
         return u
 
 
-@dataclass
 class DirectFeedback:
     """Direct output feedback ``u_{k+1} = sat(−g y_k)``: one sample of computation delay.
 
@@ -139,19 +149,25 @@ class DirectFeedback:
     compensator. ``gain`` ``g`` [V/V].
     """
 
-    gain: float
-    sample_period: float
-    voltage_limit: float
-    u_next: float = 0.0
+    def __init__(self, gain: float, sample_period: float, voltage_limit: float, u_next: float = 0.0):
+        self.gain, self.sample_period, self.voltage_limit = gain, sample_period, voltage_limit
+        self._u = float(u_next)  # the command of the current sample (the name the slaves' hot path reads)
+
+    @property
+    def u_next(self) -> float:
+        return self._u
+
+    @u_next.setter
+    def u_next(self, value: float) -> None:
+        self._u = float(value)
 
     def reset(self) -> None:
-        self.u_next = 0.0
+        self._u = 0.0
 
     def output(self) -> float:
-        return self.u_next
+        return self._u
 
     def step(self, y: float) -> float:
-        u = self.u_next
-        self.u_next = saturate(-self.gain * y, self.voltage_limit)
+        u = self._u
+        self._u = saturate(-self.gain * y, self.voltage_limit)
         return u
-

@@ -41,8 +41,13 @@ class DiscretePlant:
         self._cache: dict[float, object] = {}
         self._h = None
         self._step_data = None
-        self._z = np.zeros(n + 2)  # [state; actuator_voltage; tip_force]
-        self._w = np.zeros(n + 3)  # [state⁺; y⁺]
+        # Two buffers [state; actuator_voltage; tip_force; spare]: a dense step maps one into the other's
+        # [state⁺; y⁺] and swaps them (no copy, and a refused step leaves the state where it was).
+        self._bufs = (np.zeros(n + 3), np.zeros(n + 3))
+        self._mvs = tuple(memoryview(b) for b in self._bufs)  # scalar access at half numpy's cost
+        self._cur = 0
+        self._z = self._bufs[0]
+        self._w = np.zeros(n + 3)
         self._t1 = np.zeros(n)
         self._t2 = np.zeros(n)
         if x0 is not None:
@@ -88,9 +93,9 @@ class DiscretePlant:
         if data is None:
             if len(self._cache) >= self.CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))
-            if self._dense:
+            if self._dense:  # [s⁺; y⁺] = [[Φ, Γ], [CΦ, CΓ]] [s; u]
                 Phi, Gam = self.discretisation(h)
-                top = np.hstack([Phi, Gam])
+                top = np.hstack([Phi, Gam, np.zeros((Phi.shape[0], 1))])  # the spare slot: a zero column
                 data = np.vstack([top, self.C @ top])
             else:
                 m = self.modal
@@ -115,16 +120,19 @@ class DiscretePlant:
             mode of a cantilever moves its tip, so a non-finite state always shows here.
         """
         data = self._step_data if h == self._h else self._prepare(h)
-        n, z, w = self.n_states, self._z, self._w
-        z[n] = actuator_voltage
-        z[n + 1] = tip_force
+        n, z, cur = self.n_states, self._z, self._cur
+        mz = self._mvs[cur]
+        mz[n] = actuator_voltage
+        mz[n + 1] = tip_force
         if self._dense:
-            np.dot(data, z, out=w)
-            y = w[n:].tolist()
+            nxt, mn = self._bufs[1 - cur], self._mvs[1 - cur]
+            np.dot(data, z, out=nxt)
+            y = [mn[n], mn[n + 1], mn[n + 2]]
             s = y[0] + y[1] + y[2]
             if s - s != 0.0:
                 raise FloatingPointError(f"the step of {h!r} s would make the beam's outputs non-finite {y}")
-            z[:n] = w[:n]
+            self._cur = 1 - cur
+            self._z = nxt
             return y
         Eq, Ev, Gam = data
         m = n // 2
@@ -133,8 +141,9 @@ class DiscretePlant:
         np.multiply(Eq, s[:m], out=t1.reshape(2, m))
         np.multiply(Ev, s[m:], out=t2.reshape(2, m))
         t1 += t2
-        np.dot(Gam, z[n:], out=t2)
+        np.dot(Gam, z[n : n + 2], out=t2)
         t1 += t2
+        w = self._w
         np.dot(self.C, t1, out=w[n:])
         y = w[n:].tolist()
         c = y[0] + y[1] + y[2]

@@ -98,7 +98,7 @@ class SafeSlave(Fmi2Slave):
     """Base of the smartbeam slaves (see the module docstring).
 
     Subclasses set :attr:`MODEL`, implement :meth:`_apply_parameter`,
-    :meth:`_initialize`, :meth:`_step`, :meth:`_save`, :meth:`_restore`, and
+    :meth:`_initialize`, :meth:`do_step` (catching everything), :meth:`_save`, :meth:`_restore`, and
     keep their inputs and outputs in ``self._values`` (name -> value).
     """
 
@@ -127,6 +127,9 @@ class SafeSlave(Fmi2Slave):
             if var.causality != "parameter":
                 self._values[var.name] = 0.0
             self._register(var)
+        # the hot path's lookups: value reference -> name of the Real inputs, and of all Real inputs/outputs
+        self._input_vr = {vr: v.name for vr, v in self.vars.items() if self._vars[v.name].causality == "input"}
+        self._value_vr = {vr: v.name for vr, v in self.vars.items() if v.name in self._values}
 
     # --- registration ------------------------------------------------------
 
@@ -257,17 +260,31 @@ class SafeSlave(Fmi2Slave):
     # --- the callbacks pythonfmu calls (none may raise) ----------------------
 
     def set_real(self, vrs, values):
+        # Hot path: finite Real inputs in any mode but terminated; anything else goes the careful way.
         try:
-            setters = self._real_setters
-            for vr, value in zip(vrs, values):
-                setters[vr](value)
-        except Exception:  # noqa: BLE001 - an unknown reference or a parameter: the careful path
+            if self._mode == "terminated":
+                raise LookupError
+            names, v = self._input_vr, self._values
+            for vr, x in zip(vrs, values):
+                if x - x != 0.0:  # inf or nan (the finite case costs one subtraction)
+                    raise ValueError
+                v[names[vr]] = x
+            if self._refused:  # a good value clears its own variable's refusal (and only that)
+                for vr in vrs:
+                    self._refused.pop(names[vr], None)
+        except Exception:  # noqa: BLE001 - an unknown reference, a parameter, a bad value: the careful path
             self._safe_set(vrs, values, "Real")
 
     def get_real(self, vrs):
+        if self._mode == "step":  # hot path: inputs and outputs straight from their store
+            try:
+                v, names = self._values, self._value_vr
+                return [v[names[vr]] for vr in vrs]
+            except Exception:  # noqa: BLE001
+                pass
         try:
             getters = self._real_getters
-            return [getters[vr]() for vr in vrs]
+            return [float(getters[vr]()) for vr in vrs]
         except Exception:  # noqa: BLE001
             return [float(x) for x in self._safe_get(vrs, "Real", float("nan"))]
 
@@ -291,16 +308,6 @@ class SafeSlave(Fmi2Slave):
         for vr in vrs:
             self._error(f"getString: value reference {vr} is not a String variable (this FMU has none)")
         return ["" for _ in vrs]
-
-    @property
-    def _real_setters(self):
-        """Value reference -> setter of the Real inputs (the hot path); parameters go the careful way."""
-        try:
-            return self.__real_setters
-        except AttributeError:
-            self.__real_setters = {vr: v.setter for vr, v in self.vars.items()
-                                   if self._vars[v.name].causality == "input"}
-            return self.__real_setters
 
     @property
     def _real_getters(self):
@@ -342,13 +349,11 @@ class SafeSlave(Fmi2Slave):
             self._refuse("initialization", f"{self.MODEL} initialization failed, the FMU will not step: "
                          + (str(exc) if isinstance(exc, ValueError) else repr(exc)))
 
-    def do_step(self, current_time, step_size):
-        try:
-            return self._do_step(current_time, step_size)
-        except Exception as exc:  # noqa: BLE001
-            self._error(f"step refused, state kept at t = {self._time!r} s: "
-                        + (str(exc) if isinstance(exc, (ValueError, ArithmeticError)) else f"internal error {exc!r}"))
-            return False
+    def _step_failed(self, exc: Exception) -> bool:
+        """``do_step``'s answer to an exception: logged, the state kept, fmi2Discard (False)."""
+        self._error(f"step refused, state kept at t = {self._time!r} s: "
+                    + (str(exc) if isinstance(exc, (ValueError, ArithmeticError)) else f"internal error {exc!r}"))
+        return False
 
     def _check_step(self, current_time, step_size) -> str | None:
         """Why this step cannot be taken (None: it can)."""
@@ -453,7 +458,8 @@ class SafeSlave(Fmi2Slave):
     def _initialize(self) -> None:
         raise NotImplementedError
 
-    def _do_step(self, current_time: float, step_size: float) -> bool:
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        """The step (subclasses: catch everything, answer with :meth:`_step_failed`)."""
         raise NotImplementedError
 
     def _save(self) -> dict:

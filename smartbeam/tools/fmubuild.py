@@ -107,6 +107,27 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     return {"SmartBeam": beam, "AvcController": ctrl}
 
 
+def _add_bytecode(fmu: Path, work: Path, sources: list[str]) -> None:
+    """Add hash-checked bytecode of the FMU's Python sources for this Python version.
+
+    An FMU is extracted afresh for every load, so without it every load compiles the slave and
+    the runtime again (about 15 ms per FMU here). Hash-checked ``.pyc`` files (PEP 552) stay valid
+    whatever the extracted files' times are, and are ignored by other Python versions and if a
+    source is edited.
+    """
+    import importlib.util
+    import py_compile
+    import zipfile
+
+    with zipfile.ZipFile(fmu, "a") as z:
+        for rel in sources:
+            src = work / rel
+            cached = Path(importlib.util.cache_from_source(str(src)))
+            py_compile.compile(str(src), cfile=str(cached), doraise=True,
+                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+            z.write(cached, f"resources/{cached.relative_to(work).as_posix()}")
+
+
 def write_build_record(folder: str | Path, record: dict) -> Path:
     """Write ``record`` as ``folder/build.json`` (a resources folder for the slave classes)."""
     path = Path(folder) / BUILD_FILE
@@ -219,6 +240,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                                             canGetAndSetFMUstate=True, canSerializeFMUstate=True))
             rewrite_zip(fmu, lambda name, data, m=model: complete_model_description(data, m)
                         if name == "modelDescription.xml" else data)
+            _add_bytecode(fmu, work, [src.name] + [f"{runtime}/{p.name}" for p in pkg.glob("*.py")])
             if check:
                 problems = validate(fmu)
                 if problems:

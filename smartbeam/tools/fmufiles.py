@@ -11,17 +11,19 @@ BUILD_MEMBER = "resources/build.json"
 
 
 def rewrite_zip(path: Path, edit) -> None:
-    """Rewrite the zip archive ``path`` member by member (deflated).
+    """Rewrite the zip archive ``path`` member by member, each with its own compression.
 
     ``edit(name, data)`` returns the member's new bytes, or None to leave the member out.
+    (The FMUs' binaries stay stored: an FMU is extracted at every load, and inflating the
+    shared libraries cost about 5 ms of it.)
     """
     path = Path(path)
     tmp = path.with_suffix(".tmp")
-    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w") as zout:
         for item in zin.infolist():
             data = edit(item.filename, zin.read(item.filename))
             if data is not None:
-                zout.writestr(item.filename, data)
+                zout.writestr(item, data, compress_type=item.compress_type)
     tmp.replace(path)
 
 
