@@ -78,8 +78,11 @@ def test_beam_slave_bad_parameter_is_refused_named_and_kept(resources):
     start(s)
     assert not s.do_step(0.0, 1e-3)  # refusals are pending: fmi2Discard
     assert "a refused value or call is pending" in last_error(s)
-    set_values(s, beam_length=0.3)  # too late for a fixed parameter: refused again
-    assert "fixed parameter" in last_error(s)
+    set_values(s, beam_length=0.5)  # too late for a fixed parameter: refused
+    assert "beam_length = 0.5 refused: beam_length is a fixed parameter" in last_error(s)
+    set_values(s, beam_length=0.3)  # its own value again: accepted, and it clears the refusal of beam_length
+    assert not s.do_step(0.0, 1e-3)
+    assert "beam_length" not in last_error(s) and "n_elements = 0" in last_error(s)
 
 
 def test_beam_slave_good_value_clears_only_its_own_refusal(resources):

@@ -1,13 +1,16 @@
 """Interoperability: SmartBeamAVC.ssp in libcosim and FMPy's simulate_ssp, the container FMU.
 
-Reference: our FMPy master (smartbeam.cosim), which equals the monolithic
+Reference: our FMPy master (smartbeam.tools.cosim), which equals the monolithic
 closed loop to round-off (test_cosim.py). Every engine here is a Jacobi-type
 fixed-step master like ours (see smartbeam.engines), so the expected
 agreement is round-off, with the engines' bookkeeping differences (no t = 0
 row, the one-step label shift of simulate_ssp) accounted for exactly by
 comparing rows of equal time.
 """
+import re
 import shutil
+import subprocess
+import sys
 import zipfile
 from xml.etree import ElementTree as ET
 
@@ -18,15 +21,18 @@ from smartbeam.tools.container import build_container_fmu
 from smartbeam.tools.cosim import CoSimulation
 from smartbeam.tools.engines import FIELDS, run_container, run_fmpy_ssp, run_libcosim
 from smartbeam.tools.fmufiles import rewrite_zip, validate
-from smartbeam.tools.ssp import NS, OSP_VARIANT, read_base_step, read_parameter_sets, validate_ssp
+from smartbeam.runtime.source import burst
+from smartbeam.tools.cosim import CosimError
+from smartbeam.tools.ssp import NS, read_base_step, read_parameter_sets, validate_ssp
 
 pytestmark = pytest.mark.integration
 H, STOP = 1e-3, 10.0
 
 
-def disturbance(t):
-    """A 0.05 N burst at the first natural frequency (4.738 Hz, MODEL.md) for 2 s, zero at t = 0."""
-    return 0.05 * np.sin(2 * np.pi * 4.738 * t) if t < 2.0 else 0.0
+#: A 0.05 N burst at the first natural frequency (4.738 Hz, `smartbeam info`) for 2 s, zero at t = 0:
+#: the parameters of the SSP's disturbance source, and the same signal for our master.
+BURST = {"amplitude": 0.05, "frequency": 4.738, "start_time": 0.0, "duration": 2.0}
+disturbance = burst(**BURST)
 
 
 @pytest.fixture(scope="module")
@@ -51,14 +57,15 @@ def test_ssp_is_valid_and_complete(fmus):
     with zipfile.ZipFile(ssp) as z:
         names = set(z.namelist())
         root = ET.fromstring(z.read("SystemStructure.ssd"))
-    assert {"SystemStructure.ssd", OSP_VARIANT, "resources/SmartBeam.fmu", "resources/AvcController.fmu"} <= names
+    assert {"SystemStructure.ssd", "resources/SmartBeam.fmu", "resources/AvcController.fmu",
+            "resources/TipForce.fmu"} <= names
     q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
     system = root.find(q("ssd", "System"))
     conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
              for c in system.iter(q("ssd", "Connection"))}
     assert conns == {("beam", "sensor_voltage", "controller", "sensor_voltage"),
                      ("controller", "actuator_voltage", "beam", "actuator_voltage"),
-                     (None, "tip_force", "beam", "tip_force")}
+                     ("disturbance", "tip_force", "beam", "tip_force")}  # no system connector
     # fixed-step annotations at the controller's sample period (ControllerSettings default 1 ms)
     assert read_base_step(ssp) == H
     fsm = system.find(f"{q('ssd', 'Annotations')}//{q('oms', 'FixedStepMaster')}")
@@ -67,7 +74,8 @@ def test_ssp_is_valid_and_complete(fmus):
     params = read_parameter_sets(ssp)
     assert params["beam"]["beam_length"] == ("Real", "0.3")
     assert params["beam"]["n_elements"] == ("Integer", "4")
-    assert params["controller"]["reduction_method"] == ("Integer", "1")  # Enumeration item 1: balanced
+    assert params["controller"]["reduction_method"] == ("Integer", "1")  # choice 1: balanced
+    assert params["disturbance"]["amplitude"] == ("Real", "0.0")
 
 
 @pytest.mark.parametrize("mutation, expected", [
@@ -76,6 +84,10 @@ def test_ssp_is_valid_and_complete(fmus):
     (lambda s: s.replace('<ssd:Connector name="tip_velocity" kind="output"',
                          '<ssd:Connector name="tip_velocity" kind="input"'), "beam.tip_velocity (input)"),
     (lambda s: s.replace('ssd:System name="SmartBeamAVC"', 'ssd:System'), "name"),  # schema: name required
+    # the loop cut open: the controller's input fed by nothing
+    (lambda s: s.replace('<ssd:Connection startElement="beam" startConnector="sensor_voltage" endElement='
+                         '"controller" endConnector="sensor_voltage" />', ''),
+     "the loop connection beam.sensor_voltage -> controller.sensor_voltage is missing"),
 ])
 def test_ssp_validation_finds_problems(fmus, tmp_path, mutation, expected):
     bad = shutil.copy(fmus["ssp"], tmp_path / "bad.ssp")
@@ -94,17 +106,20 @@ def test_ssp_validation_finds_problems(fmus, tmp_path, mutation, expected):
 
 # --- libcosim ---------------------------------------------------------------------------
 
-def test_libcosim_runs_the_ssp_like_our_master(fmus, master):
-    r = run_libcosim(STOP, H, ssp=fmus["ssp"])
+def test_libcosim_runs_the_ssp_as_it_is_like_our_master(fmus, master):
+    r = run_libcosim(STOP, H, ssp=fmus["ssp"])  # CosimExecution.from_ssp_file on the .ssp itself
     assert len(r) == round(STOP / H) and r["time"][0] == H  # libcosim records from t_1
     # Not bit-identical: libcosim's first differences are ~1e-17 m at step 8 and grow to ~3e-11 of
     # range through the saturating loop; the same FMU calls from Python are bit-identical.
     assert deviation(r, master["free"]) <= 1e-8
+    f = run_libcosim(STOP, H, ssp=fmus["ssp"], disturbance=BURST)  # the SSP's own source component
+    assert deviation(f, master["forced"]) <= 1e-8
+    assert deviation(f, master["free"]) > 1e-3  # the disturbance mattered
 
 
 def test_libcosim_hand_wired_with_disturbance(fmus, master):
     r = run_libcosim(STOP, H, beam_fmu=fmus["SmartBeam"], controller_fmu=fmus["AvcController"],
-                     tip_force=disturbance)
+                     tip_force=disturbance)  # a Python callable through an override manipulator
     assert deviation(r, master["forced"]) <= 1e-8
     assert deviation(r, master["free"]) > 1e-3  # the disturbance mattered
 
@@ -120,13 +135,40 @@ def test_fmpy_simulate_ssp_equals_our_master(fmus, master):
     r = run_fmpy_ssp(fmus["ssp"], STOP, H)
     assert len(r) == round(STOP / H)
     assert deviation(r, master["free"]) == 0.0  # same calls in the same order: bit-identical
-    f = run_fmpy_ssp(fmus["ssp"], STOP, H, tip_force=disturbance)
-    assert deviation(f, master["forced"]) == 0.0  # the one-step input delay is compensated exactly
+    f = run_fmpy_ssp(fmus["ssp"], STOP, H, disturbance=BURST)  # the SSP's own source component
+    assert deviation(f, master["forced"]) == 0.0  # the source samples at k h, as our master
 
 
 def test_fmpy_simulate_ssp_refuses_a_force_at_t0(fmus):
-    with pytest.raises(ValueError, match=r"tip_force\(0\) = 0.5 N"):
-        run_fmpy_ssp(fmus["ssp"], 0.01, H, tip_force=lambda t: 0.5)
+    with pytest.raises(CosimError, match=r"tip_force = 0.5 N"):
+        run_fmpy_ssp(fmus["ssp"], 0.01, H, disturbance={"amplitude": 0.5})  # a constant force from t = 0
+
+
+def test_ssp_runners_refuse_an_open_loop(fmus, tmp_path):
+    bad = shutil.copy(fmus["ssp"], tmp_path / "open.ssp")
+    rewrite_zip(bad, lambda name, data: data.replace(
+        b'<ssd:Connection startElement="controller" startConnector="actuator_voltage" endElement="beam" '
+        b'endConnector="actuator_voltage" />', b"") if name == "SystemStructure.ssd" else data)
+    for run in (lambda: run_fmpy_ssp(bad, 0.01, H), lambda: run_libcosim(0.01, H, ssp=bad)):
+        with pytest.raises(CosimError, match="controller.actuator_voltage -> beam.actuator_voltage is missing"):
+            run()
+
+
+def test_libcosim_survives_a_refused_ssp_parameter(fmus, tmp_path):
+    """A parameter the beam refuses (n_elements = 0 in the SSP): libcosim reports the failed step, no abort."""
+    bad = shutil.copy(fmus["ssp"], tmp_path / "refused.ssp")
+    rewrite_zip(bad, lambda name, data: re.sub(rb'(<ssv:Parameter name="n_elements">\s*<ssv:Integer value=)"4"',
+                                               rb'\1"0"', data) if name == "SystemStructure.ssd" else data)
+    assert re.search(rb'name="n_elements">\s*<ssv:Integer value="0"', zipfile.ZipFile(bad).read("SystemStructure.ssd"))
+    code = ("from smartbeam.tools.engines import run_libcosim\n"
+            "from smartbeam.tools.cosim import CosimError\n"
+            "try:\n"
+            f"    run_libcosim(0.01, 1e-3, ssp={str(bad)!r})\n"
+            "except CosimError as exc:\n"
+            "    print('refused:', exc)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "refused: libcosim step failed" in p.stdout
 
 
 # --- the container FMU ----------------------------------------------------------------------

@@ -1,6 +1,7 @@
 """The one description of both FMUs' interfaces (standard library only).
 
-Every variable of ``SmartBeam.fmu`` and ``AvcController.fmu`` is described
+Every variable of ``SmartBeam.fmu``, ``AvcController.fmu`` and the
+disturbance source ``TipForce.fmu`` (a component of the SSP) is described
 once here: name, type, causality, variability, unit, description, and for
 choices the item names. The slaves register their variables from it; the
 build derives the model description's units, enumeration types,
@@ -14,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Variable", "BEAM", "CONTROLLER", "INTERFACES", "UNITS", "RESULT_COLUMNS", "variables",
+__all__ = ["Variable", "BEAM", "CONTROLLER", "SOURCE", "INTERFACES", "UNITS", "RESULT_COLUMNS", "variables",
            "by_name", "enumeration_value", "enumeration_name"]
 
 
@@ -22,9 +23,11 @@ __all__ = ["Variable", "BEAM", "CONTROLLER", "INTERFACES", "UNITS", "RESULT_COLU
 class Variable:
     """One FMU variable.
 
-    ``type`` is the FMI type: ``Real``, ``Integer``, ``Boolean`` or
-    ``Enumeration`` (set and read through the Integer functions; ``items``
-    are its names, with values 1, 2, …). ``structural``: a controller design
+    ``type`` is ``Real``, ``Integer``, ``Boolean`` or ``Enumeration``: a
+    choice among ``items`` (values 1, 2, … in that order), declared to FMI as
+    an ``Integer`` with ``min``/``max`` and the items in its description --
+    not as an FMI ``Enumeration``, which libcosim ignores (an SSP could then
+    not set it there). ``structural``: a controller design
     parameter that the build fixed (the FMU refuses any other value).
     ``depends_on``: for an output, the inputs it depends on directly (none
     here: neither FMU has direct feedthrough).
@@ -37,7 +40,6 @@ class Variable:
     description: str
     unit: str | None = None
     items: tuple[str, ...] | None = None
-    type_name: str | None = None
     structural: bool = False
     depends_on: tuple[str, ...] = ()
 
@@ -68,8 +70,8 @@ BEAM: tuple[Variable, ...] = (
     _p("rayleigh_alpha", "Rayleigh damping alpha (C = alpha M + beta K)", "1/s"),
     _p("rayleigh_beta", "Rayleigh damping beta (C = alpha M + beta K)", "s"),
     _p("initial_tip_displacement", "initial tip displacement w0 (static tip-load shape, zero velocity)", "m"),
-    _p("actuator_model", "actuator load model: force_pair (reference study) or moment_pair (pin force)",
-       type="Enumeration", items=("force_pair", "moment_pair"), type_name="ActuatorModel"),
+    _p("actuator_model", "actuator load model: 1 = force_pair (reference study), 2 = moment_pair (pin force)",
+       type="Enumeration", items=("force_pair", "moment_pair")),
     Variable("actuator_voltage", "Real", "input", "continuous", "voltage applied to the actuator layer", "V"),
     Variable("tip_force", "Real", "input", "continuous", "transverse force at the free end", "N"),
     Variable("sensor_voltage", "Real", "output", "continuous", "sensor-layer voltage after signal conditioning",
@@ -90,15 +92,24 @@ CONTROLLER: tuple[Variable, ...] = (
        variability="tunable"),
     _p("enabled", "controller on (true) or off (false: actuator_voltage = 0)", type="Boolean",
        variability="tunable"),
-    _p("control_mode", "observer (pole placement + observer) or direct (u = -g V_s)", type="Enumeration",
-       items=("observer", "direct"), type_name="ControlMode"),
-    _p("reduction_method", "design model: balanced (the study's method) or modal truncation",
-       type="Enumeration", items=("balanced", "modal"), type_name="ReductionMethod"),
+    _p("control_mode", "control law: 1 = observer (pole placement + observer), 2 = direct (u = -g V_s)",
+       type="Enumeration", items=("observer", "direct")),
+    _p("reduction_method", "design model: 1 = balanced (the study's method), 2 = modal truncation",
+       type="Enumeration", items=("balanced", "modal")),
     Variable("sensor_voltage", "Real", "input", "continuous", "measured sensor voltage V_s", "V"),
     Variable("actuator_voltage", "Real", "output", "discrete", "actuator command, held between samples", "V"),
 )
 
-INTERFACES = {"SmartBeam": BEAM, "AvcController": CONTROLLER}
+SOURCE: tuple[Variable, ...] = (
+    _p("amplitude", "force amplitude A (0: no disturbance)", "N"),
+    _p("frequency", "burst frequency f (0: a constant force A over the burst)", "Hz"),
+    _p("start_time", "burst start t0", "s"),
+    _p("duration", "burst duration d: tip_force = A sin(2 pi f (t - t0)) for t0 <= t < t0 + d, else 0", "s"),
+    Variable("tip_force", "Real", "output", "discrete",
+             "disturbance force at the communication points, to be held over each step", "N"),
+)
+
+INTERFACES = {"SmartBeam": BEAM, "AvcController": CONTROLLER, "TipForce": SOURCE}
 
 #: FMI unit definitions: name -> SI base-unit exponents.
 UNITS = {
@@ -106,6 +117,7 @@ UNITS = {
     "m/s": {"m": 1, "s": -1},
     "s": {"s": 1},
     "1/s": {"s": -1},
+    "Hz": {"s": -1},
     "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
     "N": {"kg": 1, "m": 1, "s": -2},
     "Pa": {"kg": 1, "m": -1, "s": -2},

@@ -193,9 +193,7 @@ class SafeSlave(Fmi2Slave):
 
     def _set_parameter(self, name: str, value) -> None:
         var = self._vars[name]
-        if self._mode in ("step", "terminated") and var.variability != "tunable":
-            raise Refusal(f"parameter {name} = {value!r} refused: {name} is a fixed parameter and can only be set "
-                          f"before fmi2ExitInitializationMode (it stays {self._params[name]!r})")
+        raw = value
         if var.type == "Enumeration":
             try:
                 index = int(value)
@@ -204,13 +202,18 @@ class SafeSlave(Fmi2Slave):
                 value = enumeration_name(var, index)
             except (IndexError, ValueError, TypeError):
                 allowed = ", ".join(f"{i + 1} = {n}" for i, n in enumerate(var.items))
-                raise Refusal(f"parameter {name} = {value!r} is invalid: must be one of {allowed}") from None
+                raise Refusal(f"parameter {name} = {raw!r} is invalid: must be one of {allowed}") from None
         elif var.type == "Boolean":
             value = bool(value)
         elif var.type == "Integer":
             value = int(value)
         else:
             value = float(value)
+        if self._mode in ("step", "terminated") and var.variability != "tunable":
+            if value == self._params.get(name):
+                return  # its own value again: nothing to refuse
+            raise Refusal(f"parameter {name} = {raw!r} refused: {name} is a fixed parameter and can only be set "
+                          f"before fmi2ExitInitializationMode (it stays {self._params[name]!r})")
         self._apply_parameter(name, value)  # raises ValueError with the reason
         self._params[name] = value
 

@@ -135,8 +135,9 @@ class FMUInstance:
         try:
             if v.type == "Real":
                 self.fmu.setReal(vr, [float(value)])
-            elif v.type == "Enumeration" and isinstance(value, str) and not value.strip().lstrip("-").isdigit():
-                items = {i.name: int(i.value) for i in v.declaredType.items}
+            elif v.type in ("Integer", "Enumeration") and isinstance(value, str) \
+                    and not value.strip().lstrip("-").isdigit():
+                items = _items(self.md, v)
                 if value not in items:
                     raise CosimError(f"{self.path.name}: {name} = {value!r} is not one of its items: "
                                      + ", ".join(items))
@@ -175,6 +176,16 @@ class FMUInstance:
             self.fmu.freeInstance()
         finally:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+
+def _items(md, v) -> dict[str, int]:
+    """Item name -> value of a choice: an FMI Enumeration's items, or a smartbeam Integer choice's."""
+    if v.declaredType is not None and getattr(v.declaredType, "items", None):
+        return {i.name: int(i.value) for i in v.declaredType.items}
+    from ..runtime.interface import INTERFACES
+
+    spec = {x.name: x for x in INTERFACES.get(md.modelName, ())}.get(v.name)
+    return {item: k for k, item in enumerate(spec.items, start=1)} if spec is not None and spec.items else {}
 
 
 @dataclass(frozen=True)

@@ -25,12 +25,9 @@ handled here, is bookkeeping:
   It starts every connector at 0 instead of the FMUs' initial outputs (our
   loop's initial sensor voltage and command are both 0, so this is exact for
   the reference experiment; :func:`run_fmpy_ssp` checks it). It ignores the
-  SSD's parameter bindings (they are passed here explicitly) and cannot set
-  String parameters (they must equal the FMUs' start values, which is checked).
-  A system input reaches the beam one step late (the value set at ``t_k`` is
-  applied over ``[t_{k+1}, t_{k+2}]``, and 0 over the first step): the
-  disturbance is therefore passed to it one step early (sampled at ``k h``, not
-  at the engine's accumulated time), and ``F(0)`` must be 0.
+  SSD's parameter bindings (they are passed here explicitly). The disturbance
+  comes from the SSP's ``disturbance`` component, like the other connections
+  (a system input would reach the beam one step late in ``simulate_ssp``).
 """
 from __future__ import annotations
 
@@ -74,17 +71,30 @@ def _result(time: np.ndarray, columns: dict[str, np.ndarray]) -> np.ndarray:
 
 # --- libcosim -----------------------------------------------------------------
 
+def _checked_ssp(ssp: str | Path) -> Path:
+    """``ssp``, after :func:`~smartbeam.tools.ssp.validate_ssp` found nothing wrong with it."""
+    from .ssp import validate_ssp
+
+    problems = validate_ssp(ssp)
+    if problems:
+        raise CosimError(f"{Path(ssp).name} is not the closed loop it should be: " + "; ".join(problems))
+    return Path(ssp)
+
+
 def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Path | None = None,
                  beam_fmu: str | Path | None = None, controller_fmu: str | Path | None = None,
-                 tip_force: Callable[[float], float] | None = None) -> np.ndarray:
+                 tip_force: Callable[[float], float] | None = None,
+                 disturbance: dict | None = None) -> np.ndarray:
     """The closed loop in libcosim: from ``ssp`` or from the two FMUs wired here.
 
-    With ``ssp`` the SSP's libcosim variant (``SmartBeamAVC_osp.ssd``, the same
-    system without the system-level connector libcosim cannot read) is loaded
-    with its parameter sets and OSP fixed-step algorithm; ``step_size`` must
-    equal its ``baseStepSize``. Without, ``beam_fmu`` and ``controller_fmu`` are
-    added as local slaves and connected in code. ``tip_force(t)`` [N] is set
-    into ``beam.tip_force`` before each step by an override manipulator.
+    With ``ssp`` the archive is checked (:func:`~smartbeam.tools.ssp.validate_ssp`)
+    and loaded as it is, with its parameter sets and OSP fixed-step
+    algorithm; ``step_size`` must equal its ``baseStepSize``; ``disturbance``
+    sets parameters of its ``disturbance`` component (``amplitude``,
+    ``frequency``, ``start_time``, ``duration``). Without, ``beam_fmu`` and
+    ``controller_fmu`` are added as local slaves and connected in code, and
+    ``tip_force(t)`` [N] is set into ``beam.tip_force`` before each step by an
+    override manipulator.
 
     Returns the result at ``t_1 .. t_n`` (libcosim records after each step).
     """
@@ -104,13 +114,17 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
     tmp = Path(tempfile.mkdtemp(prefix="smartbeam_libcosim_"))
     try:
         if ssp is not None:
-            from .ssp import extract_osp_variant, read_base_step
+            from .ssp import read_base_step
 
+            if tip_force is not None:
+                raise ValueError("with ssp the disturbance is the SSP's own component: give its parameters as "
+                                 "disturbance={...}, or wire the FMUs here (beam_fmu=, controller_fmu=)")
             base = read_base_step(ssp)
             if base is not None and abs(base - step_size) > 1e-15:
                 raise ValueError(f"step_size = {step_size!r} s differs from the SSP's OSP baseStepSize = {base!r} s")
+            _checked_ssp(ssp)
             try:
-                ex = CosimExecution.from_ssp_file(str(extract_osp_variant(ssp, tmp)))
+                ex = CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
             except AssertionError:
                 raise CosimError(f"libcosim could not load {Path(ssp).name}: {get_last_error_message()}") from None
             index = {s.name.decode(): s.index for s in ex.slave_infos()}
@@ -127,6 +141,11 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
                 if index[name] < 0:
                     raise CosimError(f"libcosim could not load {fmu}: {get_last_error_message()}")
         vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for name, i in index.items()}
+        for name, value in (disturbance or {}).items():
+            if ssp is None or name not in vr["disturbance"]:
+                raise ValueError(f"disturbance parameter {name!r}: the SSP's source has "
+                                 f"{', '.join(k for k in vr.get('disturbance', {}) if k != 'tip_force')}")
+            ex.real_initial_value(index["disturbance"], vr["disturbance"][name], float(value))
         if ssp is None:
             for a, av, b, bv in (("beam", "sensor_voltage", "controller", "sensor_voltage"),
                                  ("controller", "actuator_voltage", "beam", "actuator_voltage")):
@@ -147,7 +166,7 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
                 if not ex.step(1):
                     ok = False
                     break
-        if not ok:
+        if not ok:  # e.g. an FMU refused a parameter: its doStep returned fmi2Discard
             raise CosimError(f"libcosim step failed: {get_last_error_message()}")
         cols, time = {}, None
         for f in FIELDS:
@@ -163,26 +182,13 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
 
 # --- FMPy simulate_ssp ------------------------------------------------------------
 
-def _fmpy_parameter_set(sets: dict, resources: Path):
-    """The SSD's parameter sets ``sets`` as the ParameterSet ``simulate_ssp`` applies (it ignores the SSD's).
-
-    ``resources``: the extracted archive's ``resources/`` (the FMUs' String start values are checked).
-    """
-    from fmpy import read_model_description
+def _fmpy_parameter_set(sets: dict):
+    """The SSD's parameter sets ``sets`` as the ParameterSet ``simulate_ssp`` applies (it ignores the SSD's)."""
     from fmpy.ssp.ssd import Parameter, ParameterSet
 
-    from .ssp import COMPONENTS
-
-    starts = {comp: {v.name: v.start for v in read_model_description(str(resources / fmu)).modelVariables}
-              for comp, fmu in COMPONENTS.items()}
     pset = ParameterSet(name="reference")
     for comp, params in sets.items():
         for name, (typ, value) in params.items():
-            if typ == "String":
-                if value != starts[comp][name]:
-                    raise ValueError(f"{comp}.{name} = {value!r}: FMPy's simulate_ssp cannot set String "
-                                     f"parameters, and the FMU's start value is {starts[comp][name]!r}")
-                continue
             if typ == "Real":
                 v = float(value)
             elif typ == "Integer":
@@ -197,35 +203,37 @@ def _fmpy_parameter_set(sets: dict, resources: Path):
 
 
 def _check_zero_start(sets: dict, resources: Path, step_size: float) -> None:
-    """Raise unless the FMUs' initial sensor voltage and command are 0 (where simulate_ssp starts them)."""
+    """Raise unless the FMUs' initial sensor voltage, command and force are 0 (where simulate_ssp starts them)."""
+    from ..runtime.source import burst
     from .ssp import COMPONENTS
 
     with CoSimulation(resources / COMPONENTS["beam"], resources / COMPONENTS["controller"]) as cs:
         r = cs.run(step_size, step_size, {k: v for k, (_, v) in sets["beam"].items()},
                    {k: v for k, (_, v) in sets["controller"].items()})  # one step: the t_0 values
     y0, u0 = r["sensor_voltage"][0], r["actuator_voltage"][0]
-    if y0 != 0.0 or u0 != 0.0:
+    f0 = burst(**{k: float(v) for k, (_, v) in sets["disturbance"].items()})(0.0)
+    if y0 != 0.0 or u0 != 0.0 or f0 != 0.0:
         raise CosimError(f"simulate_ssp starts its connectors at 0, but the FMUs start at sensor_voltage = "
-                         f"{y0!r} V, actuator_voltage = {u0!r} V: its first step is not the closed loop's")
+                         f"{y0!r} V, actuator_voltage = {u0!r} V, tip_force = {f0!r} N: its first step is not "
+                         "the closed loop's")
 
 
 def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e-3,
-                 tip_force: Callable[[float], float] | None = None) -> np.ndarray:
+                 disturbance: dict | None = None) -> np.ndarray:
     """The closed loop of ``ssp`` run by FMPy's ``simulate_ssp``, relabelled to our master's times.
 
-    ``tip_force(t)`` [N] drives the system input ``tip_force``; it is passed one
-    step early to cancel the engine's one-step delay of system inputs, and
-    ``tip_force(0)`` must be 0 (the engine applies 0 over the first step).
+    ``disturbance`` sets parameters of the SSP's ``disturbance`` component
+    (``amplitude``, ``frequency``, ``start_time``, ``duration``). The archive is
+    checked first (:func:`~smartbeam.tools.ssp.validate_ssp`).
 
     Returns the result at ``t_1 .. t_n``.
 
     Raises
     ------
-    ValueError
-        If ``tip_force(0) != 0``, or a String parameter of the SSP differs from the FMU's.
     CosimError
-        If the run's first step was not exact: the FMUs' initial outputs are
-        not the zeros ``simulate_ssp`` starts its connectors at.
+        If the archive is not the closed loop, or the run's first step would
+        not be exact: the FMUs' initial outputs are not the zeros
+        ``simulate_ssp`` starts its connectors at.
     """
     import zipfile
 
@@ -233,26 +241,18 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
 
     from .ssp import read_parameter_sets
 
-    ssp = Path(ssp)
+    ssp = _checked_ssp(ssp)
     n = _steps(stop_time, step_size)
-    inputs = {}
-    if tip_force is not None:
-        f0 = float(tip_force(0.0))
-        if f0 != 0.0:
-            raise ValueError(f"tip_force(0) = {f0!r} N: simulate_ssp applies 0 over the first step "
-                             "(its connectors start at 0), so the disturbance must start at 0")
-        # Sampled at our master's t_k = k h (simulate_ssp's own time is accumulated, time += h, and
-        # drifts by round-off), looked up one step early.
-        f = [float(tip_force(k * step_size)) for k in range(n + 2)]
-        inputs["tip_force"] = lambda t: f[min(round(t / step_size) + 1, n + 1)]
     sets = read_parameter_sets(ssp)
+    for name, value in (disturbance or {}).items():
+        if name not in sets["disturbance"]:
+            raise ValueError(f"disturbance parameter {name!r}: the SSP's source has {', '.join(sets['disturbance'])}")
+        sets["disturbance"][name] = ("Real", repr(float(value)))
     with tempfile.TemporaryDirectory(prefix="smartbeam_ssp_") as tmp:
         with zipfile.ZipFile(ssp) as z:
             z.extractall(tmp)
-        resources = Path(tmp) / "resources"
-        _check_zero_start(sets, resources, step_size)
-        pset = _fmpy_parameter_set(sets, resources)
-    raw = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size, parameter_set=pset, input=inputs)
+        _check_zero_start(sets, Path(tmp) / "resources", step_size)
+    raw = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size, parameter_set=_fmpy_parameter_set(sets))
     if len(raw) < n:
         raise CosimError(f"simulate_ssp returned {len(raw)} rows, expected {n}")
     raw = raw[:n]  # it may take one step past stop_time (time accumulated as time += h)

@@ -35,9 +35,12 @@ __all__ = ["build_fmus", "build_records", "complete_model_description", "runtime
            "write_build_record", "FMU_NAMES", "validate", "read_build_info"]
 
 FMU_NAMES = ("SmartBeam", "AvcController")
+#: The disturbance source, built with the SSP (one of its components).
+SOURCE_NAME = "TipForce"
 _RUNTIME_DIR = Path(__file__).resolve().parents[1] / "runtime"
 _SLAVE_TEMPLATES = {"SmartBeam": ("smartbeam_beam_slave.py", "smartbeam_beam"),
-                    "AvcController": ("smartbeam_avc_slave.py", "smartbeam_avc")}
+                    "AvcController": ("smartbeam_avc_slave.py", "smartbeam_avc"),
+                    "TipForce": ("smartbeam_source_slave.py", "smartbeam_source")}
 
 
 def _runtime_sources() -> list[Path]:
@@ -102,9 +105,11 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
                              "control_mode": "observer", "reduction_method": settings.reduction_method},
             "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
             "designs": _controller_designs(config, settings)}
-    for rec in (beam, ctrl):
+    source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime,
+              "start_values": {"amplitude": 0.0, "frequency": 0.0, "start_time": 0.0, "duration": 1e9}}
+    for rec in (beam, ctrl, source):
         rec["stamp"] = _stamp(rec)
-    return {"SmartBeam": beam, "AvcController": ctrl}
+    return {"SmartBeam": beam, "AvcController": ctrl, "TipForce": source}
 
 
 def _add_bytecode(fmu: Path, work: Path, sources: list[str]) -> None:
@@ -136,7 +141,7 @@ def write_build_record(folder: str | Path, record: dict) -> Path:
 
 
 def complete_model_description(xml: bytes, model: str) -> bytes:
-    """Units, enumeration types, InitialUnknowns and output dependencies from the interface description."""
+    """Units, the choices' ranges, InitialUnknowns and output dependencies from the interface description."""
     root = ET.fromstring(xml)
     spec = {v.name: v for v in INTERFACES[model]}
     variables = root.find("ModelVariables")
@@ -144,7 +149,7 @@ def complete_model_description(xml: bytes, model: str) -> bytes:
     index = {sv.get("name"): i for i, sv in enumerate(svs, start=1)}
     if set(index) != set(spec):
         raise ValueError(f"{model}: the slave's variables {sorted(index)} are not the interface's {sorted(spec)}")
-    used_units, enums = [], []
+    used_units = []
     for sv in svs:
         v = spec[sv.get("name")]
         if sv.get("description") != v.description:
@@ -153,25 +158,16 @@ def complete_model_description(xml: bytes, model: str) -> bytes:
             sv.find("Real").set("unit", v.unit)
             if v.unit not in used_units:
                 used_units.append(v.unit)
-        elif v.type == "Enumeration":
+        elif v.type == "Enumeration":  # an Integer choice (libcosim ignores FMI Enumerations)
             el = sv.find("Integer")
-            el.tag = "Enumeration"
-            el.set("declaredType", v.type_name)
-            enums.append(v)
+            el.set("min", "1")
+            el.set("max", str(len(v.items)))
     children = list(root)
     at = next(i for i, c in enumerate(children) if c.tag not in ("CoSimulation", "ModelExchange"))
     ud = ET.Element("UnitDefinitions")
     for name in used_units:
         ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
     root.insert(at, ud)
-    if enums:
-        td = ET.Element("TypeDefinitions")
-        for v in enums:
-            e = ET.SubElement(ET.SubElement(td, "SimpleType", name=v.type_name, description=v.description),
-                              "Enumeration")
-            for k, item in enumerate(v.items, start=1):
-                ET.SubElement(e, "Item", name=item, value=str(k))
-        root.insert(at + 1, td)
     structure = root.find("ModelStructure")
     outputs = structure.find("Outputs")
     for unknown in outputs.findall("Unknown"):
@@ -197,7 +193,8 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     made here with python-control for ``settings``) and the design settings
     as its start values.
 
-    With ``ssp`` also ``SmartBeamAVC.ssp`` (key ``"ssp"``), with ``container``
+    With ``ssp`` also the disturbance source ``TipForce.fmu`` and
+    ``SmartBeamAVC.ssp`` (keys ``"TipForce"``, ``"ssp"``), with ``container``
     also the container FMU ``SmartBeamAVC.fmu`` (key ``"container"``), both
     with the controller's sample period as fixed step; both are validated.
 
@@ -222,7 +219,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     built = {}
     with tempfile.TemporaryDirectory(prefix="smartbeam_build_") as tmp:
         tmp = Path(tmp)
-        for model in FMU_NAMES:
+        for model in FMU_NAMES + ((SOURCE_NAME,) if ssp else ()):
             record = records[model]
             template, prefix = _SLAVE_TEMPLATES[model]
             work = tmp / model
@@ -252,7 +249,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
         if verbose:
             print("writing SmartBeamAVC.ssp ...", flush=True)
         built["ssp"] = write_ssp(out / "SmartBeamAVC.ssp", built["SmartBeam"], built["AvcController"],
-                                 settings.sample_period)
+                                 built[SOURCE_NAME], settings.sample_period)
     if container:
         from .container import build_container_fmu
 

@@ -1,28 +1,27 @@
-"""The closed loop as an SSP 1.0 system: ``SmartBeamAVC.ssp`` (MODEL.md §8).
+"""The closed loop as an SSP 1.0 system: ``SmartBeamAVC.ssp``.
 
-The archive holds both FMUs under ``resources/``, and one
+The archive holds three FMUs under ``resources/`` and one
 ``SystemStructure.ssd`` with
 
-* the components ``beam`` (SmartBeam.fmu) and ``controller`` (AvcController.fmu),
-  each with its connectors and an inline parameter set ``reference`` (every
-  parameter of the FMU at the value the FMU was built with);
-* the connections ``beam.sensor_voltage -> controller.sensor_voltage`` and
-  ``controller.actuator_voltage -> beam.actuator_voltage``;
-* a system input ``tip_force`` [N] wired to ``beam.tip_force``;
+* the components ``beam`` (SmartBeam.fmu), ``controller`` (AvcController.fmu)
+  and ``disturbance`` (TipForce.fmu, a sine-burst tip-force source, zero by
+  default), each with its connectors and an inline parameter set
+  ``reference`` (every parameter of the FMU at the value it was built with);
+* the connections ``beam.sensor_voltage -> controller.sensor_voltage``,
+  ``controller.actuator_voltage -> beam.actuator_voltage`` and
+  ``disturbance.tip_force -> beam.tip_force``: every connection joins two
+  components (libcosim's SSD reader cannot read a system connector, and
+  FMPy's ``simulate_ssp`` delays a system input by one step);
 * a default experiment 0..10 s with the annotations engines read to pick a
   fixed-step master at the controller's sample period: OSP's
   ``osp:FixedStepAlgorithm baseStepSize`` (libcosim) and OpenModelica's
   ``oms:SimulationInformation/oms:FixedStepMaster`` (OMSimulator).
 
-libcosim's SSD reader is not namespace-aware: it looks for the literal
-prefixes ``ssd:``, ``ssc:``, ``ssv:`` and ``osp:``, so exactly those are used.
-libcosim also requires every connection to start and end at a component: the
-system-level ``tip_force`` connection makes its reader fail ("No such node
-(<xmlattr>.startElement)"). The archive therefore carries a second SSD,
-``SmartBeamAVC_osp.ssd``: the same system without the system connector (in
-libcosim the disturbance is set on ``beam.tip_force`` directly). libcosim
-loads a named ``.ssd`` file given its path: extract the archive and pass that
-file (:func:`extract_osp_variant`).
+The same archive loads as it is in libcosim, FMPy's ``simulate_ssp`` and
+OMSimulator. libcosim's SSD reader is not namespace-aware: it looks for the
+literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` and ``osp:``, so exactly those
+are used. Enumerations are written as their Integer values in the parameter
+sets (libcosim and OMSimulator read Real, Integer and Boolean values).
 """
 from __future__ import annotations
 
@@ -30,11 +29,10 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-__all__ = ["write_ssp", "validate_ssp", "read_parameter_sets", "read_base_step", "extract_osp_variant",
-           "SSP_NAME", "OSP_VARIANT", "COMPONENTS", "CONNECTIONS", "NS"]
+__all__ = ["write_ssp", "validate_ssp", "read_parameter_sets", "read_base_step",
+           "SSP_NAME", "COMPONENTS", "CONNECTIONS", "LOOP", "NS"]
 
 SSP_NAME = "SmartBeamAVC"
-OSP_VARIANT = f"{SSP_NAME}_osp.ssd"
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -46,14 +44,14 @@ for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
 #: component name -> FMU file name inside resources/
-COMPONENTS = {"beam": "SmartBeam.fmu", "controller": "AvcController.fmu"}
-#: (start component, start connector, end component, end connector); None = the system
-CONNECTIONS = (
+COMPONENTS = {"beam": "SmartBeam.fmu", "controller": "AvcController.fmu", "disturbance": "TipForce.fmu"}
+#: The feedback loop: without both of these the system is not the closed loop.
+LOOP = (
     ("beam", "sensor_voltage", "controller", "sensor_voltage"),
     ("controller", "actuator_voltage", "beam", "actuator_voltage"),
-    (None, "tip_force", "beam", "tip_force"),
 )
-_SYSTEM_INPUTS = {"tip_force": "N"}
+#: (start component, start connector, end component, end connector)
+CONNECTIONS = LOOP + (("disturbance", "tip_force", "beam", "tip_force"),)
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -112,9 +110,8 @@ def _parameter_binding(parent, variables, set_name: str, description: str):
             _sub(_sub(ud, "ssc", "Unit", name=unit), "ssc", "BaseUnit", **UNITS[unit])
 
 
-def system_structure(beam_fmu: Path, controller_fmu: Path, step_size: float, stop_time: float = 10.0,
-                     system_connector: bool = True) -> bytes:
-    """The ``SystemStructure.ssd`` document (bytes, UTF-8) for the two FMUs."""
+def system_structure(fmus: dict[str, Path], step_size: float, stop_time: float = 10.0) -> bytes:
+    """The ``SystemStructure.ssd`` document (bytes, UTF-8) for the FMUs ``{component: path}``."""
     from ..runtime.interface import UNITS
 
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=SSP_NAME,
@@ -123,29 +120,19 @@ def system_structure(beam_fmu: Path, controller_fmu: Path, step_size: float, sto
                       generationTool="smartbeam")
     system = _sub(root, "ssd", "System", name=SSP_NAME,
                   description="beam.sensor_voltage -> controller -> beam.actuator_voltage; "
-                              "tip_force: disturbance at the beam tip")
+                              "disturbance.tip_force -> beam.tip_force")
     units: dict[str, None] = {}
-    if system_connector:
-        sc = _sub(system, "ssd", "Connectors")
-        for name, unit in _SYSTEM_INPUTS.items():
-            _sub(_sub(sc, "ssd", "Connector", name=name, kind="input"), "ssc", "Real", unit=unit)
-            units.setdefault(unit, None)
     elements = _sub(system, "ssd", "Elements")
-    sources = {"beam": beam_fmu, "controller": controller_fmu}
     for name, fmu_name in COMPONENTS.items():
-        variables = _model_variables(sources[name])
+        variables = _model_variables(fmus[name])
         comp = _sub(elements, "ssd", "Component", name=name, type="application/x-fmu-sharedlibrary",
                     source=f"resources/{fmu_name}", implementation="CoSimulation")
         _connectors(comp, variables, units)
         _parameter_binding(comp, variables, "reference", f"the parameters {fmu_name} was built with")
     connections = _sub(system, "ssd", "Connections")
     for start_el, start_c, end_el, end_c in CONNECTIONS:
-        if start_el is None and not system_connector:
-            continue
-        attrib = {"startConnector": start_c, "endElement": end_el, "endConnector": end_c}
-        if start_el is not None:
-            attrib["startElement"] = start_el
-        _sub(connections, "ssd", "Connection", **attrib)
+        _sub(connections, "ssd", "Connection", startElement=start_el, startConnector=start_c,
+             endElement=end_el, endConnector=end_c)
     # OpenModelica (OMSimulator): fixed-step master at the controller's sample period.
     ann = _sub(_sub(system, "ssd", "Annotations"), "ssc", "Annotation", type="org.openmodelica")
     info = _sub(_sub(ann, "oms", "Annotations"), "oms", "SimulationInformation")
@@ -162,15 +149,15 @@ def system_structure(beam_fmu: Path, controller_fmu: Path, step_size: float, sto
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path, step_size: float,
-              stop_time: float = 10.0) -> Path:
-    """Write ``SmartBeamAVC.ssp`` (the two FMUs and the system structure) and validate it.
+def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path, source_fmu: str | Path,
+              step_size: float, stop_time: float = 10.0) -> Path:
+    """Write ``SmartBeamAVC.ssp`` (the three FMUs and the system structure) and validate it.
 
     Parameters
     ----------
     path : path-like
         The ``.ssp`` file to write.
-    beam_fmu, controller_fmu : path-like
+    beam_fmu, controller_fmu, source_fmu : path-like
         The built FMUs; their parameter start values become the ``reference`` parameter sets.
     step_size : float
         The fixed master step [s] the annotations ask for (the controller's sample period).
@@ -180,18 +167,16 @@ def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path
     Raises
     ------
     RuntimeError
-        If the system structure fails validation against FMPy's SSP 1.0 schema.
+        If the archive fails :func:`validate_ssp`.
     """
     path = Path(path)
-    beam_fmu, controller_fmu = Path(beam_fmu), Path(controller_fmu)
-    ssd = system_structure(beam_fmu, controller_fmu, step_size, stop_time)
-    osp = system_structure(beam_fmu, controller_fmu, step_size, stop_time, system_connector=False)
+    fmus = {"beam": Path(beam_fmu), "controller": Path(controller_fmu), "disturbance": Path(source_fmu)}
+    ssd = system_structure(fmus, step_size, stop_time)
     tmp = path.with_suffix(".ssp.tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd)
-        z.writestr(OSP_VARIANT, osp)
-        z.write(beam_fmu, f"resources/{COMPONENTS['beam']}")
-        z.write(controller_fmu, f"resources/{COMPONENTS['controller']}")
+        for name, fmu_name in COMPONENTS.items():
+            z.write(fmus[name], f"resources/{fmu_name}")
     problems = validate_ssp(tmp)
     if problems:
         tmp.unlink()
@@ -201,19 +186,19 @@ def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path
 
 
 def validate_ssp(path: str | Path) -> list[str]:
-    """Problems of an SSP archive (empty list: none).
+    """Problems of an SSP archive of the closed loop (empty list: none).
 
-    ``SystemStructure.ssd`` (and the libcosim variant, if present) are
-    validated against the SSP 1.0 schema FMPy ships; in addition every
-    component source must be in the archive, every component connector must
-    be a variable of its FMU with the same causality, and every connection
-    must name existing connectors.
+    ``SystemStructure.ssd`` is validated against the SSP 1.0 schema FMPy
+    ships; in addition every component source must be in the archive, every
+    component connector must be a variable of its FMU with the same
+    causality, every connection must name existing connectors, every input
+    connector must be connected, and both loop connections (:data:`LOOP`)
+    must be there -- without them an engine runs an open loop in silence.
     """
     import tempfile
 
     from fmpy import read_model_description
-    from fmpy.ssp.ssd import read_ssd, validate_tree
-    from lxml import etree
+    from fmpy.ssp.ssd import read_ssd
 
     path = Path(path)
     try:
@@ -221,13 +206,9 @@ def validate_ssp(path: str | Path) -> list[str]:
     except Exception as exc:  # noqa: BLE001 - FMPy raises a bare Exception with the schema's messages
         return [" ".join(str(exc).split())]
     problems = []
+    inputs = set()
     with zipfile.ZipFile(path) as z, tempfile.TemporaryDirectory() as tmp:
         names = set(z.namelist())
-        if OSP_VARIANT in names:
-            try:
-                validate_tree(etree.fromstring(z.read(OSP_VARIANT)), "SystemStructureDescription.xsd")
-            except Exception as exc:  # noqa: BLE001
-                problems.append(f"{OSP_VARIANT}: " + " ".join(str(exc).split()))
         connectors = {(None, c.name) for c in ssd.system.connectors}
         for element in ssd.system.elements:
             source = getattr(element, "source", None)
@@ -241,12 +222,23 @@ def validate_ssp(path: str | Path) -> list[str]:
                 if v is None or v.causality != c.kind:
                     problems.append(f"connector {element.name}.{c.name} ({c.kind}): {source} has "
                                     + ("no such variable" if v is None else f"it as {v.causality}"))
+                if c.kind == "input":
+                    inputs.add((element.name, c.name))
             connectors |= {(element.name, c.name) for c in element.connectors}
+    present = set()
     for c in ssd.system.connections:
+        present.add((c.startElement, c.startConnector, c.endElement, c.endConnector))
         for el, con in ((c.startElement, c.startConnector), (c.endElement, c.endConnector)):
             if (el, con) not in connectors:
                 problems.append(f"connection {c.startElement}.{c.startConnector} -> {c.endElement}."
                                 f"{c.endConnector}: no connector {el or ssd.system.name}.{con}")
+    fed = {(c[2], c[3]) for c in present}
+    for el, con in sorted(inputs - fed):
+        problems.append(f"input {el}.{con} is connected to nothing")
+    for loop in LOOP:
+        if loop not in present:
+            problems.append(f"the loop connection {loop[0]}.{loop[1]} -> {loop[2]}.{loop[3]} is missing "
+                            "(the system would run open loop)")
     return problems
 
 
@@ -272,17 +264,3 @@ def read_base_step(path: str | Path) -> float | None:
         root = ET.fromstring(z.read("SystemStructure.ssd"))
     alg = root.find(f"{_q('ssd', 'DefaultExperiment')}//{_q('osp', 'FixedStepAlgorithm')}")
     return None if alg is None else float(alg.get("baseStepSize"))
-
-
-def extract_osp_variant(ssp: str | Path, directory: str | Path) -> Path:
-    """Extract ``ssp`` into ``directory``; return the path of its libcosim variant SSD.
-
-    ``libcosimpy.CosimExecution.from_ssp_file`` accepts that path (libcosim
-    resolves the FMU sources relative to the SSD's folder).
-    """
-    directory = Path(directory)
-    with zipfile.ZipFile(ssp) as z:
-        if OSP_VARIANT not in z.namelist():
-            raise ValueError(f"{Path(ssp).name} has no {OSP_VARIANT} (not written by smartbeam?)")
-        z.extractall(directory)
-    return directory / OSP_VARIANT

@@ -1,0 +1,66 @@
+"""Table-driven robustness: every hostile case, in its own Python host, survives, says why and recovers.
+
+Each row: the case (tests/robust_cases.py), the FMI statuses it must get, a text
+its messages must contain, and whether the instance must end as a clean run
+does. pythonfmu 0.7.0 can return only fmi2OK or fmi2Fatal from setters and
+initialisation (and its fatal path corrupts the host), so a refused value
+returns ok, is logged, and the next doStep returns discard.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from smartbeam.runtime.config import reference_config
+
+pytestmark = pytest.mark.integration
+HERE = Path(__file__).resolve().parent
+
+D, OK = "discard", "ok"
+TABLE = [
+    ("repeated_bad_parameters", [OK] * 10 + [D], "parameter n_elements = 0 is invalid"),
+    ("nonfinite_inputs", [OK, D] * 3, "input actuator_voltage = -inf is invalid: must be a finite number"),
+    ("bad_steps", [D] * 6, "communicationStepSize = 10000000000.0 s is invalid: must be a finite number in (0, 1e+09]"),
+    ("huge_step_is_exact", [OK], ""),
+    ("hostile_parameters", [OK] * 5, "rayleigh_beta = 1e+300 is invalid: must lie in [0, 1]"),
+    ("fixed_parameter_after_init_and_terminate", [OK, D, OK, D], "doStep after fmi2Terminate"),
+    ("bad_states", [OK, D] * 3, "the state comes from another build"),
+    ("sweep_with_refusals", [OK, OK, D] * 4, "rayleigh_beta = -1.0 is invalid"),
+    ("controller_overflowing_input", [D], "the observer state would become non-finite"),
+    ("controller_bad_steps_and_parameters", [OK, OK, OK, D, D, OK, D],
+     "currentCommunicationPoint = 20000.00002 s is invalid"),
+]
+MORE_TEXT = {  # further texts some cases must log
+    "bad_steps": ["communicationStepSize = 0.0 s", "communicationStepSize = nan s",
+                  "currentCommunicationPoint = 0.005 s is invalid"],
+    "hostile_parameters": ["beam_youngs_modulus = 1e+308 is invalid", "piezo_length = 1e-12 is invalid",
+                           "n_elements = 2147483647 is invalid", "n_elements = 2000 is invalid"],
+    "bad_states": ["not a smartbeam FMU state", "NaN in the state"],
+    "controller_bad_steps_and_parameters": ["sample_period = 1e-300 refused", "voltage_limit = inf is invalid",
+                                            "reduction_method = 9 is invalid", "covers 1000000000 samples",
+                                            "divides sample_period = 0.001 s into 10000000000 parts"],
+}
+
+
+@pytest.fixture(scope="module")
+def other_beam(tmp_path_factory):
+    from smartbeam.tools.fmubuild import build_fmus
+
+    return build_fmus(tmp_path_factory.mktemp("other"), reference_config(4), verbose=False, ssp=False)["SmartBeam"]
+
+
+@pytest.mark.parametrize("case, statuses, text", TABLE, ids=[row[0] for row in TABLE])
+def test_hostile_case(fmus, other_beam, case, statuses, text):
+    p = subprocess.run([sys.executable, str(HERE / "robust_cases.py"), case, str(fmus["SmartBeam"]),
+                        str(fmus["AvcController"]), str(other_beam)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, (p.returncode, p.stderr[-3000:])  # the host survives and exits normally
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    assert r["statuses"] == statuses
+    for t in [text, *MORE_TEXT.get(case, [])]:
+        assert t in r["message"], (t, r["message"])
+    assert r["kept"], "the previous values and state are kept"
+    assert r["clean_after"], "afterwards the instance gives what a clean run gives"
