@@ -76,6 +76,17 @@ def test_c_host_runs_the_closed_loop_bit_identically_and_exits_cleanly(fmus, tmp
         assert got == want  # the C host's loop is ours: bit-identical
 
 
+def test_c_host_survives_repeated_refusals(fmus, tmp_path):
+    """Three refused values on one instance, then fmi2Discard from doStep; the host frees and exits 0."""
+    exe = build_chost(tmp_path)
+    b, c = extract(fmus["SmartBeam"], tmp_path / "b"), extract(fmus["AvcController"], tmp_path / "c")
+    p = subprocess.run([str(exe), str(b), str(c), "1", "0.001", "refuse"], capture_output=True, text=True,
+                       env=host_env(), timeout=120)
+    assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
+    assert "refused: doStep returned 2" in p.stdout  # fmi2Discard
+    assert "beam_length = -1.0 is invalid" in p.stderr  # the host's logger shows the FMU's reason
+
+
 def test_fmus_run_without_scipy_or_control_or_smartbeam(fmus, tmp_path):
     """A Python host with FMPy alone: the FMUs bring their own runtime and import numpy only."""
     code = (

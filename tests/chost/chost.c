@@ -1,14 +1,16 @@
 /* A minimal non-Python FMI 2.0 Co-Simulation host: the closed loop of a plant FMU and a
  * controller FMU, as OMSimulator, fmusim or a C++ framework would run it.
  *
- *   chost BEAM_DIR CTRL_DIR STOP_TIME STEP
+ *   chost BEAM_DIR CTRL_DIR STOP_TIME STEP [refuse]
  *
  * BEAM_DIR and CTRL_DIR are extracted FMUs. At every communication point the host reads the
  * plant's sensor_voltage and the controller's actuator_voltage, sets each into the other and
  * steps both (a Jacobi master, like FMPy's). It prints the final tip displacement and the
  * largest |actuator_voltage| with 17 digits, frees both instances, closes both libraries and
- * exits 0; on any FMI error it prints the call and exits 1. Built against the FMI 2.0 headers
- * that FMPy ships (fmpy/c-code). */
+ * exits 0; on any FMI error it prints the call and exits 1. With "refuse", it first sets the
+ * beam a bad beam_length three times (each must return fmi2OK: the value is refused and logged),
+ * expects the first doStep to return fmi2Discard, prints its status, frees everything and exits
+ * 0. Built against the FMI 2.0 headers that FMPy ships (fmpy/c-code). */
 #include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
@@ -91,7 +93,7 @@ static void load(Fmu *m, const char *dir, const char *id, const char *instance, 
     m->doStep = (fmi2DoStepTYPE *)sym(m->lib, "fmi2DoStep");
     snprintf(uri, sizeof uri, "file://%s/resources", dir);
     guid(dir, g, sizeof g);
-    m->c = m->instantiate(instance, fmi2CoSimulation, g, uri, cb, fmi2False, fmi2False);
+    m->c = m->instantiate(instance, fmi2CoSimulation, g, uri, cb, fmi2False, fmi2True);
     if (!m->c) { fprintf(stderr, "fmi2Instantiate %s failed\n", id); exit(1); }
 }
 
@@ -99,7 +101,11 @@ static void load(Fmu *m, const char *dir, const char *id, const char *instance, 
     fprintf(stderr, "%s returned %d\n", #call, (int)s_); return 1; } } while (0)
 
 int main(int argc, char **argv) {
-    if (argc != 5) { fprintf(stderr, "usage: chost BEAM_DIR CTRL_DIR STOP_TIME STEP\n"); return 2; }
+    if (argc != 5 && !(argc == 6 && strcmp(argv[5], "refuse") == 0)) {
+        fprintf(stderr, "usage: chost BEAM_DIR CTRL_DIR STOP_TIME STEP [refuse]\n");
+        return 2;
+    }
+    int refuse = argc == 6;
     const char *bdir = argv[1], *cdir = argv[2];
     double stop = atof(argv[3]), h = atof(argv[4]);
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
@@ -110,10 +116,26 @@ int main(int argc, char **argv) {
     fmi2ValueReference b_tip = vref(bdir, "tip_displacement");
     fmi2ValueReference c_sensor = vref(cdir, "sensor_voltage"), c_act = vref(cdir, "actuator_voltage");
     Fmu *both[2] = {&beam, &ctrl};
+    if (refuse) {
+        fmi2ValueReference b_len = vref(bdir, "beam_length");
+        double bad = -1.0;
+        for (int i = 0; i < 3; i++) CHECK(beam.setReal(beam.c, &b_len, 1, &bad));
+    }
     for (int i = 0; i < 2; i++) {
         CHECK(both[i]->setupExperiment(both[i]->c, fmi2False, 0.0, 0.0, fmi2True, stop));
         CHECK(both[i]->enterInit(both[i]->c));
         CHECK(both[i]->exitInit(both[i]->c));
+    }
+    if (refuse) {
+        fmi2Status s = beam.doStep(beam.c, 0.0, h, fmi2True);
+        printf("refused: doStep returned %d\n", (int)s);
+        for (int i = 0; i < 2; i++) {
+            both[i]->terminate(both[i]->c);
+            both[i]->freeInstance(both[i]->c);
+        }
+        dlclose(ctrl.lib);
+        dlclose(beam.lib);
+        return s == fmi2Discard ? 0 : 1;
     }
     long n = lround(stop / h);
     double y, u, w = 0.0, umax = 0.0;
