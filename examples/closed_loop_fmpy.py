@@ -7,7 +7,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-import numpy as np  # noqa: E402  (numpy, scipy, control before the FMUs: smartbeam.cosim imports them)
+import numpy as np  # noqa: E402  (numpy, scipy, control before the FMUs: smartbeam.tools.cosim imports them)
 
 from smartbeam.design.analysis import settling_time  # noqa: E402
 from smartbeam.tools.cosim import CoSimulation  # noqa: E402

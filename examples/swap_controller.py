@@ -2,7 +2,7 @@
 
 The direct mode is a parameter of the same AvcController.fmu; any other
 controller FMU with an input for the sensor voltage and an output for the
-actuator voltage can be wired the same way (``Wiring`` in smartbeam.cosim).
+actuator voltage can be wired the same way (``Wiring`` in smartbeam.tools.cosim).
 
     python examples/swap_controller.py
 """

@@ -27,7 +27,7 @@ def test_regress_passes_on_committed_references(fmu_dir):
 
 
 def test_regress_fails_and_names_signal_when_damping_doubles(fmu_dir):
-    r = regress(fmu_dir, "--param", "rayleigh_beta=2e-4")  # reference value 1e-4 (MODEL.md §1), doubled
+    r = regress(fmu_dir, "--param", "rayleigh_beta=2e-4")  # the reference case's 1e-4 s (runtime.config.Damping), doubled
     assert r.returncode == 1
     assert "REGRESSION" in r.stderr and "open_loop_element2.tip_displacement" in r.stderr
 

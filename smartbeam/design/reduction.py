@@ -225,7 +225,7 @@ def modal_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
 
 
 def reduce_model(config: SmartBeamConfig, order: int = 6, method: str = "balanced") -> ReducedModel:
-    """Reduce with ``method`` in :data:`~smartbeam.config.REDUCTION_METHODS`."""
+    """Reduce with ``method`` in :data:`~smartbeam.runtime.config.REDUCTION_METHODS`."""
     if method == "balanced":
         return balanced_truncation(config, order)
     if method == "modal":

@@ -2,8 +2,8 @@
 
 At every communication point ``t_k = k h`` the master reads the plant's
 measurement and the controller's command, records them, sets each into the
-other, and steps both FMUs over ``[t_k, t_k + h]``. With the controller of
-MODEL.md §6 (its output depends only on samples before ``t_k``) this loop has
+other, and steps both FMUs over ``[t_k, t_k + h]``. With a controller such as
+the observer compensator (its output depends only on samples before ``t_k``) this loop has
 no algebraic coupling and equals the monolithic discrete-time closed loop to
 round-off.
 

@@ -1,4 +1,4 @@
-"""Run the closed loop in engines other than our FMPy master (MODEL.md §8).
+"""Run the closed loop in engines other than our FMPy master.
 
 * :func:`run_libcosim` -- the OSP co-simulation engine (``libcosimpy``), from
   ``SmartBeamAVC.ssp`` or from the two FMUs wired by hand.
@@ -6,14 +6,14 @@
 * :func:`run_container` -- ``fmpy.simulate_fmu`` on the container ``SmartBeamAVC.fmu``.
 
 Each returns a structured array with ``time`` and the fields of our master's
-result (:meth:`smartbeam.cosim.CoSimulation.run`): ``tip_displacement``,
+result (:meth:`smartbeam.tools.cosim.CoSimulation.run`): ``tip_displacement``,
 ``tip_velocity``, ``sensor_voltage``, ``actuator_voltage``, with the same
 meaning at the same ``time``, so results compare row by row.
 
 Exchange order. All three engines, like our master, are Jacobi-type fixed-step
 masters: at every communication point each FMU's inputs get the other's
 outputs of that point, then both step. The controller's output at ``t_k``
-depends only on samples before ``t_k`` (MODEL.md §6), so no engine has to
+depends only on samples before ``t_k``, so no engine has to
 iterate and all of them give the same sequence. What differs, and is
 handled here, is bookkeeping:
 
@@ -37,7 +37,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-# Before any FMU is loaded (see smartbeam.cosim).
+# Before any FMU is loaded (see smartbeam.tools.cosim).
 from .cosim import CoSimulation, CosimError  # (imports numpy, scipy, control, pythonfmu first)
 
 import numpy as np
