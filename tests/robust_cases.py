@@ -227,19 +227,25 @@ def controller_bad_steps_and_parameters(beam, ctrl, other):
     statuses = [call(c.fmu.setReal, [c.vr("sample_period")], [1e-300])[0],
                 call(c.fmu.setReal, [c.vr("voltage_limit")], [math.inf])[0],
                 call(c.fmu.setInteger, [c.vr("reduction_method")], [9])[0]]
+    import time
+
     kept = c.get_real(["sample_period", "voltage_limit"]) == [1e-3, 100.0]
     before_reset = errors(c)
     c.reset()
     c.fmu.setupExperiment(startTime=2e4)
     c.fmu.enterInitializationMode()
     c.fmu.exitInitializationMode()
-    statuses += [call(c.fmu.doStep, 2e4, 1e6)[0],          # 1e9 samples in one step
-                 call(c.fmu.doStep, 2e4, 1e-13)[0],        # a sliver of a sample period
-                 call(c.fmu.doStep, 2e4, 1e-5)[0],         # a divisor: fine
-                 call(c.fmu.doStep, 2e4 + 2e-5, 1e-5)[0]]  # a skipped point at t = 2e4 s
+    c.fmu.setReal([c.vr("sensor_voltage")], [1e-4])
+    t0 = time.perf_counter()
+    statuses += [call(c.fmu.doStep, 2e4, 1e6)[0]]          # 1e9 samples in one step: O(1), not 1e9 calls
+    fast = time.perf_counter() - t0 < 5.0
+    t = 2e4 + 1e6
+    statuses += [call(c.fmu.doStep, t, 1e-13)[0],          # a sliver of a sample period
+                 call(c.fmu.doStep, t, 1e-5)[0],           # a divisor: fine
+                 call(c.fmu.doStep, t + 2e-5, 1e-5)[0]]    # a skipped point at t = 1.02e6 s
     msg = " | ".join(before_reset + errors(c))
     c.free()
-    return {"statuses": statuses, "message": msg, "kept": kept, "clean_after": True}
+    return {"statuses": statuses, "message": msg, "kept": kept and fast, "clean_after": True}
 
 
 CASES = {f.__name__: f for f in (repeated_bad_parameters, nonfinite_inputs, bad_steps, huge_step_is_exact,

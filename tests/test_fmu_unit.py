@@ -172,6 +172,26 @@ def test_controller_slave_multiple_steps_and_rejects_other_steps(resources):
     assert b.get_real([vr(b, "actuator_voltage")]) == before
 
 
+def test_controller_long_steps_jump_in_closed_form(resources):
+    """A step of many samples costs its transient, not its samples, and agrees with sample-by-sample steps."""
+    a, b = controller(resources), controller(resources)
+    for k in range(20):  # a transient first
+        for c in (a, b):
+            c.set_real([vr(c, "sensor_voltage")], [2e-4 * math.sin(k)])
+            assert c.do_step(k * 1e-3, 1e-3)
+    t = 20e-3
+    for c in (a, b):
+        c.set_real([vr(c, "sensor_voltage")], [1e-5])
+    assert a.do_step(t, 5000e-3)  # 5000 samples in one step
+    for k in range(5000):
+        assert b.do_step(t + k * 1e-3, 1e-3)
+    ua, ub = a.get_real([vr(a, "actuator_voltage")])[0], b.get_real([vr(b, "actuator_voltage")])[0]
+    assert ua == pytest.approx(ub, rel=1e-12)
+    np.testing.assert_allclose(a._law.x_hat, b._law.x_hat, rtol=0, atol=1e-12 * np.abs(b._law.x_hat).max())
+    assert a.do_step(t + 5.0, 1e6)  # 1e9 samples
+    assert math.isfinite(a.get_real([vr(a, "actuator_voltage")])[0])
+
+
 def test_controller_slave_bad_and_structural_parameters(resources):
     c = AvcController(instance_name="ctrl", resources=str(resources["AvcController"]))
     set_values(c, voltage_limit=-1.0)

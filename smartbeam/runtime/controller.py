@@ -10,7 +10,9 @@ by the build (any other value is refused: rebuild with the new settings).
 
 Samples fall at multiples of ``sample_period``: a communication step that
 divides it holds the output between samples; one that is a multiple runs
-that many samples with the input held; any other step is refused.
+that many samples with the input held (at the cost of the transient, not of
+the number of samples: :meth:`~.laws.ObserverCompensator.run`); any other
+step is refused.
 """
 from __future__ import annotations
 
@@ -22,11 +24,10 @@ from .bounds import BOUNDS
 from .laws import DirectFeedback, ObserverCompensator
 from .slave import SafeSlave, TIME_RTOL
 
-__all__ = ["ControllerSlave", "MAX_SAMPLES_PER_STEP", "DIRECT_GAIN_MAX"]
+__all__ = ["ControllerSlave", "MAX_SUBDIVISIONS", "DIRECT_GAIN_MAX"]
 
-#: Most samples one communication step may cover (each costs a Python call): 1e6 samples are
-#: about two seconds of computation; split longer steps.
-MAX_SAMPLES_PER_STEP = 1_000_000
+#: Finest subdivision of a sample period by communication steps.
+MAX_SUBDIVISIONS = 1_000_000
 #: |direct_gain| bound [V/V]: beyond it any sensor noise saturates the command.
 DIRECT_GAIN_MAX = 1e12
 
@@ -139,11 +140,9 @@ class ControllerSlave(SafeSlave):
         if msg is None:
             r = step_size / T
             m = round(r) if r >= 1 else round(1 / r)
-            if m > MAX_SAMPLES_PER_STEP:
-                msg = (f"communicationStepSize = {step_size!r} s is invalid: "
-                       + (f"it covers {m} samples, at most {MAX_SAMPLES_PER_STEP} are allowed (split the step)"
-                          if r >= 1 else f"it divides sample_period = {T!r} s into {m} parts, at most "
-                          f"{MAX_SAMPLES_PER_STEP} are allowed"))
+            if r < 1 and m > MAX_SUBDIVISIONS:
+                msg = (f"communicationStepSize = {step_size!r} s is invalid: it divides sample_period = {T!r} s "
+                       f"into {m} parts, at most {MAX_SUBDIVISIONS} are allowed")
             elif abs((r if r >= 1 else 1 / r) - m) > 1e-9 * m:
                 msg = (f"communicationStepSize = {step_size!r} s is invalid: must be a divisor or a multiple "
                        f"of sample_period = {T!r} s")
@@ -154,15 +153,8 @@ class ControllerSlave(SafeSlave):
         first = math.ceil(current_time / T - TIME_RTOL)
         stop = math.ceil(end / T - TIME_RTOL)  # samples first..stop-1 lie in [t, t + h)
         law, y = self._law, self._values["sensor_voltage"]
-        saved = self._law_state()
-        last_u = self._last_u
-        try:
-            for _ in range(first, stop):
-                last_u = law.step(y)
-        except FloatingPointError:
-            self._set_law_state(saved)  # all or nothing
-            raise
-        self._last_u = last_u
+        if stop > first:  # all or nothing: run() leaves the state unchanged when it raises
+            self._last_u = law.run(y, stop - first)
         e = end / T
         at_sample = abs(e - round(e)) <= TIME_RTOL * max(1.0, e)
         u = law.output() if at_sample else self._last_u

@@ -142,6 +142,114 @@ class ObserverCompensator:
         return u
 
 
+    # --- many samples with the measurement held ------------------------------------
+
+    #: Up to this many samples a held-input run is stepped sample by sample (bit-identical to
+    #: single steps); beyond, once the run provably stays in one regime, it jumps in closed form.
+    SEQUENTIAL_MAX = 1000
+    #: Most samples stepped one by one before a regime is certain (then the run is refused).
+    TRANSIENT_MAX = 1_000_000
+
+    def _regimes(self):
+        """Per regime (unsaturated, saturated at ±V_max): ``A`` of ``x⁺ = A x + c`` and ``sup_j ‖Aʲ‖``."""
+        cache = getattr(self, "_regime_cache", None)
+        if cache is not None:
+            return cache
+        r = self._r
+        F = self.Phi - self.L @ self.C
+        A_u = F - np.outer(self.Gamma[:, 0], self.K[0])
+
+        def sup_power_norm(A):
+            # sup_j ||A^j||_2 <= sup_j ||A^j||_F, over the powers until they are negligible (A stable)
+            P, best = np.eye(r), 1.0
+            for _ in range(200_000):
+                P = P @ A
+                n = float(np.linalg.norm(P))
+                best = max(best, n)
+                if n < 1e-12:
+                    return best
+            return float("inf")  # not contracting fast enough to certify a regime
+
+        self._regime_cache = {"u": (A_u, sup_power_norm(A_u)), "s": (F, sup_power_norm(F))}
+        return self._regime_cache
+
+    def run(self, y: float, m: int) -> float:
+        """Advance ``m`` samples with the measurement ``y`` held; return the command of the last one.
+
+        Up to :attr:`SEQUENTIAL_MAX` samples (and while no regime is certain)
+        one :meth:`step` per sample. Beyond, the held-input map is affine in
+        each regime -- unsaturated ``x⁺ = (F − ΓK) x + L y``, saturated
+        ``x⁺ = F x ± Γ V_max + L y`` (``F = Φ − LC``) -- and once
+        ``|v*| + ‖K‖ sup_j‖Aʲ‖ ‖x − x*‖`` proves that the run stays in its
+        regime for good (``x*`` the regime's fixed point, ``v* = −K x*``), the
+        rest is one closed-form jump ``x = Aʲ (x − x*) + x*`` (matrix powers by
+        squaring). A step of any length costs its transient, not its number of
+        samples; the jump agrees with sample-by-sample stepping to round-off.
+
+        Raises
+        ------
+        FloatingPointError
+            If the state would become non-finite, or no regime is certain within
+            :attr:`TRANSIENT_MAX` samples (the state is then unchanged).
+        """
+        if m <= self.SEQUENTIAL_MAX:
+            saved = (self._z[: self._r].copy(), self._u)
+            u = self._u
+            try:
+                for _ in range(m):
+                    u = self.step(y)
+            except Exception:
+                self.set_state(*saved)
+                raise
+            return u
+        saved = (self._z[: self._r].copy(), self._u)
+        try:
+            return self._run_long(float(y), m)
+        except Exception:
+            self.set_state(*saved)
+            raise
+
+    def _run_long(self, y: float, m: int) -> float:
+        regimes = self._regimes()
+        r, lim = self._r, self.voltage_limit
+        Kr = self.K[0]
+        kn = float(np.linalg.norm(Kr))
+        G, L = self.Gamma[:, 0], self.L[:, 0]
+        eye = np.eye(r)
+        pieces = [(None, regimes["u"][0], regimes["u"][1], np.linalg.solve(eye - regimes["u"][0], L * y))]
+        for sign in (1.0, -1.0):
+            A, sup = regimes["s"]
+            pieces.append((sign, A, sup, np.linalg.solve(eye - A, G * (sign * lim) + L * y)))
+        done, u_last = 0, self._u
+        while done < m:
+            x = self.x_hat.copy()
+            for sign, A, sup, xs in pieces:
+                v_star = float(-(Kr @ xs))
+                spread = kn * sup * float(np.linalg.norm(x - xs))
+                if sign is None:
+                    certain = abs(v_star) + spread < lim * (1 - 1e-9)
+                else:
+                    certain = sign * v_star - spread > lim * (1 + 1e-9)
+                if certain:
+                    rest = m - done
+                    x_prev = np.linalg.matrix_power(A, rest - 1) @ (x - xs) + xs  # the last sample's state
+                    x_end = A @ (x_prev - xs) + xs
+                    if not (np.isfinite(x_end).all() and np.isfinite(x_prev).all()):
+                        raise FloatingPointError("the observer state would become non-finite")
+                    if rest > 1:
+                        u_last = saturate(float(-(Kr @ x_prev)), lim)
+                    else:
+                        u_last = self._u
+                    self.set_state(x_end)
+                    return u_last
+            if done >= self.TRANSIENT_MAX:
+                raise FloatingPointError(f"no regime of the saturated loop is certain after {done} samples of the "
+                                         "step (split the step)")
+            u_last = self.step(y)
+            done += 1
+        return u_last
+
+
 class DirectFeedback:
     """Direct output feedback ``u_{k+1} = sat(−g y_k)``: one sample of computation delay.
 
@@ -169,5 +277,11 @@ class DirectFeedback:
 
     def step(self, y: float) -> float:
         u = self._u
+        self._u = saturate(-self.gain * y, self.voltage_limit)
+        return u
+
+    def run(self, y: float, m: int) -> float:
+        """``m`` samples with ``y`` held, in O(1): every command after the first is ``sat(−g y)``."""
+        u = self._u if m == 1 else saturate(-self.gain * y, self.voltage_limit)
         self._u = saturate(-self.gain * y, self.voltage_limit)
         return u
