@@ -212,3 +212,88 @@ def test_controller_disabled_outputs_zero(resources):
         c.set_real([vr(c, "sensor_voltage")], [1e-3])
         assert c.do_step(k * 1e-3, 1e-3)
         assert c.get_real([vr(c, "actuator_voltage")]) == [0.0]
+
+
+# --- found by review: each a former bug --------------------------------------------------------
+
+def test_controller_samples_stay_in_their_steps_under_a_running_sum_master(resources):
+    """A master that accumulates t += T/2 for 20 s: every sample falls in its own step (as with k T/2)."""
+    T = 1e-3
+    a, b = controller(resources), controller(resources)
+    ys = np.random.default_rng(4).normal(0, 1e-4, 20001)
+    t = 1e4  # far from 0, where the running sum's error is largest relative to a sample
+    for c in (a, b):
+        c._time = t
+        c._on_grid = True
+    for k in range(40000):
+        y = ys[k // 2]
+        a.set_real([vr(a, "sensor_voltage")], [y])
+        assert a.do_step(t, T / 2)
+        t += T / 2  # the running sum
+        if k % 2 == 1:
+            b.set_real([vr(b, "sensor_voltage")], [y])
+            assert b.do_step(1e4 + (k - 1) / 2 * T, T)
+            assert a.get_real([vr(a, "actuator_voltage")]) == b.get_real([vr(b, "actuator_voltage")]), k
+
+
+def test_getters_never_raise_without_a_build_record():
+    s = SmartBeam(instance_name="beam", resources=None)
+    assert math.isnan(s.get_real([vr(s, "beam_length")])[0])
+    assert s.get_integer([vr(s, "n_elements")]) == [0]
+    assert "the FMU has no resources folder" in last_error(s) or "no value" in last_error(s)
+    start(s)
+    assert not s.do_step(0.0, 1e-3)
+
+
+def test_a_good_value_clears_its_refusal_after_a_state_restore(resources):
+    s = beam(resources)
+    state = s._get_fmu_state()
+    s._set_fmu_state(s._fmu_state_from_bytes(s._fmu_state_to_bytes(state)))
+    a, f = vr(s, "actuator_voltage"), vr(s, "tip_force")
+    s.set_real([a], [math.nan])
+    s.set_real([a, f], [1.0, math.nan])
+    s.set_real([f], [0.0])
+    assert s.do_step(0.0, 1e-3)
+
+
+def test_a_refused_controller_restore_changes_nothing(resources):
+    c = controller(resources)
+    state = c._get_fmu_state()
+    set_values(c, voltage_limit=50.0)
+    bad = dict(state, law=dict(state["law"], x_hat=state["law"]["x_hat"][:-1]))
+    c._set_fmu_state(bad)
+    assert "nothing was changed" in last_error(c)
+    assert c._law.voltage_limit == 50.0 and c.get_real([vr(c, "voltage_limit")]) == [50.0]
+
+
+def test_tunable_parameter_mid_run_keeps_the_command_right(resources):
+    a, b = controller(resources), controller(resources)
+    for k in range(30):
+        for c in (a, b):
+            c.set_real([vr(c, "sensor_voltage")], [3e-4 * math.sin(k)])
+            assert c.do_step(k * 1e-3, 1e-3)
+    before = a.get_real([vr(a, "actuator_voltage")])
+    set_values(a, voltage_limit=100.0)  # its own value, mid-run
+    assert a.get_real([vr(a, "actuator_voltage")]) == before == b.get_real([vr(b, "actuator_voltage")])
+    set_values(a, voltage_limit=1e-3)  # lower: the held command is clipped at once
+    assert abs(a.get_real([vr(a, "actuator_voltage")])[0]) <= 1e-3
+
+
+def test_beam_restore_checks_bounds_without_a_plant(resources):
+    s = SmartBeam(instance_name="beam", resources=str(resources["SmartBeam"]))
+    state = s._get_fmu_state()
+    state["params"] = dict(state["params"], beam_length=-1.0)
+    s._set_fmu_state(state)
+    assert "fmi2SetFMUstate refused" in last_error(s) and "beam_length = -1.0" in last_error(s)
+    assert s.get_real([vr(s, "beam_length")]) == [0.3]
+
+
+def test_initialization_calls_out_of_sequence_are_refused(resources):
+    s = beam(resources)
+    assert s.do_step(0.0, 1e-3)
+    y = outputs(s)
+    s.enter_initialization_mode()  # mid-run: refused, nothing reset
+    s.exit_initialization_mode()
+    assert "fmi2EnterInitializationMode refused in step mode" in " ".join(m.msg for m in s.log_queue)
+    assert outputs(s) == y
+    assert not s.do_step(1e-3, 1e-3)

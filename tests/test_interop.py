@@ -2,7 +2,7 @@
 
 Reference: our FMPy master (smartbeam.tools.cosim), which equals the monolithic
 closed loop to round-off (test_cosim.py). Every engine here is a Jacobi-type
-fixed-step master like ours (see smartbeam.engines), so the expected
+fixed-step master like ours (see smartbeam.tools.engines), so the expected
 agreement is round-off, with the engines' bookkeeping differences (no t = 0
 row, the one-step label shift of simulate_ssp) accounted for exactly by
 comparing rows of equal time.

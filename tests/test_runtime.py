@@ -28,6 +28,12 @@ def reference_zoh(w2: float, c: float, h: float):
     with mp.workdps(60):
         w2, c, h = mp.mpf(w2), mp.mpf(c), mp.mpf(h)
         s = c / 2
+        if s * s == w2:  # exactly critical: the limits of the formulas below
+            E = mp.exp(-s * h)
+            g, dg, p11 = h * E, E * (1 - s * h), E * (1 + s * h)
+            G = (1 - p11) / w2
+            vals = [float(v) for v in (g, dg, G, p11)]
+            return vals, [float(v) for v in (dg, -c * dg - w2 * g, g, -w2 * g)]
         d = mp.sqrt(mp.mpc(s * s - w2))
         l1, l2 = -s + d, -s - d
         e1, e2 = mp.exp(l1 * h), mp.exp(l2 * h)
@@ -84,6 +90,23 @@ def test_modal_zoh_matches_high_precision_for_every_regime(n_elements):
                 assert err <= tol, (n_elements, int(i), float(zeta[j]), h, k, x, r)
                 worst = max(worst, err / max(abs(r), 1e-300))
     assert np.isfinite(worst)
+
+
+@pytest.mark.parametrize("zeta", [1 + 1e-10, 1 + 2e-14, 1 - 1e-10, 1.0])
+def test_modal_zoh_at_critical_damping_over_long_steps(zeta):
+    """Modes barely over (or under) critical damping, over steps long enough to decay fully."""
+    w = 30.0
+    w2, c = np.array([w * w]), np.array([2 * zeta * w])
+    for h in (1e-3, 0.1, 1.0, 10.0, 100.0):
+        got = oscillator_zoh(w2, c, h)
+        ref, der = reference_zoh(w2[0], c[0], h)
+        scale = [w, 1.0, w, 1.0]
+        block = max(abs(ref[3]), w * abs(ref[0]), abs(ref[1]))
+        for k in range(4):
+            r, x = ref[k] * scale[k], got[k][0] * scale[k]
+            floor = block if k != 2 else max(w * abs(ref[2]), abs(ref[0]))
+            tol = 1e-12 * max(abs(r), 1e-4 * floor) + 8 * EPS * h * abs(der[k] * scale[k])
+            assert abs(x - r) <= tol, (zeta, h, k, x, r)
 
 
 def test_closed_form_reference_agrees_with_mpmath_expm():

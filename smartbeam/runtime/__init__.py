@@ -6,10 +6,10 @@ make non-Python FMI hosts crash at process exit. The build copies this
 package into each FMU under a name of its own (see
 :mod:`smartbeam.tools.fmubuild`); within it, imports are relative.
 
-* :mod:`.config` -- validated configuration and its bounds
+* :mod:`.config`, :mod:`.bounds` -- validated configuration and its bounds
 * :mod:`.interface` -- the one description of both FMUs' variables
 * :mod:`.fem`, :mod:`.model` -- finite elements, state space, modal form
 * :mod:`.zoh`, :mod:`.plant` -- exact closed-form stepping of the modes
 * :mod:`.laws` -- the controller's run-time step
-* :mod:`.slave`, :mod:`.beam`, :mod:`.controller` -- the FMU slaves
+* :mod:`.slave`, :mod:`.beam`, :mod:`.controller`, :mod:`.source` -- the FMU slaves
 """

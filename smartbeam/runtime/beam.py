@@ -117,6 +117,8 @@ class BeamSlave(SafeSlave):
     def _restore(self, state):
         x = state.get("x")
         params = state["params"]
+        for name, value in params.items():  # every value within its bounds (the patch is checked at init)
+            validate_parameter(name, value)
         if x is None:
             def commit():
                 self._plant = None

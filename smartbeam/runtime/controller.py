@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .bounds import BOUNDS
-from .laws import DirectFeedback, ObserverCompensator
+from .laws import DirectFeedback, ObserverCompensator, saturate
 from .slave import SafeSlave, TIME_RTOL
 
 __all__ = ["ControllerSlave", "MAX_SUBDIVISIONS", "DIRECT_GAIN_MAX"]
@@ -70,12 +70,14 @@ class ControllerSlave(SafeSlave):
     def _parameters_changed(self):
         law, p = self._law, self._params
         self._enabled = bool(p.get("enabled", True))
-        if law is not None:  # tunable parameters act from the next sample
-            law.voltage_limit = p["voltage_limit"]
+        if law is not None:  # tunable parameters act at once: a lower limit clips the held commands too
+            lim = law.voltage_limit = p["voltage_limit"]
+            law._u = saturate(law._u, lim)
+            self._last_u = saturate(self._last_u, lim)
             if isinstance(law, DirectFeedback):
                 law.gain = p["direct_gain"]
-            if self._mode == "step":
-                self._values["actuator_voltage"] = self._command(self._last_u)
+            if self._mode == "step":  # the command now held: the next sample's at a sample instant
+                self._values["actuator_voltage"] = self._command(law._u if self._on_grid else self._last_u)
         if self._mode == "initialization":
             self._values["actuator_voltage"] = 0.0  # both laws start from a zero command
 
@@ -84,13 +86,11 @@ class ControllerSlave(SafeSlave):
 
     # --- design ------------------------------------------------------------
 
-    def _make_law(self):
-        p = self._params
+    def _make_law(self, p=None):
+        """A new law for the parameters ``p`` (default the current ones); nothing running is touched."""
+        p = self._params if p is None else p
         key = (p["control_mode"], p["reduction_method"])
-        if self._law is not None and self._law_key == key:
-            law = self._law
-            law.voltage_limit = p["voltage_limit"]
-        elif p["control_mode"] == "direct":
+        if p["control_mode"] == "direct":
             law = DirectFeedback(p["direct_gain"], p["sample_period"], p["voltage_limit"])
         else:
             designs = self._build.get("designs", {})
@@ -150,13 +150,15 @@ class ControllerSlave(SafeSlave):
             self._error(f"step refused, state kept at t = {self._time!r} s: {msg}")
             return False
         end = current_time + step_size
-        first = math.ceil(current_time / T - TIME_RTOL)
-        stop = math.ceil(end / T - TIME_RTOL)  # samples first..stop-1 lie in [t, t + h)
+        # samples first..stop-1 lie in [t, t + h); sample indices compared with the time check's own
+        # relative tolerance (an absolute one would put samples in the wrong step after ~1e4 s of t += h)
+        e0, e1 = current_time / T, end / T
+        first = math.ceil(e0 - TIME_RTOL * max(1.0, abs(e0)))
+        stop = math.ceil(e1 - TIME_RTOL * max(1.0, abs(e1)))
         law, y = self._law, self._values["sensor_voltage"]
         if stop > first:  # all or nothing: run() leaves the state unchanged when it raises
             self._last_u = law.run(y, stop - first)
-        e = end / T
-        at_sample = abs(e - round(e)) <= TIME_RTOL * max(1.0, e)
+        at_sample = abs(e1 - round(e1)) <= TIME_RTOL * max(1.0, abs(e1))
         u = law.output() if at_sample else self._last_u
         self._values["actuator_voltage"] = self._command(u)
         self._time = end
@@ -195,12 +197,7 @@ class ControllerSlave(SafeSlave):
                 self._law, self._law_key, self._last_u, self._on_grid = None, None, float(last_u), on_grid
                 self._fast_h, self._enabled = None, bool(params["enabled"])
             return commit
-        old = self._params
-        self._params = dict(params)
-        try:
-            law, key = self._make_law()
-        finally:
-            self._params = old
+        law, key = self._make_law(params)
         if list(key) != state.get("law_key"):
             raise ValueError("the state's control law is not the one its parameters choose")
         if isinstance(law, DirectFeedback):

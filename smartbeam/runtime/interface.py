@@ -131,7 +131,7 @@ RESULT_COLUMNS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuato
 
 
 def variables(model: str, causality: str | None = None) -> tuple[Variable, ...]:
-    """The variables of ``model`` (``SmartBeam`` or ``AvcController``), optionally of one causality."""
+    """The variables of ``model`` (``SmartBeam``, ``AvcController``, ``TipForce``), optionally of one causality."""
     return tuple(v for v in INTERFACES[model] if causality is None or v.causality == causality)
 
 

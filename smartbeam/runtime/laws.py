@@ -160,9 +160,16 @@ class ObserverCompensator:
         A_u = F - np.outer(self.Gamma[:, 0], self.K[0])
 
         def sup_power_norm(A):
-            # sup_j ||A^j||_2 <= sup_j ||A^j||_F, over the powers until they are negligible (A stable)
+            # sup_j ||A^j||_2 <= cond_2(V) for A = V diag(λ) V⁻¹ with all |λ| < 1 (a bound, cheap at any
+            # sample period); the powers themselves when A is not diagonalisable in a useful way
+            lam, V = np.linalg.eig(A)
+            if np.abs(lam).max() >= 1.0:
+                return float("inf")
+            kappa = float(np.linalg.cond(V))
+            if np.isfinite(kappa) and kappa < 1e8:
+                return kappa
             P, best = np.eye(r), 1.0
-            for _ in range(200_000):
+            for _ in range(20_000):
                 P = P @ A
                 n = float(np.linalg.norm(P))
                 best = max(best, n)
@@ -221,10 +228,14 @@ class ObserverCompensator:
             A, sup = regimes["s"]
             pieces.append((sign, A, sup, np.linalg.solve(eye - A, G * (sign * lim) + L * y)))
         done, u_last = 0, self._u
+        pieces = [(sign, A, sup, xs, float(-(Kr @ xs))) for sign, A, sup, xs in pieces]
         while done < m:
+            if done % 64:  # the certificate costs a few norms: tried every 64 samples
+                u_last = self.step(y)
+                done += 1
+                continue
             x = self.x_hat.copy()
-            for sign, A, sup, xs in pieces:
-                v_star = float(-(Kr @ xs))
+            for sign, A, sup, xs, v_star in pieces:
                 spread = kn * sup * float(np.linalg.norm(x - xs))
                 if sign is None:
                     certain = abs(v_star) + spread < lim * (1 - 1e-9)

@@ -57,7 +57,7 @@ class DiscretePlant:
 
     @property
     def state(self) -> np.ndarray:
-        """The modal state ``[η; η̇]`` (a view)."""
+        """The modal state ``[η; η̇]`` (a view of the current buffer: valid until the next step)."""
         return self._z[: self.n_states]
 
     @state.setter

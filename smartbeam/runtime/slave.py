@@ -110,7 +110,6 @@ class SafeSlave(Fmi2Slave):
         super().__init__(**kwargs)
         cls = type(self)  # Fmi2Slave.__init__ blanks these instance attributes: take the class's
         self.author, self.description = cls.author, cls.description
-        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
         self._refused: dict[str, str] = {}   # variable (or "initialization", "state") -> message
         self._mode = "instantiated"          # -> "initialization" -> "step" -> "terminated"
         self._time = 0.0
@@ -122,6 +121,8 @@ class SafeSlave(Fmi2Slave):
             self._build = {"start_values": {}, "stamp": None}
             self._refuse("build", str(exc))
         self.stamp = self._build.get("stamp")
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0,
+                                                    step_size=self._build.get("default_step", 1e-3))
         self._params = dict(self._build.get("start_values", {}))
         for var in self._vars.values():
             if var.causality != "parameter":
@@ -236,25 +237,28 @@ class SafeSlave(Fmi2Slave):
                 continue
             try:
                 var.setter(value)
-            except Exception as exc:  # noqa: BLE001 - a refusal, never an exception into pythonfmu
-                self._refuse(var.name, str(exc) if isinstance(exc, ValueError) else
-                             f"setting {var.name} = {value!r} failed: {exc!r}")
-            else:
                 if spec.causality == "parameter":
                     self._refused.pop(var.name, None)
                     self._parameters_changed()
+            except Exception as exc:  # noqa: BLE001 - a refusal, never an exception into pythonfmu
+                self._refuse(var.name, str(exc) if isinstance(exc, ValueError) else
+                             f"setting {var.name} = {value!r} failed: {exc!r}")
 
     def _parameters_changed(self) -> None:
         """Hook: a parameter got a new value (outputs in initialization mode follow it)."""
 
     def _safe_get(self, vrs, fmi_type: str, default):
+        convert = {"Real": float, "Integer": int, "Boolean": bool}[fmi_type]
         out = []
         for vr in vrs:
             var = self.vars.get(vr)
             try:
                 if var is None or _FMI_TYPE[self._vars[var.name].type] != fmi_type:
                     raise Refusal(f"get{fmi_type}: value reference {vr} is not a {fmi_type} variable")
-                out.append(var.getter())
+                value = var.getter()
+                if value is None:
+                    raise Refusal(f"get{fmi_type}: {var.name} has no value (the FMU's build record is missing)")
+                out.append(convert(value))
             except Exception as exc:  # noqa: BLE001
                 self._error(str(exc))
                 out.append(default)
@@ -289,19 +293,19 @@ class SafeSlave(Fmi2Slave):
             getters = self._real_getters
             return [float(getters[vr]()) for vr in vrs]
         except Exception:  # noqa: BLE001
-            return [float(x) for x in self._safe_get(vrs, "Real", float("nan"))]
+            return self._safe_get(vrs, "Real", float("nan"))
 
     def set_integer(self, vrs, values):
         self._safe_set(vrs, values, "Integer")
 
     def get_integer(self, vrs):
-        return [int(x) for x in self._safe_get(vrs, "Integer", 0)]
+        return self._safe_get(vrs, "Integer", 0)
 
     def set_boolean(self, vrs, values):
         self._safe_set(vrs, values, "Boolean")
 
     def get_boolean(self, vrs):
-        return [bool(x) for x in self._safe_get(vrs, "Boolean", False)]
+        return self._safe_get(vrs, "Boolean", False)
 
     def set_string(self, vrs, values):
         for vr in vrs:
@@ -336,6 +340,11 @@ class SafeSlave(Fmi2Slave):
 
     def enter_initialization_mode(self):
         try:
+            if self._mode != "instantiated":
+                self._refuse("sequence", f"fmi2EnterInitializationMode refused in {self._mode} mode (it is "
+                                         "allowed once after fmi2Instantiate or fmi2Reset); the FMU will not step "
+                                         "until fmi2Reset")
+                return
             self._mode = "initialization"
             self._parameters_changed()
         except Exception as exc:  # noqa: BLE001
@@ -343,6 +352,10 @@ class SafeSlave(Fmi2Slave):
 
     def exit_initialization_mode(self):
         try:
+            if self._mode != "initialization":
+                self._refuse("sequence", f"fmi2ExitInitializationMode refused in {self._mode} mode (call "
+                                         "fmi2EnterInitializationMode first); the FMU will not step until fmi2Reset")
+                return
             self._mode = "step"
             if "build" in self._refused:
                 return
@@ -433,7 +446,8 @@ class SafeSlave(Fmi2Slave):
         self._mode, self._time = mode, float(t)
         self._params = dict(params)
         self._values.update({k: float(v) for k, v in values.items()})
-        self._refused = {k: v for k, v in refused.items() if k != "state"}
+        self._refused.clear()  # the same dict: the input setters hold it
+        self._refused.update({k: v for k, v in refused.items() if k != "state"})
         commit()
 
     @staticmethod

@@ -68,9 +68,10 @@ class SourceSlave(SafeSlave):
             ts, h, n = self._grid
             if step_size != h:
                 ts, h, n = current_time, step_size, 0
+            force = self._f(ts + (n + 1) * h)  # first: nothing changes if it fails
             self._grid = (ts, h, n + 1)
             self._time = current_time + step_size
-            self._values["tip_force"] = self._f(ts + (n + 1) * h)
+            self._values["tip_force"] = force
             return True
         except Exception as exc:  # noqa: BLE001 - never into pythonfmu
             return self._step_failed(exc)
@@ -83,9 +84,14 @@ class SourceSlave(SafeSlave):
         for name, value in state["params"].items():
             self._apply_parameter(name, value)
         grid = state.get("grid")
-        if grid is not None and not (isinstance(grid, list) and len(grid) == 3 and isinstance(grid[2], int)
-                                     and all(g is None or (isinstance(g, (int, float)) and math.isfinite(g))
-                                             for g in grid)):
+
+        def number(g):
+            return isinstance(g, (int, float)) and not isinstance(g, bool) and math.isfinite(g)
+
+        if grid is not None and not (
+                isinstance(grid, list) and len(grid) == 3 and number(grid[0])
+                and isinstance(grid[2], int) and not isinstance(grid[2], bool) and grid[2] >= 0
+                and ((grid[1] is None and grid[2] == 0) or (number(grid[1]) and grid[1] > 0))):
             raise ValueError("the state's time grid is invalid")
 
         def commit():

@@ -147,10 +147,14 @@ def oscillator_zoh(w2, c, h):
         d = 2.0 * m                # λ₁ − λ₂
         e1, e2 = np.exp(l1 * h), np.exp(l2 * h)
         gg = e1 * (-np.expm1(-d * h)) / d
+        P11 = -l2 * gg + e2
         g[far] = gg
         dg[far] = l1 * gg + e2
-        p11[far] = -l2 * gg + e2
-        G[far] = (np.expm1(l1 * h) / l1 - np.expm1(l2 * h) / l2) / d
+        p11[far] = P11
+        # ∫g: from the two exponentials while the slow one has hardly decayed (Φ₁₁ ≥ 1/2, where
+        # 1 − Φ₁₁ would cancel), else (1 − Φ₁₁)/ω² (where the exponentials' difference would, for
+        # modes barely over critical damping over long steps)
+        G[far] = np.where(P11 >= 0.5, (np.expm1(l1 * h) / l1 - np.expm1(l2 * h) / l2) / d, (1.0 - P11) / ww2)
     return g, dg, G, p11
 
 

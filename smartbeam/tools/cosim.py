@@ -45,7 +45,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.util import write_csv
 
-__all__ = ["CosimError", "FMUInstance", "CoSimulation", "Wiring", "default_fmu_dir", "cosimulate", "write_csv"]
+__all__ = ["CosimError", "FMUInstance", "CoSimulation", "Wiring", "default_fmu_dir", "write_csv"]
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -340,12 +340,6 @@ class CoSimulation:
         except FMICallException as exc:
             raise CosimError(f"{current.path.name} ({current.name}): {exc} -- FMU log: "
                              f"{current.last_messages()}") from None
-
-
-def cosimulate(plant_fmu=None, controller_fmu=None, **run_kwargs) -> np.ndarray:
-    """One co-simulation (see :meth:`CoSimulation.run`), instances freed afterwards."""
-    with CoSimulation(plant_fmu, controller_fmu) as cs:
-        return cs.run(**run_kwargs)
 
 
 class _Progress:

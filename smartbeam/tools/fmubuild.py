@@ -96,16 +96,17 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
     runtime = runtime_package_name()
-    beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime,
+    step = settings.sample_period  # every FMU's default experiment steps at the controller's sample period
+    beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
             "start_values": config.to_parameters()}
-    ctrl = {"model": "AvcController", "smartbeam_version": __version__, "runtime": runtime,
+    ctrl = {"model": "AvcController", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
             "start_values": {"sample_period": settings.sample_period, "voltage_limit": settings.voltage_limit,
                              "target_damping_ratio": settings.target_damping_ratio,
                              "observer_speed": settings.observer_speed, "direct_gain": 1.0e7, "enabled": True,
                              "control_mode": "observer", "reduction_method": settings.reduction_method},
             "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
             "designs": _controller_designs(config, settings)}
-    source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime,
+    source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
               "start_values": {"amplitude": 0.0, "frequency": 0.0, "start_time": 0.0, "duration": 1e9}}
     for rec in (beam, ctrl, source):
         rec["stamp"] = _stamp(rec)
