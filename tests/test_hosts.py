@@ -58,22 +58,29 @@ def test_c_host_runs_the_closed_loop_bit_identically_and_exits_cleanly(fmus, tmp
 
     The FMUs' runtime imports numpy only; with scipy or python-control on that path a C host
     crashed at exit in about a third of the runs (5 of 20 with the previous FMUs and this host).
-    Five runs here; `python benchmarks/bench_hosts.py` runs fifty.
+    What remains is pythonfmu's own exit path (valgrind: its ``finalizePythonInterpreter`` reads
+    a block an earlier exit handler freed), which shows only with heap churn at exit; the FMUs
+    keep that low (bytecode shipped, no memoryviews). Six runs here; `benchmarks/bench_hosts.py`
+    runs fifty.
     """
     exe = build_chost(tmp_path)
-    b, c = extract(fmus["SmartBeam"], tmp_path / "b"), extract(fmus["AvcController"], tmp_path / "c")
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         r = cs.run(2.0, 1e-3)
     expected = (f"tip_displacement {float(r['tip_displacement'][-1])!r}\n"
                 f"max_abs_actuator_voltage {float(np.abs(r['actuator_voltage'][:-1]).max())!r}")
     env = host_env()
-    for _ in range(5):
-        p = subprocess.run([str(exe), str(b), str(c), "2", "0.001"], capture_output=True, text=True, env=env,
-                           timeout=120)
-        assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
-        got = {line.split()[0]: float(line.split()[1]) for line in p.stdout.splitlines()}
-        want = {line.split()[0]: float(line.split()[1]) for line in expected.splitlines()}
-        assert got == want  # the C host's loop is ours: bit-identical
+    for k in range(6):
+        # FMUs extracted afresh for every run (as fmusim and OMSimulator load them), and every other
+        # run with stdout on /dev/null: where pythonfmu's exit path showed its damage most
+        b, c = extract(fmus["SmartBeam"], tmp_path / f"b{k}"), extract(fmus["AvcController"], tmp_path / f"c{k}")
+        to_null = k % 2 == 1
+        p = subprocess.run([str(exe), str(b), str(c), "2", "0.001"], text=True, env=env, timeout=120,
+                           stdout=subprocess.DEVNULL if to_null else subprocess.PIPE, stderr=subprocess.PIPE)
+        assert p.returncode == 0, (k, p.returncode, p.stderr[-2000:])
+        if not to_null:
+            got = {line.split()[0]: float(line.split()[1]) for line in p.stdout.splitlines()}
+            want = {line.split()[0]: float(line.split()[1]) for line in expected.splitlines()}
+            assert got == want  # the C host's loop is ours: bit-identical
 
 
 def test_c_host_survives_repeated_refusals(fmus, tmp_path):

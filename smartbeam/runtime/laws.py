@@ -60,7 +60,6 @@ class ObserverCompensator:
         self._r = r
         # two buffers [x̂; u; y]: a sample maps one into the other's [x̂⁺; v⁺] and swaps them
         self._bufs = (np.zeros(r + 2), np.zeros(r + 2))
-        self._mvs = tuple(memoryview(b) for b in self._bufs)  # scalar access at half numpy's cost
         self._cur = 0
         self._z = self._bufs[0]
         self._Kv = -self.K[0].copy()
@@ -127,12 +126,12 @@ class ObserverCompensator:
             If the update would make the observer state non-finite (the state is then unchanged).
         """
         u, r, cur = self._u, self._r, self._cur
-        mz = self._mvs[cur]
-        mz[r] = u
-        mz[r + 1] = y
+        z = self._z
+        z[r] = u  # (numpy scalar access: see DiscretePlant.step on memoryviews)
+        z[r + 1] = y
         w = self._bufs[1 - cur]
-        np.dot(self._W, self._z, out=w)
-        v = self._mvs[1 - cur][r]
+        np.dot(self._W, z, out=w)
+        v = w.item(r)
         if v - v != 0.0:  # inf or nan: refuse before the state is touched
             raise FloatingPointError(f"the observer state would become non-finite (command {v!r})")
         self._cur = 1 - cur

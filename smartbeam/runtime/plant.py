@@ -44,7 +44,6 @@ class DiscretePlant:
         # Two buffers [state; actuator_voltage; tip_force; spare]: a dense step maps one into the other's
         # [state⁺; y⁺] and swaps them (no copy, and a refused step leaves the state where it was).
         self._bufs = (np.zeros(n + 3), np.zeros(n + 3))
-        self._mvs = tuple(memoryview(b) for b in self._bufs)  # scalar access at half numpy's cost
         self._cur = 0
         self._z = self._bufs[0]
         self._w = np.zeros(n + 3)
@@ -120,14 +119,15 @@ class DiscretePlant:
             mode of a cantilever moves its tip, so a non-finite state always shows here.
         """
         data = self._step_data if h == self._h else self._prepare(h)
+        # (numpy scalar access, not memoryviews: memoryviews of these buffers made the interpreter's
+        # finalisation free memory twice in a C host, "free(): corrupted unsorted chunks")
         n, z, cur = self.n_states, self._z, self._cur
-        mz = self._mvs[cur]
-        mz[n] = actuator_voltage
-        mz[n + 1] = tip_force
+        z[n] = actuator_voltage
+        z[n + 1] = tip_force
         if self._dense:
-            nxt, mn = self._bufs[1 - cur], self._mvs[1 - cur]
+            nxt = self._bufs[1 - cur]
             np.dot(data, z, out=nxt)
-            y = [mn[n], mn[n + 1], mn[n + 2]]
+            y = nxt[n:].tolist()
             s = y[0] + y[1] + y[2]
             if s - s != 0.0:
                 raise FloatingPointError(f"the step of {h!r} s would make the beam's outputs non-finite {y}")

@@ -113,25 +113,34 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     return {"SmartBeam": beam, "AvcController": ctrl, "TipForce": source}
 
 
-def _add_bytecode(fmu: Path, work: Path, sources: list[str]) -> None:
-    """Add hash-checked bytecode of the FMU's Python sources for this Python version.
+def _pythonfmu_sources() -> list[Path]:
+    """The Python files pythonfmu bundles into every FMU (its own package)."""
+    import pythonfmu
 
-    An FMU is extracted afresh for every load, so without it every load compiles the slave and
-    the runtime again (about 15 ms per FMU here). Hash-checked ``.pyc`` files (PEP 552) stay valid
-    whatever the extracted files' times are, and are ignored by other Python versions and if a
-    source is edited.
+    return sorted(Path(pythonfmu.__file__).parent.glob("*.py"))
+
+
+def _add_bytecode(fmu: Path, sources: list[tuple[Path, str]]) -> None:
+    """Add hash-checked bytecode for the FMU's Python files ``(source, path in the FMU)``.
+
+    An FMU is extracted afresh for every load, so without it every load compiles the slave, the
+    runtime and pythonfmu's own package again (about 15 ms per FMU here, and the heap churn of
+    compiling at load made pythonfmu's exit path crash more often in a C host). Hash-checked
+    ``.pyc`` files (PEP 552) stay valid whatever the extracted files' times are, and are ignored
+    by other Python versions and when a source is edited.
     """
     import importlib.util
     import py_compile
+    import tempfile
     import zipfile
 
-    with zipfile.ZipFile(fmu, "a") as z:
-        for rel in sources:
-            src = work / rel
-            cached = Path(importlib.util.cache_from_source(str(src)))
-            py_compile.compile(str(src), cfile=str(cached), doraise=True,
+    with zipfile.ZipFile(fmu, "a") as z, tempfile.TemporaryDirectory() as tmp:
+        for src, arc in sources:
+            cached = Path(importlib.util.cache_from_source(str(Path(tmp) / arc)))
+            cached.parent.mkdir(parents=True, exist_ok=True)
+            py_compile.compile(str(src), cfile=str(cached), dfile=arc, doraise=True,
                                invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
-            z.write(cached, f"resources/{cached.relative_to(work).as_posix()}")
+            z.write(cached, cached.relative_to(tmp).as_posix())
 
 
 def write_build_record(folder: str | Path, record: dict) -> Path:
@@ -238,7 +247,9 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                                             canGetAndSetFMUstate=True, canSerializeFMUstate=True))
             rewrite_zip(fmu, lambda name, data, m=model: complete_model_description(data, m)
                         if name == "modelDescription.xml" else data)
-            _add_bytecode(fmu, work, [src.name] + [f"{runtime}/{p.name}" for p in pkg.glob("*.py")])
+            _add_bytecode(fmu, [(src, f"resources/{src.name}")]
+                          + [(p, f"resources/{runtime}/{p.name}") for p in sorted(pkg.glob("*.py"))]
+                          + [(p, f"resources/pythonfmu/{p.name}") for p in _pythonfmu_sources()])
             if check:
                 problems = validate(fmu)
                 if problems:
