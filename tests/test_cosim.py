@@ -106,15 +106,47 @@ def test_cli_help(command):
     assert r.returncode == 0 and "usage: smartbeam" in r.stdout
 
 
-@pytest.mark.parametrize("param,text", [("beam_lenght=0.3", "unknown parameter 'beam_lenght'"),
-                                        ("rayleigh_beta=abc", "rayleigh_beta = 'abc' is not a valid Real"),
-                                        ("beam_length=-1", "beam_length = -1.0 is invalid")])
-def test_cli_bad_parameter_is_one_line_error(fmus, param, text, tmp_path):
-    r = cli("simulate", "--fmu-dir", str(fmus["SmartBeam"].parent), "--stop-time", "0.01", "--param", param,
-            "--out", str(tmp_path))
-    assert r.returncode != 0
+# Every user mistake: one line on stderr naming what the user typed, exit code 2, and nothing run.
+# {fmus}: the session's FMU folder; {file}: an existing file; {dir}: a folder; {typo}, {misaligned}:
+# config files (written below).
+CLI_MISTAKES = [
+    (["simulate", "--param", "beam_lenght=0.3"], "unknown parameter 'beam_lenght'"),
+    (["simulate", "--param", "rayleigh_beta=abc"], "rayleigh_beta = 'abc' is not a valid Real"),
+    (["simulate", "--param", "beam_length=-1"], "beam_length = -1.0 is invalid"),
+    (["simulate", "--param", "piezo_start=0.08"], "piezo_start = 0.08 m does not fall on an element node"),
+    (["simulate", "--param", "target_damping_ratio=1.5"], "target_damping_ratio = 1.5 is invalid: must lie in (0, 1)"),
+    (["simulate", "--param", "actuator_model=bimorph"], "must be one of force_pair, moment_pair"),
+    (["simulate", "--param", "rayleigh_beta"], "expected NAME=VALUE"),
+    (["simulate", "--out", "{file}"], "--out {file}: exists and is not a folder"),
+    (["simulate", "--open-loop", "--param", "voltage_limit=5"], "--open-loop runs no controller"),
+    (["build", "--config", "{dir}"], "--config {dir}: Is a directory"),
+    (["build", "--config", "{typo}"], "unknown controller setting 'target_damping' under [controller]"),
+    (["build", "--config", "{misaligned}"], "piezo_start = 0.08 m does not fall on an element node"),
+    (["build", "--config", "{dir}/missing.toml"], "No such file or directory"),
+    (["build", "--out", "{file}"], "--out {file}: exists and is not a folder"),
+    (["report", "--out", "{file}"], "--out {file}: exists and is not a folder"),
+    (["report", "--stop-time", "-1"], "--stop-time -1.0: must be a number of seconds"),
+    (["regress", "{file}"], "not an FMU"),
+]
+
+
+@pytest.mark.parametrize("args,text", CLI_MISTAKES, ids=[" ".join(a) for a, _ in CLI_MISTAKES])
+def test_cli_user_mistakes_are_one_line_and_exit_2(fmus, args, text, tmp_path):
+    paths = {"fmus": str(fmus["SmartBeam"].parent), "file": str(tmp_path / "a_file.txt"), "dir": str(tmp_path),
+             "typo": str(tmp_path / "typo.toml"), "misaligned": str(tmp_path / "misaligned.toml")}
+    (tmp_path / "a_file.txt").write_text("not a folder")
+    (tmp_path / "typo.toml").write_text("[controller]\ntarget_damping = 0.2\n")
+    (tmp_path / "misaligned.toml").write_text("[beam]\npiezo_start = 0.08\n")
+    argv = [a.format(**paths) for a in args]
+    if argv[0] in ("simulate", "regress", "report") and "--fmu-dir" not in argv:
+        argv += ["--fmu-dir", paths["fmus"]]
+    if argv[0] in ("simulate", "report", "build") and "--out" not in argv:
+        argv += ["--out", str(tmp_path / "out")]
+    r = cli(*argv)
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and text in lines[0], r.stderr
+    assert r.returncode == 2, r.stderr
+    assert len(lines) == 1 and text.format(**paths) in lines[0], r.stderr
+    assert not (tmp_path / "out").exists()  # nothing was run or written
 
 
 def test_cli_simulate_writes_csv(fmus, tmp_path):

@@ -1,7 +1,9 @@
 """The ``smartbeam`` command line.
 
-Errors are one clear line on stderr and exit code 2; no tracebacks for user
-errors (bad names, bad values, missing files).
+A user's mistake (a bad name or value, a missing or unreadable file, an
+output path that is a file) is one clear line on stderr, naming what the
+user typed, and exit code 2; it is caught where the user's input enters and
+raised as :class:`UserError`. Anything else is a bug and shows its traceback.
 """
 from __future__ import annotations
 
@@ -17,6 +19,24 @@ __all__ = ["main", "UserError"]
 
 class UserError(Exception):
     """An error the user can fix: printed as one line, exit code 2."""
+
+
+def _user(what: str, exc: Exception) -> UserError:
+    """A user error about ``what`` from a validation error (internal class names as the user's)."""
+    from ..runtime.config import flat_names
+
+    text = flat_names(" ".join(str(exc).split())).replace("ControllerSettings.", "")
+    return UserError(f"{what}: {text}" if what else text)
+
+
+def _out_dir(path: str, flag: str = "--out"):
+    """``path`` as an output folder: refused at once if it names an existing file."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UserError(f"{flag} {path}: exists and is not a folder")
+    return p
 
 
 def _cmd_info(args) -> int:
@@ -60,13 +80,18 @@ def _load_design(args):
     from .configfile import load_config_file
 
     if getattr(args, "config", None):
-        return load_config_file(args.config)
+        try:
+            return load_config_file(args.config)
+        except (OSError, ValueError) as exc:  # missing, a folder, unreadable, bad TOML/JSON, bad values
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            raise _user(f"--config {args.config}", reason) from None
     return SmartBeamConfig(), ControllerSettings()
 
 
 def _cmd_build(args) -> int:
     from .fmubuild import build_fmus
 
+    _out_dir(args.out)
     config, settings = _load_design(args)
     try:
         build_fmus(args.out, config, settings, check=not args.no_validate, container=args.container)
@@ -78,8 +103,17 @@ def _cmd_build(args) -> int:
 def _cmd_report(args) -> int:
     from .report import run_report
 
+    from .cosim import CosimError
+
+    _out_dir(args.out)
+    _out_dir(args.fmu_dir, "--fmu-dir")
+    if not (args.stop_time > 0 and args.stop_time <= 1e6):
+        raise UserError(f"--stop-time {args.stop_time!r}: must be a number of seconds in (0, 1e6]")
     _, settings = _load_design(args)
-    rep = run_report(args.out, args.fmu_dir, args.stop_time, settings, progress=not args.quiet)
+    try:
+        rep = run_report(args.out, args.fmu_dir, args.stop_time, settings, progress=not args.quiet)
+    except CosimError as exc:
+        raise UserError(str(exc)) from None
     print()
     print(rep["text"])
     print(f"results written to {rep['out']}/ (report.txt, summary.json, CSV of every run, "
@@ -128,9 +162,7 @@ def _cmd_simulate(args) -> int:
     from .matched import matched_fmus
     from .report import _fmt_t
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {args.out}: exists and is not a folder")
+    out = _out_dir(args.out)
     element = int(args.case.replace("element", ""))
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else Path("build/fmus")
     beam_vars, ctrl_vars = by_name("SmartBeam"), by_name("AvcController")
@@ -146,8 +178,11 @@ def _cmd_simulate(args) -> int:
             raise UserError(f"unknown parameter {name!r}; known parameters: {', '.join(known)}")
     if args.open_loop and (design_p or ctrl_p):
         raise UserError(f"--open-loop runs no controller: {', '.join([*design_p, *ctrl_p])} would have no effect")
-    config = SmartBeamConfig.from_parameters(beam_p, reference_config(element))
-    settings = replace(ControllerSettings(), **design_p)
+    try:
+        config = SmartBeamConfig.from_parameters(beam_p, reference_config(element))
+        settings = replace(ControllerSettings(), **design_p)
+    except ValueError as exc:
+        raise _user("--param", exc) from None
     try:
         # a controller designed for this very beam and these settings (built once per configuration)
         fmus = matched_fmus(config, settings, fmu_dir)
@@ -190,6 +225,8 @@ def _cmd_regress(args) -> int:
         results = run_cases(fmu_dir, overrides, args.fmus)
     except CosimError as exc:
         raise UserError(str(exc)) from None
+    except ValueError as exc:  # an FMU file that is not ours (classify_fmus)
+        raise _user("", exc) from None
     if args.update:
         for line in update(results, fmu_dir, ref_dir):
             print(line)
@@ -296,8 +333,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return args.func(args)
-    except (UserError, ValueError, FileNotFoundError) as exc:
-        print(f"smartbeam {args.command}: error: {exc}", file=sys.stderr)
+    except UserError as exc:
+        print(f"smartbeam {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
 
 

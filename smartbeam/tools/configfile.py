@@ -22,6 +22,8 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
         [controller]
         target_damping_ratio = 0.2
     """
+    from dataclasses import fields
+
     path = Path(path)
     text = path.read_text()
     if path.suffix.lower() == ".toml":
@@ -38,5 +40,11 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
     data = dict(data)
     ctrl = data.pop("controller", {})
     beam = data.pop("beam", {})
+    if not isinstance(ctrl, dict) or not isinstance(beam, dict):
+        raise ValueError("[beam] and [controller] must be tables of name = value")
+    allowed = [f.name for f in fields(ControllerSettings)]
+    for name in ctrl:
+        if name not in allowed:
+            raise ValueError(f"unknown controller setting {name!r} under [controller]: allowed are {', '.join(allowed)}")
     beam = {**data, **beam}
     return SmartBeamConfig.from_parameters(beam), ControllerSettings(**ctrl)
