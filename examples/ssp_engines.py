@@ -28,11 +28,15 @@ def run(show_plot=False, fmu_dir=None, out_dir=None, stop_time=10.0, step=1e-3):
         ssp, container = built["ssp"], built["container"]
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         ours = cs.run(stop_time, step)
-    runs = {
-        "libcosim (SSP)": run_libcosim(stop_time, step, ssp=ssp),
-        "FMPy simulate_ssp": run_fmpy_ssp(ssp, stop_time, step),
-        "FMPy container FMU": run_container(container, stop_time, step),
-    }
+    import importlib.util
+
+    runs = {}
+    if importlib.util.find_spec("libcosimpy") is not None:  # no release of it for every Python
+        runs["libcosim (SSP)"] = run_libcosim(stop_time, step, ssp=ssp)
+    else:
+        print("libcosimpy is not installed: libcosim left out")
+    runs["FMPy simulate_ssp"] = run_fmpy_ssp(ssp, stop_time, step)
+    runs["FMPy container FMU"] = run_container(container, stop_time, step)
     for name, r in runs.items():
         idx = np.rint(r["time"] / step).astype(int)
         dev = np.abs(r["tip_displacement"] - ours["tip_displacement"][idx]).max()

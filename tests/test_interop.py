@@ -7,6 +7,7 @@ agreement is round-off, with the engines' bookkeeping differences (no t = 0
 row, the one-step label shift of simulate_ssp) accounted for exactly by
 comparing rows of equal time.
 """
+import importlib.util
 import re
 import shutil
 import subprocess
@@ -26,6 +27,9 @@ from smartbeam.tools.cosim import CosimError
 from smartbeam.tools.ssp import NS, read_base_step, read_parameter_sets, validate_ssp
 
 pytestmark = pytest.mark.integration
+#: libcosimpy has no release for every Python the package supports (none for 3.10): skipped there.
+needs_libcosim = pytest.mark.skipif(importlib.util.find_spec("libcosimpy") is None,
+                                    reason="libcosimpy is not installed (no release for this Python)")
 H, STOP = 1e-3, 10.0
 
 
@@ -106,17 +110,19 @@ def test_ssp_validation_finds_problems(fmus, tmp_path, mutation, expected):
 
 # --- libcosim ---------------------------------------------------------------------------
 
+@needs_libcosim
 def test_libcosim_runs_the_ssp_as_it_is_like_our_master(fmus, master):
     r = run_libcosim(STOP, H, ssp=fmus["ssp"])  # CosimExecution.from_ssp_file on the .ssp itself
     assert len(r) == round(STOP / H) and r["time"][0] == H  # libcosim records from t_1
-    # Not bit-identical: libcosim's first differences are ~1e-17 m at step 8 and grow to ~3e-11 of
-    # range through the saturating loop; the same FMU calls from Python are bit-identical.
+    # Not bit-identical (1e-14 of range measured: libcosim's own arithmetic of the time, in
+    # integer nanoseconds, reaches the FMUs); bounded loosely.
     assert deviation(r, master["free"]) <= 1e-8
     f = run_libcosim(STOP, H, ssp=fmus["ssp"], disturbance=BURST)  # the SSP's own source component
     assert deviation(f, master["forced"]) <= 1e-8
     assert deviation(f, master["free"]) > 1e-3  # the disturbance mattered
 
 
+@needs_libcosim
 def test_libcosim_hand_wired_with_disturbance(fmus, master):
     r = run_libcosim(STOP, H, beam_fmu=fmus["SmartBeam"], controller_fmu=fmus["AvcController"],
                      tip_force=disturbance)  # a Python callable through an override manipulator
@@ -124,6 +130,7 @@ def test_libcosim_hand_wired_with_disturbance(fmus, master):
     assert deviation(r, master["free"]) > 1e-3  # the disturbance mattered
 
 
+@needs_libcosim
 def test_libcosim_rejects_a_step_other_than_the_ssp_base_step(fmus):
     with pytest.raises(ValueError, match="baseStepSize"):
         run_libcosim(1.0, 2e-3, ssp=fmus["ssp"])
@@ -149,11 +156,15 @@ def test_ssp_runners_refuse_an_open_loop(fmus, tmp_path):
     rewrite_zip(bad, lambda name, data: data.replace(
         b'<ssd:Connection startElement="controller" startConnector="actuator_voltage" endElement="beam" '
         b'endConnector="actuator_voltage" />', b"") if name == "SystemStructure.ssd" else data)
-    for run in (lambda: run_fmpy_ssp(bad, 0.01, H), lambda: run_libcosim(0.01, H, ssp=bad)):
+    runners = [lambda: run_fmpy_ssp(bad, 0.01, H)]
+    if importlib.util.find_spec("libcosimpy") is not None:
+        runners.append(lambda: run_libcosim(0.01, H, ssp=bad))
+    for run in runners:
         with pytest.raises(CosimError, match="controller.actuator_voltage -> beam.actuator_voltage is missing"):
             run()
 
 
+@needs_libcosim
 def test_libcosim_survives_a_refused_ssp_parameter(fmus, tmp_path):
     """A parameter the beam refuses (n_elements = 0 in the SSP): libcosim reports the failed step, no abort."""
     bad = shutil.copy(fmus["ssp"], tmp_path / "refused.ssp")
