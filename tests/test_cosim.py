@@ -83,11 +83,41 @@ def test_report_reference_case_figures(report):
     assert "dropped low modes" in report["text"]
 
 
+def test_report_says_what_the_physics_says(report):
+    """Element 4's balanced design drops mode 1: worse than no control by ∫w², and the report says so."""
+    import dataclasses
+    import json
+
+    from smartbeam.tools.report import _conclusion
+
+    s4 = report["summary"]["element4"]
+    assert s4["balanced_ise"] > s4["open_loop_ise"]  # 4.8e-4 against 4.0e-4 m²s (10 s run)
+    assert s4["balanced_first_mode_decay_per_s"] < s4["open_loop_first_mode_decay_per_s"] / 5
+    assert "the balanced design is WORSE THAN NO CONTROL" in report["text"]
+    # strict JSON: a time that is not one is null, not Infinity
+    text = (report["out"] / "summary.json").read_text()
+    data = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in summary.json"))
+    assert data["element4"]["balanced_closed_loop_settling_s"] is None
+    # the wording follows the stop time, whatever it is
+    short = [dataclasses.replace(c, stop_time=0.5, closed_settling={m: float("inf") for m in c.closed_settling})
+             for c in report["cases"]]
+    assert "element 2 does not settle within 0.5 s" in _conclusion(short) and "settled s" not in _conclusion(short)
+
+
+def test_cli_simulate_element4_is_the_reports_element4_row(fmus, report, tmp_path):
+    """simulate --case element4 runs the element-4 beam with the element-4 design (built to match)."""
+    r = cli("simulate", "--case", "element4", "--fmu-dir", str(fmus["SmartBeam"].parent), "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    s4 = report["summary"]["element4"]
+    assert f"{s4['balanced_ise']:.4e}" in r.stdout
+    assert "not settled" in r.stdout and f"{s4['balanced_peak_actuator_voltage_V']:.3f}" in r.stdout
+
+
 def test_report_writes_every_figure_and_csv(report):
     names = {p.name for p in report["figures"]}
     assert names == {"bode_full_vs_reduced.png", "bode_full_reduced_closed.png", "free_response.png",
                      "controlled_vs_uncontrolled_element2.png", "controlled_vs_uncontrolled_element4.png",
-                     "actuator_voltage.png"}
+                     "actuator_voltage.png", "bode_element4.png"}
     for p in report["figures"]:
         img = matplotlib.image.imread(p)
         assert img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0

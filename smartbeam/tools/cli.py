@@ -109,7 +109,13 @@ def _cmd_report(args) -> int:
     _out_dir(args.fmu_dir, "--fmu-dir")
     if not (args.stop_time > 0 and args.stop_time <= 1e6):
         raise UserError(f"--stop-time {args.stop_time!r}: must be a number of seconds in (0, 1e6]")
-    _, settings = _load_design(args)
+    from ..runtime.config import SmartBeamConfig
+
+    config, settings = _load_design(args)
+    if config != SmartBeamConfig():
+        raise UserError(f"--config {args.config}: the report is the reference study (the reference beam, patch on "
+                        "elements 2 and 4); its [beam] section would be ignored -- give only [controller], or run "
+                        "`smartbeam simulate` for another beam")
     try:
         rep = run_report(args.out, args.fmu_dir, args.stop_time, settings, progress=not args.quiet)
     except CosimError as exc:

@@ -48,6 +48,18 @@ class CaseResult:
     peak_voltage: dict
     ise_open: float
     ise_closed: dict
+    open_first_decay: float = float("nan")  # ζ1 ω1 [1/s] of the beam alone
+    first_decay: dict = None  # method -> decay rate [1/s] of the closed loop's pole at mode 1
+    stop_time: float = 10.0
+
+
+def _first_mode_decay(cfg, comp, omega1: float) -> float:
+    """Decay rate [1/s] of the full closed loop's pole nearest mode 1 (−ln|z| / T_s)."""
+    T = comp.sample_period
+    z = closed_loop_poles(cfg, comp)
+    z = z[z.imag >= 0]
+    k = int(np.argmin(np.abs(np.angle(z) - omega1 * T) + 0.0 * np.abs(z)))
+    return float(-np.log(abs(z[k])) / T)
 
 
 def ensure_fmus(fmu_dir: Path, element: int, settings: ControllerSettings, verbose: bool = True) -> dict:
@@ -67,6 +79,10 @@ def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: 
     fmus = ensure_fmus(fmu_dir, element, settings, verbose=progress)
     w0 = cfg.experiment.initial_tip_displacement
     retained, poles, maxpole, closed, t_closed, peak, ise_closed = {}, {}, {}, {}, {}, {}, {}
+    from ..design.reduction import full_modes
+
+    omega, zeta = full_modes(cfg)
+    decay = {}
     beam_params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length}
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         for method in METHODS:
@@ -77,6 +93,7 @@ def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: 
             retained[method] = (red.retained_modes, red.dropped_low_modes)
             poles[method] = comp.regulator_poles
             maxpole[method] = float(np.abs(closed_loop_poles(cfg, comp)).max())
+            decay[method] = _first_mode_decay(cfg, comp, float(omega[0]))
             r = cs.run(stop_time, settings.sample_period, beam_params, {"reduction_method": method}, progress=progress)
             closed[method] = r
             write_csv(str(out / f"closed_loop_element{element}_{method}.csv"), r)
@@ -91,11 +108,16 @@ def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: 
         write_csv(str(out / f"open_loop_element{element}_long.csv"), long)
     return CaseResult(element, natural_frequencies(cfg, 3), retained, poles, maxpole, opened, closed,
                       settling_time(long["time"], long["tip_displacement"], w0), t_closed, peak,
-                      integrated_squared(opened["time"], opened["tip_displacement"]), ise_closed)
+                      integrated_squared(opened["time"], opened["tip_displacement"]), ise_closed,
+                      float(zeta[0] * omega[0]), decay, stop_time)
 
 
 def _fmt_t(t: float) -> str:
     return "not settled" if not np.isfinite(t) else f"{t:.3f}"
+
+
+def _settles(t: float, stop: float) -> str:
+    return f"settles in {t:.3f} s" if np.isfinite(t) else f"does not settle within {stop:g} s"
 
 
 def _tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
@@ -128,11 +150,15 @@ def _tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
             rows.append((f"element {c.element}", f"closed ({m})", _fmt_t(c.closed_settling[m]),
                          f"{c.peak_voltage[m]:.1f}", f"{c.ise_closed[m]:.3e}",
                          f"{ratio:.1f}" if np.isfinite(ratio) else "-"))
-    lines.append(_table(["patch on", "loop", "settling [s]", "peak |u| [V]", "∫w² dt (10 s) [m²s]",
-                         "open/closed settling"], rows))
+    lines.append(_table(["patch on", "loop", "settling [s]", "peak |u| [V]",
+                         f"∫w² dt ({cases[0].stop_time:g} s) [m²s]", "open/closed settling"], rows))
     lines.append(f"(open-loop settling from a {OPEN_LOOP_LONG_RUN[0]:g} s run of the beam FMU at "
                  f"{OPEN_LOOP_LONG_RUN[1]:g} s steps; closed loop from the {cases[0].closed_loop['balanced']['time'][-1]:g} s "
                  "co-simulation)")
+    lines.append(f"\nFirst mode's decay rate [1/s] (−ln|z|/T_s of the full closed loop's pole at mode 1)")
+    lines.append(_table(["patch on", "open loop", *(f"closed ({m})" for m in METHODS)],
+                        [(f"element {c.element}", f"{c.open_first_decay:.4f}",
+                          *(f"{c.first_decay[m]:.4f}" for m in METHODS)) for c in cases]))
     return "\n".join(lines)
 
 
@@ -141,19 +167,34 @@ def _conclusion(cases: list[CaseResult]) -> str:
     e2, e4 = by.get(2), by.get(4)
     if e2 is None or e4 is None:
         return ""
+    stop = e2.stop_time
     t2, t4 = e2.closed_settling["balanced"], e4.closed_settling["balanced"]
-    t4m = e4.closed_settling["modal"]
-    better = t2 < t4
-    text = (f"Patch on element 2 suppresses vibration better than on element 4 by closed-loop 2 % settling time "
-            f"with the study's (balanced) design: {_fmt_t(t2)} s against {_fmt_t(t4)}"
-            if better else
-            f"Our physics does NOT confirm the study here: element 2 settles in {_fmt_t(t2)} s, element 4 in {_fmt_t(t4)} s")
-    text += (f"; with modal designs {_fmt_t(e2.closed_settling['modal'])} s against {_fmt_t(t4m)} s"
-             f" (by integrated squared tip displacement over 10 s the modal designs are close: "
-             f"{e2.ise_closed['modal']:.3e} against {e4.ise_closed['modal']:.3e} m²s)."
-             f" For element 4, balanced truncation keeps modes {list(e4.retained['balanced'][0])}: the first mode, "
-             "which dominates the tip displacement, is left uncontrolled.")
-    return text
+    better = (np.isfinite(t2) and not np.isfinite(t4)) or (np.isfinite(t2) and np.isfinite(t4) and t2 < t4)
+    lines = []
+    if better:
+        lines.append(f"With the study's (balanced) design the patch on element 2 suppresses vibration better than on "
+                     f"element 4: element 2 {_settles(t2, stop)}, element 4 {_settles(t4, stop)}.")
+    else:
+        lines.append(f"Our physics does NOT confirm the study here: with the balanced design element 2 "
+                     f"{_settles(t2, stop)}, element 4 {_settles(t4, stop)}.")
+    lines.append(f"With modal designs element 2 {_settles(e2.closed_settling['modal'], stop)}, element 4 "
+                 f"{_settles(e4.closed_settling['modal'], stop)}; by ∫w² dt over {stop:g} s they are "
+                 f"{e2.ise_closed['modal']:.3e} and {e4.ise_closed['modal']:.3e} m²s.")
+    for c in (e2, e4):
+        dropped = c.retained["balanced"][1]
+        if not dropped:
+            continue
+        worse = c.ise_closed["balanced"] > c.ise_open
+        lines.append(
+            f"For element {c.element}, balanced truncation keeps modes {list(c.retained['balanced'][0])} and drops "
+            f"mode(s) {list(dropped)}, although mode 1 dominates the tip displacement; the first mode's decay rate goes from "
+            f"{c.open_first_decay:.4f} 1/s open loop to {c.first_decay['balanced']:.4f} 1/s, and ∫w² dt is "
+            f"{c.ise_closed['balanced']:.3e} m²s against {c.ise_open:.3e} m²s open loop: "
+            + ("the balanced design is WORSE THAN NO CONTROL." if worse else
+               "the balanced design does less than it should.")
+            + f" The modal design, which keeps modes {list(c.retained['modal'][0])}, gives "
+            f"{c.ise_closed['modal']:.3e} m²s and a first-mode decay rate of {c.first_decay['modal']:.4f} 1/s.")
+    return " ".join(lines)
 
 
 def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> list[Path]:
@@ -182,9 +223,9 @@ def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> 
     Gb = freqresp(red["balanced"].A, red["balanced"].B, red["balanced"].C, s)
 
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for H, lab, st in ((G, "full model (16 states)", "-"), (Gb, "balanced reduced (6 states)", "--")):
-        ax[0].semilogx(f, 20 * np.log10(np.abs(H)), st, label=lab)
-        ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(H))), st, label=lab)
+    for H, lab, st, lw in ((G, "full model (16 states)", "-", 2.4), (Gb, "balanced reduced (6 states)", "--", 1.4)):
+        ax[0].semilogx(f, 20 * np.log10(np.abs(H)), st, lw=lw, label=lab)
+        ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(H))), st, lw=lw, label=lab)
     ax[0].set_ylabel("|V_s / V_a| [dB]")
     ax[1].set_ylabel("phase [deg]")
     ax[1].set_xlabel("frequency [Hz]")
@@ -205,8 +246,8 @@ def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> 
     z = np.exp(s * T)
     Gcl = freqresp(Acl, Bcl, Ccl, z)
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    ax.semilogx(f, 20 * np.log10(np.abs(G)), label="full model")
-    ax.semilogx(f, 20 * np.log10(np.abs(Gb)), "--", label="balanced reduced model")
+    ax.semilogx(f, 20 * np.log10(np.abs(G)), lw=2.4, label="full model")
+    ax.semilogx(f, 20 * np.log10(np.abs(Gb)), "--", lw=1.4, label="balanced reduced model")
     ax.semilogx(f, 20 * np.log10(np.abs(Gcl)), label="closed loop (full plant + compensator)")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("|V_s / V_a| [dB]")
@@ -225,18 +266,45 @@ def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> 
     files.append(_save(fig, out / "free_response.png"))
 
     for c in cases:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        ax.plot(c.open_loop["time"], 1e3 * c.open_loop["tip_displacement"], lw=0.6, label="uncontrolled", color="0.6")
-        for meth, col in zip(METHODS, ("C0", "C3")):
-            r = c.closed_loop[meth]
-            ax.plot(r["time"], 1e3 * r["tip_displacement"], lw=0.9, color=col,
-                    label=f"controlled, {meth} design (modes {list(c.retained[meth][0])})")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("tip displacement [mm]")
-        ax.set_title(f"Controlled vs uncontrolled tip response, patch on element {c.element}")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        # one panel per curve, on shared axes: no curve hides under another
+        runs = [("uncontrolled", c.open_loop, "0.4")] + [
+            (f"controlled, {meth} design (modes {list(c.retained[meth][0])})", c.closed_loop[meth], col)
+            for meth, col in zip(METHODS, ("C0", "C3"))]
+        fig, axes = plt.subplots(len(runs), 1, figsize=(8, 2.4 * len(runs)), sharex=True, sharey=True)
+        for ax, (label, r, col) in zip(axes, runs):
+            ax.plot(r["time"], 1e3 * r["tip_displacement"], lw=0.8, color=col, label=label)
+            ax.set_ylabel("tip [mm]")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8, loc="upper right")
+        axes[0].set_title(f"Controlled vs uncontrolled tip response, patch on element {c.element}")
+        axes[-1].set_xlabel("time [s]")
         files.append(_save(fig, out / f"controlled_vs_uncontrolled_element{c.element}.png"))
+
+    # Element 4: the full model against both reduced models, where the dropped first mode shows
+    c4 = next((c for c in cases if c.element == 4), None)
+    if c4 is not None:
+        cfg4 = reference_config(4)
+        m4 = state_space_matrices(cfg4)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DroppedModeWarning)
+            red4 = {meth: reduce_model(cfg4, settings.reduction_order, meth) for meth in METHODS}
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        ax.semilogx(f, 20 * np.log10(np.abs(freqresp(m4.A, m4.B[:, :1], m4.C[:1], s))), "-", lw=2.2, color="0.3",
+                    label=f"full model ({m4.n_states} states)")
+        for meth, st, col in (("balanced", "--", "C0"), ("modal", ":", "C3")):
+            r = red4[meth]
+            ax.semilogx(f, 20 * np.log10(np.abs(freqresp(r.A, r.B, r.C, s))), st, lw=1.6, color=col,
+                        label=f"{meth} reduced (modes {list(r.retained_modes)})")
+        f1 = c4.frequencies_hz[0]
+        ax.axvline(f1, color="k", lw=0.6, ls="-.")
+        ax.annotate(f"mode 1, {f1:.2f} Hz", (f1, ax.get_ylim()[0]), xytext=(4, 8), textcoords="offset points",
+                    fontsize=8)
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("|V_s / V_a| [dB]")
+        ax.set_title("Actuator → sensor, patch on element 4: balanced truncation drops mode 1")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        files.append(_save(fig, out / "bode_element4.png"))
 
     fig, axes = plt.subplots(len(cases), 1, figsize=(8, 3 * len(cases)), sharex=True, squeeze=False)
     for ax, c in zip(axes[:, 0], cases):
@@ -294,9 +362,19 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
             **{f"{m}_peak_actuator_voltage_V": c.peak_voltage[m] for m in METHODS},
             **{f"{m}_max_closed_loop_pole": c.max_closed_loop_pole[m] for m in METHODS},
             "open_loop_ise": c.ise_open,
+            "stop_time_s": c.stop_time,
+            "open_loop_first_mode_decay_per_s": c.open_first_decay,
+            **{f"{m}_first_mode_decay_per_s": c.first_decay[m] for m in METHODS},
             **{f"{m}_ise": c.ise_closed[m] for m in METHODS},
         }
         for c in cases
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
+    def strict(v):  # JSON has no Infinity/NaN: a time that is not one (not settled) is null
+        if isinstance(v, dict):
+            return {k: strict(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [strict(x) for x in v]
+        return None if isinstance(v, float) and not np.isfinite(v) else v
+
+    (out / "summary.json").write_text(json.dumps(strict(summary), indent=2, allow_nan=False))
     return {"text": text, "figures": figures, "summary": summary, "cases": cases, "out": out}
