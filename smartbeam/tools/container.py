@@ -29,17 +29,34 @@ from pathlib import Path
 __all__ = ["build_container_fmu", "CONTAINER_NAME", "CONTAINER_VARIABLES"]
 
 CONTAINER_NAME = "SmartBeamAVC"
-#: container variable -> (component, component variable, causality, variability, description)
-CONTAINER_VARIABLES = {
-    "tip_force": ("beam", "tip_force", "input", "continuous", "Transverse force at the beam tip (disturbance)"),
-    "voltage_limit": ("controller", "voltage_limit", "parameter", "fixed", "Actuator saturation |u| <= limit"),
-    "controller_on": ("controller", "enabled", "parameter", "fixed", "Controller on (false: zero command)"),
-    "tip_displacement": ("beam", "tip_displacement", "output", "continuous", "Tip displacement w(L, t)"),
-    "tip_velocity": ("beam", "tip_velocity", "output", "continuous", "Tip velocity"),
-    "sensor_voltage": ("beam", "sensor_voltage", "output", "continuous", "Piezo sensor voltage"),
-    "actuator_voltage": ("controller", "actuator_voltage", "output", "discrete",
-                         "Actuator voltage commanded by the controller"),
+#: container variable -> (component, component variable); causality, variability and description
+#: come from the components' interface description (smartbeam.runtime.interface).
+_MAPPING = {
+    "tip_force": ("beam", "tip_force"),
+    "voltage_limit": ("controller", "voltage_limit"),
+    "controller_on": ("controller", "enabled"),
+    "tip_displacement": ("beam", "tip_displacement"),
+    "tip_velocity": ("beam", "tip_velocity"),
+    "sensor_voltage": ("beam", "sensor_voltage"),
+    "actuator_voltage": ("controller", "actuator_voltage"),
 }
+_MODEL = {"beam": "SmartBeam", "controller": "AvcController"}
+
+
+def _container_variables() -> dict:
+    from ..runtime.interface import by_name
+
+    out = {}
+    for name, (comp, var) in _MAPPING.items():
+        v = by_name(_MODEL[comp])[var]
+        # the container's own parameters are fixed (FMPy's container applies them at instantiation)
+        variability = "fixed" if v.causality == "parameter" else v.variability
+        out[name] = (comp, var, v.causality, variability, f"{comp}.{var}: {v.description}")
+    return out
+
+
+#: container variable -> (component, component variable, causality, variability, description)
+CONTAINER_VARIABLES = _container_variables()
 _CONNECTIONS = (("beam", "sensor_voltage", "controller", "sensor_voltage"),
                 ("controller", "actuator_voltage", "beam", "actuator_voltage"))
 

@@ -39,6 +39,8 @@ import scipy.signal  # noqa: F401
 import control  # noqa: F401
 import pythonfmu  # noqa: F401
 
+from ..runtime.interface import RESULT_COLUMNS
+
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -197,7 +199,7 @@ class Wiring:
     plant_disturbance: str | None = "tip_force"
     controller_measurement: str = "sensor_voltage"
     controller_command: str = "actuator_voltage"
-    plant_records: tuple[str, ...] = ("tip_displacement", "tip_velocity", "sensor_voltage")
+    plant_records: tuple[str, ...] = tuple(c for c in RESULT_COLUMNS if c != "actuator_voltage")
 
 
 class CoSimulation:

@@ -42,9 +42,11 @@ from .cosim import CoSimulation, CosimError  # (imports numpy, scipy, control, p
 
 import numpy as np
 
+from ..runtime.interface import RESULT_COLUMNS
+
 __all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "FIELDS"]
 
-FIELDS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
+FIELDS = RESULT_COLUMNS  # from the interface description
 _SOURCE = {"tip_displacement": "beam", "tip_velocity": "beam", "sensor_voltage": "beam",
            "actuator_voltage": "controller"}
 _NS_PER_S = 1_000_000_000

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..runtime.interface import RESULT_COLUMNS
+
 from ..runtime.config import ControllerSettings, reference_config
 from .cosim import CoSimulation, write_csv
 
@@ -29,7 +31,7 @@ def source_checkout() -> Path | None:
     root = Path(__file__).resolve().parents[2]
     pyproject = root / "pyproject.toml"
     return root if pyproject.is_file() and 'name = "smartbeam"' in pyproject.read_text() else None
-SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
+SIGNALS = RESULT_COLUMNS  # from the interface description
 CASES = {f"{loop}_loop_element{e}": (e, loop == "closed") for e in (2, 4) for loop in ("open", "closed")}
 STOP_TIME, STEP = 10.0, 1e-3
 DECIMATE = 10
