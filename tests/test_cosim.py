@@ -104,6 +104,34 @@ def test_report_says_what_the_physics_says(report):
     assert "element 2 does not settle within 0.5 s" in _conclusion(short) and "settled s" not in _conclusion(short)
 
 
+def test_report_after_a_custom_build_uses_fmus_built_for_the_reference(fmus, report, tmp_path):
+    """`smartbeam build --config other.toml` into the report's FMU folder: the report still reports the
+    reference case, from FMUs it builds to match (their build records say what they are)."""
+    from smartbeam.tools.fmufiles import read_build_info
+    from smartbeam.tools.report import run_report
+
+    cfg = tmp_path / "other.toml"
+    cfg.write_text("[beam]\nrayleigh_beta = 2e-4\n[controller]\ntarget_damping_ratio = 0.05\n")
+    fmu_dir = tmp_path / "fmus"
+    r = cli("build", "--config", str(cfg), "--out", str(fmu_dir))
+    assert r.returncode == 0, r.stderr
+    assert read_build_info(fmu_dir / "SmartBeam.fmu")["start_values"]["rayleigh_beta"] == 2e-4
+    rep = run_report(tmp_path / "results", fmu_dir, progress=False)
+    for e in ("element2", "element4"):
+        for key in ("balanced_ise", "modal_ise", "open_loop_ise", "balanced_peak_actuator_voltage_V"):
+            assert rep["summary"][e][key] == report["summary"][e][key], (e, key)
+    assert (fmu_dir / "matched").is_dir()  # the custom FMUs were not used
+
+
+def test_monolithic_simulate_does_not_step_the_callers_compensator():
+    cfg = reference_config(2)
+    red = balanced_truncation(cfg, 6)
+    comp = design_compensator(red.A, red.B, red.C, ControllerSettings())
+    a, b = simulate(cfg, comp, stop_time=1.0), simulate(cfg, comp, stop_time=1.0)
+    np.testing.assert_array_equal(a["actuator_voltage"], b["actuator_voltage"])
+    assert not comp.x_hat.any()  # the caller's object is untouched
+
+
 def test_cli_simulate_element4_is_the_reports_element4_row(fmus, report, tmp_path):
     """simulate --case element4 runs the element-4 beam with the element-4 design (built to match)."""
     r = cli("simulate", "--case", "element4", "--fmu-dir", str(fmus["SmartBeam"].parent), "--out", str(tmp_path))

@@ -32,6 +32,18 @@ def test_regress_fails_and_names_signal_when_damping_doubles(fmu_dir):
     assert "REGRESSION" in r.stderr and "open_loop_element2.tip_displacement" in r.stderr
 
 
+@pytest.mark.parametrize("param, failing", [
+    ("beam_thickness=0.000505", "open_loop_element2.tip_displacement"),  # +1 % of the reference 0.5 mm
+    ("target_damping_ratio=0.105", "closed_loop_element2.tip_displacement"),  # +5 % of the reference 0.1
+])
+def test_regress_is_sharp(fmu_dir, param, failing):
+    """Small physical changes fail, far above the loops' measured round-off sensitivity."""
+    r = regress(fmu_dir, "--param", param)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "REGRESSION" in r.stderr and failing in r.stderr
+    assert "round-off sensitivity" in r.stdout
+
+
 def test_regress_named_fmus_run_the_cases_they_serve(fmu_dir, fmus):
     # the controller FMU of the session fixture is designed for the reference patch (element 2)
     r = regress(fmu_dir, str(fmus["AvcController"]))

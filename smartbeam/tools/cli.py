@@ -215,10 +215,27 @@ def _cmd_simulate(args) -> int:
 def _cmd_regress(args) -> int:
     from pathlib import Path
 
-    from .regress import REFERENCE_DIR, compare, run_cases, source_checkout, update
+    from dataclasses import fields
+
+    from ..runtime.config import ControllerSettings
+    from ..runtime.interface import by_name
+    from .regress import RANGE_TOL, REFERENCE_DIR, SENSITIVITY_MARGIN, compare, run_cases, source_checkout, update
 
     fmu_dir = Path(args.fmu_dir)
-    overrides = _parse_assignments(args.param)
+    beam_vars, design_names = by_name("SmartBeam"), {f.name for f in fields(ControllerSettings)}
+    overrides, design = {}, {}
+    for name, value in _parse_assignments(args.param).items():
+        if name in beam_vars and beam_vars[name].causality == "parameter":
+            overrides[name] = value
+        elif name in design_names:
+            var = by_name("AvcController").get(name)
+            try:
+                design[name] = _typed(var, value) if var is not None else int(value)
+            except ValueError:
+                raise UserError(f"--param {name}={value}: not a valid value") from None
+        else:
+            raise UserError(f"--param {name}: neither a beam parameter nor a controller design setting "
+                            f"({', '.join(sorted(design_names))})")
     ref_dir = Path(args.reference_dir) if args.reference_dir else REFERENCE_DIR
     from .cosim import CosimError
 
@@ -228,10 +245,10 @@ def _cmd_regress(args) -> int:
     if args.update and args.fmus:
         raise UserError("--update rewrites every reference from the FMUs in --fmu-dir: give no FMU files with it")
     try:
-        results = run_cases(fmu_dir, overrides, args.fmus)
+        results = run_cases(fmu_dir, overrides, args.fmus, design)
     except CosimError as exc:
         raise UserError(str(exc)) from None
-    except ValueError as exc:  # an FMU file that is not ours (classify_fmus)
+    except ValueError as exc:  # an FMU file that is not ours (classify_fmus), a bad design setting
         raise _user("", exc) from None
     if args.update:
         for line in update(results, fmu_dir, ref_dir):
@@ -241,8 +258,16 @@ def _cmd_regress(args) -> int:
     if not (ref_dir / "reference.json").is_file():
         raise UserError(f"no references in {ref_dir}: run `smartbeam regress --update` first")
     rows = compare(results, ref_dir)
-    print(_table(["case", "signal", "outliers", "max dev / range", "result"],
-                 [(c, s, f"{f:.1%}", f"{d:.2e}", "pass" if ok else "FAIL") for c, s, f, d, ok in rows]))
+    sens = results.get("sensitivity", {})
+    print(_table(["case", "signal", "outliers", "max dev / range", "round-off sensitivity", "result"],
+                 [(c, s, f"{f:.1%}", f"{d:.2e}", f"{sens[c][s]:.1e}" if c in sens else "-", "pass" if ok else "FAIL")
+                  for c, s, f, d, ok in rows]))
+    worst = max((v for case in sens.values() for v in case.values()), default=0.0)
+    if worst * SENSITIVITY_MARGIN > RANGE_TOL:
+        raise UserError(f"not conclusive: the closed loop's own round-off sensitivity here ({worst:.1e} of range) "
+                        f"is within 1/{SENSITIVITY_MARGIN:g} of the tolerance {RANGE_TOL:g}")
+    print(f"closed loops' round-off sensitivity (a 4-ulp change of the initial state): at most {worst:.1e} of "
+          f"range, {RANGE_TOL / max(worst, 1e-300):.0e} times below the tolerance {RANGE_TOL:g}")
     failed = [f"{c}.{s}" for c, s, _, _, ok in rows if not ok]
     if failed:
         print(f"REGRESSION in {len(failed)} signal(s): {', '.join(failed)}", file=sys.stderr)

@@ -35,10 +35,17 @@ SIGNALS = RESULT_COLUMNS  # from the interface description
 CASES = {f"{loop}_loop_element{e}": (e, loop == "closed") for e in (2, 4) for loop in ("open", "closed")}
 STOP_TIME, STEP = 10.0, 1e-3
 DECIMATE = 10
-#: Largest deviation allowed, as a fraction of the reference signal's range. The FMUs are
-#: deterministic (results repeat bit for bit here); 1e-6 leaves room for other BLAS builds.
+#: Largest deviation allowed, as a fraction of the reference signal's range. Why this number:
+#: the loops' own sensitivity to round-off, measured at every run (a 4-ulp change of the initial
+#: state moves every signal, the saturated actuator voltage included, by at most ~1e-13 of range),
+#: and the spread across Pythons 3.10-3.13, numpy and scipy versions (<= 5e-13 of range, measured
+#: with benchmarks/check_pythons.py) are six orders below it; physical changes are orders above it
+#: (a doubled rayleigh_beta, beam_thickness +1 %, target_damping_ratio +5 %: all fail, tested).
+#: A run whose measured sensitivity comes within 1/100 of it is reported as not conclusive.
 #: FMPy's tube alone lets a doubled rayleigh_beta pass (it also allows a time shift).
 RANGE_TOL = 1e-6
+#: The measured round-off sensitivity must stay this far below RANGE_TOL for a run to be conclusive.
+SENSITIVITY_MARGIN = 100.0
 
 
 def classify_fmus(paths) -> dict[int, dict[str, Path]]:
@@ -79,20 +86,31 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
     return out
 
 
-def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None) -> dict[str, np.ndarray]:
+def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
+              design_overrides: dict | None = None) -> dict[str, np.ndarray]:
     """Run the cases through FMUs built for them (from ``fmu_dir``, or matched builds below it).
 
-    ``fmus``: FMU files to regress instead of those in ``fmu_dir`` (see
-    :func:`classify_fmus`); then only the cases they take part in are run.
+    ``plant_overrides``: beam parameters set into the beam FMU (the controller stays the
+    reference design: a perturbed beam). ``design_overrides``: controller design settings
+    (``ControllerSettings`` fields), for which matching FMUs are built. ``fmus``: FMU files to
+    regress instead of those in ``fmu_dir`` (see :func:`classify_fmus`); then only the cases they
+    take part in are run.
+
+    Each closed-loop case is also run a second time with the initial tip displacement moved by
+    4 ulps: the difference (in ``results["sensitivity"]``: case -> signal -> fraction of range) is
+    the loop's own sensitivity to round-off, against which the tolerance is judged.
     """
+    from dataclasses import replace
+
     from .report import ensure_fmus
 
     given = classify_fmus(fmus) if fmus else None
-    out = {}
+    settings = replace(ControllerSettings(), **(design_overrides or {}))
+    out, sensitivity = {}, {}
     for element in (2, 4):
         if given is not None and not given[element]:
             continue
-        fmus_e = dict(ensure_fmus(fmu_dir, element, ControllerSettings(), verbose=False))
+        fmus_e = dict(ensure_fmus(fmu_dir, element, settings, verbose=False))
         fmus_e.update(given[element] if given else {})
         cfg = reference_config(element)
         params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length, **(plant_overrides or {})}
@@ -100,6 +118,12 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None) -> 
             for name, (e, closed) in CASES.items():
                 if e == element and (given is None or closed or "SmartBeam" in given[element]):
                     out[name] = cs.run(STOP_TIME, STEP, params, None if closed else {"enabled": False})
+                    if closed:
+                        w0 = cfg.experiment.initial_tip_displacement * (1 + 4 * np.finfo(float).eps)
+                        twin = cs.run(STOP_TIME, STEP, {**params, "initial_tip_displacement": w0})
+                        sensitivity[name] = {sig: float(np.max(np.abs(twin[sig] - out[name][sig])))
+                                             / (float(np.ptp(out[name][sig])) or 1.0) for sig in SIGNALS}
+    out["sensitivity"] = sensitivity
     return out
 
 
@@ -109,6 +133,8 @@ def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
 
     rows = []
     for name, res in results.items():
+        if name == "sensitivity":
+            continue
         res = res[::DECIMATE]  # the references hold every DECIMATE-th communication point
         ref = read_csv(str(ref_dir / f"{name}.csv"))
         for sig in SIGNALS:
@@ -129,6 +155,8 @@ def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[
     changes = []
     old = compare(results, ref_dir) if all((ref_dir / f"{n}.csv").is_file() for n in results) else None
     for name, res in results.items():
+        if name == "sensitivity":
+            continue
         write_csv(str(ref_dir / f"{name}.csv"), res[::DECIMATE])
     if old is None:
         changes.append("references created")
