@@ -35,6 +35,7 @@ def test_regress_fails_and_names_signal_when_damping_doubles(fmu_dir):
 @pytest.mark.parametrize("param, failing", [
     ("beam_thickness=0.000505", "open_loop_element2.tip_displacement"),  # +1 % of the reference 0.5 mm
     ("target_damping_ratio=0.105", "closed_loop_element2.tip_displacement"),  # +5 % of the reference 0.1
+    ("initial_tip_displacement=0.02", "closed_loop_element4.actuator_voltage"),  # twice the 1 cm release
 ])
 def test_regress_is_sharp(fmu_dir, param, failing):
     """Small physical changes fail, far above the loops' measured round-off sensitivity."""

@@ -103,8 +103,6 @@ def _cmd_build(args) -> int:
 def _cmd_report(args) -> int:
     from .report import run_report
 
-    from .cosim import CosimError
-
     _out_dir(args.out)
     _out_dir(args.fmu_dir, "--fmu-dir")
     if not (args.stop_time > 0 and args.stop_time <= 1e6):
@@ -116,10 +114,7 @@ def _cmd_report(args) -> int:
         raise UserError(f"--config {args.config}: the report is the reference study (the reference beam, patch on "
                         "elements 2 and 4); its [beam] section would be ignored -- give only [controller], or run "
                         "`smartbeam simulate` for another beam")
-    try:
-        rep = run_report(args.out, args.fmu_dir, args.stop_time, settings, progress=not args.quiet)
-    except CosimError as exc:
-        raise UserError(str(exc)) from None
+    rep = run_report(args.out, args.fmu_dir, args.stop_time, settings, progress=not args.quiet)
     print()
     print(rep["text"])
     print(f"results written to {rep['out']}/ (report.txt, summary.json, CSV of every run, "
@@ -169,6 +164,15 @@ def _cmd_simulate(args) -> int:
     from .report import _fmt_t
 
     out = _out_dir(args.out)
+    if args.fmu_dir:
+        _out_dir(args.fmu_dir, "--fmu-dir")
+    if not (0 < args.step <= 10.0):
+        raise UserError(f"--step {args.step!r}: must be a number of seconds in (0, 10]")
+    if not (args.step <= args.stop_time <= 1e6):
+        raise UserError(f"--stop-time {args.stop_time!r}: must lie in [--step, 1e6] s")
+    n = round(args.stop_time / args.step)
+    if abs(n * args.step - args.stop_time) > 1e-9 * args.stop_time:
+        raise UserError(f"--stop-time {args.stop_time!r}: must be a whole number of --step {args.step!r} s")
     element = int(args.case.replace("element", ""))
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else Path("build/fmus")
     beam_vars, ctrl_vars = by_name("SmartBeam"), by_name("AvcController")
@@ -201,7 +205,9 @@ def _cmd_simulate(args) -> int:
     write_csv(str(out / name), r)
     w0 = r["tip_displacement"][0]
     print(_table(["quantity", "value"], [
-        ("case", f"patch on element {element}" + (" (open loop)" if args.open_loop else " (closed loop)")),
+        ("case", (f"patch on element {element}" if config.patch == reference_config(element).patch else
+                  f"patch {config.patch.start:g}..{config.patch.start + config.patch.length:g} m")
+         + (" (open loop)" if args.open_loop else " (closed loop)")),
         ("FMUs", str(fmus["SmartBeam"].parent)),
         ("initial tip displacement [m]", f"{w0:.6g}"),
         ("2 % settling time [s]", _fmt_t(settling_time(r["time"], r["tip_displacement"], w0))),
@@ -226,7 +232,7 @@ def _cmd_regress(args) -> int:
     overrides, design = {}, {}
     for name, value in _parse_assignments(args.param).items():
         if name in beam_vars and beam_vars[name].causality == "parameter":
-            overrides[name] = value
+            overrides[name] = _typed(beam_vars[name], value)
         elif name in design_names:
             var = by_name("AvcController").get(name)
             try:
@@ -244,12 +250,26 @@ def _cmd_regress(args) -> int:
                         "--reference-dir DIR, or run it from a source checkout")
     if args.update and args.fmus:
         raise UserError("--update rewrites every reference from the FMUs in --fmu-dir: give no FMU files with it")
+    if args.update and (overrides or design):
+        raise UserError("--update records the reference case: give no --param with it")
+    _out_dir(args.fmu_dir, "--fmu-dir")
+    from .regress import classify_fmus
+
+    try:
+        classify_fmus(args.fmus)  # the user's FMU files: ours, and for a reference case?
+        replace_settings = ControllerSettings(**design)  # validates the design settings
+    except ValueError as exc:
+        raise _user("", exc) from None
+    del replace_settings
     try:
         results = run_cases(fmu_dir, overrides, args.fmus, design)
-    except CosimError as exc:
+    except CosimError as exc:  # an FMU refused a --param value: the FMU's own message
         raise UserError(str(exc)) from None
-    except ValueError as exc:  # an FMU file that is not ours (classify_fmus), a bad design setting
-        raise _user("", exc) from None
+    for element, paths in sorted(results.get("fmus", {}).items()):
+        where = sorted({str(p.parent) for p in paths.values()})
+        if where != [str(fmu_dir)]:
+            print(f"element {element}: ran the FMUs in {', '.join(where)} (built for the case; those in "
+                  f"{fmu_dir} were not)", file=sys.stderr)
     if args.update:
         for line in update(results, fmu_dir, ref_dir):
             print(line)
@@ -316,7 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "writes report.txt, summary.json, CSV results and PNG figures.")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--fmu-dir", default="build/fmus",
-                   help="FMU folder (default: build/fmus; element 4's FMUs in its subfolder element4)")
+                   help="FMU folder (default: build/fmus; FMUs for the other case are built below it, in matched/)")
     p.add_argument("--stop-time", type=float, default=10.0, help="co-simulation stop time [s] (default: 10)")
     p.add_argument("--config", help="TOML/JSON file with [controller] design settings")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -344,7 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="FMU files to regress instead of those in --fmu-dir (a SmartBeam FMU: all cases; an "
                         "AvcController FMU: the closed-loop cases of the patch position it was designed for)")
     p.add_argument("--fmu-dir", default="build/fmus", help="FMU folder (default: build/fmus, built if missing)")
-    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a beam parameter (repeatable)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE",
+                   help="a beam parameter (set into the beam FMU: a perturbed beam under the reference controller) or "
+                        "a controller design setting (FMUs built for it); repeatable")
     p.add_argument("--update", action="store_true", help="rewrite the references and say what changed")
     p.add_argument("--reference-dir", help="reference folder (default: the references installed with smartbeam)")
     p.set_defaults(func=_cmd_regress)

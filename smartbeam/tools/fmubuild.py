@@ -47,6 +47,15 @@ def _runtime_sources() -> list[Path]:
     return sorted(p for p in _RUNTIME_DIR.glob("*.py"))
 
 
+def design_code_hash() -> str:
+    """A hash of the design code (smartbeam/design) that made a controller's design."""
+    h = hashlib.sha256()
+    for p in sorted((_RUNTIME_DIR.parent / "design").glob("*.py")):
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return f"design-{h.hexdigest()[:12]}"
+
+
 def runtime_package_name() -> str:
     """``runtime-<hash>``: which runtime the FMUs bundle (a hash of its sources; part of each build record)."""
     h = hashlib.sha256()
@@ -91,6 +100,12 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
     return designs
 
 
+def _control_version() -> str:
+    import control
+
+    return control.__version__
+
+
 def build_records(config: SmartBeamConfig | None = None, settings: ControllerSettings | None = None) -> dict:
     """The ``build.json`` records of both FMUs for ``config`` and ``settings`` (with their stamps)."""
     config = config or SmartBeamConfig()
@@ -105,6 +120,7 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
                              "observer_speed": settings.observer_speed, "direct_gain": 1.0e7, "enabled": True,
                              "control_mode": "observer", "reduction_method": settings.reduction_method},
             "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
+            "design_code": design_code_hash(), "python_control": _control_version(),
             "designs": _controller_designs(config, settings)}
     source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
               "start_values": {"amplitude": 0.0, "frequency": 0.0, "start_time": 0.0, "duration": 1e9}}

@@ -25,16 +25,17 @@ MATCHED_DIR = "matched"
 
 def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
     """A short key of what a pair of FMUs is built for (version, runtime, beam, design)."""
-    from .fmubuild import runtime_package_name
+    from .fmubuild import design_code_hash, runtime_package_name
 
-    text = json.dumps({"version": __version__, "runtime": runtime_package_name(),
-                       "beam": config.to_parameters(), "design": asdict(settings)}, sort_keys=True)
+    text = json.dumps({"version": __version__, "runtime": runtime_package_name(), "design": design_code_hash(),
+                       "beam": config.to_parameters(), "settings": asdict(settings)}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
 def fmus_match(folder: str | Path, config: SmartBeamConfig, settings: ControllerSettings) -> str | None:
     """None if ``folder`` holds a pair built for ``config`` and ``settings``; else why not."""
-    from .fmubuild import runtime_package_name
+    from .. import __version__
+    from .fmubuild import design_code_hash, runtime_package_name
 
     folder = Path(folder)
     beam, ctrl = folder / "SmartBeam.fmu", folder / "AvcController.fmu"
@@ -45,8 +46,10 @@ def fmus_match(folder: str | Path, config: SmartBeamConfig, settings: Controller
     except ValueError as exc:
         return str(exc)
     runtime = runtime_package_name()
-    if b.get("runtime") != runtime or c.get("runtime") != runtime:
+    if b.get("runtime") != runtime or c.get("runtime") != runtime or c.get("smartbeam_version") != __version__:
         return f"the FMUs in {folder} were built by another smartbeam (runtime {b.get('runtime')})"
+    if c.get("design_code") != design_code_hash():
+        return f"the controller FMU in {folder} was designed by other design code"
     params = config.to_parameters()
     if b.get("start_values") != params:
         diff = sorted(k for k in params if b.get("start_values", {}).get(k) != params[k])

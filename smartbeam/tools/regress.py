@@ -37,7 +37,7 @@ STOP_TIME, STEP = 10.0, 1e-3
 DECIMATE = 10
 #: Largest deviation allowed, as a fraction of the reference signal's range. Why this number:
 #: the loops' own sensitivity to round-off, measured at every run (a 4-ulp change of the initial
-#: state moves every signal, the saturated actuator voltage included, by at most ~1e-13 of range),
+#: state moves every signal, the saturated actuator voltage included, by at most ~2e-13 of range),
 #: and the spread across Pythons 3.10-3.13, numpy and scipy versions (<= 5e-13 of range, measured
 #: with benchmarks/check_pythons.py) are six orders below it; physical changes are orders above it
 #: (a doubled rayleigh_beta, beam_thickness +1 %, target_damping_ratio +5 %: all fail, tested).
@@ -106,24 +106,26 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
 
     given = classify_fmus(fmus) if fmus else None
     settings = replace(ControllerSettings(), **(design_overrides or {}))
-    out, sensitivity = {}, {}
+    out, sensitivity, used = {}, {}, {}
     for element in (2, 4):
         if given is not None and not given[element]:
             continue
         fmus_e = dict(ensure_fmus(fmu_dir, element, settings, verbose=False))
         fmus_e.update(given[element] if given else {})
+        used[element] = fmus_e
         cfg = reference_config(element)
         params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length, **(plant_overrides or {})}
         with CoSimulation(fmus_e["SmartBeam"], fmus_e["AvcController"]) as cs:
             for name, (e, closed) in CASES.items():
                 if e == element and (given is None or closed or "SmartBeam" in given[element]):
                     out[name] = cs.run(STOP_TIME, STEP, params, None if closed else {"enabled": False})
-                    if closed:
-                        w0 = cfg.experiment.initial_tip_displacement * (1 + 4 * np.finfo(float).eps)
+                    if closed:  # the same run, its initial state moved by 4 ulps
+                        w0 = float(out[name]["tip_displacement"][0]) * (1 + 4 * np.finfo(float).eps)
                         twin = cs.run(STOP_TIME, STEP, {**params, "initial_tip_displacement": w0})
                         sensitivity[name] = {sig: float(np.max(np.abs(twin[sig] - out[name][sig])))
                                              / (float(np.ptp(out[name][sig])) or 1.0) for sig in SIGNALS}
     out["sensitivity"] = sensitivity
+    out["fmus"] = used  # element -> the FMU files that ran
     return out
 
 
@@ -133,7 +135,7 @@ def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
 
     rows = []
     for name, res in results.items():
-        if name == "sensitivity":
+        if name in ("sensitivity", "fmus"):
             continue
         res = res[::DECIMATE]  # the references hold every DECIMATE-th communication point
         ref = read_csv(str(ref_dir / f"{name}.csv"))
@@ -153,9 +155,11 @@ def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[
 
     ref_dir.mkdir(parents=True, exist_ok=True)
     changes = []
-    old = compare(results, ref_dir) if all((ref_dir / f"{n}.csv").is_file() for n in results) else None
+    cases = [n for n in results if n in CASES]
+    old = compare({n: results[n] for n in cases}, ref_dir) \
+        if all((ref_dir / f"{n}.csv").is_file() for n in cases) else None
     for name, res in results.items():
-        if name == "sensitivity":
+        if name not in CASES:
             continue
         write_csv(str(ref_dir / f"{name}.csv"), res[::DECIMATE])
     if old is None:
@@ -163,7 +167,8 @@ def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[
     else:
         changes += [f"{c}.{s}: max deviation {d:.3e} of range" for c, s, _, d, _ in old if d > 0]
         changes = changes or ["no change"]
-    mds = {m: read_model_description(str(fmu_dir / f"{m}.fmu")) for m in ("SmartBeam", "AvcController")}
+    ran = results.get("fmus", {}).get(2) or {m: fmu_dir / f"{m}.fmu" for m in ("SmartBeam", "AvcController")}
+    mds = {m: read_model_description(str(ran[m])) for m in ("SmartBeam", "AvcController")}
     meta = {
         "produced_by": "smartbeam regress --update",
         "fmus": {m: {"version": md.version, "generationTool": md.generationTool} for m, md in mds.items()},

@@ -54,12 +54,14 @@ class CaseResult:
 
 
 def _first_mode_decay(cfg, comp, omega1: float) -> float:
-    """Decay rate [1/s] of the full closed loop's pole nearest mode 1 (−ln|z| / T_s)."""
+    """Decay rate [1/s] of the slowest full closed-loop pole at mode 1's frequency (−ln|z| / T_s)."""
     T = comp.sample_period
     z = closed_loop_poles(cfg, comp)
     z = z[z.imag >= 0]
-    k = int(np.argmin(np.abs(np.angle(z) - omega1 * T) + 0.0 * np.abs(z)))
-    return float(-np.log(abs(z[k])) / T)
+    near = np.abs(np.angle(z) - omega1 * T) <= 0.3 * omega1 * T  # the poles at mode 1's frequency
+    if not near.any():
+        near = np.abs(np.angle(z) - omega1 * T) == np.abs(np.angle(z) - omega1 * T).min()
+    return float(-np.log(np.abs(z[near]).max()) / T)  # the slowest of them governs
 
 
 def ensure_fmus(fmu_dir: Path, element: int, settings: ControllerSettings, verbose: bool = True) -> dict:
@@ -171,7 +173,12 @@ def _conclusion(cases: list[CaseResult]) -> str:
     t2, t4 = e2.closed_settling["balanced"], e4.closed_settling["balanced"]
     better = (np.isfinite(t2) and not np.isfinite(t4)) or (np.isfinite(t2) and np.isfinite(t4) and t2 < t4)
     lines = []
-    if better:
+    if not np.isfinite(t2) and not np.isfinite(t4):
+        i2, i4 = e2.ise_closed["balanced"], e4.ise_closed["balanced"]
+        lines.append(f"With the study's (balanced) design neither patch position settles within {stop:g} s; by "
+                     f"∫w² dt the patch on element {2 if i2 < i4 else 4} does better ({i2:.3e} against {i4:.3e} "
+                     "m²s for elements 2 and 4).")
+    elif better:
         lines.append(f"With the study's (balanced) design the patch on element 2 suppresses vibration better than on "
                      f"element 4: element 2 {_settles(t2, stop)}, element 4 {_settles(t4, stop)}.")
     else:
@@ -187,7 +194,9 @@ def _conclusion(cases: list[CaseResult]) -> str:
         worse = c.ise_closed["balanced"] > c.ise_open
         lines.append(
             f"For element {c.element}, balanced truncation keeps modes {list(c.retained['balanced'][0])} and drops "
-            f"mode(s) {list(dropped)}, although mode 1 dominates the tip displacement; the first mode's decay rate goes from "
+            f"lower mode(s) {list(dropped)}"
+            + (", among them mode 1, which dominates the tip displacement" if 1 in dropped else "")
+            + "; the first mode's decay rate goes from "
             f"{c.open_first_decay:.4f} 1/s open loop to {c.first_decay['balanced']:.4f} 1/s, and ∫w² dt is "
             f"{c.ise_closed['balanced']:.3e} m²s against {c.ise_open:.3e} m²s open loop: "
             + ("the balanced design is WORSE THAN NO CONTROL." if worse else
@@ -223,7 +232,8 @@ def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> 
     Gb = freqresp(red["balanced"].A, red["balanced"].B, red["balanced"].C, s)
 
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for H, lab, st, lw in ((G, "full model (16 states)", "-", 2.4), (Gb, "balanced reduced (6 states)", "--", 1.4)):
+    for H, lab, st, lw in ((G, f"full model ({m.n_states} states)", "-", 2.4),
+                           (Gb, f"balanced reduced ({red['balanced'].order} states)", "--", 1.4)):
         ax[0].semilogx(f, 20 * np.log10(np.abs(H)), st, lw=lw, label=lab)
         ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(H))), st, lw=lw, label=lab)
     ax[0].set_ylabel("|V_s / V_a| [dB]")
@@ -301,7 +311,9 @@ def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> 
                     fontsize=8)
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("|V_s / V_a| [dB]")
-        ax.set_title("Actuator → sensor, patch on element 4: balanced truncation drops mode 1")
+        drop = red4["balanced"].dropped_low_modes
+        ax.set_title("Actuator → sensor, patch on element 4: "
+                     + (f"balanced truncation drops mode(s) {list(drop)}" if drop else "full and reduced models"))
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
         files.append(_save(fig, out / "bode_element4.png"))
@@ -335,8 +347,8 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
                settings: ControllerSettings | None = None, progress: bool = True) -> dict:
     """Produce the reference-case report into ``out_dir``; return its figures.
 
-    FMUs: ``fmu_dir`` for the patch on element 2 (built if missing) and
-    ``fmu_dir/element4`` for element 4.
+    FMUs: those in ``fmu_dir`` where their build records fit the case, else pairs built to fit
+    below it (:func:`ensure_fmus`).
     """
     settings = settings or ControllerSettings()
     out = Path(out_dir)
@@ -353,7 +365,8 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
     figures = _plots(cases, settings, out)
     text = tables + "\n\n" + conclusion + "\n"
     (out / "report.txt").write_text(text)
-    summary = {
+    summary = {"design_settings": dict(settings.__dict__)}
+    summary.update({
         f"element{c.element}": {
             "frequencies_hz": c.frequencies_hz.tolist(),
             "open_loop_settling_s": c.open_settling,
@@ -363,12 +376,14 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
             **{f"{m}_max_closed_loop_pole": c.max_closed_loop_pole[m] for m in METHODS},
             "open_loop_ise": c.ise_open,
             "stop_time_s": c.stop_time,
+            "open_loop_settling_from_run_s": OPEN_LOOP_LONG_RUN[0],
             "open_loop_first_mode_decay_per_s": c.open_first_decay,
             **{f"{m}_first_mode_decay_per_s": c.first_decay[m] for m in METHODS},
             **{f"{m}_ise": c.ise_closed[m] for m in METHODS},
         }
         for c in cases
-    }
+    })
+
     def strict(v):  # JSON has no Infinity/NaN: a time that is not one (not settled) is null
         if isinstance(v, dict):
             return {k: strict(x) for k, x in v.items()}
