@@ -26,7 +26,6 @@ class BeamSlave(SafeSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.version = self._build.get("smartbeam_version", "0")
         self._plant = None
         self._last_h = None
         self._stale = True  # outputs do not yet follow the parameters (initialization mode)

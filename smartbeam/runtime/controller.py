@@ -38,7 +38,6 @@ class ControllerSlave(SafeSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.version = self._build.get("smartbeam_version", "0")
         self._law = None
         self._law_key = None
         self._last_u = 0.0
@@ -82,7 +81,7 @@ class ControllerSlave(SafeSlave):
             self._values["actuator_voltage"] = 0.0  # both laws start from a zero command
 
     def _command(self, u):
-        return u if self._params["enabled"] else 0.0
+        return u if self._enabled else 0.0
 
     # --- design ------------------------------------------------------------
 
@@ -127,7 +126,7 @@ class ControllerSlave(SafeSlave):
                 if -tol <= current_time - t <= tol:
                     law, v = self._law, self._values
                     self._last_u = law.step(v["sensor_voltage"])  # raises before any change
-                    v["actuator_voltage"] = law._u if self._enabled else 0.0
+                    v["actuator_voltage"] = law._u if self._enabled else 0.0  # _command, inlined (hot path)
                     self._time = current_time + step_size
                     return True
             return self._step(current_time, step_size)

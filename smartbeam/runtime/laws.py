@@ -198,21 +198,16 @@ class ObserverCompensator:
             If the state would become non-finite, or no regime is certain within
             :attr:`TRANSIENT_MAX` samples (the state is then unchanged).
         """
-        if m <= self.SEQUENTIAL_MAX:
-            saved = (self._z[: self._r].copy(), self._u)
-            u = self._u
-            try:
-                for _ in range(m):
-                    u = self.step(y)
-            except Exception:
-                self.set_state(*saved)
-                raise
-            return u
         saved = (self._z[: self._r].copy(), self._u)
         try:
-            return self._run_long(float(y), m)
+            if m > self.SEQUENTIAL_MAX:
+                return self._run_long(float(y), m)
+            u = self._u
+            for _ in range(m):
+                u = self.step(y)
+            return u
         except Exception:
-            self.set_state(*saved)
+            self.set_state(*saved)  # all or nothing
             raise
 
     def _run_long(self, y: float, m: int) -> float:
@@ -222,12 +217,12 @@ class ObserverCompensator:
         kn = float(np.linalg.norm(Kr))
         G, L = self.Gamma[:, 0], self.L[:, 0]
         eye = np.eye(r)
-        pieces = [(None, regimes["u"][0], regimes["u"][1], np.linalg.solve(eye - regimes["u"][0], L * y))]
-        for sign in (1.0, -1.0):
-            A, sup = regimes["s"]
-            pieces.append((sign, A, sup, np.linalg.solve(eye - A, G * (sign * lim) + L * y)))
+        pieces = []  # (saturation sign or None, A, sup_j ||A^j||, fixed point x*, v* = -K x*)
+        for sign, key, c in ((None, "u", L * y), (1.0, "s", G * lim + L * y), (-1.0, "s", -G * lim + L * y)):
+            A, sup = regimes[key]
+            xs = np.linalg.solve(eye - A, c)
+            pieces.append((sign, A, sup, xs, float(-(Kr @ xs))))
         done, u_last = 0, self._u
-        pieces = [(sign, A, sup, xs, float(-(Kr @ xs))) for sign, A, sup, xs in pieces]
         while done < m:
             if done % 64:  # the certificate costs a few norms: tried every 64 samples
                 u_last = self.step(y)

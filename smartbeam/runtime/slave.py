@@ -121,6 +121,7 @@ class SafeSlave(Fmi2Slave):
             self._build = {"start_values": {}, "stamp": None}
             self._refuse("build", str(exc))
         self.stamp = self._build.get("stamp")
+        self.version = self._build.get("smartbeam_version", "0")
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0,
                                                     step_size=self._build.get("default_step", 1e-3))
         self._params = dict(self._build.get("start_values", {}))
@@ -131,6 +132,7 @@ class SafeSlave(Fmi2Slave):
         # the hot path's lookups: value reference -> name of the Real inputs, and of all Real inputs/outputs
         self._input_vr = {vr: v.name for vr, v in self.vars.items() if self._vars[v.name].causality == "input"}
         self._value_vr = {vr: v.name for vr, v in self.vars.items() if v.name in self._values}
+        self._real_getters = {vr: v.getter for vr, v in self.vars.items() if isinstance(v, Real)}
 
     # --- registration ------------------------------------------------------
 
@@ -315,14 +317,6 @@ class SafeSlave(Fmi2Slave):
         for vr in vrs:
             self._error(f"getString: value reference {vr} is not a String variable (this FMU has none)")
         return ["" for _ in vrs]
-
-    @property
-    def _real_getters(self):
-        try:
-            return self.__real_getters
-        except AttributeError:
-            self.__real_getters = {vr: v.getter for vr, v in self.vars.items() if isinstance(v, Real)}
-            return self.__real_getters
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         try:

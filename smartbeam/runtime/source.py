@@ -37,10 +37,6 @@ class SourceSlave(SafeSlave):
     MODEL = "TipForce"
     description = "Tip-force disturbance: a sine burst or a constant force over a time window"
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.version = self._build.get("smartbeam_version", "0")
-
     def _apply_parameter(self, name, value):
         lo, hi, unit = _LIMITS[name]
         if not (math.isfinite(value) and lo <= value <= hi):
