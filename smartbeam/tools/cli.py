@@ -257,10 +257,9 @@ def _cmd_regress(args) -> int:
 
     try:
         classify_fmus(args.fmus)  # the user's FMU files: ours, and for a reference case?
-        replace_settings = ControllerSettings(**design)  # validates the design settings
+        ControllerSettings(**design)  # the design settings: valid?
     except ValueError as exc:
         raise _user("", exc) from None
-    del replace_settings
     try:
         results = run_cases(fmu_dir, overrides, args.fmus, design)
     except CosimError as exc:  # an FMU refused a --param value: the FMU's own message

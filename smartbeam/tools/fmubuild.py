@@ -31,7 +31,7 @@ from ..runtime.interface import INTERFACES, UNITS
 from ..runtime.slave import BUILD_FILE
 from .fmufiles import read_build_info, rewrite_zip, validate
 
-__all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_package_name",
+__all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_hash",
            "write_build_record", "FMU_NAMES", "validate", "read_build_info"]
 
 FMU_NAMES = ("SmartBeam", "AvcController")
@@ -56,7 +56,7 @@ def design_code_hash() -> str:
     return f"design-{h.hexdigest()[:12]}"
 
 
-def runtime_package_name() -> str:
+def runtime_hash() -> str:
     """``runtime-<hash>``: which runtime the FMUs bundle (a hash of its sources; part of each build record)."""
     h = hashlib.sha256()
     for p in _runtime_sources():
@@ -110,7 +110,7 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     """The ``build.json`` records of both FMUs for ``config`` and ``settings`` (with their stamps)."""
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
-    runtime = runtime_package_name()
+    runtime = runtime_hash()
     step = settings.sample_period  # every FMU's default experiment steps at the controller's sample period
     beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
             "start_values": config.to_parameters()}

@@ -25,9 +25,9 @@ MATCHED_DIR = "matched"
 
 def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
     """A short key of what a pair of FMUs is built for (version, runtime, beam, design)."""
-    from .fmubuild import design_code_hash, runtime_package_name
+    from .fmubuild import design_code_hash, runtime_hash
 
-    text = json.dumps({"version": __version__, "runtime": runtime_package_name(), "design": design_code_hash(),
+    text = json.dumps({"version": __version__, "runtime": runtime_hash(), "design": design_code_hash(),
                        "beam": config.to_parameters(), "settings": asdict(settings)}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
@@ -35,7 +35,7 @@ def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
 def fmus_match(folder: str | Path, config: SmartBeamConfig, settings: ControllerSettings) -> str | None:
     """None if ``folder`` holds a pair built for ``config`` and ``settings``; else why not."""
     from .. import __version__
-    from .fmubuild import design_code_hash, runtime_package_name
+    from .fmubuild import design_code_hash, runtime_hash
 
     folder = Path(folder)
     beam, ctrl = folder / "SmartBeam.fmu", folder / "AvcController.fmu"
@@ -45,7 +45,7 @@ def fmus_match(folder: str | Path, config: SmartBeamConfig, settings: Controller
         b, c = read_build_info(beam), read_build_info(ctrl)
     except ValueError as exc:
         return str(exc)
-    runtime = runtime_package_name()
+    runtime = runtime_hash()
     if b.get("runtime") != runtime or c.get("runtime") != runtime or c.get("smartbeam_version") != __version__:
         return f"the FMUs in {folder} were built by another smartbeam (runtime {b.get('runtime')})"
     if c.get("design_code") != design_code_hash():
