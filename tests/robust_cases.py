@@ -55,12 +55,23 @@ def errors(inst):
     return [m for s, m in inst.messages if s >= 3]
 
 
+#: The actuator input every beam case runs with afterwards (and the clean run it is compared with).
+SINE = ("actuator_voltage", lambda k: 10.0 * math.sin(k))
+
+
 def clean_beam(beam, n=20, **params):
     inst = started(beam, "clean", **params)
     try:
-        return steps(inst, 0.0, n, u=("actuator_voltage", lambda k: 10.0 * math.sin(k)))
+        return steps(inst, 0.0, n, u=SINE)
     finally:
         inst.free()
+
+
+def finish_beam(inst, beam, statuses, msg, kept):
+    """20 more steps with SINE, compared with a clean run; the instance freed; the case's answer."""
+    after = steps(inst, 0.0, 20, u=SINE)
+    inst.free()
+    return {"statuses": statuses, "message": msg, "kept": kept, "clean_after": after == clean_beam(beam)}
 
 
 # --- the cases -----------------------------------------------------------------------------------
@@ -83,9 +94,7 @@ def repeated_bad_parameters(beam, ctrl, other):
     inst.fmu.setupExperiment(startTime=0.0)
     inst.fmu.enterInitializationMode()
     inst.fmu.exitInitializationMode()
-    after = steps(inst, 0.0, 20, u=("actuator_voltage", lambda k: 10.0 * math.sin(k)))
-    inst.free()
-    return {"statuses": statuses, "message": msg, "kept": kept, "clean_after": after == clean_beam(beam)}
+    return finish_beam(inst, beam, statuses, msg, kept)
 
 
 def nonfinite_inputs(beam, ctrl, other):
@@ -97,9 +106,7 @@ def nonfinite_inputs(beam, ctrl, other):
         statuses.append(call(inst.fmu.doStep, 0.0, 1e-3)[0])
     kept = inst.get_real(OUT) == before
     msg = errors(inst)[-1]
-    after = steps(inst, 0.0, 20, u=("actuator_voltage", lambda k: 10.0 * math.sin(k)))
-    inst.free()
-    return {"statuses": statuses, "message": msg, "kept": kept, "clean_after": after == clean_beam(beam)}
+    return finish_beam(inst, beam, statuses, msg, kept)
 
 
 def bad_steps(beam, ctrl, other):
@@ -109,9 +116,7 @@ def bad_steps(beam, ctrl, other):
                 [(0.0, 0.0), (0.0, -1e-3), (0.0, math.nan), (0.0, 1e10), (5e-3, 1e-3), (math.nan, 1e-3)]]
     kept = inst.get_real(OUT) == before
     msg = " | ".join(errors(inst))
-    after = steps(inst, 0.0, 20, u=("actuator_voltage", lambda k: 10.0 * math.sin(k)))
-    inst.free()
-    return {"statuses": statuses, "message": msg, "kept": kept, "clean_after": after == clean_beam(beam)}
+    return finish_beam(inst, beam, statuses, msg, kept)
 
 
 def huge_step_is_exact(beam, ctrl, other):
@@ -161,7 +166,7 @@ def bad_states(beam, ctrl, other):
     for k in range(10):
         a.fmu.doStep(k * 1e-3, 1e-3)
     good = a.fmu.serializeFMUstate(a.fmu.getFMUstate())
-    ref = steps(a, 0.01, 20, u=("actuator_voltage", lambda k: 10.0 * math.sin(k)))
+    ref = steps(a, 0.01, 20, u=SINE)
     o = started(other, "o")
     foreign = o.fmu.serializeFMUstate(o.fmu.getFMUstate())
     o.free()
@@ -179,7 +184,7 @@ def bad_states(beam, ctrl, other):
     kept = b.get_real(OUT) == before
     msg = " | ".join(errors(b))
     b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(good))
-    after = steps(b, 0.01, 20, u=("actuator_voltage", lambda k: 10.0 * math.sin(k)))
+    after = steps(b, 0.01, 20, u=SINE)
     a.free()
     b.free()
     return {"statuses": statuses, "message": msg, "kept": kept, "clean_after": after == ref}
