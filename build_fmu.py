@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Build SmartBeam.fmu and AvcController.fmu (same as ``smartbeam build``).
 
-    python build_fmu.py [--out build/fmus] [--config my_beam.toml]
+    python build_fmu.py [--out build/fmus] [--config my_beam.toml] [--container] [--standalone]
 """
 import sys
 

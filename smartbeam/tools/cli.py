@@ -94,7 +94,8 @@ def _cmd_build(args) -> int:
     _out_dir(args.out)
     config, settings = _load_design(args)
     try:
-        build_fmus(args.out, config, settings, check=not args.no_validate, container=args.container)
+        build_fmus(args.out, config, settings, check=not args.no_validate, container=args.container,
+                   standalone=args.standalone)
     except RuntimeError as exc:
         raise UserError(str(exc).replace("\n", "; ")) from None
     return 0
@@ -326,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-validate", action="store_true", help="skip FMPy validation of the two FMUs")
     p.add_argument("--container", action="store_true",
                    help="also build the closed loop as one container FMU SmartBeamAVC.fmu (fmpy.container_fmu)")
+    p.add_argument("--standalone", action="store_true",
+                   help="also write standalone/SmartBeam.fmu and standalone/AvcController.fmu: the same model as "
+                        "C-source FMUs that need no Python at the importer (compiled with the system C compiler)")
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser("report", help="the main job: build the FMUs if missing, co-simulate, print and plot",

@@ -211,7 +211,7 @@ def complete_model_description(xml: bytes, model: str) -> bytes:
 
 def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | None = None,
                settings: ControllerSettings | None = None, check: bool = True, verbose: bool = True,
-               ssp: bool = True, container: bool = False) -> dict[str, Path]:
+               ssp: bool = True, container: bool = False, standalone: bool = False) -> dict[str, Path]:
     """Build both FMUs into ``out_dir`` for ``config`` (default: the reference case).
 
     The beam FMU's parameter start values are the configuration's; the
@@ -222,7 +222,11 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     With ``ssp`` also the disturbance source ``TipForce.fmu`` and
     ``SmartBeamAVC.ssp`` (keys ``"TipForce"``, ``"ssp"``), with ``container``
     also the container FMU ``SmartBeamAVC.fmu`` (key ``"container"``), both
-    with the controller's sample period as fixed step; both are validated.
+    with the controller's sample period as fixed step; both are validated. With
+    ``standalone`` also the C-source FMUs ``standalone/SmartBeam.fmu`` and
+    ``standalone/AvcController.fmu`` (keys ``"standalone/SmartBeam"``,
+    ``"standalone/AvcController"``; :mod:`.standalone`), compiled with the
+    system C compiler and validated.
 
     Raises
     ------
@@ -285,6 +289,11 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
             print("building the container SmartBeamAVC.fmu ...", flush=True)
         built["container"] = build_container_fmu(out / "SmartBeamAVC.fmu", built["SmartBeam"],
                                                  built["AvcController"], settings.sample_period)
+    if standalone:
+        from .standalone import build_standalone
+
+        for model, fmu in build_standalone(out, records, check=check, verbose=False).items():
+            built[f"standalone/{model}"] = fmu
     if verbose:
         for model, fmu in built.items():
             print(f"  {fmu}  (validated: no problems)" if check or model in ("ssp", "container") else f"  {fmu}")

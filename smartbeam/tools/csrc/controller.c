@@ -1,0 +1,332 @@
+/* smartbeam standalone AvcController FMU: the digital vibration controller.
+ *
+ * model_data.h (generated at build time by smartbeam from the designs python-control made) holds
+ * both observer compensators (reduction_method 1 = balanced, 2 = modal truncation) as the fused
+ * update W of smartbeam.runtime.laws.ObserverCompensator: with z = [x; u; y],
+ *
+ *     [x+; v+] = W z,    W = [[F, G, L], [-K F, -K G, -K L]],  F = Phi - L C,
+ *     u+ = sat(v+, +-voltage_limit)           (the observer sees the saturated command)
+ *
+ * and, for steps of many samples with the measurement held, each saturation regime's affine map
+ * x+ = A x + c with a bound on sup_j ||A^j|| (the certificate of smartbeam.runtime.laws). Direct
+ * feedback (control_mode 2) is u[k+1] = sat(-g y[k]). Samples fall at multiples of sample_period:
+ * a communication step that divides it holds the command between samples; one that is a multiple
+ * runs that many samples with the input held; any other step is discarded.
+ */
+#include "model_data.h"
+
+typedef struct {
+    int law;          /* 0: none yet, 1: observer (design DESIGN), 2: direct feedback */
+    int design;       /* 0: balanced, 1: modal */
+    int cur;          /* which buffer holds z */
+    double z[2][RMAX + 2]; /* [x_hat; u; y] */
+    double u;         /* the saturated command of the current sample */
+    double last_u;    /* the command applied over the last sample of the last step */
+    int on_grid;      /* the current time is a sample instant */
+} ModelState;
+
+typedef struct {
+    double P[RMAX * RMAX], Q[RMAX * RMAX]; /* matrix powers for the closed-form jump */
+    double x[RMAX], y[RMAX];
+} ModelWork;
+
+#include "smartbeam_fmu.h"
+
+/* Finest subdivision of a sample period by communication steps. */
+#define MAX_SUBDIVISIONS 1000000
+/* Up to this many samples a held-input run is stepped sample by sample; beyond, once a regime is
+ * certain, it jumps in closed form. */
+#define SEQUENTIAL_MAX 1000
+/* Most samples stepped one by one before a regime is certain (then the step is discarded). */
+#define TRANSIENT_MAX 1000000L
+
+static double saturate(double v, double limit) {
+    if (v > limit) return limit;
+    if (v < -limit) return -limit;
+    return v == v ? v : 0.0;
+}
+
+static const Design *design_of(const ModelState *m) { return &DESIGNS[m->design]; }
+
+static double command(const State *st, double u) { return st->v[VR_enabled] != 0.0 ? u : 0.0; }
+
+static int model_check_parameter(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
+    const VarInfo *var = &VARS[vr];
+    (void)in;
+    if (var->type == 'R' && !(isfinite(value) && value >= var->min && value <= var->max)) {
+        snprintf(msg, n, "parameter %s = %.17g is invalid: must lie in [%g, %g] %s (%s)", var->name, value, var->min,
+                 var->max, var->unit, var->bound_reason);
+        return 1;
+    }
+    return 0;
+}
+
+static void law_set_state(const Instance *in, ModelState *m, const double *x) {
+    const Design *d = design_of(m);
+    double v = 0.0;
+    int i;
+    for (i = 0; i < d->r; i++) {
+        m->z[m->cur][i] = x[i];
+        v -= d->K[i] * x[i];
+    }
+    m->u = saturate(v, in->st.v[VR_voltage_limit]);
+}
+
+static void model_reset(Instance *in) {
+    memset(&in->st.m, 0, sizeof in->st.m);
+    in->st.v[VR_actuator_voltage] = 0.0;
+}
+
+static void model_parameters_changed(Instance *in, fmi2ValueReference vr) {
+    State *st = &in->st;
+    ModelState *m = &st->m;
+    (void)vr;
+    if (m->law != 0) { /* tunable parameters act at once: a lower limit clips the held commands too */
+        double lim = st->v[VR_voltage_limit];
+        m->u = saturate(m->u, lim);
+        m->last_u = saturate(m->last_u, lim);
+        if (st->mode == MODE_STEP) st->v[VR_actuator_voltage] = command(st, m->on_grid ? m->u : m->last_u);
+    }
+    if (st->mode == MODE_INITIALIZATION) st->v[VR_actuator_voltage] = 0.0;
+}
+
+static int model_initialize(Instance *in, char *msg, size_t n) {
+    State *st = &in->st;
+    ModelState *m = &st->m;
+    double T = st->v[VR_sample_period], e = st->time / T;
+    double x0[RMAX];
+    (void)msg;
+    (void)n;
+    memset(m, 0, sizeof *m);
+    m->law = st->v[VR_control_mode] == 2.0 ? 2 : 1;
+    m->design = st->v[VR_reduction_method] == 2.0 ? 1 : 0;
+    memset(x0, 0, sizeof x0);
+    if (m->law == 1) law_set_state(in, m, x0);
+    m->last_u = m->u;
+    st->v[VR_actuator_voltage] = command(st, m->last_u);
+    m->on_grid = fabs(e - nearbyint(e)) <= TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0);
+    return 0;
+}
+
+/* one sample of the observer with measurement y: returns the command applied over it (1 if the
+ * state would become non-finite: nothing is changed) */
+static int observer_sample(Instance *in, double y, double *applied) {
+    ModelState *m = &in->st.m;
+    const Design *d = design_of(m);
+    const int r = d->r, cols = d->r + 2;
+    const double *z = m->z[m->cur];
+    double *w = m->z[1 - m->cur];
+    double v, lim = in->st.v[VR_voltage_limit];
+    int i, j;
+    m->z[m->cur][r] = m->u;
+    m->z[m->cur][r + 1] = y;
+    for (i = 0; i <= r; i++) { /* rows 0..r-1: x+, row r: v+ = -K x+ */
+        double acc = 0.0;
+        for (j = 0; j < cols; j++) acc += d->W[i * cols + j] * z[j];
+        w[i] = acc;
+    }
+    v = w[r];
+    if (v - v != 0.0) return 1;
+    *applied = m->u;
+    m->cur = 1 - m->cur;
+    m->u = v > lim ? lim : (v < -lim ? -lim : v);
+    return 0;
+}
+
+static void matvec(int r, const double *A, const double *x, double *out) {
+    int i, j;
+    for (i = 0; i < r; i++) {
+        double acc = 0.0;
+        for (j = 0; j < r; j++) acc += A[i * r + j] * x[j];
+        out[i] = acc;
+    }
+}
+
+static void matmul(int r, const double *A, const double *B, double *out) {
+    int i, j, k;
+    for (i = 0; i < r; i++)
+        for (j = 0; j < r; j++) {
+            double acc = 0.0;
+            for (k = 0; k < r; k++) acc += A[i * r + k] * B[k * r + j];
+            out[i * r + j] = acc;
+        }
+}
+
+/* x <- A^p x (p >= 0), by squaring (in->w's buffers) */
+static void power_apply(Instance *in, int r, const double *A, long long p, double *x) {
+    ModelWork *w = &in->w;
+    double *P = w->P, *Q = w->Q, *t;
+    memcpy(P, A, sizeof(double) * (size_t)(r * r));
+    while (p > 0) {
+        if (p & 1) {
+            matvec(r, P, x, w->y);
+            memcpy(x, w->y, sizeof(double) * (size_t)r);
+        }
+        p >>= 1;
+        if (p > 0) {
+            matmul(r, P, P, Q);
+            t = P;
+            P = Q;
+            Q = t;
+        }
+    }
+}
+
+/* m samples with y held, m > SEQUENTIAL_MAX: one sample at a time until a regime provably holds for
+ * good (tried every 64 samples), then a closed-form jump x = A^j (x - x*) + x* */
+static int observer_run_long(Instance *in, double y, long long m_samples, double *applied, char *msg, size_t n) {
+    ModelState *m = &in->st.m;
+    const Design *d = design_of(m);
+    const int r = d->r;
+    double lim = in->st.v[VR_voltage_limit], u_last = m->u;
+    double xs[3][RMAX], vstar[3];
+    long long done = 0;
+    int p, i;
+    static const int sign[3] = {0, 1, -1};
+    for (p = 0; p < 3; p++) { /* fixed points: unsaturated, saturated at +lim, at -lim */
+        double v = 0.0;
+        for (i = 0; i < r; i++) {
+            xs[p][i] = p == 0 ? d->XL_u[i] * y : d->XL_s[i] * y + sign[p] * d->XG_s[i] * lim;
+            v -= d->K[i] * xs[p][i];
+        }
+        vstar[p] = v;
+    }
+    while (done < m_samples) {
+        if (done % 64 == 0) {
+            const double *x = m->z[m->cur];
+            for (p = 0; p < 3; p++) {
+                double sup = p == 0 ? d->sup_u : d->sup_s, dist = 0.0, spread;
+                int certain;
+                if (sup < 0.0) continue; /* this regime cannot be certified */
+                for (i = 0; i < r; i++) dist += (x[i] - xs[p][i]) * (x[i] - xs[p][i]);
+                spread = d->kn * sup * sqrt(dist);
+                certain = p == 0 ? fabs(vstar[p]) + spread < lim * (1 - 1e-9)
+                                 : sign[p] * vstar[p] - spread > lim * (1 + 1e-9);
+                if (certain) {
+                    const double *A = p == 0 ? d->A_u : d->F;
+                    long long rest = m_samples - done;
+                    double *xp = in->w.x, xe[RMAX], v = 0.0;
+                    for (i = 0; i < r; i++) xp[i] = x[i] - xs[p][i];
+                    power_apply(in, r, A, rest - 1, xp); /* the last sample's state - x* */
+                    matvec(r, A, xp, xe);
+                    for (i = 0; i < r; i++) {
+                        xe[i] += xs[p][i];
+                        xp[i] += xs[p][i];
+                        if (!isfinite(xe[i]) || !isfinite(xp[i])) {
+                            snprintf(msg, n, "the observer state would become non-finite");
+                            return 1;
+                        }
+                        v -= d->K[i] * xp[i];
+                    }
+                    u_last = rest > 1 ? saturate(v, lim) : m->u;
+                    law_set_state(in, m, xe);
+                    *applied = u_last;
+                    return 0;
+                }
+            }
+            if (done >= TRANSIENT_MAX) {
+                snprintf(msg, n, "no regime of the saturated loop is certain after %lld samples of the step (split "
+                         "the step)", done);
+                return 1;
+            }
+        }
+        if (observer_sample(in, y, &u_last)) {
+            snprintf(msg, n, "the observer state would become non-finite");
+            return 1;
+        }
+        done++;
+    }
+    *applied = u_last;
+    return 0;
+}
+
+/* m samples with y held; all or nothing */
+static int law_run(Instance *in, double y, long long m_samples, double *applied, char *msg, size_t n) {
+    ModelState *m = &in->st.m, saved;
+    long long k;
+    if (m->law == 2) { /* direct feedback: every command after the first is sat(-g y) */
+        double lim = in->st.v[VR_voltage_limit], next = saturate(-in->st.v[VR_direct_gain] * y, lim);
+        *applied = m_samples == 1 ? m->u : next;
+        m->u = next;
+        return 0;
+    }
+    saved = *m;
+    if (m_samples > SEQUENTIAL_MAX) {
+        if (observer_run_long(in, y, m_samples, applied, msg, n)) {
+            *m = saved;
+            return 1;
+        }
+        return 0;
+    }
+    *applied = m->u;
+    for (k = 0; k < m_samples; k++) {
+        if (observer_sample(in, y, applied)) {
+            *m = saved;
+            snprintf(msg, n, "the observer state would become non-finite (command from sensor_voltage = %.17g V)", y);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t n) {
+    State *st = &in->st;
+    ModelState *m = &st->m;
+    double T = st->v[VR_sample_period], r = h / T, e0, e1, applied, u;
+    double ratio = r >= 1.0 ? r : 1.0 / r, mm = nearbyint(ratio);
+    long long first, stop;
+    int at_sample;
+    if (r < 1.0 && mm > MAX_SUBDIVISIONS) {
+        snprintf(msg, n, "communicationStepSize = %.17g s is invalid: it divides sample_period = %.17g s into %.0f parts, "
+                 "at most %d are allowed", h, T, mm, MAX_SUBDIVISIONS);
+        return fmi2Discard;
+    }
+    if (fabs(ratio - mm) > 1e-9 * mm) {
+        snprintf(msg, n, "communicationStepSize = %.17g s is invalid: must be a divisor or a multiple of "
+                 "sample_period = %.17g s", h, T);
+        return fmi2Discard;
+    }
+    /* samples first..stop-1 lie in [t, t + h), compared with the time check's relative tolerance */
+    e0 = t / T;
+    e1 = (t + h) / T;
+    first = (long long)ceil(e0 - TIME_RTOL * (fabs(e0) > 1.0 ? fabs(e0) : 1.0));
+    stop = (long long)ceil(e1 - TIME_RTOL * (fabs(e1) > 1.0 ? fabs(e1) : 1.0));
+    if (stop > first) {
+        if (law_run(in, st->v[VR_sensor_voltage], stop - first, &applied, msg, n)) return fmi2Discard;
+        m->last_u = applied;
+    }
+    at_sample = fabs(e1 - nearbyint(e1)) <= TIME_RTOL * (fabs(e1) > 1.0 ? fabs(e1) : 1.0);
+    u = at_sample ? m->u : m->last_u;
+    st->v[VR_actuator_voltage] = command(st, u);
+    m->on_grid = at_sample;
+    return fmi2OK;
+}
+
+static int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
+    const ModelState *m = &s->m;
+    int i;
+    (void)in;
+    if (m->law < 0 || m->law > 2 || m->design < 0 || m->design > 1 || (m->cur != 0 && m->cur != 1)
+        || (m->on_grid != 0 && m->on_grid != 1)) {
+        snprintf(msg, n, "the state's control law fields are invalid");
+        return 1;
+    }
+    if (m->law != 0 && (m->law != (s->v[VR_control_mode] == 2.0 ? 2 : 1)
+                        || m->design != (s->v[VR_reduction_method] == 2.0 ? 1 : 0))) {
+        snprintf(msg, n, "the state's control law is not the one its parameters choose");
+        return 1;
+    }
+    if (!isfinite(m->u) || !isfinite(m->last_u)) {
+        snprintf(msg, n, "the state's commands are not finite");
+        return 1;
+    }
+    for (i = 0; i < RMAX + 2; i++) {
+        if (!isfinite(m->z[m->cur][i])) {
+            snprintf(msg, n, "the state's observer state is not finite");
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static void model_state_changed(Instance *in) { (void)in; }

@@ -1,0 +1,386 @@
+"""Standalone FMUs: the beam and the controller as C-source FMI 2.0 Co-Simulation FMUs.
+
+Once a configuration is chosen the model is a small linear system: damped
+modal oscillators (the beam) and a discrete compensator (the controller).
+:func:`build_standalone` writes both as FMUs that need no Python at the
+importer: the modal data and the compensators' matrices, computed here from
+the Python model and the build's designs, become constants of a generated
+``model_data.h``; the hand-written C (``smartbeam/tools/csrc``) steps them
+exactly as the Python runtime does (closed-form ZOH per mode, the same
+sample handling). Each FMU carries its C sources under ``sources/``
+(declared in the model description) and a ``binaries/<platform>`` library
+compiled here with the system C compiler.
+
+The contract is the Python FMUs': the same variables (names, value
+references, types, causality, variability, units, descriptions and start
+values, all from :mod:`smartbeam.runtime.interface`), a distinct
+``modelIdentifier`` (``SmartBeam_standalone``, ``AvcController_standalone``)
+so both kinds load in one process. Beam parameters other than
+``initial_tip_displacement``, ``rayleigh_alpha`` and ``rayleigh_beta`` are
+the build's (any other value is refused with fmi2Error and a message), and
+so are the controller's design settings, as in the Python controller.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import uuid
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from .. import __version__
+from ..runtime.bounds import BOUNDS
+from ..runtime.config import SmartBeamConfig
+from ..runtime.controller import DIRECT_GAIN_MAX
+from ..runtime.interface import INTERFACES, UNITS, Variable, enumeration_value
+from ..runtime.laws import ObserverCompensator
+from ..runtime.model import initial_state, modal_model
+
+__all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODEL_IDENTIFIERS", "TUNABLE_BEAM",
+           "compile_flags", "find_compiler", "C_SOURCES", "platform_binary"]
+
+#: Subfolder of the build folder that holds the standalone FMUs.
+STANDALONE_DIR = "standalone"
+MODEL_IDENTIFIERS = {"SmartBeam": "SmartBeam_standalone", "AvcController": "AvcController_standalone"}
+#: Beam parameters the standalone beam honours (the others are the build's).
+TUNABLE_BEAM = ("rayleigh_alpha", "rayleigh_beta", "initial_tip_displacement")
+CSRC = Path(__file__).resolve().parent / "csrc"
+#: The hand-written C of each model (the generated model_data.h and the FMI headers come with it).
+C_SOURCES = {"SmartBeam": "beam.c", "AvcController": "controller.c"}
+_FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: Flags of the build (and of an importer's build from the sources): C99, warnings on, optimised,
+#: only the fmi2 functions exported.
+_FLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-pedantic"]
+
+# FMU parameter -> the key of its bounds (runtime.bounds)
+_BOUND_KEYS = {"rayleigh_alpha": ("Damping", "alpha"), "rayleigh_beta": ("Damping", "beta"),
+               "initial_tip_displacement": ("Experiment", "initial_tip_displacement"),
+               "voltage_limit": ("ControllerSettings", "voltage_limit")}
+
+
+def compile_flags() -> list[str]:
+    return list(_FLAGS)
+
+
+def find_compiler() -> str | None:
+    """The C compiler: ``$CC``, else ``cc``, ``gcc`` or ``clang`` on the PATH."""
+    cc = os.environ.get("CC")
+    if cc:
+        return shutil.which(cc) or cc
+    for name in ("cc", "gcc", "clang"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def platform_binary() -> tuple[str, str]:
+    """``(platform folder, library suffix)`` of this machine in FMI 2.0 terms."""
+    bits = "64" if sys.maxsize > 2**32 else "32"
+    system = platform.system()
+    if system == "Linux":
+        return f"linux{bits}", ".so"
+    if system == "Darwin":
+        return f"darwin{bits}", ".dylib"
+    if system == "Windows":
+        return f"win{bits}", ".dll"
+    raise RuntimeError(f"no FMI 2.0 platform name for {system}")
+
+
+# --- data ----------------------------------------------------------------------------------------
+
+def _c_array(name: str, values, ctype: str = "double") -> str:
+    vals = [repr(float(v)) for v in np.ravel(values)]
+    if not vals:
+        vals = ["0.0"]
+    lines = []
+    for i in range(0, len(vals), 4):
+        lines.append("    " + ", ".join(vals[i:i + 4]) + ",")
+    return f"static const {ctype} {name}[{len(vals)}] = {{\n" + "\n".join(lines) + "\n};\n"
+
+
+def _c_string(text: str) -> str:
+    return json.dumps(text, ensure_ascii=True)  # a valid C string literal for ASCII text
+
+
+def _number(v) -> float:
+    return float(v)
+
+
+def _start(var: Variable, start_values: dict):
+    value = start_values[var.name]
+    if var.type == "Enumeration":
+        return enumeration_value(var, value)
+    if var.type == "Boolean":
+        return 1 if value else 0
+    return value
+
+
+def _var_table(model: str, start_values: dict, structural: set[str]) -> str:
+    """The VarInfo table and the VR_ macros of ``model`` (value reference = position in the interface)."""
+    rows, macros = [], []
+    for vr, var in enumerate(INTERFACES[model]):
+        macros.append(f"#define VR_{var.name} {vr}")
+        ftype = {"Real": "R", "Integer": "I", "Enumeration": "I", "Boolean": "B"}[var.type]
+        start = float(_start(var, start_values)) if var.causality == "parameter" else 0.0
+        lo, hi, why = -np.inf, np.inf, ""
+        if var.name in _BOUND_KEYS:
+            lo, hi, why = BOUNDS[_BOUND_KEYS[var.name]]
+        elif var.name == "direct_gain":
+            lo, hi, why = -DIRECT_GAIN_MAX, DIRECT_GAIN_MAX, "beyond it any sensor noise saturates the command"
+        elif var.type == "Enumeration":
+            lo, hi = 1, len(var.items)
+        elif var.type == "Boolean":
+            lo, hi = 0, 1
+        items = ", ".join(f"{i + 1} = {n}" for i, n in enumerate(var.items or ()))
+
+        def num(x):
+            return "HUGE_VAL" if x == np.inf else "-HUGE_VAL" if x == -np.inf else repr(float(x))
+
+        rows.append(f'    {{{_c_string(var.name)}, \'{ftype}\', \'{var.causality[0]}\', \'{var.variability[0]}\', '
+                    f'{1 if var.name in structural else 0}, {repr(start)}, {num(lo)}, {num(hi)}, '
+                    f'{_c_string(var.unit or "")}, {_c_string(items)}, {_c_string(why)}}},')
+    n = len(INTERFACES[model])
+    return ("\n".join(macros) + f"\n#define NV {n}\n\n"
+            "typedef struct {\n    const char *name;\n    char type;        /* R(eal), I(nteger), B(oolean) */\n"
+            "    char causality;   /* p(arameter), i(nput), o(utput) */\n"
+            "    char variability; /* f(ixed), t(unable), c(ontinuous), d(iscrete) */\n"
+            "    int structural;   /* fixed to its start value by this build */\n"
+            "    double start, min, max;\n    const char *unit, *items, *bound_reason;\n} VarInfo;\n\n"
+            f"static const VarInfo VARS[NV] = {{\n" + "\n".join(rows) + "\n};\n")
+
+
+def _beam_arrays(config: SmartBeamConfig) -> dict[str, np.ndarray]:
+    modal = modal_model(config)
+    n = modal.w2.shape[0]
+    unit = SmartBeamConfig.from_parameters({**config.to_parameters(), "initial_tip_displacement": 1.0})
+    eta0 = modal.to_modal(initial_state(modal_model(unit).model))[:n]
+    return {"W2": modal.w2, "B_ACT": modal.b[:, 0], "B_TIP": modal.b[:, 1], "C_SENSOR": modal.C[0, n:],
+            "C_TIP": modal.C[1, :n], "ETA0": eta0}
+
+
+def _design_arrays(design: dict) -> dict:
+    """A compensator's fused update and its regimes' data (see controller.c)."""
+    comp = ObserverCompensator.from_design(design["compensator"])
+    r = comp.Phi.shape[0]
+    regimes = comp._regimes()
+    (A_u, sup_u), (F, sup_s) = regimes["u"], regimes["s"]
+    eye = np.eye(r)
+    L, G = comp.L[:, 0], comp.Gamma[:, 0]
+    return {"r": r, "W": comp._W[: r + 1], "A_u": A_u, "F": F, "K": comp.K[0],
+            "XL_u": np.linalg.solve(eye - A_u, L), "XL_s": np.linalg.solve(eye - F, L),
+            "XG_s": np.linalg.solve(eye - F, G), "sup_u": sup_u, "sup_s": sup_s,
+            "kn": float(np.linalg.norm(comp.K[0]))}
+
+
+def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
+    """The generated ``model_data.h`` of ``model`` for its build record."""
+    head = (f"/* Generated by smartbeam {__version__} for the build {stamp}: do not edit. */\n"
+            "#include <math.h> /* HUGE_VAL */\n\n"
+            f"#define MODEL_IDENTIFIER {_c_string(MODEL_IDENTIFIERS[model])}\n"
+            f"#define MODEL_GUID {_c_string(guid)}\n#define BUILD_STAMP {_c_string(stamp)}\n\n")
+    if model == "SmartBeam":
+        params = record["start_values"]
+        config = SmartBeamConfig.from_parameters(params)
+        arrays = _beam_arrays(config)
+        structural = {v.name for v in INTERFACES[model] if v.causality == "parameter"} - set(TUNABLE_BEAM)
+        body = f"#define NM {arrays['W2'].shape[0]}\n\n" + "".join(_c_array(k, v) for k, v in arrays.items())
+        return head + _var_table(model, params, structural) + "\n" + body
+    structural = {v.name for v in INTERFACES[model] if v.structural}
+    designs = [_design_arrays(record["designs"][m]) for m in ("balanced", "modal")]
+    rmax = max(d["r"] for d in designs)
+    body = [f"#define RMAX {rmax}\n\n"
+            "typedef struct {\n    int r;\n    const double *W, *A_u, *F, *K, *XL_u, *XL_s, *XG_s;\n"
+            "    double sup_u, sup_s, kn; /* sup_j ||A^j|| of each regime (< 0: not certifiable) and ||K|| */\n"
+            "} Design;\n\n"]
+    entries = []
+    for i, d in enumerate(designs):
+        for key in ("W", "A_u", "F", "K", "XL_u", "XL_s", "XG_s"):
+            body.append(_c_array(f"D{i}_{key}", d[key]))
+        sups = [repr(float(s)) if np.isfinite(s) else "-1.0" for s in (d["sup_u"], d["sup_s"])]
+        entries.append(f"    {{{d['r']}, D{i}_W, D{i}_A_u, D{i}_F, D{i}_K, D{i}_XL_u, D{i}_XL_s, D{i}_XG_s, "
+                       f"{sups[0]}, {sups[1]}, {repr(d['kn'])}}},")
+    body.append("/* reduction_method 1 = balanced, 2 = modal */\n"
+                "static const Design DESIGNS[2] = {\n" + "\n".join(entries) + "\n};\n")
+    return head + _var_table(model, record["start_values"], structural) + "\n" + "".join(body)
+
+
+# --- model description ------------------------------------------------------------------------------
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    return repr(float(v))
+
+
+def model_description(model: str, record: dict, guid: str, description: str) -> bytes:
+    spec = INTERFACES[model]
+    start_values = record["start_values"]
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": model, "guid": guid, "description": description,
+        "author": "smartbeam developers", "version": __version__,
+        "generationTool": f"smartbeam {__version__} (standalone C)", "variableNamingConvention": "structured",
+        "numberOfEventIndicators": "0"})
+    cs = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": MODEL_IDENTIFIERS[model], "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+    files = ET.SubElement(cs, "SourceFiles")
+    ET.SubElement(files, "File", name=C_SOURCES[model])
+    used = []
+    for v in spec:
+        if v.unit and v.type == "Real" and v.unit not in used:
+            used.append(v.unit)
+    ud = ET.SubElement(root, "UnitDefinitions")
+    for name in used:
+        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    cats = ET.SubElement(root, "LogCategories")
+    for name, text in (("logStatusError", "refused values and calls (fmi2Error)"),
+                       ("logStatusDiscard", "steps the model cannot take (fmi2Discard)")):
+        ET.SubElement(cats, "Category", name=name, description=text)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0",
+                  stepSize=_fmt(record.get("default_step", 1e-3)))
+    mv = ET.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(spec):
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": v.causality, "variability": v.variability}
+        if v.initial:
+            attrs["initial"] = v.initial
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        kind = {"Enumeration": "Integer"}.get(v.type, v.type)
+        el = ET.SubElement(sv, kind)
+        if v.causality == "parameter":
+            el.set("start", _fmt(_start(v, start_values)))
+        elif v.causality == "input":
+            el.set("start", _fmt(0.0))
+        if v.type == "Real":
+            el.set("unit", v.unit)
+        if v.type == "Enumeration":
+            el.set("min", "1")
+            el.set("max", str(len(v.items)))
+    ms = ET.SubElement(root, "ModelStructure")
+    outs = ET.SubElement(ms, "Outputs")
+    index = {v.name: i for i, v in enumerate(spec, start=1)}
+    for v in spec:
+        if v.causality == "output":
+            ET.SubElement(outs, "Unknown", index=str(index[v.name]),
+                          dependencies=" ".join(str(index[d]) for d in v.depends_on))
+    init = ET.SubElement(ms, "InitialUnknowns")
+    for v in spec:
+        if v.causality == "output":
+            ET.SubElement(init, "Unknown", index=str(index[v.name]))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+# --- build -----------------------------------------------------------------------------------------
+
+def csource_hash() -> str:
+    h = hashlib.sha256()
+    for p in sorted(CSRC.glob("*")):
+        if p.is_file():
+            h.update(p.name.encode())
+            h.update(p.read_bytes())
+    return f"csource-{h.hexdigest()[:12]}"
+
+
+def _fmi_headers() -> Path:
+    import fmpy
+
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def compile_sources(sources: Path, model: str, out: Path, cc: str | None = None,
+                    extra: list[str] | None = None) -> Path:
+    """Compile an FMU's ``sources`` folder into the shared library ``out`` (raises on any compiler error)."""
+    cc = cc or find_compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (set CC, or install cc/gcc/clang) to build the standalone FMUs")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [cc, *_FLAGS, *(extra or []), f"-I{sources}", str(sources / C_SOURCES[model]), "-o", str(out), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"compiling {model}'s standalone FMU failed:\n{' '.join(cmd)}\n{proc.stderr}")
+    return out
+
+
+def build_standalone(out_dir: str | Path, records: dict, check: bool = True, verbose: bool = True,
+                     cc: str | None = None) -> dict[str, Path]:
+    """Write ``out_dir/standalone/SmartBeam.fmu`` and ``AvcController.fmu`` for the build ``records``.
+
+    ``records``: the build records of the Python FMUs (:func:`~.fmubuild.build_records`); each
+    standalone FMU carries its own (with ``"kind": "standalone"``, the C sources' hash and a stamp
+    of its own) in ``resources/build.json``. A win64 library is added when the MinGW cross
+    compiler ``x86_64-w64-mingw32-gcc`` is installed.
+
+    Raises
+    ------
+    RuntimeError
+        If no C compiler is found, compiling fails, or validation reports a problem (``check``).
+    """
+    from .fmubuild import _stamp
+    from .fmufiles import validate
+
+    out = Path(out_dir) / STANDALONE_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    descriptions = {"SmartBeam": "Smart flexible cantilever beam with piezoelectric sensor/actuator pair "
+                                 "(modal model exported as C)",
+                    "AvcController": "Observer-based pole-placement vibration controller of the smart beam "
+                                     "(discrete time, saturated; exported as C)"}
+    built = {}
+    import tempfile
+
+    for model in ("SmartBeam", "AvcController"):
+        rec = {k: v for k, v in records[model].items() if k != "stamp"}
+        rec.update(kind="standalone", csource=csource_hash(), python_stamp=records[model]["stamp"],
+                   model_identifier=MODEL_IDENTIFIERS[model])
+        rec["stamp"] = stamp = _stamp(rec)
+        guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"smartbeam:{model}:{stamp}")) + "}"
+        with tempfile.TemporaryDirectory(prefix="smartbeam_c_") as tmp:
+            root = Path(tmp)
+            src = root / "sources"
+            src.mkdir()
+            for name in ("smartbeam_fmu.h", C_SOURCES[model]):
+                shutil.copy2(CSRC / name, src / name)
+            for name in _FMI_HEADERS:
+                shutil.copy2(_fmi_headers() / name, src / name)
+            (src / "model_data.h").write_text(model_data(model, rec, guid, stamp))
+            (root / "modelDescription.xml").write_bytes(model_description(model, rec, guid, descriptions[model]))
+            (root / "resources").mkdir()
+            (root / "resources" / "build.json").write_text(json.dumps(rec, indent=1))
+            plat, suffix = platform_binary()
+            if verbose:
+                print(f"compiling standalone {model}.fmu ...", flush=True)
+            compile_sources(src, model, root / "binaries" / plat / (MODEL_IDENTIFIERS[model] + suffix), cc)
+            mingw = shutil.which("x86_64-w64-mingw32-gcc")
+            if mingw and plat != "win64":
+                compile_sources(src, model, root / "binaries" / "win64" / (MODEL_IDENTIFIERS[model] + ".dll"),
+                                mingw)
+            fmu = out / f"{model}.fmu"
+            tmp_fmu = fmu.with_suffix(".tmp")
+            with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
+                for p in sorted(root.rglob("*")):
+                    if p.is_file():
+                        z.write(p, p.relative_to(root).as_posix())
+            tmp_fmu.replace(fmu)
+        if check:
+            problems = validate(fmu)
+            if problems:
+                raise RuntimeError(f"standalone {fmu.name} failed validation:\n" + "\n".join(map(str, problems)))
+        built[model] = fmu
+    if verbose:
+        for fmu in built.values():
+            print(f"  {fmu}  (validated: no problems)" if check else f"  {fmu}")
+    return built
