@@ -22,17 +22,17 @@ pytestmark = pytest.mark.integration
 CHOST = Path(__file__).resolve().parent / "chost" / "chost.c"
 
 
-def build_chost(out: Path) -> Path:
-    """Compile the C host against the FMI 2.0 headers FMPy ships."""
+def build_chost(out: Path, source: Path = CHOST, flags: tuple[str, ...] = ()) -> Path:
+    """Compile a C host (default the closed-loop host chost.c) against the FMI 2.0 headers FMPy ships."""
     import fmpy
 
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         pytest.skip("no C compiler")
-    exe = out / "chost"
+    exe = out / source.stem
     headers = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([cc, "-O2", "-Wall", "-Wextra", "-Werror", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
-                    f"-I{headers}", str(CHOST), "-o", str(exe), "-ldl", "-lm"], check=True)
+    subprocess.run([cc, "-O2", "-Wall", "-Wextra", "-Werror", "-std=c99", "-D_POSIX_C_SOURCE=200809L", *flags,
+                    f"-I{headers}", str(source), "-o", str(exe), "-ldl", "-lm"], check=True)
     return exe
 
 

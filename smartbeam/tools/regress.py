@@ -52,7 +52,7 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
     """Which cases the given FMU files serve: ``{element: {"SmartBeam"|"AvcController": path}}``.
 
     The beam FMU is parametric in the patch position, so a SmartBeam FMU
-    serves both elements; a controller FMU serves the element whose beam it
+    serves both elements (a standalone one only the case it was generated for); a controller FMU serves the element whose beam it
     was designed for (the beam parameters in its build record).
 
     Raises
@@ -73,7 +73,16 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
         except Exception as exc:  # noqa: BLE001 - not a zip, no modelDescription.xml, invalid XML ...
             raise ValueError(f"FMU {path}: not an FMU ({' '.join(str(exc).split())})") from None
         if name == "SmartBeam":
-            out[2][name] = out[4][name] = path
+            info = read_build_info(path)
+            if info.get("kind") == "standalone":  # its patch is the build's: it serves that case only
+                start = info.get("start_values", {})
+                elements = [e for e in (2, 4) if reference_config(e).to_parameters() == start]
+                if not elements:
+                    raise ValueError(f"FMU {path}: a standalone beam generated for neither reference case "
+                                     f"(piezo_start = {start.get('piezo_start')!r} m; the cases use element 2 or 4)")
+                out[elements[0]][name] = path
+            else:
+                out[2][name] = out[4][name] = path
         elif name == "AvcController":
             beam = read_build_info(path)["beam_parameters"]
             elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]

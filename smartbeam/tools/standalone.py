@@ -262,7 +262,8 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
         kind = {"Enumeration": "Integer"}.get(v.type, v.type)
         el = ET.SubElement(sv, kind)
         if v.causality == "parameter":
-            el.set("start", _fmt(_start(v, start_values)))
+            start = _start(v, start_values)
+            el.set("start", _fmt(bool(start) if v.type == "Boolean" else start))
         elif v.causality == "input":
             el.set("start", _fmt(0.0))
         if v.type == "Real":

@@ -128,8 +128,9 @@ static int model_check_parameter(const Instance *in, fmi2ValueReference vr, doub
     const VarInfo *var = &VARS[vr];
     (void)in;
     if (var->type == 'R' && !(isfinite(value) && value >= var->min && value <= var->max)) {
-        snprintf(msg, n, "parameter %s = %.17g is invalid: must lie in [%g, %g] %s (%s)", var->name, value, var->min,
-                 var->max, var->unit, var->bound_reason);
+        char a[32];
+        snprintf(msg, n, "parameter %s = %s is invalid: must lie in [%g, %g] %s (%s)", var->name, num(value, a),
+                 var->min, var->max, var->unit, var->bound_reason);
         return 1;
     }
     return 0;
@@ -187,7 +188,8 @@ static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t
     }
     check = vs + wt + wv;
     if (check - check != 0.0) { /* every mode moves the tip: a non-finite state shows here */
-        snprintf(msg, n, "the step of %.17g s would make the beam's outputs non-finite", h);
+        char a[32];
+        snprintf(msg, n, "the step of %s s would make the beam's outputs non-finite", num(h, a));
         return fmi2Discard;
     }
     st->m.cur = 1 - st->m.cur;

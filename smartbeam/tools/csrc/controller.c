@@ -54,8 +54,9 @@ static int model_check_parameter(const Instance *in, fmi2ValueReference vr, doub
     const VarInfo *var = &VARS[vr];
     (void)in;
     if (var->type == 'R' && !(isfinite(value) && value >= var->min && value <= var->max)) {
-        snprintf(msg, n, "parameter %s = %.17g is invalid: must lie in [%g, %g] %s (%s)", var->name, value, var->min,
-                 var->max, var->unit, var->bound_reason);
+        char a[32];
+        snprintf(msg, n, "parameter %s = %s is invalid: must lie in [%g, %g] %s (%s)", var->name, num(value, a),
+                 var->min, var->max, var->unit, var->bound_reason);
         return 1;
     }
     return 0;
@@ -262,7 +263,8 @@ static int law_run(Instance *in, double y, long long m_samples, double *applied,
     for (k = 0; k < m_samples; k++) {
         if (observer_sample(in, y, applied)) {
             *m = saved;
-            snprintf(msg, n, "the observer state would become non-finite (command from sensor_voltage = %.17g V)", y);
+            char a[32];
+            snprintf(msg, n, "the observer state would become non-finite (from sensor_voltage = %s V)", num(y, a));
             return 1;
         }
     }
@@ -276,14 +278,15 @@ static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t
     double ratio = r >= 1.0 ? r : 1.0 / r, mm = nearbyint(ratio);
     long long first, stop;
     int at_sample;
+    char a[32], b[32];
     if (r < 1.0 && mm > MAX_SUBDIVISIONS) {
-        snprintf(msg, n, "communicationStepSize = %.17g s is invalid: it divides sample_period = %.17g s into %.0f parts, "
-                 "at most %d are allowed", h, T, mm, MAX_SUBDIVISIONS);
+        snprintf(msg, n, "communicationStepSize = %s s is invalid: it divides sample_period = %s s into %.0f parts, "
+                 "at most %d are allowed", num(h, a), num(T, b), mm, MAX_SUBDIVISIONS);
         return fmi2Discard;
     }
     if (fabs(ratio - mm) > 1e-9 * mm) {
-        snprintf(msg, n, "communicationStepSize = %.17g s is invalid: must be a divisor or a multiple of "
-                 "sample_period = %.17g s", h, T);
+        snprintf(msg, n, "communicationStepSize = %s s is invalid: must be a divisor or a multiple of "
+                 "sample_period = %s s", num(h, a), num(T, b));
         return fmi2Discard;
     }
     /* samples first..stop-1 lie in [t, t + h), compared with the time check's relative tolerance */

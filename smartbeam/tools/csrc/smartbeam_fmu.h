@@ -113,6 +113,18 @@ static const char *MODE_NAMES[] = {"instantiated", "initialization mode", "step 
         }                                                                                               \
     } while (0)
 
+/* --- numbers in messages --------------------------------------------------------------------- */
+
+/* the shortest decimal form of v that reads back as v (what Python's repr prints); out: 32 chars */
+static const char *num(double v, char *out) {
+    int p;
+    for (p = 1; p <= 17; p++) {
+        snprintf(out, 32, "%.*g", p, v);
+        if (strtod(out, NULL) == v) break;
+    }
+    return out;
+}
+
 /* --- values ------------------------------------------------------------------------------------ */
 
 static void set_start_values(State *s) {
@@ -123,34 +135,36 @@ static void set_start_values(State *s) {
 /* 0 if `value` may be given to variable `vr` now, else a message (nothing is changed) */
 static int check_value(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
     const VarInfo *var = &VARS[vr];
+    char a[32], b[32], c[32];
     if (var->causality == 'o') {
         snprintf(msg, n, "output %s cannot be set", var->name);
         return 1;
     }
     if (var->type == 'I' && !(value >= var->min && value <= var->max)) {
-        snprintf(msg, n, "parameter %s = %.17g is invalid: must be an integer in [%.17g, %.17g]%s%s", var->name, value,
-                 var->min, var->max, var->items[0] ? " (" : "", var->items[0] ? var->items : "");
-        if (var->items[0]) strncat(msg, ")", n - strlen(msg) - 1);
+        snprintf(msg, n, "parameter %s = %s is invalid: must be an integer in [%s, %s]%s%s%s", var->name,
+                 num(value, a), num(var->min, b), num(var->max, c), var->items[0] ? " (" : "", var->items,
+                 var->items[0] ? ")" : "");
         return 1;
     }
     if (var->causality == 'i') {
         if (!isfinite(value)) {
-            snprintf(msg, n, "input %s = %.17g is invalid: must be a finite number", var->name, value);
+            snprintf(msg, n, "input %s = %s is invalid: must be a finite number", var->name, num(value, a));
             return 1;
         }
         return 0;
     }
     if (value == in->st.v[vr]) return 0; /* a parameter set to its own value: nothing to refuse */
     if (var->variability == 'f' && in->st.mode >= MODE_STEP) {
-        snprintf(msg, n, "parameter %s = %.17g refused: %s is a fixed parameter and can only be set before "
-                 "fmi2ExitInitializationMode (it stays %.17g)", var->name, value, var->name, in->st.v[vr]);
+        snprintf(msg, n, "parameter %s = %s refused: %s is a fixed parameter and can only be set before "
+                 "fmi2ExitInitializationMode (it stays %s)", var->name, num(value, a), var->name,
+                 num(in->st.v[vr], b));
         return 1;
     }
     if (var->structural) {
-        snprintf(msg, n, "parameter %s = %.17g refused: this standalone FMU was generated for %s = %.17g and "
-                 "exports the model for that value only (build another with `smartbeam build --standalone "
-                 "--config FILE`, or use the Python FMU, which takes any value)", var->name, value, var->name,
-                 var->start);
+        snprintf(msg, n, "parameter %s = %s refused: this standalone FMU was generated for %s = %s and "
+                 "exports the model for that value only (generate another with `smartbeam build --standalone "
+                 "--config FILE`, or use the Python FMU, which takes any value)", var->name, num(value, a),
+                 var->name, num(var->start, b));
         return 1;
     }
     return model_check_parameter(in, vr, value, msg, n);
@@ -326,8 +340,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     (void)stopTime;
     REQUIRE_MODE(in, 1 << MODE_INSTANTIATED, "fmi2SetupExperiment");
     if (!isfinite(startTime) || fabs(startTime) > STEP_MAX) {
-        log_message(in, fmi2Error, "logStatusError", "startTime = %.17g s is invalid: must be finite, |t| <= %g",
-                    startTime, STEP_MAX);
+        char a[32];
+        log_message(in, fmi2Error, "logStatusError", "startTime = %s s is invalid: must be finite, |t| <= %g",
+                    num(startTime, a), STEP_MAX);
         return fmi2Error;
     }
     in->st.time = startTime;
@@ -580,7 +595,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *in = (Instance *)c;
-    char msg[1024];
+    char msg[1024], a[32], b[32], d[32];
     double t, h, tol;
     fmi2Status status;
     (void)noSetFMUStatePriorToCurrentPoint;
@@ -588,22 +603,24 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     t = in->st.time;
     h = communicationStepSize;
     if (!(isfinite(h) && h > 0.0 && h <= STEP_MAX)) {
-        log_message(in, fmi2Error, "logStatusError", "step refused, state kept at t = %.17g s: "
-                    "communicationStepSize = %.17g s is invalid: must be a finite number in (0, %g]", t, h, STEP_MAX);
+        log_message(in, fmi2Error, "logStatusError", "step refused, state kept at t = %s s: "
+                    "communicationStepSize = %s s is invalid: must be a finite number in (0, %g]", num(t, a),
+                    num(h, b), STEP_MAX);
         return fmi2Error;
     }
     tol = TIME_RTOL * (fabs(t) > 1.0 ? fabs(t) : 1.0);
     if (tol > STEP_FRACTION * h) tol = STEP_FRACTION * h;
     if (!isfinite(currentCommunicationPoint) || fabs(currentCommunicationPoint - t) > tol) {
-        log_message(in, fmi2Error, "logStatusError", "step refused, state kept at t = %.17g s: "
-                    "currentCommunicationPoint = %.17g s is invalid: must equal the FMU's current time %.17g s "
-                    "(steps must be contiguous; use fmi2SetFMUstate to go back)", t, currentCommunicationPoint, t);
+        log_message(in, fmi2Error, "logStatusError", "step refused, state kept at t = %s s: "
+                    "currentCommunicationPoint = %s s is invalid: must equal the FMU's current time %s s "
+                    "(steps must be contiguous; use fmi2SetFMUstate to go back)", num(t, a),
+                    num(currentCommunicationPoint, b), num(t, d));
         return fmi2Error;
     }
     status = model_step(in, currentCommunicationPoint, h, msg, sizeof msg);
     if (status != fmi2OK) {
         log_message(in, status, status == fmi2Discard ? "logStatusDiscard" : "logStatusError",
-                    "step refused, state kept at t = %.17g s: %s", t, msg);
+                    "step refused, state kept at t = %s s: %s", num(t, a), msg);
         return status;
     }
     in->st.time = currentCommunicationPoint + h;

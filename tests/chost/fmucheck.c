@@ -1,0 +1,253 @@
+/* FMI checks of the standalone FMUs in a plain C host (also run under AddressSanitizer/UBSan).
+ *
+ *   fmucheck BEAM_DIR CTRL_DIR
+ *
+ * BEAM_DIR and CTRL_DIR are extracted standalone FMUs. Every check prints one line "ok ..." or
+ * "FAIL ..."; the program exits 0 only if every check passed. What is checked:
+ *   - refused values return fmi2Error and change nothing: a structural parameter, an out-of-bounds
+ *     tunable one, a wrong type or value reference, a non-finite input, a fixed parameter after
+ *     initialisation; a good value is still taken afterwards;
+ *   - refused steps keep the state: a wrong communication point or step size (fmi2Error), a
+ *     controller step that neither divides nor is a multiple of the sample period (fmi2Discard),
+ *     and the next good step gives what it would have given;
+ *   - FMU states: get/set and serialise/deserialise restore a run bit for bit; a serialised state
+ *     of the wrong size, format or content is refused (fmi2Error) and the instance runs on;
+ *   - fmi2Reset and a second instance give the first run again, bit for bit;
+ *   - calls out of order are refused; everything is freed and the libraries closed. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmuload.h"
+
+static int failures = 0, checks = 0;
+static int quiet_logger = 0;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    (void)env;
+    if (!quiet_logger && status >= fmi2Warning) fprintf(stderr, "[%s] %s: %s\n", name, category, message);
+}
+
+static void check(int ok, const char *what) {
+    checks++;
+    if (!ok) failures++;
+    printf("%s %s\n", ok ? "ok" : "FAIL", what);
+}
+
+static void init(Fmu *m) {
+    check(m->setupExperiment(m->c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK, "setupExperiment");
+    check(m->enterInit(m->c) == fmi2OK, "enterInitializationMode");
+    check(m->exitInit(m->c) == fmi2OK, "exitInitializationMode");
+}
+
+/* n closed-loop steps of h from time t; returns the final tip displacement (sum of |u| in *usum) */
+static double loop(Fmu *b, Fmu *c, const char *bdir, const char *cdir, double t, double h, int n, double *usum) {
+    fmi2ValueReference bs = vref(bdir, "sensor_voltage"), ba = vref(bdir, "actuator_voltage");
+    fmi2ValueReference bt = vref(bdir, "tip_displacement");
+    fmi2ValueReference cs = vref(cdir, "sensor_voltage"), ca = vref(cdir, "actuator_voltage");
+    double y, u, w = 0.0, s = 0.0;
+    int k, ok = 1;
+    for (k = 0; k < n && ok; k++) {
+        ok &= b->getReal(b->c, &bs, 1, &y) == fmi2OK;
+        ok &= c->getReal(c->c, &ca, 1, &u) == fmi2OK;
+        s += fabs(u);
+        ok &= c->setReal(c->c, &cs, 1, &y) == fmi2OK;
+        ok &= b->setReal(b->c, &ba, 1, &u) == fmi2OK;
+        ok &= b->doStep(b->c, t + k * h, h, fmi2True) == fmi2OK;
+        ok &= c->doStep(c->c, t + k * h, h, fmi2True) == fmi2OK;
+    }
+    if (!ok) check(0, "closed-loop step");
+    ok = b->getReal(b->c, &bt, 1, &w) == fmi2OK;
+    if (!ok) check(0, "getReal tip_displacement");
+    if (usum) *usum = s;
+    return w;
+}
+
+int main(int argc, char **argv) {
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    Fmu beam, beam2, ctrl, ctrl2;
+    const char *bdir, *cdir;
+    fmi2ValueReference vr_len, vr_beta, vr_w0, vr_act, vr_n, vr_vlim, vr_T, vr_mode, vr_ctrl_y;
+    double h = 1e-3, value, w_ref, w, u_ref, u, t_last;
+    fmi2FMUstate bstate = NULL, cstate = NULL, bstate2 = NULL;
+    size_t size = 0;
+    char *buf;
+    int i, n_elem;
+
+    if (argc != 3) {
+        fprintf(stderr, "usage: fmucheck BEAM_DIR CTRL_DIR\n");
+        return 2;
+    }
+    bdir = argv[1];
+    cdir = argv[2];
+    load(&beam, bdir, "beam", &cb);
+    load(&ctrl, cdir, "controller", &cb);
+    vr_len = vref(bdir, "beam_length");
+    vr_beta = vref(bdir, "rayleigh_beta");
+    vr_w0 = vref(bdir, "initial_tip_displacement");
+    vr_act = vref(bdir, "actuator_voltage");
+    vr_n = vref(bdir, "n_elements");
+    vr_vlim = vref(cdir, "voltage_limit");
+    vr_T = vref(cdir, "sample_period");
+    vr_mode = vref(cdir, "control_mode");
+    vr_ctrl_y = vref(cdir, "sensor_voltage");
+
+    /* --- refused values ---------------------------------------------------------------------- */
+    quiet_logger = 1;
+    value = 0.31;
+    check(beam.setReal(beam.c, &vr_len, 1, &value) == fmi2Error, "structural beam_length refused (fmi2Error)");
+    check(beam.getReal(beam.c, &vr_len, 1, &value) == fmi2OK && value == 0.3, "beam_length kept");
+    value = -1.0;
+    check(beam.setReal(beam.c, &vr_beta, 1, &value) == fmi2Error, "rayleigh_beta = -1 refused");
+    value = NAN;
+    check(beam.setReal(beam.c, &vr_beta, 1, &value) == fmi2Error, "rayleigh_beta = NaN refused");
+    check(beam.setReal(beam.c, &vr_act, 1, &value) == fmi2Error, "input actuator_voltage = NaN refused");
+    n_elem = 8;
+    check(beam.setInteger(beam.c, &vr_n, 1, &n_elem) == fmi2Error, "structural n_elements refused");
+    check(beam.setInteger(beam.c, &vr_beta, 1, &n_elem) == fmi2Error, "setInteger on a Real refused");
+    {
+        fmi2ValueReference bad = 100000;
+        check(beam.setReal(beam.c, &bad, 1, &value) == fmi2Error, "unknown value reference refused");
+        check(beam.getReal(beam.c, &bad, 1, &value) == fmi2Error, "getReal of unknown value reference refused");
+    }
+    value = 2e-3;
+    check(ctrl.setReal(ctrl.c, &vr_T, 1, &value) == fmi2Error, "structural sample_period refused");
+    i = 3;
+    check(ctrl.setInteger(ctrl.c, &vr_mode, 1, &i) == fmi2Error, "control_mode = 3 refused");
+    check(beam.doStep(beam.c, 0.0, h, fmi2True) == fmi2Error, "doStep before initialisation refused");
+    quiet_logger = 0;
+    value = 1e-4;
+    check(beam.setReal(beam.c, &vr_beta, 1, &value) == fmi2OK, "rayleigh_beta = 1e-4 taken after refusals");
+
+    /* --- a reference run: 300 steps, then 200 more ----------------------------------------- */
+    init(&beam);
+    init(&ctrl);
+    quiet_logger = 1;
+    value = 2e-4;
+    check(beam.setReal(beam.c, &vr_beta, 1, &value) == fmi2Error, "fixed rayleigh_beta refused after init");
+    value = 1e-4;
+    check(beam.setReal(beam.c, &vr_beta, 1, &value) == fmi2OK, "fixed rayleigh_beta: its own value accepted");
+    check(beam.enterInit(beam.c) == fmi2Error, "enterInitializationMode in step mode refused");
+    quiet_logger = 0;
+    loop(&beam, &ctrl, bdir, cdir, 0.0, h, 300, NULL);
+    check(beam.getState(beam.c, &bstate) == fmi2OK && ctrl.getState(ctrl.c, &cstate) == fmi2OK, "getFMUstate");
+    w_ref = loop(&beam, &ctrl, bdir, cdir, 300 * h, h, 200, &u_ref);
+
+    /* --- restore and refused steps ----------------------------------------------------------- */
+    check(beam.setState(beam.c, bstate) == fmi2OK && ctrl.setState(ctrl.c, cstate) == fmi2OK, "setFMUstate");
+    quiet_logger = 1;
+    check(beam.doStep(beam.c, 0.25, h, fmi2True) == fmi2Error, "doStep at a wrong communication point refused");
+    check(beam.doStep(beam.c, 300 * h, -h, fmi2True) == fmi2Error, "doStep with a negative step refused");
+    check(beam.doStep(beam.c, 300 * h, NAN, fmi2True) == fmi2Error, "doStep with a NaN step refused");
+    check(ctrl.doStep(ctrl.c, 300 * h, 0.7 * h, fmi2True) == fmi2Discard,
+          "controller step of 0.7 sample periods discarded");
+    quiet_logger = 0;
+    check(beam.getRealStatus != NULL && beam.getRealStatus(beam.c, fmi2LastSuccessfulTime, &t_last) == fmi2OK
+          && t_last == 300 * h, "lastSuccessfulTime is the restored time");
+    w = loop(&beam, &ctrl, bdir, cdir, 300 * h, h, 200, &u);
+    check(w == w_ref && u == u_ref, "after restore and refused steps: the same run, bit for bit");
+
+    /* --- serialisation ----------------------------------------------------------------------- */
+    check(beam.stateSize(beam.c, bstate, &size) == fmi2OK && size > 0, "serializedFMUstateSize");
+    buf = (char *)malloc(size);
+    check(beam.serialize(beam.c, bstate, buf, size) == fmi2OK, "serializeFMUstate");
+    quiet_logger = 1;
+    check(beam.deserialize(beam.c, buf, size - 1, &bstate2) == fmi2Error && bstate2 == NULL,
+          "a state one byte short refused");
+    buf[16] ^= 0x7f; /* the format field */
+    check(beam.deserialize(beam.c, buf, size, &bstate2) == fmi2Error && bstate2 == NULL,
+          "a state of another format refused");
+    buf[16] ^= 0x7f;
+    {
+        /* the state's time (the header is 64 bytes, then int mode, padding, double time: the layout of
+         * smartbeam_fmu.h on this ABI) set to NaN: refused by the content check */
+        double nan = NAN, saved;
+        memcpy(&saved, buf + 72, sizeof saved);
+        check(saved == 300 * h, "the serialised state holds its time where expected");
+        memcpy(buf + 72, &nan, sizeof nan);
+        check(beam.deserialize(beam.c, buf, size, &bstate2) == fmi2Error && bstate2 == NULL,
+              "a state with a NaN time refused");
+        memcpy(buf + 72, &saved, sizeof saved);
+    }
+    quiet_logger = 0;
+    check(beam.deserialize(beam.c, buf, size, &bstate2) == fmi2OK && bstate2 != NULL, "deserializeFMUstate");
+    check(beam.setState(beam.c, bstate2) == fmi2OK && ctrl.setState(ctrl.c, cstate) == fmi2OK,
+          "set the deserialised state");
+    w = loop(&beam, &ctrl, bdir, cdir, 300 * h, h, 200, &u);
+    check(w == w_ref && u == u_ref, "from the deserialised state: the same run, bit for bit");
+    free(buf);
+
+    /* --- a tunable parameter mid-run ---------------------------------------------------------- */
+    value = 50.0;
+    check(ctrl.setReal(ctrl.c, &vr_vlim, 1, &value) == fmi2OK, "tunable voltage_limit = 50 V in step mode");
+    loop(&beam, &ctrl, bdir, cdir, 500 * h, h, 10, NULL);
+    check(ctrl.getReal(ctrl.c, &(fmi2ValueReference){vref(cdir, "actuator_voltage")}, 1, &u) == fmi2OK
+          && fabs(u) <= 50.0, "the command stays within the new limit");
+
+    /* --- reset, and a second instance ------------------------------------------------------- */
+    check(beam.reset(beam.c) == fmi2OK && ctrl.reset(ctrl.c) == fmi2OK, "fmi2Reset");
+    value = 1e-4;
+    check(beam.setReal(beam.c, &vr_beta, 1, &value) == fmi2OK, "rayleigh_beta after reset");
+    init(&beam);
+    init(&ctrl);
+    loop(&beam, &ctrl, bdir, cdir, 0.0, h, 300, NULL);
+    w = loop(&beam, &ctrl, bdir, cdir, 300 * h, h, 200, &u);
+    check(w == w_ref && u == u_ref, "after reset: the same run, bit for bit");
+    load(&beam2, bdir, "beam2", &cb);
+    load(&ctrl2, cdir, "controller2", &cb);
+    check(beam2.setReal(beam2.c, &vr_beta, 1, &value) == fmi2OK, "second instance: rayleigh_beta");
+    init(&beam2);
+    init(&ctrl2);
+    loop(&beam2, &ctrl2, bdir, cdir, 0.0, h, 300, NULL);
+    w = loop(&beam2, &ctrl2, bdir, cdir, 300 * h, h, 200, &u);
+    check(w == w_ref && u == u_ref, "a second instance alongside: the same run, bit for bit");
+    value = 0.02;
+    check(beam2.setReal(beam2.c, &vr_w0, 1, &value) == fmi2Error, "fixed initial_tip_displacement after init");
+
+    /* --- a step of 5000 samples (the certified closed-form jump), and the other laws --------- */
+    {
+        Fmu c3, c4;
+        fmi2ValueReference act = vref(cdir, "actuator_voltage"), rm = vref(cdir, "reduction_method");
+        int two = 2;
+        double y = 0.05;
+        load(&c3, cdir, "controller3", &cb);
+        check(c3.setInteger(c3.c, &rm, 1, &two) == fmi2OK, "reduction_method = 2 (modal)");
+        init(&c3);
+        check(c3.setReal(c3.c, &vr_ctrl_y, 1, &y) == fmi2OK, "held sensor_voltage");
+        check(c3.doStep(c3.c, 0.0, 5000 * h, fmi2True) == fmi2OK, "one step of 5000 sample periods");
+        check(c3.getReal(c3.c, &act, 1, &u) == fmi2OK && isfinite(u) && fabs(u) <= 100.0, "its command is bounded");
+        load(&c4, cdir, "controller4", &cb);
+        check(c4.setInteger(c4.c, &vr_mode, 1, &two) == fmi2OK, "control_mode = 2 (direct)");
+        init(&c4);
+        check(c4.setReal(c4.c, &vr_ctrl_y, 1, &y) == fmi2OK && c4.doStep(c4.c, 0.0, h, fmi2True) == fmi2OK
+              && c4.getReal(c4.c, &act, 1, &u) == fmi2OK && u == -100.0, "direct feedback saturates at -100 V");
+        c3.freeInstance(c3.c);
+        c4.freeInstance(c4.c);
+        dlclose(c3.lib);
+        dlclose(c4.lib);
+    }
+
+    /* --- terminate and free -------------------------------------------------------------------- */
+    check(beam.terminate(beam.c) == fmi2OK, "terminate");
+    quiet_logger = 1;
+    check(beam.doStep(beam.c, 0.5, h, fmi2True) == fmi2Error, "doStep after terminate refused");
+    check(beam.setReal(beam.c, &vr_act, 1, &value) == fmi2Error, "setReal after terminate refused");
+    quiet_logger = 0;
+    (void)vr_ctrl_y;
+    beam.freeState(beam.c, &bstate);
+    beam.freeState(beam.c, &bstate2);
+    ctrl.freeState(ctrl.c, &cstate);
+    beam.freeInstance(beam.c);
+    ctrl.freeInstance(ctrl.c);
+    beam2.freeInstance(beam2.c);
+    ctrl2.freeInstance(ctrl2.c);
+    dlclose(beam.lib);
+    dlclose(ctrl.lib);
+    dlclose(beam2.lib);
+    dlclose(ctrl2.lib);
+    printf("fmucheck: %d of %d checks passed\n", checks - failures, checks);
+    return failures == 0 ? 0 : 1;
+}

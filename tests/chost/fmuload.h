@@ -1,0 +1,116 @@
+/* Loading an extracted FMI 2.0 Co-Simulation FMU in a plain C host (shared by chost.c and fmucheck.c).
+ *
+ * The model identifier, GUID and value references are read from modelDescription.xml with a plain
+ * text search (our FMUs write name="..." before valueReference="..."). Built against the FMI 2.0
+ * headers that FMPy ships (fmpy/c-code). */
+#ifndef FMULOAD_H
+#define FMULOAD_H
+
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+typedef struct {
+    void *lib;
+    fmi2Component c;
+    char id[256], guid[128], uri[4200];
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *freeInstance;
+    fmi2SetupExperimentTYPE *setupExperiment;
+    fmi2EnterInitializationModeTYPE *enterInit;
+    fmi2ExitInitializationModeTYPE *exitInit;
+    fmi2TerminateTYPE *terminate;
+    fmi2ResetTYPE *reset;
+    fmi2GetRealTYPE *getReal;
+    fmi2SetRealTYPE *setReal;
+    fmi2GetIntegerTYPE *getInteger;
+    fmi2SetIntegerTYPE *setInteger;
+    fmi2SetBooleanTYPE *setBoolean;
+    fmi2DoStepTYPE *doStep;
+    fmi2GetFMUstateTYPE *getState;
+    fmi2SetFMUstateTYPE *setState;
+    fmi2FreeFMUstateTYPE *freeState;
+    fmi2SerializedFMUstateSizeTYPE *stateSize;
+    fmi2SerializeFMUstateTYPE *serialize;
+    fmi2DeSerializeFMUstateTYPE *deserialize;
+    fmi2GetRealStatusTYPE *getRealStatus;
+} Fmu;
+
+static void *sym(void *lib, const char *name, int required) {
+    void *p = dlsym(lib, name);
+    if (!p && required) { fprintf(stderr, "missing symbol %s\n", name); exit(1); }
+    return p;
+}
+
+/* modelDescription.xml of an extracted FMU, read once per call into a static buffer */
+static const char *model_description(const char *dir) {
+    static char buf[1 << 20];
+    char path[4096];
+    size_t n;
+    FILE *f;
+    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
+    f = fopen(path, "rb");
+    if (!f) { fprintf(stderr, "cannot open %s\n", path); exit(1); }
+    n = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[n] = 0;
+    return buf;
+}
+
+/* the value of attribute `attr` ("name=\"") in the model description, into out */
+static void md_attribute(const char *dir, const char *attr, char *out, size_t size) {
+    const char *p = strstr(model_description(dir), attr);
+    size_t k;
+    if (!p) { fprintf(stderr, "%s/modelDescription.xml has no %s\n", dir, attr); exit(1); }
+    p += strlen(attr);
+    k = strcspn(p, "\"");
+    snprintf(out, size, "%.*s", (int)(k < size ? k : size - 1), p);
+}
+
+static fmi2ValueReference vref(const char *dir, const char *name) {
+    char pat[256];
+    const char *p;
+    snprintf(pat, sizeof pat, "name=\"%s\"", name);
+    p = strstr(model_description(dir), pat);
+    if (!p) { fprintf(stderr, "%s has no variable %s\n", dir, name); exit(1); }
+    p = strstr(p, "valueReference=\"");
+    return (fmi2ValueReference)strtoul(p + 16, NULL, 10);
+}
+
+/* dlopen the FMU in `dir` (binaries/linux64/<modelIdentifier>.so) and instantiate it */
+static void load(Fmu *m, const char *dir, const char *instance, const fmi2CallbackFunctions *cb) {
+    char path[4500];
+    md_attribute(dir, "modelIdentifier=\"", m->id, sizeof m->id);
+    md_attribute(dir, "guid=\"", m->guid, sizeof m->guid);
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, m->id);
+    m->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!m->lib) { fprintf(stderr, "dlopen %s: %s\n", path, dlerror()); exit(1); }
+    m->instantiate = (fmi2InstantiateTYPE *)sym(m->lib, "fmi2Instantiate", 1);
+    m->freeInstance = (fmi2FreeInstanceTYPE *)sym(m->lib, "fmi2FreeInstance", 1);
+    m->setupExperiment = (fmi2SetupExperimentTYPE *)sym(m->lib, "fmi2SetupExperiment", 1);
+    m->enterInit = (fmi2EnterInitializationModeTYPE *)sym(m->lib, "fmi2EnterInitializationMode", 1);
+    m->exitInit = (fmi2ExitInitializationModeTYPE *)sym(m->lib, "fmi2ExitInitializationMode", 1);
+    m->terminate = (fmi2TerminateTYPE *)sym(m->lib, "fmi2Terminate", 1);
+    m->reset = (fmi2ResetTYPE *)sym(m->lib, "fmi2Reset", 1);
+    m->getReal = (fmi2GetRealTYPE *)sym(m->lib, "fmi2GetReal", 1);
+    m->setReal = (fmi2SetRealTYPE *)sym(m->lib, "fmi2SetReal", 1);
+    m->getInteger = (fmi2GetIntegerTYPE *)sym(m->lib, "fmi2GetInteger", 1);
+    m->setInteger = (fmi2SetIntegerTYPE *)sym(m->lib, "fmi2SetInteger", 1);
+    m->setBoolean = (fmi2SetBooleanTYPE *)sym(m->lib, "fmi2SetBoolean", 1);
+    m->doStep = (fmi2DoStepTYPE *)sym(m->lib, "fmi2DoStep", 1);
+    m->getState = (fmi2GetFMUstateTYPE *)sym(m->lib, "fmi2GetFMUstate", 0);
+    m->setState = (fmi2SetFMUstateTYPE *)sym(m->lib, "fmi2SetFMUstate", 0);
+    m->freeState = (fmi2FreeFMUstateTYPE *)sym(m->lib, "fmi2FreeFMUstate", 0);
+    m->stateSize = (fmi2SerializedFMUstateSizeTYPE *)sym(m->lib, "fmi2SerializedFMUstateSize", 0);
+    m->serialize = (fmi2SerializeFMUstateTYPE *)sym(m->lib, "fmi2SerializeFMUstate", 0);
+    m->deserialize = (fmi2DeSerializeFMUstateTYPE *)sym(m->lib, "fmi2DeSerializeFMUstate", 0);
+    m->getRealStatus = (fmi2GetRealStatusTYPE *)sym(m->lib, "fmi2GetRealStatus", 0);
+    snprintf(m->uri, sizeof m->uri, "file://%s/resources", dir);
+    m->c = m->instantiate(instance, fmi2CoSimulation, m->guid, m->uri, cb, fmi2False, fmi2True);
+    if (!m->c) { fprintf(stderr, "fmi2Instantiate %s failed\n", m->id); exit(1); }
+}
+
+#endif

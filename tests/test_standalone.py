@@ -1,0 +1,282 @@
+"""The standalone C FMUs: the same contract and the same numbers as the pythonfmu FMUs, no Python needed.
+
+References: the pythonfmu FMUs built from the same build records (the agreement bound 1e-9 of range
+is the issue's; what is measured is ~1e-15, round-off of a different summation order); the FMI 2.0
+standard for statuses and FMU states; the committed regression references for `regress`.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+
+from smartbeam.runtime.config import SmartBeamConfig, reference_config
+from smartbeam.tools.cosim import CoSimulation, FMUInstance
+from smartbeam.tools.fmubuild import build_fmus, build_records
+from smartbeam.tools.standalone import (C_SOURCES, MODEL_IDENTIFIERS, build_standalone, compile_flags,
+                                        find_compiler)
+from test_hosts import build_chost, extract
+
+pytestmark = pytest.mark.integration
+CHOST_DIR = Path(__file__).resolve().parent / "chost"
+SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
+
+
+@pytest.fixture(scope="module")
+def standalone(fmus, tmp_path_factory):
+    """The standalone pair for the reference case, from the same build records as the `fmus` fixture."""
+    if find_compiler() is None:
+        pytest.skip("no C compiler")
+    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False)
+
+
+def _deviation(a, b) -> float:
+    return max(float(np.max(np.abs(a[s] - b[s]))) / (float(np.ptp(a[s])) or 1.0) for s in SIGNALS)
+
+
+def _init(inst: FMUInstance) -> None:
+    inst.fmu.setupExperiment(startTime=0.0)
+    inst.fmu.enterInitializationMode()
+    inst.fmu.exitInitializationMode()
+
+
+def _get(inst: FMUInstance, name: str) -> float:
+    return inst.get_real([name])[0]
+
+
+def _runs(beam, ctrl, stop=10.0):
+    with CoSimulation(beam, ctrl) as cs:
+        return cs.run(stop, 1e-3), cs.run(stop, 1e-3, controller_parameters={"enabled": False})
+
+
+# --- the archive ----------------------------------------------------------------------------------
+
+def test_fmus_validate_and_need_no_python(standalone, tmp_path):
+    """FMPy finds no problem; the library links libc and libm only, needs no Python symbol, exports fmi2* only."""
+    from smartbeam.tools.fmufiles import validate
+
+    for model, fmu in standalone.items():
+        assert validate(fmu) == []
+        md = read_model_description(str(fmu))
+        assert md.coSimulation.modelIdentifier == MODEL_IDENTIFIERS[model]
+        assert md.coSimulation.needsExecutionTool is False
+        (config,) = md.buildConfigurations  # the SourceFiles element, as FMPy reads it
+        assert [f for fs in config.sourceFileSets for f in fs.sourceFiles] == [C_SOURCES[model]]
+        d = extract(fmu, tmp_path / model)
+        lib = d / "binaries" / "linux64" / f"{MODEL_IDENTIFIERS[model]}.so"
+        needed = subprocess.run(["readelf", "-d", str(lib)], capture_output=True, text=True, check=True).stdout
+        libs = sorted(line.split("[")[1].rstrip("]") for line in needed.splitlines() if "(NEEDED)" in line)
+        assert libs == ["libc.so.6", "libm.so.6"], libs
+        undefined = subprocess.run(["nm", "-D", "--undefined-only", str(lib)], capture_output=True, text=True,
+                                   check=True).stdout.split()
+        assert not [s for s in undefined if s.startswith("Py") or "python" in s.lower()]
+        exported = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True, text=True,
+                                  check=True).stdout
+        names = [line.split()[-1] for line in exported.splitlines() if " T " in line]
+        assert names and all(n.startswith("fmi2") for n in names), names
+
+
+@pytest.mark.parametrize("compiler", ["gcc", "clang"])
+def test_sources_compile_warning_free(standalone, tmp_path, compiler):
+    """The shipped sources compile with -Wall -Wextra -pedantic (C99) and no warning, as an importer builds them."""
+    cc = shutil.which(compiler)
+    if cc is None:
+        pytest.skip(f"{compiler} is not installed")
+    for model, fmu in standalone.items():
+        src = extract(fmu, tmp_path / model) / "sources"
+        p = subprocess.run([cc, *compile_flags(), "-Werror", f"-I{src}", str(src / C_SOURCES[model]),
+                            "-o", str(tmp_path / f"{model}.so"), "-lm"], capture_output=True, text=True)
+        assert p.returncode == 0 and p.stderr == "", p.stderr
+
+
+def test_interface_is_the_python_fmus(fmus, standalone):
+    """Names, value references, types, causality, variability, initial, units, descriptions, start values."""
+    def table(fmu):
+        md = read_model_description(str(fmu))
+        return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial, v.unit, v.description,
+                 None if v.start is None else float(v.start) if v.type == "Real" else str(v.start).lower(),
+                 v.min, v.max) for v in md.modelVariables]
+
+    for model in ("SmartBeam", "AvcController"):
+        assert table(standalone[model]) == table(fmus[model])
+        py, c = read_model_description(str(fmus[model])), read_model_description(str(standalone[model]))
+        assert c.coSimulation.modelIdentifier != py.coSimulation.modelIdentifier
+        def units(md):
+            keys = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")
+            return sorted((u.name, tuple(getattr(u.baseUnit, k, None) for k in keys)) for u in md.unitDefinitions)
+
+        assert units(c) == units(py)
+        assert [(o.variable.name, o.dependencies) for o in c.outputs] == \
+               [(o.variable.name, o.dependencies) for o in py.outputs]
+
+
+# --- the numbers ------------------------------------------------------------------------------------
+
+def test_reference_case_equals_the_python_fmus(fmus, standalone):
+    """Closed and open loop over 10 s, both kinds loaded in one process: within 1e-9 of range."""
+    py = _runs(fmus["SmartBeam"], fmus["AvcController"])
+    c = _runs(standalone["SmartBeam"], standalone["AvcController"])
+    for a, b in zip(py, c):
+        assert _deviation(a, b) <= 1e-9
+
+
+@pytest.mark.parametrize("n_elements", [16, 64])
+@pytest.mark.parametrize("element", [2, 4])
+def test_finer_meshes_and_both_patches_equal_the_python_fmus(tmp_path, element, n_elements):
+    """Patch on element 2 or 4 of the reference beam (as 4 of 16 or 16 of 64 elements): within 1e-9 of range."""
+    base = reference_config(element)
+    config = SmartBeamConfig.from_parameters({**base.to_parameters(), "n_elements": n_elements})
+    built = build_fmus(tmp_path, config, verbose=False, ssp=False, standalone=True)
+    py = _runs(built["SmartBeam"], built["AvcController"])
+    c = _runs(built["standalone/SmartBeam"], built["standalone/AvcController"])
+    for a, b in zip(py, c):
+        assert _deviation(a, b) <= 1e-9
+
+
+def test_element4_reference_case_equals_the_python_fmus(tmp_path):
+    built = build_fmus(tmp_path, reference_config(4), verbose=False, ssp=False, standalone=True)
+    py = _runs(built["SmartBeam"], built["AvcController"])
+    c = _runs(built["standalone/SmartBeam"], built["standalone/AvcController"])
+    for a, b in zip(py, c):
+        assert _deviation(a, b) <= 1e-9
+
+
+@pytest.mark.parametrize("samples", [1, 7, 5000])
+def test_long_and_short_steps_equal_the_python_fmus(fmus, standalone, samples):
+    """Any step size: the beam over one step of `samples` ms with a held force, the controller over the same
+    step with a held measurement (5000 samples: the certified closed-form jump) and over a tenth of a sample."""
+    out = {}
+    for kind, pair in (("py", fmus), ("c", standalone)):
+        beam = FMUInstance(pair["SmartBeam"], "beam")
+        ctrl = FMUInstance(pair["AvcController"], "ctrl")
+        try:
+            for inst in (beam, ctrl):
+                _init(inst)
+            beam.set("tip_force", 0.2)
+            beam.set("actuator_voltage", 30.0)
+            ctrl.set("sensor_voltage", 0.05)
+            h = samples * 1e-3
+            beam.fmu.doStep(0.0, h)
+            ctrl.fmu.doStep(0.0, h)
+            ctrl.fmu.doStep(h, 1e-4)
+            out[kind] = [_get(beam, "tip_displacement"), _get(beam, "sensor_voltage"),
+                         _get(ctrl, "actuator_voltage")]
+        finally:
+            beam.free()
+            ctrl.free()
+    np.testing.assert_allclose(out["c"], out["py"], rtol=1e-12, atol=1e-300)
+
+
+def test_regress_passes_on_the_committed_references(fmus, standalone):
+    """`smartbeam regress standalone/SmartBeam.fmu standalone/AvcController.fmu` (the element-2 cases they serve)."""
+    from smartbeam.tools.cli import main
+
+    assert main(["regress", "--fmu-dir", str(Path(fmus["SmartBeam"]).parent),
+                 str(standalone["SmartBeam"]), str(standalone["AvcController"])]) == 0
+
+
+# --- FMI behaviour through FMPy ----------------------------------------------------------------------
+
+def test_refusals_are_fmi2error_with_a_message_and_change_nothing(standalone):
+    beam = FMUInstance(standalone["SmartBeam"], "beam")
+    try:
+        vr = beam.variables
+        with pytest.raises(FMICallException) as err:
+            beam.fmu.setReal([vr["beam_length"].valueReference], [0.31])
+        assert err.value.status == 3  # fmi2Error
+        assert "parameter beam_length = 0.31 refused" in beam.messages[-1][1]
+        assert "generated for beam_length = 0.3" in beam.messages[-1][1]
+        assert "smartbeam build --standalone" in beam.messages[-1][1]
+        with pytest.raises(FMICallException):
+            beam.fmu.setReal([vr["rayleigh_beta"].valueReference], [2.0])
+        assert "must lie in [0, 1] s" in beam.messages[-1][1]
+        assert beam.fmu.getReal([vr["beam_length"].valueReference, vr["rayleigh_beta"].valueReference]) == \
+            [0.3, 1e-4]
+        beam.fmu.setReal([vr["rayleigh_beta"].valueReference], [2e-4])  # a good value is taken afterwards
+        assert beam.fmu.getReal([vr["rayleigh_beta"].valueReference]) == [2e-4]
+    finally:
+        beam.free()
+
+
+def test_serialized_state_restores_a_run_exactly(standalone):
+    with CoSimulation(standalone["SmartBeam"], standalone["AvcController"]) as cs:
+        ref = cs.run(1.0, 1e-3)
+    beam, ctrl = FMUInstance(standalone["SmartBeam"], "b"), FMUInstance(standalone["AvcController"], "c")
+    try:
+        for inst in (beam, ctrl):
+            _init(inst)
+
+        def step(k):
+            y, u = _get(beam, "sensor_voltage"), _get(ctrl, "actuator_voltage")
+            ctrl.set("sensor_voltage", y)
+            beam.set("actuator_voltage", u)
+            beam.fmu.doStep(k * 1e-3, 1e-3)
+            ctrl.fmu.doStep(k * 1e-3, 1e-3)
+
+        for k in range(500):
+            step(k)
+        blobs = [i.fmu.serializeFMUstate(i.fmu.getFMUstate()) for i in (beam, ctrl)]
+        for k in range(500, 1000):
+            step(k)
+        first = _get(beam, "tip_displacement")
+        for inst, blob in zip((beam, ctrl), blobs):
+            inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
+        for k in range(500, 1000):
+            step(k)
+        assert _get(beam, "tip_displacement") == first == float(ref["tip_displacement"][-1])
+        with pytest.raises(FMICallException):
+            beam.fmu.deSerializeFMUstate(blobs[1])  # the controller's state: another build
+        assert "a state of this FMU has" in beam.messages[-1][1]  # another size: the controller's
+    finally:
+        beam.free()
+        ctrl.free()
+
+
+# --- other hosts ----------------------------------------------------------------------------------------
+
+def test_bare_c_host_runs_the_closed_loop_bit_identically(standalone, tmp_path):
+    """No LD_PRELOAD, no PYTHONPATH, an empty environment: the FMUs need nothing but libc and libm.
+    Ten fresh extractions here; `benchmarks/bench_standalone.py` runs fifty."""
+    exe = build_chost(tmp_path)
+    with CoSimulation(standalone["SmartBeam"], standalone["AvcController"]) as cs:
+        r = cs.run(2.0, 1e-3)
+    want = {"tip_displacement": float(r["tip_displacement"][-1]),
+            "max_abs_actuator_voltage": float(np.abs(r["actuator_voltage"][:-1]).max())}
+    for k in range(10):
+        b = extract(standalone["SmartBeam"], tmp_path / f"b{k}")
+        c = extract(standalone["AvcController"], tmp_path / f"c{k}")
+        p = subprocess.run([str(exe), str(b), str(c), "2", "0.001"], env={}, capture_output=True, text=True,
+                           timeout=60)
+        assert p.returncode == 0, p.stderr
+        got = {line.split()[0]: float(line.split()[1]) for line in p.stdout.splitlines()}
+        assert got == want
+
+
+@pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
+def test_fmi_checks_in_a_c_host(standalone, tmp_path, sanitize):
+    """tests/chost/fmucheck.c: refusals, refused steps, FMU states, serialisation, reset, instances --
+    also with host and FMUs built with -fsanitize=address,undefined (leak detection on)."""
+    flags = ("-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all", "-g") \
+        if sanitize else ()
+    exe = build_chost(tmp_path, CHOST_DIR / "fmucheck.c", flags)
+    dirs = []
+    for model, fmu in standalone.items():
+        d = extract(fmu, tmp_path / model)
+        if sanitize:  # the FMU rebuilt from its own sources, instrumented
+            lib = d / "binaries" / "linux64" / f"{MODEL_IDENTIFIERS[model]}.so"
+            subprocess.run([find_compiler(), *compile_flags(), *flags, f"-I{d / 'sources'}",
+                            str(d / "sources" / C_SOURCES[model]), "-o", str(lib), "-lm"], check=True)
+        dirs.append(str(d))
+    env = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}
+    p = subprocess.run([str(exe), *dirs], env=env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert "FAIL" not in p.stdout
+    assert "checks passed" in p.stdout.splitlines()[-1]
+    assert "runtime error" not in p.stderr and "AddressSanitizer" not in p.stderr and "LeakSanitizer" not in p.stderr
