@@ -128,7 +128,11 @@ def test_eigenvalues_against_high_precision():
         Li = mp.cholesky(M) ** -1
         ref = np.array(sorted(float(e) for e in mp.eigsy(Li * K * Li.T, eigvals_only=True)))
     lam = generalized_eigh(model.K, model.M, eigvals_only=True)
-    np.testing.assert_allclose(lam, ref, rtol=1e-12)  # 4 elements: 3e-13 measured for the first
+    # A backward-stable symmetric solver (Cholesky, then eigh) errs by O(n eps ||L^-1 K L^-T||) in every
+    # eigenvalue: absolute, so the lowest one's relative error may reach n eps lam_max/lam_1 (= 1.3e-10
+    # here). Measured: 3e-13 of lam_1 with the numpy of earlier runs, 2.7e-12 with numpy 2.4.6 (OpenBLAS 0.3.31).
+    n, eps = len(ref), np.finfo(float).eps
+    np.testing.assert_allclose(lam, ref, rtol=0, atol=n * eps * ref.max())
     lam2, Phi = generalized_eigh(model.K, model.M)
     np.testing.assert_allclose(Phi.T @ model.M @ Phi, np.eye(len(lam2)), atol=1e-12)
 

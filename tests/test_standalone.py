@@ -24,7 +24,8 @@ from smartbeam.tools.standalone import (C_SOURCES, MODEL_IDENTIFIERS, build_stan
                                         find_compiler)
 from test_hosts import build_chost, extract
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(find_compiler() is None, reason="no C compiler to build the standalone FMUs")]
 CHOST_DIR = Path(__file__).resolve().parent / "chost"
 SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
 
@@ -32,8 +33,6 @@ SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_volta
 @pytest.fixture(scope="module")
 def standalone(fmus, tmp_path_factory):
     """The standalone pair for the reference case, from the same build records as the `fmus` fixture."""
-    if find_compiler() is None:
-        pytest.skip("no C compiler")
     return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False)
 
 
@@ -262,7 +261,8 @@ def test_bare_c_host_runs_the_closed_loop_bit_identically(standalone, tmp_path):
 @pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
 def test_fmi_checks_in_a_c_host(standalone, tmp_path, sanitize):
     """tests/chost/fmucheck.c: refusals, refused steps, FMU states, serialisation, reset, instances --
-    also with host and FMUs built with -fsanitize=address,undefined (leak detection on)."""
+    no allocation in doStep; also with host and FMUs built with -fsanitize=address,undefined (leak
+    detection on)."""
     flags = ("-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all", "-g") \
         if sanitize else ()
     exe = build_chost(tmp_path, CHOST_DIR / "fmucheck.c", flags)

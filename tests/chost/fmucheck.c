@@ -13,6 +13,7 @@
  *   - FMU states: get/set and serialise/deserialise restore a run bit for bit; a serialised state
  *     of the wrong size, format or content is refused (fmi2Error) and the instance runs on;
  *   - fmi2Reset and a second instance give the first run again, bit for bit;
+ *   - no allocateMemory call during closed-loop steps;
  *   - calls out of order are refused; everything is freed and the libraries closed. */
 #include <math.h>
 #include <stdarg.h>
@@ -24,6 +25,12 @@
 
 static int failures = 0, checks = 0;
 static int quiet_logger = 0;
+static long allocations = 0; /* calls of the allocateMemory callback */
+
+static void *counting_calloc(size_t n, size_t size) {
+    allocations++;
+    return calloc(n, size);
+}
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
@@ -67,8 +74,9 @@ static double loop(Fmu *b, Fmu *c, const char *bdir, const char *cdir, double t,
 }
 
 int main(int argc, char **argv) {
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions cb = {logger, counting_calloc, free, NULL, NULL};
     Fmu beam, beam2, ctrl, ctrl2;
+    long allocated;
     const char *bdir, *cdir;
     fmi2ValueReference vr_len, vr_beta, vr_w0, vr_act, vr_n, vr_vlim, vr_T, vr_mode, vr_ctrl_y;
     double h = 1e-3, value, w_ref, w, u_ref, u, t_last;
@@ -134,7 +142,9 @@ int main(int argc, char **argv) {
     quiet_logger = 0;
     loop(&beam, &ctrl, bdir, cdir, 0.0, h, 300, NULL);
     check(beam.getState(beam.c, &bstate) == fmi2OK && ctrl.getState(ctrl.c, &cstate) == fmi2OK, "getFMUstate");
+    allocated = allocations;
     w_ref = loop(&beam, &ctrl, bdir, cdir, 300 * h, h, 200, &u_ref);
+    check(allocations == allocated, "no allocation in 200 closed-loop steps (set, doStep, get)");
 
     /* --- restore and refused steps ----------------------------------------------------------- */
     check(beam.setState(beam.c, bstate) == fmi2OK && ctrl.setState(ctrl.c, cstate) == fmi2OK, "setFMUstate");
