@@ -196,12 +196,13 @@ def test_controller_slave_bad_and_structural_parameters(resources):
     c = AvcController(instance_name="ctrl", resources=str(resources["AvcController"]))
     set_values(c, voltage_limit=-1.0)
     assert "voltage_limit = -1.0 is invalid" in last_error(c)
-    set_values(c, control_mode=7)
-    assert "control_mode = 7 is invalid: must be one of 1 = observer, 2 = direct" in last_error(c)
+    set_values(c, control_law=7)
+    assert "control_law = 7 is invalid: must be one of 1 = pole_placement, 2 = lqg, 3 = ppf, 4 = direct" \
+        in last_error(c)
     set_values(c, target_damping_ratio=0.2)
     assert "target_damping_ratio = 0.2 refused: this FMU's design was made at build time for" in last_error(c)
     assert c.get_real([vr(c, "target_damping_ratio")]) == [0.1]
-    set_values(c, target_damping_ratio=0.1, voltage_limit=50.0, control_mode=1)  # the build value is accepted
+    set_values(c, target_damping_ratio=0.1, voltage_limit=50.0, control_law=1)  # the build value is accepted
     start(c)
     assert c.do_step(0.0, 1e-3)
 

@@ -36,4 +36,8 @@ BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {
                                               "makes every simulated second cost millions of samples"),
     ("ControllerSettings", "voltage_limit"): (1e-6, 1e5, "from 1 µV to 100 kV"),
     ("ControllerSettings", "observer_speed"): (1.0, 1e3, "an observer faster than the regulator"),
+    ("ControllerSettings", "lqg_state_weight"): (1e-12, 1e12, "a weight of the modal energy"),
+    ("ControllerSettings", "lqg_input_weight"): (1e-12, 1e12, "a weight of (u/V_max)^2"),
+    ("ControllerSettings", "lqg_process_noise"): (1e-12, 1e3, "a fraction of the release's modal amplitude"),
+    ("ControllerSettings", "lqg_sensor_noise"): (1e-12, 1e3, "a fraction of the release's peak sensor voltage"),
 }

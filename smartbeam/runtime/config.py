@@ -21,6 +21,7 @@ from typing import Any, Mapping
 __all__ = [
     "ACTUATOR_MODELS",
     "REDUCTION_METHODS",
+    "CONTROL_LAWS",
     "BeamProperties",
     "PiezoPatch",
     "Mesh",
@@ -40,6 +41,8 @@ __all__ = [
 ACTUATOR_MODELS = ("force_pair", "moment_pair")
 #: Model-reduction methods of the controller design.
 REDUCTION_METHODS = ("balanced", "modal")
+#: Control laws of the controller FMU (every build designs the first three; ``direct`` needs no design).
+CONTROL_LAWS = ("pole_placement", "lqg", "ppf", "direct")
 
 # Relative tolerance for "this coordinate falls on an element node".
 _NODE_TOL = 1e-9
@@ -356,6 +359,31 @@ class ControllerSettings:
         Order ``r`` of the reduced design model (even, >= 2).
     reduction_method : str
         ``balanced`` (the study's method) or ``modal`` (the ``r/2`` lowest modes).
+    control_law : str
+        The law the controller FMU runs by default (every build designs
+        ``pole_placement``, ``lqg`` and ``ppf`` for both reduction methods;
+        ``direct`` is ``u[k+1] = sat(-g V_s[k])``): see :data:`CONTROL_LAWS`.
+    lqg_state_weight : float
+        LQG (:mod:`smartbeam.design.laws`): weight ``q`` of the retained modes'
+        energy in ``J = Σ q E/E0 + r (u/V_max)²``, ``E0`` the energy of the
+        reference release.
+    lqg_input_weight : float
+        ``r`` in that cost (the input weight comes from ``voltage_limit``).
+    lqg_process_noise : float
+        Kalman predictor: standard deviation of a white disturbance on every
+        retained mode's energy coordinates, per sample, as a fraction of
+        ``√(2 E0)``.
+    lqg_sensor_noise : float
+        Kalman predictor: standard deviation of the sensor noise as a fraction of
+        the reference release's peak ``|V_s|``.
+    ppf_damping : float
+        PPF: damping ratio ``ζ_f`` of every filter (Fanson & Caughey 1990).
+    ppf_gain_fraction : float
+        PPF: the filters' total gain as a fraction ``γ`` of the static stability
+        bound ``1/P0`` (``P0`` the static gain from voltage to the integrated sensor).
+    ppf_washout : float
+        PPF: corner of the leaky integrator that turns the strain-rate signal into
+        a position signal, as a fraction of the lowest filter frequency.
     """
 
     sample_period: float = 1e-3
@@ -364,6 +392,14 @@ class ControllerSettings:
     voltage_limit: float = 100.0
     reduction_order: int = 6
     reduction_method: str = "balanced"
+    control_law: str = "pole_placement"
+    lqg_state_weight: float = 10.0
+    lqg_input_weight: float = 1.0
+    lqg_process_noise: float = 1e-3
+    lqg_sensor_noise: float = 1e-2
+    ppf_damping: float = 0.3
+    ppf_gain_fraction: float = 0.6
+    ppf_washout: float = 0.1
 
     @property
     def observer_damping_ratio(self) -> float:
@@ -395,6 +431,23 @@ class ControllerSettings:
                 f"ControllerSettings.reduction_method = {self.reduction_method!r} is invalid: "
                 f"must be one of {', '.join(REDUCTION_METHODS)}"
             )
+        if self.control_law not in CONTROL_LAWS:
+            raise ValueError(
+                f"ControllerSettings.control_law = {self.control_law!r} is invalid: "
+                f"must be one of {', '.join(CONTROL_LAWS)}"
+            )
+        for name in ("lqg_state_weight", "lqg_input_weight", "lqg_process_noise", "lqg_sensor_noise"):
+            _check_positive("ControllerSettings", name, getattr(self, name))
+        if not 0 < self.ppf_damping < 1:
+            raise ValueError(f"ControllerSettings.ppf_damping = {self.ppf_damping!r} is invalid: must lie in (0, 1)")
+        _check_positive("ControllerSettings", "ppf_gain_fraction", self.ppf_gain_fraction)
+        if self.ppf_gain_fraction >= 1:
+            raise ValueError(f"ControllerSettings.ppf_gain_fraction = {self.ppf_gain_fraction!r} is invalid: must lie "
+                             "in (0, 1) (1 is PPF's static stability bound)")
+        _check_positive("ControllerSettings", "ppf_washout", self.ppf_washout)
+        if self.ppf_washout >= 1:
+            raise ValueError(f"ControllerSettings.ppf_washout = {self.ppf_washout!r} is invalid: must lie in (0, 1) "
+                             "(below the lowest filter frequency)")
 
 
 def reference_config(patch_element: int = 2, **changes: Any) -> SmartBeamConfig:

@@ -1,9 +1,10 @@
 """The slave of ``AvcController.fmu``: the digital active-vibration controller.
 
-The design (reduced models, pole placement, observer) is made at build time
-and carried in ``resources/build.json``; at initialisation the FMU only
-loads it (numpy only). ``reduction_method`` chooses between the two designs
-the build made (balanced and modal truncation); ``voltage_limit``,
+The designs (reduced models; pole placement with an observer, LQG and PPF,
+each checked against the full plant) are made at build time and carried in
+``resources/build.json``; at initialisation the FMU only loads one (numpy
+only): ``control_law`` and ``reduction_method`` choose it, and a design whose
+closed loop with the full plant is unstable is refused; ``voltage_limit``,
 ``enabled`` and ``direct_gain`` are applied at run time; ``sample_period``,
 ``target_damping_ratio`` and ``observer_speed`` are the design's and fixed
 by the build (any other value is refused: rebuild with the new settings).
@@ -88,16 +89,22 @@ class ControllerSlave(SafeSlave):
     def _make_law(self, p=None):
         """A new law for the parameters ``p`` (default the current ones); nothing running is touched."""
         p = self._params if p is None else p
-        key = (p["control_mode"], p["reduction_method"])
-        if p["control_mode"] == "direct":
+        key = (p["control_law"], p["reduction_method"])
+        if p["control_law"] == "direct":
             law = DirectFeedback(p["direct_gain"], p["sample_period"], p["voltage_limit"])
         else:
             designs = self._build.get("designs", {})
             if p["reduction_method"] not in designs:
                 raise ValueError(f"this FMU carries no design for reduction_method = {p['reduction_method']!r} "
                                  f"(it has {', '.join(designs)})")
-            law = ObserverCompensator.from_design(designs[p["reduction_method"]]["compensator"],
-                                                  voltage_limit=p["voltage_limit"])
+            design = designs[p["reduction_method"]]["laws"][p["control_law"]]
+            if not design["stable"]:
+                raise ValueError(
+                    f"control_law = {p['control_law']} with reduction_method = {p['reduction_method']} is refused: "
+                    f"its closed loop with the full plant is unstable (largest pole modulus "
+                    f"{design['max_closed_loop_pole']:.6f} >= 1, spillover into modes the design does not model); "
+                    "choose another law or reduction_method")
+            law = ObserverCompensator.from_design(design["compensator"], voltage_limit=p["voltage_limit"])
         if isinstance(law, DirectFeedback):
             law.gain = p["direct_gain"]
         return law, key

@@ -92,8 +92,9 @@ CONTROLLER: tuple[Variable, ...] = (
        variability="tunable"),
     _p("enabled", "controller on (true) or off (false: actuator_voltage = 0)", type="Boolean",
        variability="tunable"),
-    _p("control_mode", "control law: 1 = observer (pole placement + observer), 2 = direct (u = -g V_s)",
-       type="Enumeration", items=("observer", "direct")),
+    _p("control_law", "control law: 1 = pole_placement (+ observer, the study's), 2 = lqg (LQR + Kalman predictor), "
+       "3 = ppf (positive position feedback), 4 = direct (u[k+1] = sat(-g V_s[k]))",
+       type="Enumeration", items=("pole_placement", "lqg", "ppf", "direct")),
     _p("reduction_method", "design model: 1 = balanced (the study's method), 2 = modal truncation",
        type="Enumeration", items=("balanced", "modal")),
     Variable("sensor_voltage", "Real", "input", "continuous", "measured sensor voltage V_s", "V"),

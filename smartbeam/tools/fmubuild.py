@@ -78,10 +78,13 @@ def _stamp(record: dict) -> str:
 
 
 def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -> dict:
-    """Both designs the controller FMU carries (balanced and modal truncation), made with python-control."""
+    """Every law's design for both reduction methods (made with python-control), each checked against
+    the full plant: ``designs[method]["laws"][law]`` holds the compensator, the largest closed-loop
+    pole modulus and whether it is stable (the FMU refuses an unstable one)."""
     import numpy as np
 
     from ..design.compensator import closed_loop_poles, design_compensator
+    from ..design.laws import design_lqg, design_ppf
     from ..design.reduction import DroppedModeWarning, reduce_model
 
     designs = {}
@@ -89,13 +92,18 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DroppedModeWarning)  # recorded in the design instead
             red = reduce_model(config, settings.reduction_order, method)
-        comp = design_compensator(red.A, red.B, red.C, settings)
+        laws = {"pole_placement": design_compensator(red.A, red.B, red.C, settings),
+                "lqg": design_lqg(red.A, red.B, red.C, config, settings),
+                "ppf": design_ppf([2 * np.pi * m.reduced_frequency_hz for m in red.retained], config, settings)}
+        out = {}
+        for law, comp in laws.items():
+            radius = float(np.abs(closed_loop_poles(config, comp)).max())
+            out[law] = {"compensator": comp.to_design(), "max_closed_loop_pole": radius, "stable": radius < 1.0}
         designs[method] = {
-            "compensator": comp.to_design(),
             "reduced_model": red.to_dict(),
             "retained_modes": list(red.retained_modes),
             "dropped_low_modes": list(red.dropped_low_modes),
-            "max_closed_loop_pole": float(np.abs(closed_loop_poles(config, comp)).max()),
+            "laws": out,
         }
     return designs
 
@@ -118,7 +126,7 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
             "start_values": {"sample_period": settings.sample_period, "voltage_limit": settings.voltage_limit,
                              "target_damping_ratio": settings.target_damping_ratio,
                              "observer_speed": settings.observer_speed, "direct_gain": 1.0e7, "enabled": True,
-                             "control_mode": "observer", "reduction_method": settings.reduction_method},
+                             "control_law": settings.control_law, "reduction_method": settings.reduction_method},
             "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
             "design_code": design_code_hash(), "python_control": _control_version(),
             "designs": _controller_designs(config, settings)}

@@ -41,6 +41,7 @@ from ..runtime.bounds import BOUNDS
 from ..runtime.config import SmartBeamConfig
 from ..runtime.controller import DIRECT_GAIN_MAX
 from ..runtime.interface import INTERFACES, UNITS, Variable, enumeration_value
+from ..design.laws import DESIGNED_LAWS
 from ..runtime.laws import ObserverCompensator
 from ..runtime.model import initial_state, modal_model
 
@@ -167,7 +168,7 @@ def _beam_arrays(config: SmartBeamConfig) -> dict[str, np.ndarray]:
             "C_TIP": modal.C[1, :n], "ETA0": eta0}
 
 
-def _design_arrays(design: dict) -> dict:
+def _design_arrays(design: dict) -> dict:  # design: one law's record (its "compensator")
     """A compensator's fused update and its regimes' data (see controller.c)."""
     comp = ObserverCompensator.from_design(design["compensator"])
     r = comp.Phi.shape[0]
@@ -195,21 +196,30 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
         body = f"#define NM {arrays['W2'].shape[0]}\n\n" + "".join(_c_array(k, v) for k, v in arrays.items())
         return head + _var_table(model, params, structural) + "\n" + body
     structural = {v.name for v in INTERFACES[model] if v.structural}
-    designs = [_design_arrays(record["designs"][m]) for m in ("balanced", "modal")]
-    rmax = max(d["r"] for d in designs)
-    body = [f"#define RMAX {rmax}\n\n"
+    laws = DESIGNED_LAWS
+    designs = [[(_design_arrays(record["designs"][m]["laws"][law]), record["designs"][m]["laws"][law])
+                for law in laws] for m in ("balanced", "modal")]
+    rmax = max(d["r"] for row in designs for d, _ in row)
+    body = [f"#define RMAX {rmax}\n#define NLAWS {len(laws)}\n\n"
             "typedef struct {\n    int r;\n    const double *W, *A_u, *F, *K, *XL_u, *XL_s, *XG_s;\n"
             "    double sup_u, sup_s, kn; /* sup_j ||A^j|| of each regime (< 0: not certifiable) and ||K|| */\n"
+            "    int stable;              /* its closed loop with the full plant is stable */\n"
+            "    double max_pole;         /* the largest closed-loop pole modulus with the full plant */\n"
             "} Design;\n\n"]
-    entries = []
-    for i, d in enumerate(designs):
-        for key in ("W", "A_u", "F", "K", "XL_u", "XL_s", "XG_s"):
-            body.append(_c_array(f"D{i}_{key}", d[key]))
-        sups = [repr(float(s)) if np.isfinite(s) else "-1.0" for s in (d["sup_u"], d["sup_s"])]
-        entries.append(f"    {{{d['r']}, D{i}_W, D{i}_A_u, D{i}_F, D{i}_K, D{i}_XL_u, D{i}_XL_s, D{i}_XG_s, "
-                       f"{sups[0]}, {sups[1]}, {repr(d['kn'])}}},")
-    body.append("/* reduction_method 1 = balanced, 2 = modal */\n"
-                "static const Design DESIGNS[2] = {\n" + "\n".join(entries) + "\n};\n")
+    rows = []
+    for i, row in enumerate(designs):
+        entries = []
+        for j, (d, rec) in enumerate(row):
+            tag = f"D{i}{j}"
+            for key in ("W", "A_u", "F", "K", "XL_u", "XL_s", "XG_s"):
+                body.append(_c_array(f"{tag}_{key}", d[key]))
+            sups = [repr(float(s)) if np.isfinite(s) else "-1.0" for s in (d["sup_u"], d["sup_s"])]
+            entries.append(f"        {{{d['r']}, {tag}_W, {tag}_A_u, {tag}_F, {tag}_K, {tag}_XL_u, {tag}_XL_s, "
+                           f"{tag}_XG_s, {sups[0]}, {sups[1]}, {repr(d['kn'])}, {1 if rec['stable'] else 0}, "
+                           f"{repr(float(rec['max_closed_loop_pole']))}}},")
+        rows.append("    {\n" + "\n".join(entries) + "\n    },")
+    body.append("/* [reduction_method - 1][control_law - 1]: balanced, modal x " + ", ".join(laws) + " */\n"
+                "static const Design DESIGNS[2][NLAWS] = {\n" + "\n".join(rows) + "\n};\n")
     return head + _var_table(model, record["start_values"], structural) + "\n" + "".join(body)
 
 

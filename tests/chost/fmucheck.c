@@ -100,7 +100,7 @@ int main(int argc, char **argv) {
     vr_n = vref(bdir, "n_elements");
     vr_vlim = vref(cdir, "voltage_limit");
     vr_T = vref(cdir, "sample_period");
-    vr_mode = vref(cdir, "control_mode");
+    vr_mode = vref(cdir, "control_law");
     vr_ctrl_y = vref(cdir, "sensor_voltage");
 
     /* --- refused values ---------------------------------------------------------------------- */
@@ -123,8 +123,8 @@ int main(int argc, char **argv) {
     }
     value = 2e-3;
     check(ctrl.setReal(ctrl.c, &vr_T, 1, &value) == fmi2Error, "structural sample_period refused");
-    i = 3;
-    check(ctrl.setInteger(ctrl.c, &vr_mode, 1, &i) == fmi2Error, "control_mode = 3 refused");
+    i = 5;
+    check(ctrl.setInteger(ctrl.c, &vr_mode, 1, &i) == fmi2Error, "control_law = 5 refused");
     check(beam.doStep(beam.c, 0.0, h, fmi2True) == fmi2Error, "doStep before initialisation refused");
     quiet_logger = 0;
     value = 1e-4;
@@ -221,7 +221,7 @@ int main(int argc, char **argv) {
     {
         Fmu c3, c4;
         fmi2ValueReference act = vref(cdir, "actuator_voltage"), rm = vref(cdir, "reduction_method");
-        int two = 2;
+        int two = 2, four = 4;
         double y = 0.05;
         load(&c3, cdir, "controller3", &cb);
         check(c3.setInteger(c3.c, &rm, 1, &two) == fmi2OK, "reduction_method = 2 (modal)");
@@ -230,7 +230,7 @@ int main(int argc, char **argv) {
         check(c3.doStep(c3.c, 0.0, 5000 * h, fmi2True) == fmi2OK, "one step of 5000 sample periods");
         check(c3.getReal(c3.c, &act, 1, &u) == fmi2OK && isfinite(u) && fabs(u) <= 100.0, "its command is bounded");
         load(&c4, cdir, "controller4", &cb);
-        check(c4.setInteger(c4.c, &vr_mode, 1, &two) == fmi2OK, "control_mode = 2 (direct)");
+        check(c4.setInteger(c4.c, &vr_mode, 1, &four) == fmi2OK, "control_law = 4 (direct)");
         init(&c4);
         check(c4.setReal(c4.c, &vr_ctrl_y, 1, &y) == fmi2OK && c4.doStep(c4.c, 0.0, h, fmi2True) == fmi2OK
               && c4.getReal(c4.c, &act, 1, &u) == fmi2OK && u == -100.0, "direct feedback saturates at -100 V");

@@ -1,23 +1,26 @@
 /* smartbeam standalone AvcController FMU: the digital vibration controller.
  *
  * model_data.h (generated at build time by smartbeam from the designs python-control made) holds
- * both observer compensators (reduction_method 1 = balanced, 2 = modal truncation) as the fused
- * update W of smartbeam.runtime.laws.ObserverCompensator: with z = [x; u; y],
+ * every designed compensator (reduction_method 1 = balanced, 2 = modal truncation; control_law
+ * 1 = pole_placement, 2 = lqg, 3 = ppf: all of the observer form) as the fused update W of
+ * smartbeam.runtime.laws.ObserverCompensator, with whether its closed loop with the full plant is
+ * stable (an unstable one is refused at fmi2ExitInitializationMode): with z = [x; u; y],
  *
  *     [x+; v+] = W z,    W = [[F, G, L], [-K F, -K G, -K L]],  F = Phi - L C,
  *     u+ = sat(v+, +-voltage_limit)           (the observer sees the saturated command)
  *
  * and, for steps of many samples with the measurement held, each saturation regime's affine map
  * x+ = A x + c with a bound on sup_j ||A^j|| (the certificate of smartbeam.runtime.laws). Direct
- * feedback (control_mode 2) is u[k+1] = sat(-g y[k]). Samples fall at multiples of sample_period:
+ * feedback (control_law 4) is u[k+1] = sat(-g y[k]). Samples fall at multiples of sample_period:
  * a communication step that divides it holds the command between samples; one that is a multiple
  * runs that many samples with the input held; any other step is discarded.
  */
 #include "model_data.h"
 
 typedef struct {
-    int law;          /* 0: none yet, 1: observer (design DESIGN), 2: direct feedback */
-    int design;       /* 0: balanced, 1: modal */
+    int law;          /* 0: none yet, 1: a designed compensator (DESIGNS[method][kind]), 2: direct feedback */
+    int method;       /* 0: balanced, 1: modal */
+    int kind;         /* 0: pole_placement, 1: lqg, 2: ppf */
     int cur;          /* which buffer holds z */
     double z[2][RMAX + 2]; /* [x_hat; u; y] */
     double u;         /* the saturated command of the current sample */
@@ -46,7 +49,10 @@ static double saturate(double v, double limit) {
     return v == v ? v : 0.0;
 }
 
-static const Design *design_of(const ModelState *m) { return &DESIGNS[m->design]; }
+static const Design *design_of(const ModelState *m) { return &DESIGNS[m->method][m->kind]; }
+
+/* control_law 1..NLAWS are the designed compensators, NLAWS + 1 is direct feedback */
+static int is_direct(const State *st) { return st->v[VR_control_law] == NLAWS + 1; }
 
 static double command(const State *st, double u) { return st->v[VR_enabled] != 0.0 ? u : 0.0; }
 
@@ -96,11 +102,20 @@ static int model_initialize(Instance *in, char *msg, size_t n) {
     ModelState *m = &st->m;
     double T = st->v[VR_sample_period], e = st->time / T;
     double x0[RMAX];
-    (void)msg;
-    (void)n;
+    static const char *const methods[2] = {"balanced", "modal"};
+    static const char *const kinds[3] = {"pole_placement", "lqg", "ppf"};
+    int method = st->v[VR_reduction_method] == 2.0 ? 1 : 0, kind = (int)st->v[VR_control_law] - 1;
+    if (!is_direct(st) && !DESIGNS[method][kind].stable) {
+        snprintf(msg, n, "control_law = %s with reduction_method = %s is refused: its closed loop with the full "
+                 "plant is unstable (largest pole modulus %.6f >= 1, spillover into modes the design does not "
+                 "model); choose another law or reduction_method", kinds[kind], methods[method],
+                 DESIGNS[method][kind].max_pole);
+        return 1;
+    }
     memset(m, 0, sizeof *m);
-    m->law = st->v[VR_control_mode] == 2.0 ? 2 : 1;
-    m->design = st->v[VR_reduction_method] == 2.0 ? 1 : 0;
+    m->law = is_direct(st) ? 2 : 1;
+    m->method = method;
+    m->kind = is_direct(st) ? 0 : kind;
     memset(x0, 0, sizeof x0);
     if (m->law == 1) law_set_state(in, m, x0);
     m->last_u = m->u;
@@ -309,13 +324,14 @@ static int model_check_state(const Instance *in, const State *s, char *msg, size
     const ModelState *m = &s->m;
     int i;
     (void)in;
-    if (m->law < 0 || m->law > 2 || m->design < 0 || m->design > 1 || (m->cur != 0 && m->cur != 1)
-        || (m->on_grid != 0 && m->on_grid != 1)) {
+    if (m->law < 0 || m->law > 2 || m->method < 0 || m->method > 1 || m->kind < 0 || m->kind >= NLAWS
+        || (m->cur != 0 && m->cur != 1) || (m->on_grid != 0 && m->on_grid != 1)) {
         snprintf(msg, n, "the state's control law fields are invalid");
         return 1;
     }
-    if (m->law != 0 && (m->law != (s->v[VR_control_mode] == 2.0 ? 2 : 1)
-                        || m->design != (s->v[VR_reduction_method] == 2.0 ? 1 : 0))) {
+    if (m->law != 0 && (m->law != (s->v[VR_control_law] == NLAWS + 1 ? 2 : 1)
+                        || m->method != (s->v[VR_reduction_method] == 2.0 ? 1 : 0)
+                        || (m->law == 1 && (m->kind != (int)s->v[VR_control_law] - 1 || !DESIGNS[m->method][m->kind].stable)))) {
         snprintf(msg, n, "the state's control law is not the one its parameters choose");
         return 1;
     }

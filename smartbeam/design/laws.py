@@ -1,0 +1,183 @@
+"""Control laws beyond pole placement, designed at build time: LQG and positive position feedback.
+
+Every law is a discrete linear compensator at ``T_s`` of the form the FMUs run
+(:class:`~smartbeam.runtime.laws.ObserverCompensator`)::
+
+    x⁺ = Φ x + Γ u + L (y − C x),     u = sat(−K x, ±V_max)
+
+so both runtimes (Python and C) run any of them unchanged, the closed-form
+long-step jump included, and the saturated command is what the law's own state
+sees (no wind-up).
+
+**LQG** (``lqg``): on the reduced model, in *energy coordinates* -- per
+retained mode ``(ω ξ, ξ̇)``, where ``ξ`` is the mode's displacement scaled so
+that its modal input equals the full model's mass-normalised one -- so that the
+retained modes' energy is ``½|z|²``. The discrete LQR (``control.dlqr``) minimises
+``Σ q E/E0 + r (u/V_max)²`` (``E0`` the energy of the reference release: the
+weights are dimensionless); the steady-state Kalman predictor (``control.dlqe``,
+the prediction form above) assumes white noise on every energy coordinate and on
+the sensor, with levels relative to the reference release.
+
+**PPF** (``ppf``; Goh & Caughey 1985, Fanson & Caughey 1990): one second-order
+filter per retained mode, ``ξ̈ᵢ + 2ζ_f ωᵢ ξ̇ᵢ + ωᵢ² ξᵢ = ωᵢ² z``, fed with the
+position signal ``z`` and fed back positively, ``u = Σ gᵢ ξᵢ``. The sensor
+measures strain *rate*, so ``z`` is its leaky integral ``ż = V_s − ε z`` (a
+pure integral would hold the release's initial offset for ever). Tuning rule:
+``ωᵢ`` the retained modes' frequencies, ``ζ_f = ppf_damping``, equal gains
+summing to ``γ/P0`` with ``P0 = pᵀK⁻¹h`` the static gain from actuator voltage to
+the integrated sensor and ``γ = ppf_gain_fraction < 1``: the static stability
+bound of PPF, exact for a collocated pair (:func:`ppf_gain_bound`). The
+continuous compensator is discretised exactly (ZOH of the sampled sensor).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..runtime.config import ControllerSettings, SmartBeamConfig
+from ..runtime.fem import assemble
+from ..runtime.laws import ObserverCompensator
+from ..runtime.model import initial_state, modal_model, sensor_actuator_vectors
+from .statespace import zoh
+
+__all__ = ["energy_coordinates", "reference_energy", "design_lqg", "design_ppf", "ppf_gain_bound",
+           "ppf_continuous", "DESIGNED_LAWS"]
+
+#: The laws a build designs (``direct`` needs no design).
+DESIGNED_LAWS = ("pole_placement", "lqg", "ppf")
+
+
+def energy_coordinates(A_r, B_r, config: SmartBeamConfig) -> np.ndarray:
+    """``S`` with ``z = S x``: per mode of ``A_r`` (ascending frequency) ``(ω ξ, ξ̇)``.
+
+    Each complex pole pair of ``A_r`` spans a real 2-D invariant subspace; in it
+    ``ξ = r x`` with ``r B = 0`` (so ``ξ̇`` carries no input) scaled so that ``ξ̈``
+    gets the input gain of the full model's mass-normalised mode of nearest
+    frequency. For a modal reduction ``ξ`` is that mode's ``η`` exactly.
+
+    Raises
+    ------
+    ValueError
+        If ``A_r`` has a real pole (no oscillatory mode to weigh).
+    """
+    A = np.asarray(A_r, dtype=float)
+    B = np.asarray(B_r, dtype=float).reshape(-1, 1)
+    lam, V = np.linalg.eig(A)
+    if np.any(np.abs(lam.imag) <= 1e-12 * np.abs(lam)):
+        raise ValueError("the reduced model has a real pole: energy coordinates need oscillatory modes only")
+    Vinv = np.linalg.inv(V)
+    w_full = np.sqrt(modal_model(config).w2)
+    b_full = modal_model(config).b[:, 0]
+    rows = []
+    for i in np.argsort(np.abs(lam)):
+        if lam[i].imag <= 0:
+            continue
+        P = np.vstack([2 * Vinv[i].real, -2 * Vinv[i].imag])  # block coordinates of x
+        W = np.column_stack([V[:, i].real, V[:, i].imag])
+        Ak, Bk = P @ A @ W, P @ B
+        r = np.array([-Bk[1, 0], Bk[0, 0]])
+        beta = float(r @ Ak @ Bk[:, 0])
+        w = abs(lam[i])
+        k = int(np.argmin(np.abs(w_full - w)))
+        r = r * (b_full[k] / beta)
+        rows += [w * (r @ P), r @ Ak @ P]
+    return np.array(rows)
+
+
+def reference_energy(config: SmartBeamConfig) -> float:
+    """``E0``: the modal energy ``½ Σ ωᵢ² ηᵢ²`` of the reference release (at rest, ``w_tip = w0``)."""
+    mm = modal_model(config)
+    n = mm.w2.shape[0]
+    eta = mm.to_modal(initial_state(mm.model))[:n]
+    return float(0.5 * np.sum(mm.w2 * eta**2))
+
+
+def _peak_sensor_voltage(config: SmartBeamConfig, settings: ControllerSettings) -> float:
+    """Peak ``|V_s|`` of the free reference release over its first second."""
+    from .compensator import simulate
+
+    r = simulate(config, None, stop_time=1.0, step_size=settings.sample_period)
+    return float(np.abs(r["sensor_voltage"]).max())
+
+
+def design_lqg(A_r, B_r, C_r, config: SmartBeamConfig, settings: ControllerSettings) -> ObserverCompensator:
+    """The discrete LQG compensator on the reduced model (see the module docstring)."""
+    import control
+
+    A = np.asarray(A_r, dtype=float)
+    B = np.asarray(B_r, dtype=float).reshape(-1, 1)
+    C = np.asarray(C_r, dtype=float).reshape(1, -1)
+    S = energy_coordinates(A, B, config)
+    Si = np.linalg.inv(S)
+    T = settings.sample_period
+    Phi, Gam = zoh(S @ A @ Si, S @ B, T)
+    Cz = C @ Si
+    n = A.shape[0]
+    E0 = reference_energy(config)
+    # J = Σ q E/E0 + r (u/V_max)², E = ½|z|²; scaled by V_max²/r so that the input weight is 1 (the DARE's
+    # conditioning)
+    Q = settings.lqg_state_weight * 0.5 * np.eye(n) / E0 * settings.voltage_limit**2 / settings.lqg_input_weight
+    K, _, reg = control.dlqr(Phi, Gam, Q, np.eye(1), method="scipy")
+    sw = settings.lqg_process_noise * np.sqrt(2 * E0)
+    sv = settings.lqg_sensor_noise * _peak_sensor_voltage(config, settings)
+    L, _, obs = control.dlqe(Phi, np.eye(n), Cz, sw**2 * np.eye(n), np.array([[sv**2]]), method="scipy")
+    return ObserverCompensator(Phi, Gam, Cz, np.asarray(K), np.asarray(L), T, settings.voltage_limit,
+                               np.asarray(reg), np.asarray(obs))
+
+
+def ppf_gain_bound(config: SmartBeamConfig) -> float:
+    """``1/P0``: PPF's static stability bound on the filters' total gain [V per V·s of integrated sensor].
+
+    ``P0 = pᵀ K⁻¹ h`` is the static gain from actuator voltage to the integrated sensor signal
+    ``pᵀq``. With a collocated pair (``h ∝ p``, the ``moment_pair`` actuator) the closed loop of
+    the position PPF is stable for every total gain below ``1/P0`` and unstable above it
+    (Fanson & Caughey 1990): the static stiffness ``K − h g pᵀ`` must stay positive definite.
+    """
+    model = assemble(config)
+    p, h = sensor_actuator_vectors(model)
+    P0 = float(p @ np.linalg.solve(model.K, h))
+    if P0 == 0.0:
+        raise ValueError("the patch neither senses nor actuates statically (P0 = 0): no PPF bound")
+    return 1.0 / P0
+
+
+def ppf_continuous(frequencies, config: SmartBeamConfig, settings: ControllerSettings, washout: bool = True):
+    """The continuous PPF compensator ``(A, B, Kc)``: ``ẋ = A x + B y``, ``u = Kc x``.
+
+    ``washout=True``: ``x = [z, ξ₁, ξ̇₁, …]`` fed with the strain-rate sensor (``ż = y − ε z``);
+    ``False``: ``x = [ξ₁, ξ̇₁, …]`` fed with a position signal ``y`` directly (the textbook form).
+    """
+    w = np.asarray(frequencies, dtype=float)
+    n = w.shape[0]
+    zf = settings.ppf_damping
+    g = settings.ppf_gain_fraction * ppf_gain_bound(config) / n
+    off = 1 if washout else 0
+    N = off + 2 * n
+    A = np.zeros((N, N))
+    B = np.zeros((N, 1))
+    Kc = np.zeros((1, N))
+    if washout:
+        A[0, 0] = -settings.ppf_washout * w.min()
+        B[0, 0] = 1.0
+    for i, wi in enumerate(w):
+        a = off + 2 * i
+        A[a, a + 1] = 1.0
+        A[a + 1, a] = -wi**2
+        A[a + 1, a + 1] = -2 * zf * wi
+        if washout:
+            A[a + 1, 0] = wi**2
+        else:
+            B[a + 1, 0] = wi**2
+        Kc[0, a] = g
+    return A, B, Kc
+
+
+def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSettings) -> ObserverCompensator:
+    """The discrete PPF compensator for the mode ``frequencies`` [rad/s] (see the module docstring)."""
+    A, B, Kc = ppf_continuous(frequencies, config, settings)
+    T = settings.sample_period
+    Phi, Gam = zoh(A, B, T)
+    N = A.shape[0]
+    poles = np.linalg.eigvals(Phi)
+    # x⁺ = Φ x + Γ_y y, u = Kc x: the observer form with Γ = 0, C = 0, L = Γ_y, K = −Kc
+    return ObserverCompensator(Phi, np.zeros((N, 1)), np.zeros((1, N)), -Kc, Gam, T, settings.voltage_limit,
+                               poles, np.zeros(0, dtype=complex))
