@@ -39,7 +39,7 @@ from ..runtime.laws import ObserverCompensator
 from ..runtime.model import initial_state, modal_model, sensor_actuator_vectors
 from .statespace import zoh
 
-__all__ = ["energy_coordinates", "reference_energy", "design_lqg", "design_ppf", "ppf_gain_bound",
+__all__ = ["energy_coordinates", "reference_energy", "lqg_gains", "design_lqg", "design_ppf", "ppf_gain_bound",
            "ppf_continuous", "DESIGNED_LAWS"]
 
 #: The laws a build designs (``direct`` needs no design).
@@ -101,8 +101,6 @@ def _peak_sensor_voltage(config: SmartBeamConfig, settings: ControllerSettings) 
 
 def design_lqg(A_r, B_r, C_r, config: SmartBeamConfig, settings: ControllerSettings) -> ObserverCompensator:
     """The discrete LQG compensator on the reduced model (see the module docstring)."""
-    import control
-
     A = np.asarray(A_r, dtype=float)
     B = np.asarray(B_r, dtype=float).reshape(-1, 1)
     C = np.asarray(C_r, dtype=float).reshape(1, -1)
@@ -116,12 +114,26 @@ def design_lqg(A_r, B_r, C_r, config: SmartBeamConfig, settings: ControllerSetti
     # J = Σ q E/E0 + r (u/V_max)², E = ½|z|²; scaled by V_max²/r so that the input weight is 1 (the DARE's
     # conditioning)
     Q = settings.lqg_state_weight * 0.5 * np.eye(n) / E0 * settings.voltage_limit**2 / settings.lqg_input_weight
-    K, _, reg = control.dlqr(Phi, Gam, Q, np.eye(1), method="scipy")
     sw = settings.lqg_process_noise * np.sqrt(2 * E0)
     sv = settings.lqg_sensor_noise * _peak_sensor_voltage(config, settings)
-    L, _, obs = control.dlqe(Phi, np.eye(n), Cz, sw**2 * np.eye(n), np.array([[sv**2]]), method="scipy")
-    return ObserverCompensator(Phi, Gam, Cz, np.asarray(K), np.asarray(L), T, settings.voltage_limit,
-                               np.asarray(reg), np.asarray(obs))
+    K, L = lqg_gains(Phi, Gam, Cz, Q, np.eye(1), sw**2 * np.eye(n), np.array([[sv**2]]))
+    return ObserverCompensator(Phi, Gam, Cz, K, L, T, settings.voltage_limit,
+                               np.linalg.eigvals(Phi - Gam @ K), np.linalg.eigvals(Phi - L @ Cz))
+
+
+def lqg_gains(Phi, Gam, C, Q, R, W, V):
+    """``(K, L)``: the discrete LQR gain for ``Σ xᵀQx + uᵀRu`` (``control.dlqr``) and the steady-state
+    Kalman *predictor* gain for white process noise of covariance ``W`` on every state and sensor noise
+    of covariance ``V`` (``control.dlqe``: ``x̂⁺ = Φ x̂ + Γ u + L (y − C x̂)``).
+
+    scipy's Riccati solvers are used: SLICOT's (slycot) refused the reduced beam models'
+    lightly damped poles ("roundoff changed values of some complex eigenvalues").
+    """
+    import control
+
+    K, _, _ = control.dlqr(Phi, Gam, Q, R, method="scipy")
+    L, _, _ = control.dlqe(Phi, np.eye(np.shape(Phi)[0]), C, W, V, method="scipy")
+    return np.asarray(K), np.asarray(L)
 
 
 def ppf_gain_bound(config: SmartBeamConfig) -> float:
@@ -140,16 +152,19 @@ def ppf_gain_bound(config: SmartBeamConfig) -> float:
     return 1.0 / P0
 
 
-def ppf_continuous(frequencies, config: SmartBeamConfig, settings: ControllerSettings, washout: bool = True):
+def ppf_continuous(frequencies, config: SmartBeamConfig, settings: ControllerSettings, washout: bool = True,
+                   gain_fraction: float | None = None):
     """The continuous PPF compensator ``(A, B, Kc)``: ``ẋ = A x + B y``, ``u = Kc x``.
 
     ``washout=True``: ``x = [z, ξ₁, ξ̇₁, …]`` fed with the strain-rate sensor (``ż = y − ε z``);
     ``False``: ``x = [ξ₁, ξ̇₁, …]`` fed with a position signal ``y`` directly (the textbook form).
+    ``gain_fraction``: ``γ`` instead of ``settings.ppf_gain_fraction`` (any value, to probe the bound).
     """
     w = np.asarray(frequencies, dtype=float)
     n = w.shape[0]
     zf = settings.ppf_damping
-    g = settings.ppf_gain_fraction * ppf_gain_bound(config) / n
+    gamma = settings.ppf_gain_fraction if gain_fraction is None else gain_fraction
+    g = gamma * ppf_gain_bound(config) / n
     off = 1 if washout else 0
     N = off + 2 * n
     A = np.zeros((N, N))

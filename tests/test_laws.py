@@ -1,0 +1,202 @@
+"""Control laws beyond pole placement: LQG and PPF, checked against theory and on the full plant.
+
+References: the discrete and continuous Riccati equations (scipy's solvers, independent of
+python-control's wrappers for the discrete ones; python-control's continuous ``lqr``/``lqe`` for
+the T -> 0 limit); the steady-state error covariance of a predictor (a discrete Lyapunov
+equation); PPF's static stability bound for a collocated pair (Fanson & Caughey 1990); the
+open-loop 2 % settling times of the reference release (86.2 s and 192.3 s: `smartbeam report`,
+400 s runs of the beam FMU; recomputed here with the monolithic simulation).
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import replace
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg as sl
+
+from smartbeam.design.analysis import settling_time
+from smartbeam.design.compensator import closed_loop_poles, design_compensator, simulate
+from smartbeam.design.laws import (design_lqg, design_ppf, energy_coordinates, lqg_gains, ppf_continuous,
+                                   ppf_gain_bound)
+from smartbeam.design.reduction import DroppedModeWarning, reduce_model
+from smartbeam.design.statespace import state_space_matrices, zoh
+from smartbeam.runtime.config import ControllerSettings, reference_config
+from smartbeam.runtime.model import modal_model
+
+SETTINGS = ControllerSettings()
+
+
+def _textbook():
+    """A lightly damped mass-spring-damper with a force input and a position sensor (m = 1, k = 4, c = 0.2)."""
+    A = np.array([[0.0, 1.0], [-4.0, -0.2]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[1.0, 0.0]])
+    return A, B, C
+
+
+def _reduced(element, method):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedModeWarning)
+        return reduce_model(reference_config(element), SETTINGS.reduction_order, method)
+
+
+def _law(law, element, method):
+    cfg = reference_config(element)
+    red = _reduced(element, method)
+    if law == "pole_placement":
+        return design_compensator(red.A, red.B, red.C, SETTINGS)
+    if law == "lqg":
+        return design_lqg(red.A, red.B, red.C, cfg, SETTINGS)
+    return design_ppf([2 * np.pi * m.reduced_frequency_hz for m in red.retained], cfg, SETTINGS)
+
+
+# --- LQG ----------------------------------------------------------------------------------------------
+
+def test_lqr_gain_solves_the_discrete_riccati_equation():
+    """K = (R + ΓᵀPΓ)⁻¹ ΓᵀPΦ with P from scipy's DARE solver."""
+    A, B, C = _textbook()
+    Phi, Gam = zoh(A, B, 0.05)
+    Q, R = np.diag([3.0, 0.5]), np.array([[0.2]])
+    K, _ = lqg_gains(Phi, Gam, C, Q, R, np.eye(2), np.eye(1))
+    P = sl.solve_discrete_are(Phi, Gam, Q, R)
+    np.testing.assert_allclose(K, np.linalg.solve(R + Gam.T @ P @ Gam, Gam.T @ P @ Phi), rtol=1e-10)
+
+
+def test_lqg_approaches_the_continuous_design_as_the_sample_period_shrinks():
+    """Σ (xᵀQx + uᵀRu) T → ∫ (xᵀQx + uᵀRu) dt and noise W T, V / T: K → control.lqr, L / T → control.lqe."""
+    A, B, C = _textbook()
+    Q, R, W, V = np.diag([3.0, 0.5]), np.array([[0.2]]), np.diag([0.3, 1.0]), np.array([[0.01]])
+    Kc, _, _ = control.lqr(A, B, Q, R)
+    Lc, _, _ = control.lqe(A, np.eye(2), C, W, V)
+    errors = []
+    for T in (1e-2, 1e-3):
+        Phi, Gam = zoh(A, B, T)
+        K, L = lqg_gains(Phi, Gam, C, Q * T, R * T, W * T, V / T)
+        errors.append((np.abs(K - Kc).max() / np.abs(Kc).max(), np.abs(L / T - Lc).max() / np.abs(Lc).max()))
+    # first order in T: 10 times smaller T, 10 times smaller error (measured 2.8e-3 and 6.8e-3 at T = 1 ms)
+    for k in range(2):
+        assert errors[1][k] < 1e-2 and 0.07 < errors[1][k] / errors[0][k] < 0.13, errors
+
+
+def test_kalman_predictor_error_covariance_is_dlqe_s_and_minimal():
+    """The predictor's steady error covariance (Lyapunov of e⁺ = (Φ − LC) e + w − L v) equals dlqe's P,
+    and any other gain gives a larger one."""
+    A, B, C = _textbook()
+    Phi, Gam = zoh(A, B, 0.05)
+    W, V = np.diag([0.3, 1.0]), np.array([[0.01]])
+    _, L = lqg_gains(Phi, Gam, C, np.eye(2), np.eye(1), W, V)
+    _, P_ref, _ = control.dlqe(Phi, np.eye(2), C, W, V)
+
+    def cov(L):
+        Ae = Phi - L @ C
+        return sl.solve_discrete_lyapunov(Ae, W + L @ V @ L.T)
+
+    np.testing.assert_allclose(cov(L), P_ref, rtol=1e-9)
+    for dL in (np.array([[0.01], [0.0]]), np.array([[0.0], [-0.02]])):
+        assert np.trace(cov(L + dL)) > np.trace(cov(L))
+
+
+def test_energy_coordinates_of_a_modal_reduction_are_the_full_model_s_modes():
+    """For modal truncation z = (ω η, η̇) of the full model's modes 1..3: the transformed model is
+    [[0, ω], [−ω, −c]] per mode with the full model's mass-normalised modal input."""
+    cfg = reference_config(2)
+    red = _reduced(2, "modal")
+    S = energy_coordinates(red.A, red.B, cfg)
+    Az, Bz = S @ red.A @ np.linalg.inv(S), S @ np.asarray(red.B).reshape(-1, 1)
+    mm = modal_model(cfg)
+    for k in range(3):
+        w, c, b = np.sqrt(mm.w2[k]), mm.c[k], mm.b[k, 0]
+        np.testing.assert_allclose(Az[2 * k:2 * k + 2, 2 * k:2 * k + 2], [[0, w], [-w, -c]], rtol=1e-6,
+                                   atol=1e-6 * w)
+        np.testing.assert_allclose(Bz[2 * k:2 * k + 2, 0], [0.0, b], rtol=1e-6, atol=1e-9 * abs(b))
+
+
+# --- PPF --------------------------------------------------------------------------------------------------
+
+def _ppf_position_loop_poles(cfg, gamma):
+    """Continuous poles of the full plant with the textbook PPF on the collocated position pᵀq."""
+    m = state_space_matrices(cfg)
+    n = m.A.shape[0] // 2
+    p = np.asarray(m.C[0, n:])  # V_s = pᵀ q̇: the position signal is pᵀ q
+    Cpos = np.concatenate([p, np.zeros(n)])[None, :]
+    red = _reduced(2, "modal")
+    w = [2 * np.pi * r.full_frequency_hz for r in red.retained]
+    Af, Bf, Kf = ppf_continuous(w, cfg, SETTINGS, washout=False, gain_fraction=gamma)
+    Ba = m.B[:, :1]
+    top = np.hstack([m.A, Ba @ Kf])
+    bottom = np.hstack([Bf @ Cpos, Af])
+    return np.linalg.eigvals(np.vstack([top, bottom]))
+
+
+@pytest.mark.parametrize("gamma", [0.3, 0.9, 0.99])
+def test_ppf_is_stable_below_its_static_bound_with_a_collocated_pair(gamma):
+    """moment_pair: actuator moments where the sensor measures rotation (h ∝ p). All 16 plant states."""
+    cfg = reference_config(2, actuator_model="moment_pair")
+    assert np.max(_ppf_position_loop_poles(cfg, gamma).real) < 0
+
+
+def test_ppf_bound_is_sharp():
+    """Just above 1/P0 the static stiffness K − h g pᵀ is indefinite: a real pole crosses into the right half-plane."""
+    cfg = reference_config(2, actuator_model="moment_pair")
+    lam = _ppf_position_loop_poles(cfg, 1.01)
+    assert np.max(lam.real) > 0
+    assert abs(lam[np.argmax(lam.real)].imag) < 1e-9  # a divergence, not a flutter
+    assert ppf_gain_bound(cfg) > 0
+
+
+@pytest.mark.parametrize("gamma", [0.3, 0.6, 0.9])
+def test_ppf_as_run_is_stable_with_a_collocated_pair(gamma):
+    """The discrete PPF the FMU runs (leaky integral of the strain-rate sensor, ZOH at T_s), full plant."""
+    cfg = reference_config(2, actuator_model="moment_pair")
+    red = _reduced(2, "modal")
+    comp = design_ppf([2 * np.pi * r.reduced_frequency_hz for r in red.retained], cfg,
+                      replace(SETTINGS, ppf_gain_fraction=gamma))
+    assert np.abs(closed_loop_poles(cfg, comp)).max() < 1
+
+
+# --- every law on the reference cases ------------------------------------------------------------------------
+
+OPEN_LOOP_SETTLING = {}
+
+
+def _open_loop_settling(element):
+    if element not in OPEN_LOOP_SETTLING:
+        r = simulate(reference_config(element), None, stop_time=400.0)
+        OPEN_LOOP_SETTLING[element] = settling_time(r["time"], r["tip_displacement"], r["tip_displacement"][0])
+    return OPEN_LOOP_SETTLING[element]
+
+
+@pytest.mark.parametrize("law, element, method", [
+    ("pole_placement", 2, "balanced"), ("pole_placement", 2, "modal"), ("pole_placement", 4, "modal"),
+    ("lqg", 2, "balanced"), ("lqg", 2, "modal"), ("lqg", 4, "modal"), ("ppf", 4, "modal")])
+def test_stable_laws_settle_ten_times_faster_within_the_voltage_limit(law, element, method):
+    cfg = reference_config(element)
+    comp = _law(law, element, method)
+    assert np.abs(closed_loop_poles(cfg, comp)).max() < 1
+    r = simulate(cfg, comp, stop_time=10.0)
+    ts = settling_time(r["time"], r["tip_displacement"], r["tip_displacement"][0])
+    assert np.isfinite(ts) and ts * 10 <= _open_loop_settling(element), (ts, _open_loop_settling(element))
+    assert np.abs(r["actuator_voltage"]).max() <= SETTINGS.voltage_limit
+
+
+@pytest.mark.parametrize("law", ["pole_placement", "lqg"])
+def test_balanced_designs_for_element4_drop_mode_1_and_do_not_settle(law):
+    """The study's method on element 4: balanced truncation keeps modes 2-4, and no law on that model damps
+    mode 1 (stable, but not settled in 10 s) -- what the report says."""
+    red = _reduced(4, "balanced")
+    assert red.retained_modes == (2, 3, 4)
+    cfg = reference_config(4)
+    comp = _law(law, 4, "balanced")
+    assert np.abs(closed_loop_poles(cfg, comp)).max() < 1
+    r = simulate(cfg, comp, stop_time=10.0)
+    assert settling_time(r["time"], r["tip_displacement"], r["tip_displacement"][0]) == np.inf
+
+
+@pytest.mark.parametrize("element, method", [(2, "balanced"), (2, "modal"), (4, "balanced")])
+def test_ppf_is_unstable_on_the_non_collocated_reference_pair(element, method):
+    """force_pair: actuator forces on displacements, sensor on rotations -- PPF's guarantee does not hold, and
+    by its tuning rule it destabilises a mode here (the FMU refuses it; the report says so)."""
+    assert np.abs(closed_loop_poles(reference_config(element), _law("ppf", element, method))).max() > 1
