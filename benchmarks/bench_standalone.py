@@ -52,7 +52,7 @@ def null_fmu(fmu: Path, tmp: Path) -> Path:
 
     d = extract(fmu, tmp / f"null_{fmu.stem}")
     (lib,) = (d / "binaries" / "linux64").glob("*.so")
-    subprocess.run([find_compiler(), *compile_flags(), f"-I{d / 'sources'}", str(HERE / "csrc" / "null_model.c"),
+    subprocess.run([*find_compiler(), *compile_flags(), f"-I{d / 'sources'}", str(HERE / "csrc" / "null_model.c"),
                     "-o", str(lib), "-lm"], check=True)
     out = tmp / f"Null{fmu.name}"
     with zipfile.ZipFile(out, "w") as z:
@@ -79,7 +79,7 @@ def c_step(fmu: Path, tmp: Path, steps: int, repeat: int):
 
     d = extract(fmu, tmp / f"cstep_{fmu.parent.parent.name}")
     exe = tmp / f"bench_cstep_{fmu.parent.parent.name}"
-    subprocess.run([find_compiler(), "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{d / 'sources'}",
+    subprocess.run([*find_compiler(), "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{d / 'sources'}",
                     str(HERE / "csrc" / "bench_cstep.c"), "-o", str(exe), "-lm"], check=True)
     out = subprocess.run([str(exe), str(steps), str(repeat)], capture_output=True, text=True, check=True).stdout
     return {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}
@@ -127,7 +127,7 @@ def main(argv=None):
                   f"{r['bare_ns_per_step']:8.1f} ns, ratio {r['fmi_ns_per_step'] / r['bare_ns_per_step']:.2f}")
 
         exe = tmp / "chost"
-        subprocess.run([find_compiler(), "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
+        subprocess.run([*find_compiler(), "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
                         f"-I{Path(__import__('fmpy').__file__).parent / 'c-code'}", str(CHOST), "-o", str(exe),
                         "-ldl", "-lm"], check=True)
         clean, outputs = 0, set()

@@ -147,30 +147,121 @@ def test_element4_reference_case_equals_the_python_fmus(tmp_path):
         assert _deviation(a, b) <= 1e-9
 
 
-@pytest.mark.parametrize("samples", [1, 7, 5000])
-def test_long_and_short_steps_equal_the_python_fmus(fmus, standalone, samples):
+@pytest.mark.parametrize("method", [1, 2])
+@pytest.mark.parametrize("samples", [1, 7, 1001, 1500, 5000])
+def test_long_and_short_steps_equal_the_python_fmus(fmus, standalone, samples, method):
     """Any step size: the beam over one step of `samples` ms with a held force, the controller over the same
-    step with a held measurement (5000 samples: the certified closed-form jump) and over a tenth of a sample."""
+    step with a held measurement small enough to stay unsaturated (1e-6 V: from 1001 samples on, the
+    certified closed-form jump), then over a tenth of a sample."""
     out = {}
     for kind, pair in (("py", fmus), ("c", standalone)):
         beam = FMUInstance(pair["SmartBeam"], "beam")
         ctrl = FMUInstance(pair["AvcController"], "ctrl")
         try:
+            ctrl.set("reduction_method", method)
             for inst in (beam, ctrl):
                 _init(inst)
             beam.set("tip_force", 0.2)
             beam.set("actuator_voltage", 30.0)
-            ctrl.set("sensor_voltage", 0.05)
+            ctrl.set("sensor_voltage", 1e-6)
             h = samples * 1e-3
             beam.fmu.doStep(0.0, h)
             ctrl.fmu.doStep(0.0, h)
+            u_long = _get(ctrl, "actuator_voltage")
             ctrl.fmu.doStep(h, 1e-4)
-            out[kind] = [_get(beam, "tip_displacement"), _get(beam, "sensor_voltage"),
+            out[kind] = [_get(beam, "tip_displacement"), _get(beam, "sensor_voltage"), u_long,
                          _get(ctrl, "actuator_voltage")]
         finally:
             beam.free()
             ctrl.free()
+    assert 0 < abs(out["py"][2]) < 100.0  # unsaturated: the jump's exponent shows in the command
     np.testing.assert_allclose(out["c"], out["py"], rtol=1e-12, atol=1e-300)
+
+
+SCRIPT_LAWS = [("pole_placement", 1), ("pole_placement", 2), ("lqg", 1), ("lqg", 2), ("direct", 1)]
+
+
+@pytest.mark.parametrize("law, method", SCRIPT_LAWS)
+def test_scripted_runs_equal_the_python_fmus(fmus, standalone, law, method):
+    """The same call sequence on both kinds: an off-grid start time, steps of a tenth, one and three sample
+    periods, voltage_limit lowered and the controller switched off and on while stepping. Every output after
+    every step agrees to 1e-12 (measured: bit-identical or a few ulps)."""
+    steps = [1e-4] * 15 + [1e-3] * 40 + [3e-3] * 20 + [1e-3] * 30
+    out = {}
+    for kind, pair in (("py", fmus), ("c", standalone)):
+        beam = FMUInstance(pair["SmartBeam"], "beam")
+        ctrl = FMUInstance(pair["AvcController"], "ctrl")
+        rec = []
+        try:
+            ctrl.set("control_law", law)
+            ctrl.set("reduction_method", method)
+            ctrl.set("direct_gain", 2e6)
+            for inst in (beam, ctrl):
+                inst.fmu.setupExperiment(startTime=0.0005)
+                inst.fmu.enterInitializationMode()
+                inst.fmu.exitInitializationMode()
+            t = 0.0005
+            for k, h in enumerate(steps):
+                if k == 30:
+                    ctrl.set("voltage_limit", 20.0)
+                if k == 50:
+                    ctrl.set("enabled", False)
+                if k == 60:
+                    ctrl.set("enabled", True)
+                y, u = _get(beam, "sensor_voltage"), _get(ctrl, "actuator_voltage")
+                ctrl.set("sensor_voltage", y)
+                beam.set("actuator_voltage", u)
+                beam.fmu.doStep(t, h)
+                ctrl.fmu.doStep(t, h)
+                t += h
+                rec.append([_get(beam, n) for n in ("tip_displacement", "tip_velocity", "sensor_voltage")]
+                           + [_get(ctrl, "actuator_voltage")])
+        finally:
+            beam.free()
+            ctrl.free()
+        out[kind] = np.array(rec)
+    scale = np.abs(out["py"]).max(axis=0)
+    assert np.abs(out["py"][:, 3]).max() > 1.0  # the law acted
+    np.testing.assert_allclose(out["c"] / scale, out["py"] / scale, rtol=0, atol=1e-12)
+
+
+def test_unstable_design_is_refused_by_both_kinds(fmus, standalone):
+    """PPF on the reference (non-collocated) pair, patch on element 2: unstable with the full plant, so neither
+    FMU runs it -- the Python one says so and discards every step, the C one refuses initialisation."""
+    for kind, pair in (("py", fmus), ("c", standalone)):
+        ctrl = FMUInstance(pair["AvcController"], "ctrl")
+        try:
+            ctrl.set("control_law", "ppf")
+            ctrl.fmu.setupExperiment(startTime=0.0)
+            ctrl.fmu.enterInitializationMode()
+            if kind == "c":
+                with pytest.raises(FMICallException) as err:
+                    ctrl.fmu.exitInitializationMode()
+                assert err.value.status == 3
+            else:
+                ctrl.fmu.exitInitializationMode()
+                with pytest.raises(FMICallException) as err:
+                    ctrl.fmu.doStep(0.0, 1e-3)
+                assert err.value.status == 2
+            assert "control_law = ppf with reduction_method = balanced is refused" in ctrl.last_messages(3)
+            assert "unstable" in ctrl.last_messages(3)
+        finally:
+            ctrl.free()
+
+
+def test_steps_beyond_the_largest_time_are_refused(standalone):
+    beam = FMUInstance(standalone["SmartBeam"], "beam")
+    try:
+        _init(beam)
+        beam.fmu.doStep(0.0, 6e8)
+        with pytest.raises(FMICallException) as err:
+            beam.fmu.doStep(6e8, 6e8)
+        assert err.value.status == 3 and "beyond the largest time" in beam.messages[-1][1]
+        state = beam.fmu.getFMUstate()
+        beam.fmu.setFMUstate(state)  # still restorable
+        beam.fmu.doStep(6e8, 1.0)
+    finally:
+        beam.free()
 
 
 def test_regress_passes_on_the_committed_references(fmus, standalone):
@@ -204,7 +295,16 @@ def test_refusals_are_fmi2error_with_a_message_and_change_nothing(standalone):
         beam.free()
 
 
-def test_serialized_state_restores_a_run_exactly(standalone):
+@pytest.fixture(scope="module")
+def other_build(tmp_path_factory):
+    """A standalone beam built for initial_tip_displacement = 0.02 m (a different stamp, the same state size)."""
+    from smartbeam.runtime.config import SmartBeamConfig
+
+    cfg = SmartBeamConfig.from_parameters({**reference_config(2).to_parameters(), "initial_tip_displacement": 0.02})
+    return build_standalone(tmp_path_factory.mktemp("other"), build_records(cfg), verbose=False)["SmartBeam"]
+
+
+def test_serialized_state_restores_a_run_exactly(standalone, other_build):
     with CoSimulation(standalone["SmartBeam"], standalone["AvcController"]) as cs:
         ref = cs.run(1.0, 1e-3)
     beam, ctrl = FMUInstance(standalone["SmartBeam"], "b"), FMUInstance(standalone["AvcController"], "c")
@@ -233,6 +333,19 @@ def test_serialized_state_restores_a_run_exactly(standalone):
         with pytest.raises(FMICallException):
             beam.fmu.deSerializeFMUstate(blobs[1])  # the controller's state: another build
         assert "a state of this FMU has" in beam.messages[-1][1]  # another size: the controller's
+        other = FMUInstance(other_build, "other")  # the same beam, other start value: same size, other stamp
+        try:
+            _init(other)
+            blob = other.fmu.serializeFMUstate(other.fmu.getFMUstate())
+            assert len(blob) == len(blobs[0])
+            with pytest.raises(FMICallException):
+                beam.fmu.deSerializeFMUstate(blob)
+            assert "the state of build" in beam.messages[-1][1]
+        finally:
+            other.free()
+        with pytest.raises(FMICallException):
+            beam.fmu.setFMUstate(ctrl.fmu.getFMUstate())  # an in-memory state of another FMU
+        assert "not a state of this FMU and build" in beam.messages[-1][1]
     finally:
         beam.free()
         ctrl.free()
@@ -271,7 +384,7 @@ def test_fmi_checks_in_a_c_host(standalone, tmp_path, sanitize):
         d = extract(fmu, tmp_path / model)
         if sanitize:  # the FMU rebuilt from its own sources, instrumented
             lib = d / "binaries" / "linux64" / f"{MODEL_IDENTIFIERS[model]}.so"
-            subprocess.run([find_compiler(), *compile_flags(), *flags, f"-I{d / 'sources'}",
+            subprocess.run([*find_compiler(), *compile_flags(), *flags, f"-I{d / 'sources'}",
                             str(d / "sources" / C_SOURCES[model]), "-o", str(lib), "-lm"], check=True)
         dirs.append(str(d))
     env = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}

@@ -13,7 +13,7 @@ import numpy as np
 from .config import SmartBeamConfig, validate_parameter
 from .model import initial_state, modal_model
 from .plant import DiscretePlant
-from .slave import SafeSlave
+from .slave import STEP_MAX, SafeSlave
 
 __all__ = ["BeamSlave"]
 
@@ -85,7 +85,7 @@ class BeamSlave(SafeSlave):
                 tol = 1e-9 * (t if t > 1.0 else 1.0)
                 if tol > 1e-3 * step_size:
                     tol = 1e-3 * step_size
-                if -tol <= current_time - t <= tol:
+                if -tol <= current_time - t <= tol and -STEP_MAX <= t + step_size <= STEP_MAX:
                     v = self._values
                     v["sensor_voltage"], v["tip_displacement"], v["tip_velocity"] = self._plant.step(
                         step_size, v["actuator_voltage"], v["tip_force"])

@@ -23,7 +23,7 @@ import numpy as np
 
 from .bounds import BOUNDS
 from .laws import DirectFeedback, ObserverCompensator, saturate
-from .slave import SafeSlave, TIME_RTOL
+from .slave import STEP_MAX, TIME_RTOL, SafeSlave
 
 __all__ = ["ControllerSlave", "MAX_SUBDIVISIONS", "DIRECT_GAIN_MAX"]
 
@@ -130,7 +130,7 @@ class ControllerSlave(SafeSlave):
                 tol = 1e-9 * (t if t > 1.0 else 1.0)
                 if tol > 1e-3 * step_size:
                     tol = 1e-3 * step_size
-                if -tol <= current_time - t <= tol:
+                if -tol <= current_time - t <= tol and -STEP_MAX <= t + step_size <= STEP_MAX:
                     law, v = self._law, self._values
                     self._last_u = law.step(v["sensor_voltage"])  # raises before any change
                     v["actuator_voltage"] = law._u if self._enabled else 0.0  # _command, inlined (hot path)

@@ -64,6 +64,9 @@ def step_error(current_time: float, step_size: float, model_time: float) -> str 
     """Why a ``doStep(current_time, step_size)`` is invalid, or None if it is valid."""
     if not (isinstance(step_size, float) and math.isfinite(step_size) and 0 < step_size <= STEP_MAX):
         return f"communicationStepSize = {step_size!r} s is invalid: must be a finite number in (0, {STEP_MAX:g}]"
+    if abs(model_time + step_size) > STEP_MAX:
+        return (f"the step would end at t = {model_time + step_size!r} s, beyond the largest time {STEP_MAX:g} s "
+                "(the FMU state must stay restorable)")
     if not math.isfinite(current_time) or abs(current_time - model_time) > time_tolerance(model_time, step_size):
         return (f"currentCommunicationPoint = {current_time!r} s is invalid: must equal the FMU's current time "
                 f"{model_time!r} s (steps must be contiguous; use fmi2SetFMUstate to go back)")

@@ -26,6 +26,7 @@ import hashlib
 import json
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
@@ -71,29 +72,41 @@ def compile_flags() -> list[str]:
     return list(_FLAGS)
 
 
-def find_compiler() -> str | None:
-    """The C compiler: ``$CC``, else ``cc``, ``gcc`` or ``clang`` on the PATH."""
+def find_compiler() -> list[str] | None:
+    """The C compiler command: ``$CC`` (split like a shell, so ``CC="ccache gcc"`` works), else ``cc``,
+    ``gcc`` or ``clang`` on the PATH; None if there is none."""
     cc = os.environ.get("CC")
     if cc:
-        return shutil.which(cc) or cc
+        return shlex.split(cc)
     for name in ("cc", "gcc", "clang"):
         path = shutil.which(name)
         if path:
-            return path
+            return [path]
     return None
 
 
 def platform_binary() -> tuple[str, str]:
-    """``(platform folder, library suffix)`` of this machine in FMI 2.0 terms."""
+    """``(platform folder, library suffix)`` of this machine in FMI 2.0 terms.
+
+    FMI 2.0 names x86 platforms only (``linux64`` is x86-64 Linux); macOS folders are ``darwin64``
+    whatever the CPU, as FMPy and most tools use them.
+
+    Raises
+    ------
+    RuntimeError
+        On a platform FMI 2.0 has no folder for (an importer there compiles the FMU's sources).
+    """
+    system, machine = platform.system(), platform.machine().lower()
     bits = "64" if sys.maxsize > 2**32 else "32"
-    system = platform.system()
-    if system == "Linux":
+    x86 = machine in ("x86_64", "amd64", "i386", "i686", "x86")
+    if system == "Darwin" and bits == "64":
+        return "darwin64", ".dylib"
+    if system == "Linux" and x86:
         return f"linux{bits}", ".so"
-    if system == "Darwin":
-        return f"darwin{bits}", ".dylib"
-    if system == "Windows":
+    if system == "Windows" and x86:
         return f"win{bits}", ".dll"
-    raise RuntimeError(f"no FMI 2.0 platform name for {system}")
+    raise RuntimeError(f"FMI 2.0 defines no binaries folder for {system} on {machine}: the FMU's C sources "
+                       "(sources/) compile there")
 
 
 # --- data ----------------------------------------------------------------------------------------
@@ -109,7 +122,18 @@ def _c_array(name: str, values, ctype: str = "double") -> str:
 
 
 def _c_string(text: str) -> str:
-    return json.dumps(text, ensure_ascii=True)  # a valid C string literal for ASCII text
+    """A C string literal of ``text``: printable ASCII as is, every other byte of its UTF-8 as an octal
+    escape, and ``?`` escaped (no trigraphs under -std=c99)."""
+    out = []
+    for byte in text.encode("utf-8"):
+        ch = chr(byte)
+        if ch in '"\\?':
+            out.append("\\" + ch)
+        elif 0x20 <= byte < 0x7F:
+            out.append(ch)
+        else:
+            out.append(f"\\{byte:03o}")
+    return '"' + "".join(out) + '"'
 
 
 def _number(v) -> float:
@@ -316,11 +340,12 @@ def _fmi_headers() -> Path:
 def compile_sources(sources: Path, model: str, out: Path, cc: str | None = None,
                     extra: list[str] | None = None) -> Path:
     """Compile an FMU's ``sources`` folder into the shared library ``out`` (raises on any compiler error)."""
-    cc = cc or find_compiler()
-    if cc is None:
+    cmd0 = [cc] if isinstance(cc, str) else (cc or find_compiler())
+    if not cmd0:
         raise RuntimeError("no C compiler found (set CC, or install cc/gcc/clang) to build the standalone FMUs")
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *_FLAGS, *(extra or []), f"-I{sources}", str(sources / C_SOURCES[model]), "-o", str(out), "-lm"]
+    flags = _FLAGS if out.suffix != ".dll" else [f for f in _FLAGS if f not in ("-fPIC", "-fvisibility=hidden")]
+    cmd = [*cmd0, *flags, *(extra or []), f"-I{sources}", str(sources / C_SOURCES[model]), "-o", str(out), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling {model}'s standalone FMU failed:\n{' '.join(cmd)}\n{proc.stderr}")
@@ -328,7 +353,7 @@ def compile_sources(sources: Path, model: str, out: Path, cc: str | None = None,
 
 
 def build_standalone(out_dir: str | Path, records: dict, check: bool = True, verbose: bool = True,
-                     cc: str | None = None) -> dict[str, Path]:
+                     cc: str | list[str] | None = None) -> dict[str, Path]:
     """Write ``out_dir/standalone/SmartBeam.fmu`` and ``AvcController.fmu`` for the build ``records``.
 
     ``records``: the build records of the Python FMUs (:func:`~.fmubuild.build_records`); each
@@ -380,12 +405,12 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
                 compile_sources(src, model, root / "binaries" / "win64" / (MODEL_IDENTIFIERS[model] + ".dll"),
                                 mingw)
             fmu = out / f"{model}.fmu"
-            tmp_fmu = fmu.with_suffix(".tmp")
+            tmp_fmu = root / f"{model}.fmu"  # written whole, then moved into place
             with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
                 for p in sorted(root.rglob("*")):
-                    if p.is_file():
+                    if p.is_file() and p != tmp_fmu:
                         z.write(p, p.relative_to(root).as_posix())
-            tmp_fmu.replace(fmu)
+            shutil.move(str(tmp_fmu), str(fmu))
         if check:
             problems = validate(fmu)
             if problems:

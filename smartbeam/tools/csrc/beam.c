@@ -218,4 +218,5 @@ static int model_check_state(const Instance *in, const State *s, char *msg, size
 static void model_state_changed(Instance *in) {
     in->w.h = 0.0; /* coefficients are remade at the next step */
     in->w.alpha = in->w.beta = -1.0;
+    outputs(&in->st, in->st.m.s[in->st.m.cur]); /* a restored state's outputs are its own, never read from it */
 }

@@ -120,7 +120,7 @@ static int model_initialize(Instance *in, char *msg, size_t n) {
     if (m->law == 1) law_set_state(in, m, x0);
     m->last_u = m->u;
     st->v[VR_actuator_voltage] = command(st, m->last_u);
-    m->on_grid = fabs(e - nearbyint(e)) <= TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0);
+    m->on_grid = fabs(e - round(e)) <= TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0);
     return 0;
 }
 
@@ -290,7 +290,7 @@ static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t
     State *st = &in->st;
     ModelState *m = &st->m;
     double T = st->v[VR_sample_period], r = h / T, e0, e1, applied, u;
-    double ratio = r >= 1.0 ? r : 1.0 / r, mm = nearbyint(ratio);
+    double ratio = r >= 1.0 ? r : 1.0 / r, mm = round(ratio);
     long long first, stop;
     int at_sample;
     char a[32], b[32];
@@ -313,7 +313,7 @@ static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t
         if (law_run(in, st->v[VR_sensor_voltage], stop - first, &applied, msg, n)) return fmi2Discard;
         m->last_u = applied;
     }
-    at_sample = fabs(e1 - nearbyint(e1)) <= TIME_RTOL * (fabs(e1) > 1.0 ? fabs(e1) : 1.0);
+    at_sample = fabs(e1 - round(e1)) <= TIME_RTOL * (fabs(e1) > 1.0 ? fabs(e1) : 1.0);
     u = at_sample ? m->u : m->last_u;
     st->v[VR_actuator_voltage] = command(st, u);
     m->on_grid = at_sample;
@@ -335,8 +335,13 @@ static int model_check_state(const Instance *in, const State *s, char *msg, size
         snprintf(msg, n, "the state's control law is not the one its parameters choose");
         return 1;
     }
-    if (!isfinite(m->u) || !isfinite(m->last_u)) {
-        snprintf(msg, n, "the state's commands are not finite");
+    if ((s->mode >= MODE_STEP) != (m->law != 0)) {
+        snprintf(msg, n, "the state's control law does not fit its mode (a law exactly when stepping)");
+        return 1;
+    }
+    if (!isfinite(m->u) || !isfinite(m->last_u) || fabs(m->u) > s->v[VR_voltage_limit]
+        || fabs(m->last_u) > s->v[VR_voltage_limit] || fabs(s->v[VR_actuator_voltage]) > s->v[VR_voltage_limit]) {
+        snprintf(msg, n, "the state's commands are not finite or exceed its voltage_limit");
         return 1;
     }
     for (i = 0; i < RMAX + 2; i++) {

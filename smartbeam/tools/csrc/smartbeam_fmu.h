@@ -39,8 +39,12 @@
 
 enum { MODE_INSTANTIATED = 0, MODE_INITIALIZATION = 1, MODE_STEP = 2, MODE_TERMINATED = 3 };
 
-/* The run-time state: what an FMU state saves, restores and serialises (plain data only). */
+/* The run-time state: what an FMU state saves, restores and serialises (plain data only). It starts
+ * with a tag (STATE_MAGIC and the build stamp), so that a state of another FMU or build is refused
+ * before anything else of it is read. */
+#define TAG_SIZE 48
 typedef struct {
+    char tag[TAG_SIZE];
     int mode;
     double time;
     double v[NV]; /* every variable's value by value reference (Integer and Boolean too) */
@@ -76,6 +80,10 @@ static void model_state_changed(Instance *in);
 
 /* --- logging ----------------------------------------------------------------------------------- */
 
+#if defined(__GNUC__)
+static void log_message(Instance *in, fmi2Status status, const char *category, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+#endif
 static void log_message(Instance *in, fmi2Status status, const char *category, const char *fmt, ...) {
     char buf[1024], out[2048];
     va_list ap;
@@ -85,8 +93,8 @@ static void log_message(Instance *in, fmi2Status status, const char *category, c
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    /* the logger takes a printf format: escape '%' so that a host that formats and one that
-     * does not both show the text as written */
+    /* the logger takes a printf format: '%' is escaped so that a host that formats shows the text as
+     * written (one that does not would show "%%" for a "%"; our messages have none) */
     for (i = 0; buf[i] != '\0' && k + 2 < sizeof out; i++) {
         if (buf[i] == '%') out[k++] = '%';
         out[k++] = buf[i];
@@ -100,7 +108,7 @@ static fmi2Status refuse(Instance *in, fmi2Status status, const char *msg) {
     return status;
 }
 
-static const char *MODE_NAMES[] = {"instantiated", "initialization mode", "step mode", "terminated"};
+static const char *const MODE_NAMES[] = {"instantiated", "initialization mode", "step mode", "terminated"};
 
 /* fmi2Error unless the instance is in one of the modes of `mask` (bit i: mode i) */
 #define REQUIRE_MODE(in, mask, call)                                                                    \
@@ -126,6 +134,12 @@ static const char *num(double v, char *out) {
 }
 
 /* --- values ------------------------------------------------------------------------------------ */
+
+static void state_tag(char *tag) {
+    memset(tag, 0, TAG_SIZE);
+    memcpy(tag, STATE_MAGIC, strlen(STATE_MAGIC));
+    memcpy(tag + 16, BUILD_STAMP, strlen(BUILD_STAMP) < TAG_SIZE - 17 ? strlen(BUILD_STAMP) : TAG_SIZE - 17);
+}
 
 static void set_start_values(State *s) {
     int i;
@@ -221,6 +235,12 @@ static fmi2Status get_values(Instance *in, const fmi2ValueReference vr[], size_t
 /* 0 if the values of a state to restore are in order (type, bounds, structural values), else a message */
 static int check_state_values(const Instance *in, const State *s, char *msg, size_t n) {
     int i;
+    char tag[TAG_SIZE];
+    state_tag(tag);
+    if (memcmp(s->tag, tag, TAG_SIZE) != 0) {
+        snprintf(msg, n, "not a state of this FMU and build (%s)", BUILD_STAMP);
+        return 1;
+    }
     if (s->mode < MODE_INSTANTIATED || s->mode > MODE_TERMINATED) {
         snprintf(msg, n, "the state's mode %d is invalid", s->mode);
         return 1;
@@ -268,6 +288,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 
 static void reset_instance(Instance *in) {
     memset(&in->st, 0, sizeof in->st);
+    state_tag(in->st.tag);
     in->st.mode = MODE_INSTANTIATED;
     in->st.time = 0.0;
     in->last_successful_time = 0.0;
@@ -552,16 +573,20 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                     "this FMU is build %s", h.stamp, expected.stamp);
         return fmi2Error;
     }
-    s = (State *)*FMUstate;
-    if (s == NULL) s = (State *)in->cb.allocateMemory(1, sizeof(State));
+    s = (State *)in->cb.allocateMemory(1, sizeof(State)); /* validated apart: a refusal leaves *FMUstate as it was */
     if (s == NULL) return refuse(in, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
     memcpy(s, serializedState + sizeof h, sizeof(State));
     if (check_state_values(in, s, msg, sizeof msg)) {
-        if (*FMUstate == NULL) in->cb.freeMemory(s);
+        in->cb.freeMemory(s);
         log_message(in, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate refused: %s", msg);
         return fmi2Error;
     }
-    *FMUstate = s;
+    if (*FMUstate != NULL) {
+        memcpy(*FMUstate, s, sizeof(State));
+        in->cb.freeMemory(s);
+    } else {
+        *FMUstate = s;
+    }
     return fmi2OK;
 }
 
@@ -608,6 +633,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                     num(h, b), STEP_MAX);
         return fmi2Error;
     }
+    if (fabs(t + h) > STEP_MAX) {
+        log_message(in, fmi2Error, "logStatusError", "step refused, state kept at t = %s s: the step would end at "
+                    "t = %s s, beyond the largest time %g s", num(t, a), num(t + h, b), STEP_MAX);
+        return fmi2Error;
+    }
     tol = TIME_RTOL * (fabs(t) > 1.0 ? fabs(t) : 1.0);
     if (tol > STEP_FRACTION * h) tol = STEP_FRACTION * h;
     if (!isfinite(currentCommunicationPoint) || fabs(currentCommunicationPoint - t) > tol) {
@@ -652,8 +682,10 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    (void)s; (void)value;
-    return c == NULL ? fmi2Error : fmi2Discard;
+    if (c == NULL || value == NULL) return fmi2Error;
+    if (s != fmi2Terminated) return fmi2Discard;
+    *value = fmi2False; /* a discarded step can be retried: the slave never ends the simulation itself */
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
