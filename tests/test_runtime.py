@@ -128,12 +128,12 @@ def test_eigenvalues_against_high_precision():
         Li = mp.cholesky(M) ** -1
         ref = np.array(sorted(float(e) for e in mp.eigsy(Li * K * Li.T, eigvals_only=True)))
     lam = generalized_eigh(model.K, model.M, eigvals_only=True)
-    # A backward-stable symmetric solver (Cholesky, then eigh) errs by a small multiple of eps ||L^-1 K L^-T||
-    # in every eigenvalue -- absolutely, so the lowest one's relative error may reach ~eps lam_max/lam_1
-    # (1.6e-11 here). Measured: 0.17 eps lam_max (2.7e-12 of lam_1) with this machine's OpenBLAS kernels,
-    # 3e-13 of lam_1 on an earlier machine. The bound: 2 eps lam_max.
-    eps = np.finfo(float).eps
-    np.testing.assert_allclose(lam, ref, rtol=0, atol=2 * eps * ref.max())
+    # A backward-stable symmetric solver (Cholesky, then eigh) errs by O(n eps ||L^-1 K L^-T||) in every
+    # eigenvalue -- absolutely, so the lowest one's relative error may reach n eps lam_max/lam_1. Measured
+    # with this machine's OpenBLAS kernels: 3.2 eps lam_max in the highest eigenvalue, 0.17 eps lam_max
+    # (2.7e-12 relative) in the lowest (3e-13 relative on an earlier machine). The bound: n eps lam_max.
+    n, eps = len(ref), np.finfo(float).eps
+    np.testing.assert_allclose(lam, ref, rtol=0, atol=n * eps * ref.max())
     lam2, Phi = generalized_eigh(model.K, model.M)
     np.testing.assert_allclose(Phi.T @ model.M @ Phi, np.eye(len(lam2)), atol=1e-12)
 
