@@ -200,3 +200,36 @@ def test_ppf_is_unstable_on_the_non_collocated_reference_pair(element, method):
     """force_pair: actuator forces on displacements, sensor on rotations -- PPF's guarantee does not hold, and
     by its tuning rule it destabilises a mode here (the FMU refuses it; the report says so)."""
     assert np.abs(closed_loop_poles(reference_config(element), _law("ppf", element, method))).max() > 1
+
+
+# --- loop margins ---------------------------------------------------------------------------------------------
+
+def test_loop_margins_agree_with_python_control_on_a_textbook_loop():
+    """L(s) = 4 / (s (s + 1)(s + 2)) sampled with ZOH at 10 ms: python-control's stability_margins (well
+    conditioned here) and ours agree to the grid's resolution."""
+    from smartbeam.design.analysis import loop_margins
+
+    L = control.c2d(control.tf([4], [1, 3, 2, 0]), 0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # its fallback to the frd method
+        gm_ref, pm_ref, sm_ref, *_ = control.stability_margins(L)
+    gm, pm, sm = loop_margins(control.ss(L))
+    assert gm == pytest.approx(gm_ref, rel=1e-3) and pm == pytest.approx(pm_ref, rel=1e-3)
+    assert sm == pytest.approx(sm_ref, rel=1e-3)
+
+
+def test_loop_margins_of_the_reference_design_are_those_of_a_stable_loop():
+    """Pole placement, patch on element 2, full plant: a stable loop of a stable plant and compensator has
+    positive margins, and its disk margin bounds the gain and phase margins from below."""
+    from smartbeam.design.analysis import loop_margins
+
+    cfg = reference_config(2)
+    comp = _law("pole_placement", 2, "balanced")
+    m = state_space_matrices(cfg)
+    Phi, Gam = zoh(m.A, m.B[:, :1], comp.sample_period)
+    Ac = comp.Phi - comp.Gamma @ comp.K - comp.L @ comp.C
+    L = -control.ss(Ac, comp.L, -comp.K, 0, comp.sample_period) * control.ss(Phi, Gam, m.C[:1, :], 0,
+                                                                            comp.sample_period)
+    gm, pm, sm = loop_margins(L)
+    assert 0 < sm <= 1 and gm > 1 and pm > 0
+    assert gm >= 1 / (1 - sm) * (1 - 1e-3) and pm >= np.degrees(2 * np.arcsin(sm / 2)) * (1 - 1e-3)

@@ -1,9 +1,9 @@
-"""Signal figures of merit used by the report and the tests."""
+"""Figures of merit used by the report, the benchmarks and the tests: of signals, and of feedback loops."""
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["settling_time", "integrated_squared", "dominant_frequency"]
+__all__ = ["settling_time", "integrated_squared", "dominant_frequency", "loop_response", "loop_margins"]
 
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy >= 2 / numpy 1.x
 
@@ -34,3 +34,48 @@ def dominant_frequency(time: np.ndarray, signal: np.ndarray) -> float:
         raise ValueError("dominant_frequency needs at least two upward zero crossings")
     tc = time[k] - s[k] * (time[k + 1] - time[k]) / (s[k + 1] - s[k])
     return float((k.size - 1) / (tc[-1] - tc[0]))
+
+
+def loop_response(L, n_grid: int = 20000):
+    """``(ω, L(e^{jωT}))`` on a grid from 0.01 Hz to the Nyquist frequency, refined around every pole.
+
+    Evaluated exactly through the eigendecomposition of the loop's ``A`` (``L(z) = C V (z − Λ)⁻¹ V⁻¹ B``):
+    the lightly damped modes have resonances a few mHz wide, which a plain grid would miss.
+    """
+    T = L.dt
+    lam, V = np.linalg.eig(L.A)
+    left = (L.C @ V)[0]
+    right = np.linalg.solve(V, L.B)[:, 0]
+    w_nyq = np.pi / T
+    grid = [np.geomspace(2 * np.pi * 0.01, w_nyq, n_grid)]
+    for z in lam:  # around each pole's frequency, on the scale of its distance to the unit circle
+        w0, d = abs(np.angle(z)) / T, max(1.0 - abs(z), 1e-9) / T
+        if 0 < w0 < w_nyq:
+            grid.append(np.clip(w0 + d * np.linspace(-20, 20, 401), 1e-3, w_nyq))
+    w = np.unique(np.concatenate(grid))
+    zs = np.exp(1j * w * T)
+    resp = (left[None, :] / (zs[:, None] - lam[None, :])) @ right + float(np.asarray(L.D).ravel()[0])
+    return w, resp
+
+
+def loop_margins(L):
+    """``(gain margin, phase margin [deg], disk margin)`` of the negative-feedback loop ``L``.
+
+    Gain margin: the smallest ``1/|L|`` where ``L`` crosses the negative real axis (inf if it never
+    does); phase margin: the smallest angle between ``L`` and −1 where ``|L| = 1`` (180° if it never
+    crosses); disk margin ``s_m = min |1 + L|`` (the distance of the Nyquist curve to −1; it guarantees
+    a gain margin of at least ``1/(1 − s_m)`` and a phase margin of at least ``2 asin(s_m/2)``). All from
+    :func:`loop_response`. (python-control's ``stability_margins`` gave signed phase margins and an
+    infinite ``s_m`` on these lightly damped loops.)
+    """
+    _, resp = loop_response(L)
+    mag, ang = np.abs(resp), np.angle(resp)
+    sm = float(np.min(np.abs(1 + resp)))
+    # phase crossings: Im L changes sign where Re L < 0
+    im = resp.imag
+    idx = np.nonzero((np.sign(im[:-1]) != np.sign(im[1:])) & (resp.real[:-1] < 0))[0]
+    gm = float(np.min(1.0 / mag[idx])) if idx.size else float("inf")
+    # gain crossings: |L| - 1 changes sign
+    jdx = np.nonzero(np.sign(mag[:-1] - 1) != np.sign(mag[1:] - 1))[0]
+    pm = float(np.min(180.0 - np.degrees(np.abs(ang[jdx])))) if jdx.size else 180.0
+    return gm, pm, sm
