@@ -34,7 +34,9 @@ def test_regress_fails_and_names_signal_when_damping_doubles(fmu_dir):
 
 @pytest.mark.parametrize("param, failing", [
     ("beam_thickness=0.000505", "open_loop_element2.tip_displacement"),  # +1 % of the reference 0.5 mm
-    ("target_damping_ratio=0.105", "closed_loop_element2.tip_displacement"),  # +5 % of the reference 0.1
+    # -5 % of the reference 0.1 (+5 % makes both element-4 designs unstable with the full plant, max |z|
+    # 1.0000016 and 1.0019: the controller FMU refuses them, so regress stops with an error instead)
+    ("target_damping_ratio=0.095", "closed_loop_element2.tip_displacement"),
     ("initial_tip_displacement=0.02", "closed_loop_element4.actuator_voltage"),  # twice the 1 cm release
 ])
 def test_regress_is_sharp(fmu_dir, param, failing):

@@ -89,12 +89,20 @@ def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverC
     return ObserverCompensator(Phi, Gamma, C_r, K, L, T, settings.voltage_limit, z_reg, z_obs)
 
 
-def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator) -> np.ndarray:
-    """z-plane poles of the full plant with the compensator (unsaturated), sorted by modulus."""
+def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator | DirectFeedback) -> np.ndarray:
+    """z-plane poles of the full plant with the compensator (unsaturated), sorted by modulus.
+
+    Direct feedback ``u[k+1] = −g y[k]`` has the held command as its one state.
+    """
     m = state_space_matrices(config)
     Phi, Gam = zoh(m.A, m.B[:, :1], compensator.sample_period)
     Cs = m.C[:1, :]
     c = compensator
+    if isinstance(c, DirectFeedback):
+        top = np.hstack([Phi, Gam])
+        bottom = np.hstack([-c.gain * Cs, np.zeros((1, 1))])
+        lam = np.linalg.eigvals(np.vstack([top, bottom]))
+        return lam[np.argsort(np.abs(lam))]
     top = np.hstack([Phi, -Gam @ c.K])
     bottom = np.hstack([c.L @ Cs, c.Phi - c.Gamma @ c.K - c.L @ c.C])
     lam = np.linalg.eigvals(np.vstack([top, bottom]))

@@ -40,7 +40,7 @@ DECIMATE = 10
 #: state moves every signal, the saturated actuator voltage included, by at most ~2e-13 of range),
 #: and the spread across Pythons 3.10-3.13, numpy and scipy versions (<= 5e-13 of range, measured
 #: with benchmarks/check_pythons.py) are six orders below it; physical changes are orders above it
-#: (a doubled rayleigh_beta, beam_thickness +1 %, target_damping_ratio +5 %: all fail, tested).
+#: (a doubled rayleigh_beta, beam_thickness +1 %, target_damping_ratio -5 %: all fail, tested).
 #: A run whose measured sensitivity comes within 1/100 of it is reported as not conclusive.
 #: FMPy's tube alone lets a doubled rayleigh_beta pass (it also allows a time shift).
 RANGE_TOL = 1e-6

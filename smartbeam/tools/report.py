@@ -25,7 +25,7 @@ from ..runtime.fem import natural_frequencies
 from ..design.reduction import DroppedModeWarning, reduce_model
 from ..design.statespace import state_space_matrices, zoh
 
-__all__ = ["CaseResult", "run_report", "ensure_fmus"]
+__all__ = ["CaseResult", "LawResult", "run_report", "ensure_fmus"]
 
 ELEMENTS = (2, 4)
 METHODS = ("balanced", "modal")
@@ -51,6 +51,24 @@ class CaseResult:
     open_first_decay: float = float("nan")  # ζ1 ω1 [1/s] of the beam alone
     first_decay: dict = None  # method -> decay rate [1/s] of the closed loop's pole at mode 1
     stop_time: float = 10.0
+    laws: list = None  # LawResult rows: every control law and design model through the FMUs
+
+
+@dataclass
+class LawResult:
+    """One control law and design model on one case, co-simulated through the FMUs (or refused)."""
+
+    law: str
+    method: str | None  # None for direct feedback (no design model)
+    max_closed_loop_pole: float
+    result: np.ndarray | None  # None: the FMU refused the design (unstable with the full plant)
+    settling: float = float("nan")
+    ise: float = float("nan")
+    peak_voltage: float = float("nan")
+
+    @property
+    def label(self) -> str:
+        return self.law if self.method is None else f"{self.law} ({self.method})"
 
 
 def _first_mode_decay(cfg, comp, omega1: float) -> float:
@@ -102,6 +120,7 @@ def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: 
             t_closed[method] = settling_time(r["time"], r["tip_displacement"], w0)
             peak[method] = float(np.abs(r["actuator_voltage"]).max())
             ise_closed[method] = integrated_squared(r["time"], r["tip_displacement"])
+    laws = _laws(cfg, fmus, beam_params, settings, stop_time, out, progress)
     with CoSimulation(fmus["SmartBeam"], controller_fmu=False) as cs:
         opened = cs.run(stop_time, settings.sample_period, beam_params, progress=progress)
         write_csv(str(out / f"open_loop_element{element}.csv"), opened)
@@ -111,7 +130,47 @@ def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: 
     return CaseResult(element, natural_frequencies(cfg, 3), retained, poles, maxpole, opened, closed,
                       settling_time(long["time"], long["tip_displacement"], w0), t_closed, peak,
                       integrated_squared(opened["time"], opened["tip_displacement"]), ise_closed,
-                      float(zeta[0] * omega[0]), decay, stop_time)
+                      float(zeta[0] * omega[0]), decay, stop_time, laws)
+
+
+def _laws(cfg, fmus, beam_params, settings, stop_time, out, progress) -> list[LawResult]:
+    """Every control law the controller FMU carries, with both design models, through the FMUs; a design the
+    build found unstable with the full plant is asked for too, and its refusal by the FMU is recorded."""
+    from ..runtime.laws import DirectFeedback
+    from .cosim import CosimError
+    from .fmufiles import read_build_info
+
+    designs = read_build_info(fmus["AvcController"])["designs"]
+    direct_gain = read_build_info(fmus["AvcController"])["start_values"]["direct_gain"]
+    w0 = cfg.experiment.initial_tip_displacement
+    rows = []
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        for law in ("pole_placement", "lqg", "ppf", "direct"):
+            for method in (METHODS if law != "direct" else (None,)):
+                if law == "direct":
+                    radius = float(np.abs(closed_loop_poles(cfg, DirectFeedback(direct_gain, settings.sample_period,
+                                                                               settings.voltage_limit))).max())
+                else:
+                    radius = designs[method]["laws"][law]["max_closed_loop_pole"]
+                params = {"control_law": law, **({"reduction_method": method} if method else {})}
+                try:
+                    r = cs.run(stop_time, settings.sample_period, beam_params, params, progress=progress)
+                except CosimError as exc:
+                    if "is refused" not in str(exc) or radius < 1:
+                        raise
+                    rows.append(LawResult(law, method, radius, None))
+                    continue
+                name = f"law_{law}" + (f"_{method}" if method else "")
+                write_csv(str(out / f"{name}_element{cfg_element(cfg)}.csv"), r)
+                rows.append(LawResult(law, method, radius, r, settling_time(r["time"], r["tip_displacement"], w0),
+                                      integrated_squared(r["time"], r["tip_displacement"]),
+                                      float(np.abs(r["actuator_voltage"]).max())))
+    return rows
+
+
+def cfg_element(cfg) -> int:
+    """The reference patch element of ``cfg`` (1-based)."""
+    return int(round(cfg.patch.start / cfg.element_length)) + 1
 
 
 def _fmt_t(t: float) -> str:
@@ -162,6 +221,48 @@ def _tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
                         [(f"element {c.element}", f"{c.open_first_decay:.4f}",
                           *(f"{c.first_decay[m]:.4f}" for m in METHODS)) for c in cases]))
     return "\n".join(lines)
+
+
+def _law_table(cases: list[CaseResult]) -> str:
+    from .text import table
+
+    lines = ["Control laws compared (each co-simulated through the FMUs: AvcController.fmu's control_law and "
+             "reduction_method; the largest closed-loop pole modulus is with the full plant, unsaturated):"]
+    for c in cases:
+        rows = []
+        for r in c.laws:
+            if r.result is None:
+                rows.append((r.label, f"{r.max_closed_loop_pole:.6f}", "refused by the FMU: unstable", "-", "-", "-"))
+            else:
+                rows.append((r.label, f"{r.max_closed_loop_pole:.6f}", "yes" if r.max_closed_loop_pole < 1 else "NO",
+                             _fmt_t(r.settling), f"{r.ise:.3g}", f"{r.peak_voltage:.1f}"))
+        lines.append(f"\npatch on element {c.element} (open loop: 2 % settling {_fmt_t(c.open_settling)} s, "
+                     f"integral w^2 {c.ise_open:.3g} m^2 s over {c.stop_time:g} s):")
+        lines.append(table(["law (design model)", "max |z|", "stable", "2 % settling [s]", "integral w^2 [m^2 s]",
+                            "peak |u| [V]"], rows))
+    return "\n".join(lines)
+
+
+def _law_conclusion(cases: list[CaseResult]) -> str:
+    out = []
+    for c in cases:
+        ran = [r for r in c.laws if r.result is not None]
+        settled = [r for r in ran if np.isfinite(r.settling)]
+        refused = [r.label for r in c.laws if r.result is None]
+        worse = [r.label for r in ran if r.ise >= c.ise_open]
+        text = f"Element {c.element}: "
+        if settled:
+            best = min(settled, key=lambda r: r.settling)
+            text += (f"{best.label} settles fastest ({best.settling:.2f} s, "
+                     f"{c.open_settling / best.settling:.0f}x faster than open loop)")
+        else:
+            text += f"no law settles within {c.stop_time:g} s"
+        if refused:
+            text += f"; refused as unstable with the full plant: {', '.join(refused)}"
+        if worse:
+            text += f"; no better than open loop by integral w^2: {', '.join(worse)}"
+        out.append(text + ".")
+    return "\n".join(out)
 
 
 def _conclusion(cases: list[CaseResult]) -> str:
@@ -334,6 +435,25 @@ def _plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> 
     return files
 
 
+def _law_plot(cases: list[CaseResult], out: Path) -> Path:
+    """laws.png: the tip displacement under every law that ran, one panel per patch position."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(cases), 1, figsize=(9, 3.2 * len(cases)), sharex=True)
+    for ax, c in zip(np.atleast_1d(axes), cases):
+        ax.plot(c.open_loop["time"], 1e3 * c.open_loop["tip_displacement"], color="0.7", lw=0.8, label="open loop")
+        for r in c.laws:
+            if r.result is not None:
+                ax.plot(r.result["time"], 1e3 * r.result["tip_displacement"], lw=0.8, label=r.label)
+        refused = [r.label for r in c.laws if r.result is None]
+        ax.set_title(f"patch on element {c.element}" + (f" (refused as unstable: {', '.join(refused)})"
+                                                        if refused else ""), fontsize=9)
+        ax.set_ylabel("tip displacement [mm]")
+        ax.legend(fontsize=7, ncol=4, loc="upper right")
+    np.atleast_1d(axes)[-1].set_xlabel("time [s]")
+    return _save(fig, out / "laws.png")
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -362,8 +482,8 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
         cases.append(_case(element, d, settings, stop_time, out, progress))
     tables = _tables(cases, settings)
     conclusion = _conclusion(cases)
-    figures = _plots(cases, settings, out)
-    text = tables + "\n\n" + conclusion + "\n"
+    figures = _plots(cases, settings, out) + [_law_plot(cases, out)]
+    text = (tables + "\n\n" + conclusion + "\n\n" + _law_table(cases) + "\n\n" + _law_conclusion(cases) + "\n")
     (out / "report.txt").write_text(text)
     summary = {"design_settings": dict(settings.__dict__)}
     summary.update({
@@ -380,6 +500,9 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
             "open_loop_first_mode_decay_per_s": c.open_first_decay,
             **{f"{m}_first_mode_decay_per_s": c.first_decay[m] for m in METHODS},
             **{f"{m}_ise": c.ise_closed[m] for m in METHODS},
+            "laws": [{"law": r.law, "reduction_method": r.method, "max_closed_loop_pole": r.max_closed_loop_pole,
+                      "refused": r.result is None, "settling_s": r.settling, "ise": r.ise,
+                      "peak_actuator_voltage_V": r.peak_voltage} for r in c.laws],
         }
         for c in cases
     })
