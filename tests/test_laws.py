@@ -233,3 +233,36 @@ def test_loop_margins_of_the_reference_design_are_those_of_a_stable_loop():
     gm, pm, sm = loop_margins(L)
     assert 0 < sm <= 1 and gm > 1 and pm > 0
     assert gm >= 1 / (1 - sm) * (1 - 1e-3) and pm >= np.degrees(2 * np.arcsin(sm / 2)) * (1 - 1e-3)
+
+
+# --- through the FMUs ---------------------------------------------------------------------------------------
+
+@pytest.mark.integration
+@pytest.mark.parametrize("law", ["lqg", "pole_placement"])
+def test_fmu_closed_loop_equals_the_monolithic_simulation(fmus, law):
+    """control_law chosen on the controller FMU at run time: the co-simulation equals the monolithic discrete
+    closed loop with the same design to round-off (bound 1e-9 of range)."""
+    from smartbeam.tools.cosim import CoSimulation
+
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        r = cs.run(10.0, 1e-3, controller_parameters={"control_law": law})
+    ref = simulate(reference_config(2), _law(law, 2, "balanced"), stop_time=10.0)
+    for sig in ("tip_displacement", "sensor_voltage", "actuator_voltage"):
+        assert np.max(np.abs(r[sig] - ref[sig])) <= 1e-9 * np.ptp(ref[sig]), sig
+
+
+@pytest.mark.integration
+def test_simulate_runs_lqg_through_the_fmus(fmus, tmp_path, capsys):
+    """`smartbeam simulate --param control_law=lqg`: the FMUs of --fmu-dir, the law set on the controller FMU."""
+    from pathlib import Path
+
+    from smartbeam.tools.cli import main
+
+    out = tmp_path / "out"
+    assert main(["simulate", "--param", "control_law=lqg", "--fmu-dir", str(Path(fmus["SmartBeam"]).parent),
+                 "--out", str(out)]) == 0
+    r = np.genfromtxt(out / "closed_loop_element2.csv", delimiter=",", names=True)
+    ref = simulate(reference_config(2), _law("lqg", 2, "balanced"), stop_time=10.0)
+    np.testing.assert_allclose(r["tip_displacement"], ref["tip_displacement"], rtol=0,
+                               atol=1e-9 * np.ptp(ref["tip_displacement"]))
+    assert "2 % settling time" in capsys.readouterr().out
