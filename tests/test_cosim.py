@@ -145,12 +145,27 @@ def test_report_writes_every_figure_and_csv(report):
     names = {p.name for p in report["figures"]}
     assert names == {"bode_full_vs_reduced.png", "bode_full_reduced_closed.png", "free_response.png",
                      "controlled_vs_uncontrolled_element2.png", "controlled_vs_uncontrolled_element4.png",
-                     "actuator_voltage.png", "bode_element4.png"}
+                     "actuator_voltage.png", "bode_element4.png", "laws.png"}
     for p in report["figures"]:
         img = matplotlib.image.imread(p)
         assert img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0
     csvs = sorted(p.name for p in report["out"].glob("*.csv"))
-    assert len(csvs) == 8
+    ran = [r for c in report["cases"] for r in c.laws if r.result is not None]
+    assert len(csvs) == 8 + len(ran)  # the study's runs, and one per control law that ran
+
+
+def test_report_compares_every_law_on_both_patches(report):
+    """7 rows per patch (3 designed laws x 2 design models + direct); a refused row is exactly a design the
+    build found unstable with the full plant; the conclusion names the fastest law."""
+    for c in report["cases"]:
+        assert len(c.laws) == 7
+        for r in c.laws:
+            assert (r.result is None) == (r.max_closed_loop_pole >= 1), r.label
+            if r.result is not None:
+                assert np.abs(r.result["actuator_voltage"]).max() <= 100.0
+    text = report["text"]
+    assert "Control laws compared" in text and "refused by the FMU: unstable" in text
+    assert "Element 2: pole_placement (balanced) settles fastest" in text
 
 
 def cli(*args, cwd=None):
