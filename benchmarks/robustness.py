@@ -9,7 +9,7 @@ mesh -- the compensator designed for the *nominal* 4-element beam runs with the 
 * stability: the largest closed-loop pole modulus (unsaturated loop, all plant modes);
 * the reference release (1 cm at the tip): 2 % settling time and ∫w² dt over ``--stop-time`` (the
   saturated loop, monolithic simulation -- equal to the FMU co-simulation to round-off);
-* gain and phase margins and the disk margin ``s_m = min|1 + L|`` at the actuator, of the discrete
+* for a stable loop, gain and phase margins and the modulus margin ``s_m = min|1 + L|`` at the actuator, of the discrete
   loop ``L(z) = −C(z) P(z)`` broken at the actuator voltage (:func:`margins`: python-control builds the
   loop, ``smartbeam.design.analysis.loop_margins`` evaluates its response exactly on a grid refined at
   every resonance).
@@ -106,12 +106,13 @@ def main(argv=None):
         for vname, changes in VARIANTS.items():
             cfg = variant(element, changes)
             for law in LAWS:
-                radius, gm, pm, sm = loop(cfg, laws[law])
+                radius, gm, gm_down, pm, sm = loop(cfg, laws[law])
                 r = simulate(cfg, laws[law], stop_time=args.stop_time)
                 w = r["tip_displacement"]
                 ts = settling_time(r["time"], w, w[0])
                 rows.append({"element": element, "variant": vname, "law": law, "radius": radius, "settling": ts,
-                             "iw2": integrated_squared(r["time"], w), "gm": gm, "pm": pm, "sm": sm,
+                             "iw2": integrated_squared(r["time"], w), "gm": gm, "gm_down": gm_down, "pm": pm,
+                             "sm": sm,
                              "umax": float(np.abs(r["actuator_voltage"]).max())})
             print(f"element {element}, {vname}: done", file=sys.stderr, flush=True)
 
@@ -121,32 +122,39 @@ def main(argv=None):
     def f_gm(gm):
         return "∞" if not np.isfinite(gm) else f"{20 * np.log10(gm):.1f}"
 
+    def f_margins(row):  # margins say something about a stable loop only
+        if row["radius"] >= 1:
+            return "unstable | - | - | -"
+        down = f" (down to {20 * np.log10(row['gm_down']):.1f})" if row["gm_down"] > 0 else ""
+        return f"{f_gm(row['gm'])}{down} | {row['pm']:.1f} | {row['sm']:.3f}"
+
     lines = [f"Robustness: each law designed for the nominal 4-element beam ({args.reduction} reduction for the "
              f"model-based laws; direct gain {DIRECT_GAIN:g}), run with the variant's full plant; release of 1 cm, "
              f"{args.stop_time:g} s.", "",
-             "| patch | variant | law | max \\|z\\| | stable | 2 % settling [s] | ∫w² dt [m²s] | GM [dB] | PM [°] | s_m |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| patch | variant | law | max \\|z\\| | 2 % settling [s] | ∫w² dt [m²s] | GM [dB] | PM [°] | s_m |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         lines.append(f"| {row['element']} | {row['variant']} | {row['law']} | {row['radius']:.6f} | "
-                     f"{'yes' if row['radius'] < 1 else 'NO'} | {f_ts(row['settling'])} | {row['iw2']:.3g} | "
-                     f"{f_gm(row['gm'])} | {row['pm']:.1f} | {row['sm']:.3f} |")
+                     f"{f_ts(row['settling'])} | {row['iw2']:.3g} | {f_margins(row)} |")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
 
-    print(f"\nworst case over the {len(VARIANTS)} beam variants ({args.reduction} design model; all rows in {out}):")
-    print("| patch | law | stable in | largest \\|z\\| (variant) | slowest 2 % settling [s] | smallest GM [dB] | "
+    print(f"\nworst case over the {len(VARIANTS)} beam variants ({args.reduction} design model; margins over the "
+          f"stable ones; all rows in {out}):")
+    print("| patch | law | stable on | largest \\|z\\| (beam) | slowest 2 % settling [s] (beam) | smallest GM [dB] | "
           "smallest PM [°] | smallest s_m |")
     print("|---|---|---|---|---|---|---|---|")
     for element in (2, 4):
         for law in LAWS:
             sel = [r for r in rows if r["element"] == element and r["law"] == law]
+            ok = [r for r in sel if r["radius"] < 1]
             worst = max(sel, key=lambda r: r["radius"])
             slow = max(sel, key=lambda r: r["settling"])
-            stable = sum(r["radius"] < 1 for r in sel)
-            print(f"| {element} | {law} | {stable} of {len(sel)} | {worst['radius']:.6f} ({worst['variant']}) | "
-                  f"{f_ts(slow['settling'])} ({slow['variant']}) | {f_gm(min(r['gm'] for r in sel))} | "
-                  f"{min(r['pm'] for r in sel):.1f} | {min(r['sm'] for r in sel):.3f} |")
+            margins = (f"{f_gm(min(r['gm'] for r in ok))} | {min(r['pm'] for r in ok):.1f} | "
+                       f"{min(r['sm'] for r in ok):.3f}") if ok else "- | - | -"
+            print(f"| {element} | {law} | {len(ok)} of {len(sel)} | {worst['radius']:.6f} ({worst['variant']}) | "
+                  f"{f_ts(slow['settling'])} ({slow['variant']}) | {margins} |")
     return 0
 
 

@@ -164,7 +164,7 @@ def test_report_compares_every_law_on_both_patches(report):
             if r.result is not None:
                 assert np.abs(r.result["actuator_voltage"]).max() <= 100.0
     text = report["text"]
-    assert "Control laws compared" in text and "refused by the FMU: unstable" in text
+    assert "Control laws compared" in text and "ppf (modal, gamma 0.075)" in text  # the rule's gain, stated
     assert "Element 2: pole_placement (balanced) settles fastest" in text
 
 

@@ -153,8 +153,20 @@ def test_ppf_as_run_is_stable_with_a_collocated_pair(gamma):
     cfg = reference_config(2, actuator_model="moment_pair")
     red = _reduced(2, "modal")
     comp = design_ppf([2 * np.pi * r.reduced_frequency_hz for r in red.retained], cfg,
-                      replace(SETTINGS, ppf_gain_fraction=gamma))
+                      replace(SETTINGS, ppf_gain_fraction=gamma), back_off=False)
     assert np.abs(closed_loop_poles(cfg, comp)).max() < 1
+
+
+def test_ppf_as_run_has_another_bound_than_the_textbook_form():
+    """The washout and the sampling move the bound: at T_s = 0.1 ms, gamma = 0.95 < 1 is unstable with the
+    collocated pair (measured max |z| 1.00005) -- why the rule backs the gain off on the full plant."""
+    cfg = reference_config(2, actuator_model="moment_pair")
+    red = _reduced(2, "modal")
+    w = [2 * np.pi * r.reduced_frequency_hz for r in red.retained]
+    fast = replace(SETTINGS, sample_period=1e-4, ppf_gain_fraction=0.95)
+    assert np.abs(closed_loop_poles(cfg, design_ppf(w, cfg, fast, back_off=False))).max() > 1
+    backed = design_ppf(w, cfg, fast)
+    assert backed.gain_fraction < 0.95 and np.abs(closed_loop_poles(cfg, backed)).max() < 1
 
 
 # --- every law on the reference cases ------------------------------------------------------------------------
@@ -171,7 +183,8 @@ def _open_loop_settling(element):
 
 @pytest.mark.parametrize("law, element, method", [
     ("pole_placement", 2, "balanced"), ("pole_placement", 2, "modal"), ("pole_placement", 4, "modal"),
-    ("lqg", 2, "balanced"), ("lqg", 2, "modal"), ("lqg", 4, "modal"), ("ppf", 4, "modal")])
+    ("lqg", 2, "balanced"), ("lqg", 2, "modal"), ("lqg", 4, "modal"),
+    ("ppf", 2, "balanced"), ("ppf", 2, "modal"), ("ppf", 4, "modal")])
 def test_stable_laws_settle_ten_times_faster_within_the_voltage_limit(law, element, method):
     cfg = reference_config(element)
     comp = _law(law, element, method)
@@ -182,7 +195,7 @@ def test_stable_laws_settle_ten_times_faster_within_the_voltage_limit(law, eleme
     assert np.abs(r["actuator_voltage"]).max() <= SETTINGS.voltage_limit
 
 
-@pytest.mark.parametrize("law", ["pole_placement", "lqg"])
+@pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf"])
 def test_balanced_designs_for_element4_drop_mode_1_and_do_not_settle(law):
     """The study's method on element 4: balanced truncation keeps modes 2-4, and no law on that model damps
     mode 1 (stable, but not settled in 10 s) -- what the report says."""
@@ -196,10 +209,17 @@ def test_balanced_designs_for_element4_drop_mode_1_and_do_not_settle(law):
 
 
 @pytest.mark.parametrize("element, method", [(2, "balanced"), (2, "modal"), (4, "balanced")])
-def test_ppf_is_unstable_on_the_non_collocated_reference_pair(element, method):
-    """force_pair: actuator forces on displacements, sensor on rotations -- PPF's guarantee does not hold, and
-    by its tuning rule it destabilises a mode here (the FMU refuses it; the report says so)."""
-    assert np.abs(closed_loop_poles(reference_config(element), _law("ppf", element, method))).max() > 1
+def test_ppf_rule_backs_off_on_the_non_collocated_reference_pair(element, method):
+    """force_pair: actuator forces on displacements, sensor on rotations -- PPF's bound does not hold: at the
+    rule's first gain (gamma = 0.6) the loop with the full plant is unstable, and the rule halves the gain
+    until it is stable (element 2: gamma = 0.075)."""
+    cfg = reference_config(element)
+    red = _reduced(element, method)
+    w = [2 * np.pi * r.reduced_frequency_hz for r in red.retained]
+    assert np.abs(closed_loop_poles(cfg, design_ppf(w, cfg, SETTINGS, back_off=False))).max() > 1
+    comp = design_ppf(w, cfg, SETTINGS)
+    assert comp.gain_fraction < SETTINGS.ppf_gain_fraction
+    assert np.abs(closed_loop_poles(cfg, comp)).max() < 1
 
 
 # --- loop margins ---------------------------------------------------------------------------------------------
@@ -213,26 +233,36 @@ def test_loop_margins_agree_with_python_control_on_a_textbook_loop():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # its fallback to the frd method
         gm_ref, pm_ref, sm_ref, *_ = control.stability_margins(L)
-    gm, pm, sm = loop_margins(control.ss(L))
+    gm, gm_down, pm, sm = loop_margins(control.ss(L))
     assert gm == pytest.approx(gm_ref, rel=1e-3) and pm == pytest.approx(pm_ref, rel=1e-3)
-    assert sm == pytest.approx(sm_ref, rel=1e-3)
+    assert sm == pytest.approx(sm_ref, rel=1e-3) and gm_down == 0.0
 
 
-def test_loop_margins_of_the_reference_design_are_those_of_a_stable_loop():
-    """Pole placement, patch on element 2, full plant: a stable loop of a stable plant and compensator has
-    positive margins, and its disk margin bounds the gain and phase margins from below."""
+def _beam_loop(law, element, method):
+    cfg = reference_config(element)
+    comp = _law(law, element, method)
+    m = state_space_matrices(cfg)
+    T = comp.sample_period
+    Phi, Gam = zoh(m.A, m.B[:, :1], T)
+    Ac = comp.Phi - comp.Gamma @ comp.K - comp.L @ comp.C
+    return -control.ss(Ac, comp.L, -comp.K, 0, T) * control.ss(Phi, Gam, m.C[:1, :], 0, T)
+
+
+@pytest.mark.parametrize("law, element, method", [("pole_placement", 2, "balanced"), ("lqg", 4, "modal"),
+                                                  ("ppf", 4, "modal")])
+def test_gain_margin_is_where_the_beam_loop_loses_stability(law, element, method):
+    """The lightly damped full-plant loops: scaled by 0.99 of the reported gain margin the closed loop is stable,
+    by 1.01 it is not -- an independent check of the margin on the refined grid."""
     from smartbeam.design.analysis import loop_margins
 
-    cfg = reference_config(2)
-    comp = _law("pole_placement", 2, "balanced")
-    m = state_space_matrices(cfg)
-    Phi, Gam = zoh(m.A, m.B[:, :1], comp.sample_period)
-    Ac = comp.Phi - comp.Gamma @ comp.K - comp.L @ comp.C
-    L = -control.ss(Ac, comp.L, -comp.K, 0, comp.sample_period) * control.ss(Phi, Gam, m.C[:1, :], 0,
-                                                                            comp.sample_period)
-    gm, pm, sm = loop_margins(L)
-    assert 0 < sm <= 1 and gm > 1 and pm > 0
-    assert gm >= 1 / (1 - sm) * (1 - 1e-3) and pm >= np.degrees(2 * np.arcsin(sm / 2)) * (1 - 1e-3)
+    L = _beam_loop(law, element, method)
+    gm, _, pm, sm = loop_margins(L)
+    assert 1 < gm < np.inf and 0 < pm <= 180 and 0 < sm <= 1
+
+    def radius(k):
+        return np.abs(control.feedback(k * L, 1).poles()).max()
+
+    assert radius(0.99 * gm) < 1 < radius(1.01 * gm)
 
 
 # --- through the FMUs ---------------------------------------------------------------------------------------

@@ -178,7 +178,7 @@ def test_long_and_short_steps_equal_the_python_fmus(fmus, standalone, samples, m
     np.testing.assert_allclose(out["c"], out["py"], rtol=1e-12, atol=1e-300)
 
 
-SCRIPT_LAWS = [("pole_placement", 1), ("pole_placement", 2), ("lqg", 1), ("lqg", 2), ("direct", 1)]
+SCRIPT_LAWS = [("pole_placement", 1), ("pole_placement", 2), ("lqg", 1), ("lqg", 2), ("ppf", 2), ("direct", 1)]
 
 
 @pytest.mark.parametrize("law, method", SCRIPT_LAWS)
@@ -225,13 +225,28 @@ def test_scripted_runs_equal_the_python_fmus(fmus, standalone, law, method):
     np.testing.assert_allclose(out["c"] / scale, out["py"] / scale, rtol=0, atol=1e-12)
 
 
-def test_unstable_design_is_refused_by_both_kinds(fmus, standalone):
-    """PPF on the reference (non-collocated) pair, patch on element 2: unstable with the full plant, so neither
-    FMU runs it -- the Python one says so and discards every step, the C one refuses initialisation."""
-    for kind, pair in (("py", fmus), ("c", standalone)):
-        ctrl = FMUInstance(pair["AvcController"], "ctrl")
+@pytest.fixture(scope="module")
+def unstable_build(tmp_path_factory):
+    """Both kinds for element 4 with target_damping_ratio = 0.105: both pole-placement designs are unstable
+    with the full plant (max |z| 1.0000016 balanced, 1.0019 modal; tests/test_regress.py)."""
+    from dataclasses import replace
+
+    from smartbeam.runtime.config import ControllerSettings
+
+    built = build_fmus(tmp_path_factory.mktemp("unstable"), reference_config(4),
+                       replace(ControllerSettings(), target_damping_ratio=0.105), verbose=False, ssp=False,
+                       standalone=True)
+    return {"py": built["AvcController"], "c": built["standalone/AvcController"]}
+
+
+@pytest.mark.parametrize("method", ["balanced", "modal"])
+def test_unstable_design_is_refused_by_both_kinds(unstable_build, method):
+    """Neither FMU runs a design whose loop with the full plant is unstable: the Python one says so and
+    discards every step, the C one refuses initialisation (fmi2Error); another law of the same build runs."""
+    for kind, fmu in unstable_build.items():
+        ctrl = FMUInstance(fmu, "ctrl")
         try:
-            ctrl.set("control_law", "ppf")
+            ctrl.set("reduction_method", method)
             ctrl.fmu.setupExperiment(startTime=0.0)
             ctrl.fmu.enterInitializationMode()
             if kind == "c":
@@ -243,8 +258,13 @@ def test_unstable_design_is_refused_by_both_kinds(fmus, standalone):
                 with pytest.raises(FMICallException) as err:
                     ctrl.fmu.doStep(0.0, 1e-3)
                 assert err.value.status == 2
-            assert "control_law = ppf with reduction_method = balanced is refused" in ctrl.last_messages(3)
-            assert "unstable" in ctrl.last_messages(3)
+            msg = ctrl.last_messages(3)
+            assert f"control_law = pole_placement with reduction_method = {method} is refused" in msg
+            assert "unstable" in msg
+            ctrl.reset()
+            ctrl.set("control_law", "lqg")
+            _init(ctrl)
+            ctrl.fmu.doStep(0.0, 1e-3)
         finally:
             ctrl.free()
 

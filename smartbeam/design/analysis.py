@@ -49,7 +49,7 @@ def loop_response(L, n_grid: int = 20000):
     w_nyq = np.pi / T
     grid = [np.geomspace(2 * np.pi * 0.01, w_nyq, n_grid)]
     for z in lam:  # around each pole's frequency, on the scale of its distance to the unit circle
-        w0, d = abs(np.angle(z)) / T, max(1.0 - abs(z), 1e-9) / T
+        w0, d = abs(np.angle(z)) / T, max(abs(1.0 - abs(z)), 1e-9) / T
         if 0 < w0 < w_nyq:
             grid.append(np.clip(w0 + d * np.linspace(-20, 20, 401), 1e-3, w_nyq))
     w = np.unique(np.concatenate(grid))
@@ -59,23 +59,26 @@ def loop_response(L, n_grid: int = 20000):
 
 
 def loop_margins(L):
-    """``(gain margin, phase margin [deg], disk margin)`` of the negative-feedback loop ``L``.
+    """``(gain margin, downward gain margin, phase margin [deg], modulus margin)`` of the negative-feedback
+    loop ``L``, meaningful for a stable closed loop.
 
-    Gain margin: the smallest ``1/|L|`` where ``L`` crosses the negative real axis (inf if it never
-    does); phase margin: the smallest angle between ``L`` and −1 where ``|L| = 1`` (180° if it never
-    crosses); disk margin ``s_m = min |1 + L|`` (the distance of the Nyquist curve to −1; it guarantees
-    a gain margin of at least ``1/(1 − s_m)`` and a phase margin of at least ``2 asin(s_m/2)``). All from
-    :func:`loop_response`. (python-control's ``stability_margins`` gave signed phase margins and an
-    infinite ``s_m`` on these lightly damped loops.)
+    Gain margin: the smallest ``1/|L| > 1`` where ``L`` crosses the negative real axis (the factor by which
+    the loop gain may grow; inf if none); downward gain margin: the largest ``1/|L| < 1`` there (the factor
+    it may shrink to, for a conditionally stable loop; 0 if none); phase margin: the smallest angle between
+    ``L`` and −1 where ``|L| = 1`` (180° if it never crosses); modulus margin ``s_m = min |1 + L|`` (the
+    distance of the Nyquist curve to −1; it guarantees a gain margin of at least ``1/(1 − s_m)`` and a phase
+    margin of at least ``2 asin(s_m/2)``). From :func:`loop_response`, crossings not interpolated (about 1°
+    and 1 % in these loops). (python-control's ``stability_margins`` gave signed phase margins and an
+    infinite ``s_m`` on the lightly damped beam loops.)
     """
     _, resp = loop_response(L)
     mag, ang = np.abs(resp), np.angle(resp)
     sm = float(np.min(np.abs(1 + resp)))
-    # phase crossings: Im L changes sign where Re L < 0
     im = resp.imag
     idx = np.nonzero((np.sign(im[:-1]) != np.sign(im[1:])) & (resp.real[:-1] < 0))[0]
-    gm = float(np.min(1.0 / mag[idx])) if idx.size else float("inf")
-    # gain crossings: |L| - 1 changes sign
+    inv = 1.0 / mag[idx]
+    gm = float(inv[inv > 1].min()) if np.any(inv > 1) else float("inf")
+    gm_down = float(inv[inv < 1].max()) if np.any(inv < 1) else 0.0
     jdx = np.nonzero(np.sign(mag[:-1] - 1) != np.sign(mag[1:] - 1))[0]
     pm = float(np.min(180.0 - np.degrees(np.abs(ang[jdx])))) if jdx.size else 180.0
-    return gm, pm, sm
+    return gm, gm_down, pm, sm

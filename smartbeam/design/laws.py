@@ -25,9 +25,13 @@ measures strain *rate*, so ``z`` is its leaky integral ``ż = V_s − ε z`` (a
 pure integral would hold the release's initial offset for ever). Tuning rule:
 ``ωᵢ`` the retained modes' frequencies, ``ζ_f = ppf_damping``, equal gains
 summing to ``γ/P0`` with ``P0 = pᵀK⁻¹h`` the static gain from actuator voltage to
-the integrated sensor and ``γ = ppf_gain_fraction < 1``: the static stability
-bound of PPF, exact for a collocated pair (:func:`ppf_gain_bound`). The
-continuous compensator is discretised exactly (ZOH of the sampled sensor).
+the integrated sensor and ``γ = ppf_gain_fraction < 1`` -- ``1/P0`` is PPF's static
+stability bound, exact for the textbook position form with a collocated pair
+(:func:`ppf_gain_bound`) -- then halved until the loop with the full plant is
+stable (:func:`design_ppf`: the washout, the sampling and a non-collocated pair
+move the bound). The continuous compensator is discretised by ZOH, exact for the
+sampled (held) sensor signal; like every law here it acts one sample after it
+measures.
 """
 from __future__ import annotations
 
@@ -40,7 +44,7 @@ from ..runtime.model import initial_state, modal_model, sensor_actuator_vectors
 from .statespace import zoh
 
 __all__ = ["energy_coordinates", "reference_energy", "lqg_gains", "design_lqg", "design_ppf", "ppf_gain_bound",
-           "ppf_continuous", "DESIGNED_LAWS"]
+           "ppf_continuous", "DESIGNED_LAWS", "PPF_BACK_OFF_MAX"]
 
 #: The laws a build designs (``direct`` needs no design).
 DESIGNED_LAWS = ("pole_placement", "lqg", "ppf")
@@ -186,13 +190,35 @@ def ppf_continuous(frequencies, config: SmartBeamConfig, settings: ControllerSet
     return A, B, Kc
 
 
-def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSettings) -> ObserverCompensator:
-    """The discrete PPF compensator for the mode ``frequencies`` [rad/s] (see the module docstring)."""
-    A, B, Kc = ppf_continuous(frequencies, config, settings)
+#: Most halvings of the PPF gain fraction in search of a loop that is stable with the full plant.
+PPF_BACK_OFF_MAX = 6
+
+
+def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSettings,
+               back_off: bool = True) -> ObserverCompensator:
+    """The discrete PPF compensator for the mode ``frequencies`` [rad/s] (see the module docstring).
+
+    ``1/P0`` bounds the textbook position form only: the leaky integral and the sampling move the bound
+    of the law as run (with a collocated pair its continuous loop loses stability from ``γ ≈ 0.93``; at
+    1 ms it is stable beyond 1), and with the reference's non-collocated pair there is none. So, with
+    ``back_off``, ``γ`` starts at ``ppf_gain_fraction`` and is halved (at most :data:`PPF_BACK_OFF_MAX`
+    times) until the loop with the full plant of ``config`` is stable; the result carries the ``γ`` used as
+    ``gain_fraction`` (if no ``γ`` is stable, the last one: the build records it as unstable and the FMU
+    refuses it).
+    """
+    from .compensator import closed_loop_poles
+
     T = settings.sample_period
-    Phi, Gam = zoh(A, B, T)
-    N = A.shape[0]
-    poles = np.linalg.eigvals(Phi)
-    # x⁺ = Φ x + Γ_y y, u = Kc x: the observer form with Γ = 0, C = 0, L = Γ_y, K = −Kc
-    return ObserverCompensator(Phi, np.zeros((N, 1)), np.zeros((1, N)), -Kc, Gam, T, settings.voltage_limit,
-                               poles, np.zeros(0, dtype=complex))
+    gamma = settings.ppf_gain_fraction
+    for k in range(PPF_BACK_OFF_MAX + 1 if back_off else 1):
+        A, B, Kc = ppf_continuous(frequencies, config, settings, gain_fraction=gamma)
+        Phi, Gam = zoh(A, B, T)
+        N = A.shape[0]
+        # x⁺ = Φ x + Γ_y y, u = Kc x: the observer form with Γ = 0, C = 0, L = Γ_y, K = −Kc
+        comp = ObserverCompensator(Phi, np.zeros((N, 1)), np.zeros((1, N)), -Kc, Gam, T, settings.voltage_limit,
+                                   np.linalg.eigvals(Phi), np.zeros(0, dtype=complex))
+        comp.gain_fraction = gamma
+        if not back_off or np.abs(closed_loop_poles(config, comp)).max() < 1 or k == PPF_BACK_OFF_MAX:
+            return comp
+        gamma *= 0.5
+    raise AssertionError("unreachable")

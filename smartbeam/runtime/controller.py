@@ -35,7 +35,8 @@ DIRECT_GAIN_MAX = 1e12
 
 class ControllerSlave(SafeSlave):
     MODEL = "AvcController"
-    description = "Observer-based pole-placement vibration controller of the smart beam (discrete time, saturated)"
+    description = ("Vibration controller of the smart beam: pole placement with an observer, LQG, PPF or direct "
+                   "feedback (discrete time, saturated)")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -198,6 +199,12 @@ class ControllerSlave(SafeSlave):
         last_u, on_grid = state.get("last_u"), state.get("on_grid")
         if not isinstance(last_u, (int, float)) or not math.isfinite(last_u) or not isinstance(on_grid, bool):
             raise ValueError("the state's last command or sample flag is invalid")
+        lim = params["voltage_limit"]
+        if abs(last_u) > lim or abs(state["values"].get("actuator_voltage", 0.0)) > lim:
+            raise ValueError(f"the state's commands exceed its voltage_limit = {lim!r} V")
+        failed_init = bool({"initialization", "build"} & set(state.get("refused", {})))
+        if (law_state is None) != (state["mode"] in ("instantiated", "initialization") or failed_init):
+            raise ValueError("the state's control law does not fit its mode (a law exactly when stepping)")
         if law_state is None:
             def commit():
                 self._law, self._law_key, self._last_u, self._on_grid = None, None, float(last_u), on_grid
@@ -208,14 +215,14 @@ class ControllerSlave(SafeSlave):
             raise ValueError("the state's control law is not the one its parameters choose")
         if isinstance(law, DirectFeedback):
             u = law_state.get("u_next") if isinstance(law_state, dict) else None
-            if not isinstance(u, (int, float)) or not math.isfinite(u):
+            if not isinstance(u, (int, float)) or not math.isfinite(u) or abs(u) > lim:
                 raise ValueError("the state's direct-feedback command is invalid")
         else:
             xh = law_state.get("x_hat") if isinstance(law_state, dict) else None
             u = law_state.get("u") if isinstance(law_state, dict) else None
             if (not isinstance(xh, list) or len(xh) != law.Phi.shape[0]
                     or not all(isinstance(e, (int, float)) and math.isfinite(e) for e in xh)
-                    or not isinstance(u, (int, float)) or not math.isfinite(u)):
+                    or not isinstance(u, (int, float)) or not math.isfinite(u) or abs(u) > lim):
                 raise ValueError("the state's observer state is invalid")
 
         def commit():

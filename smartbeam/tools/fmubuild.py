@@ -99,6 +99,8 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
         for law, comp in laws.items():
             radius = float(np.abs(closed_loop_poles(config, comp)).max())
             out[law] = {"compensator": comp.to_design(), "max_closed_loop_pole": radius, "stable": radius < 1.0}
+            if law == "ppf":
+                out[law]["gain_fraction"] = comp.gain_fraction  # after the back-off (design.laws.design_ppf)
         designs[method] = {
             "reduced_model": red.to_dict(),
             "retained_modes": list(red.retained_modes),

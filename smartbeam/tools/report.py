@@ -65,10 +65,14 @@ class LawResult:
     settling: float = float("nan")
     ise: float = float("nan")
     peak_voltage: float = float("nan")
+    gain_fraction: float | None = None  # PPF: the γ its rule settled on
 
     @property
     def label(self) -> str:
-        return self.law if self.method is None else f"{self.law} ({self.method})"
+        extra = [self.method] if self.method else []
+        if self.gain_fraction is not None:
+            extra.append(f"gamma {self.gain_fraction:g}")
+        return self.law + (f" ({', '.join(extra)})" if extra else "")
 
 
 def _first_mode_decay(cfg, comp, omega1: float) -> float:
@@ -152,19 +156,20 @@ def _laws(cfg, fmus, beam_params, settings, stop_time, out, progress) -> list[La
                                                                                settings.voltage_limit))).max())
                 else:
                     radius = designs[method]["laws"][law]["max_closed_loop_pole"]
+                gamma = designs[method]["laws"][law].get("gain_fraction") if method else None
                 params = {"control_law": law, **({"reduction_method": method} if method else {})}
                 try:
                     r = cs.run(stop_time, settings.sample_period, beam_params, params, progress=progress)
                 except CosimError as exc:
                     if "is refused" not in str(exc) or radius < 1:
                         raise
-                    rows.append(LawResult(law, method, radius, None))
+                    rows.append(LawResult(law, method, radius, None, gain_fraction=gamma))
                     continue
                 name = f"law_{law}" + (f"_{method}" if method else "")
                 write_csv(str(out / f"{name}_element{cfg_element(cfg)}.csv"), r)
                 rows.append(LawResult(law, method, radius, r, settling_time(r["time"], r["tip_displacement"], w0),
                                       integrated_squared(r["time"], r["tip_displacement"]),
-                                      float(np.abs(r["actuator_voltage"]).max())))
+                                      float(np.abs(r["actuator_voltage"]).max()), gamma))
     return rows
 
 
@@ -502,6 +507,7 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
             **{f"{m}_ise": c.ise_closed[m] for m in METHODS},
             "laws": [{"law": r.law, "reduction_method": r.method, "max_closed_loop_pole": r.max_closed_loop_pole,
                       "refused": r.result is None, "settling_s": r.settling, "ise": r.ise,
+                      "ppf_gain_fraction": r.gain_fraction,
                       "peak_actuator_voltage_V": r.peak_voltage} for r in c.laws],
         }
         for c in cases

@@ -373,8 +373,8 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     out.mkdir(parents=True, exist_ok=True)
     descriptions = {"SmartBeam": "Smart flexible cantilever beam with piezoelectric sensor/actuator pair "
                                  "(modal model exported as C)",
-                    "AvcController": "Observer-based pole-placement vibration controller of the smart beam "
-                                     "(discrete time, saturated; exported as C)"}
+                    "AvcController": "Vibration controller of the smart beam: pole placement with an observer, LQG, "
+                                     "PPF or direct feedback (discrete time, saturated; exported as C)"}
     built = {}
     import tempfile
 
