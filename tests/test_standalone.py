@@ -263,8 +263,12 @@ def test_unstable_design_is_refused_by_both_kinds(unstable_build, method):
             assert "unstable" in msg
             ctrl.reset()
             ctrl.set("control_law", "lqg")
+            ctrl.set("reduction_method", method)
             _init(ctrl)
             ctrl.fmu.doStep(0.0, 1e-3)
+            warned = [m for status, m in ctrl.messages if status == 1]  # fmi2Warning
+            # element 4's balanced model keeps modes 2-4: the FMU runs the law and warns
+            assert any("drops mode(s) 1" in m for m in warned) == (method == "balanced"), warned
         finally:
             ctrl.free()
 

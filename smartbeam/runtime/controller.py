@@ -33,6 +33,13 @@ MAX_SUBDIVISIONS = 1_000_000
 DIRECT_GAIN_MAX = 1e12
 
 
+def _dropped_warning(law: str, method: str, dropped) -> str:
+    modes = ", ".join(str(m) for m in dropped)
+    return (f"control_law = {law} with reduction_method = {method}: the design model drops mode(s) {modes} below "
+            "the highest it keeps, so the law cannot damp them (it is stable, but may not beat open loop); "
+            "reduction_method = modal keeps the lowest modes")
+
+
 class ControllerSlave(SafeSlave):
     MODEL = "AvcController"
     description = ("Vibration controller of the smart beam: pole placement with an observer, LQG, PPF or direct "
@@ -112,6 +119,10 @@ class ControllerSlave(SafeSlave):
 
     def _initialize(self):
         law, key = self._make_law()
+        p = self._params
+        dropped = self._build.get("designs", {}).get(p["reduction_method"], {}).get("dropped_low_modes")
+        if p["control_law"] != "direct" and dropped:
+            self._warning(_dropped_warning(p["control_law"], p["reduction_method"], dropped))
         law.reset()
         self._law, self._law_key = law, key
         self._fast_h = self._params["sample_period"]

@@ -192,6 +192,12 @@ class SafeSlave(Fmi2Slave):
         except Exception:  # noqa: BLE001
             pass
 
+    def _warning(self, message: str) -> None:
+        try:
+            self.log(message, Fmi2Status.warning, category="logStatusWarning")
+        except Exception:  # noqa: BLE001
+            pass
+
     def _pending(self) -> str | None:
         if not self._refused:
             return None

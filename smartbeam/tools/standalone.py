@@ -244,6 +244,10 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
         rows.append("    {\n" + "\n".join(entries) + "\n    },")
     body.append("/* [reduction_method - 1][control_law - 1]: balanced, modal x " + ", ".join(laws) + " */\n"
                 "static const Design DESIGNS[2][NLAWS] = {\n" + "\n".join(rows) + "\n};\n")
+    dropped = [", ".join(str(m) for m in record["designs"][m]["dropped_low_modes"]) for m in ("balanced", "modal")]
+    body.append("/* per reduction_method: the modes below the highest kept that its design model drops */\n"
+                f"static const char *const DROPPED_LOW_MODES[2] = {{{_c_string(dropped[0])}, "
+                f"{_c_string(dropped[1])}}};\n")
     return head + _var_table(model, record["start_values"], structural) + "\n" + "".join(body)
 
 
@@ -281,7 +285,8 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
     for name in used:
         ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
     cats = ET.SubElement(root, "LogCategories")
-    for name, text in (("logStatusError", "refused values and calls (fmi2Error)"),
+    for name, text in (("logStatusWarning", "a design that cannot damp every low mode (fmi2OK)"),
+                       ("logStatusError", "refused values and calls (fmi2Error)"),
                        ("logStatusDiscard", "steps the model cannot take (fmi2Discard)")):
         ET.SubElement(cats, "Category", name=name, description=text)
     ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0",

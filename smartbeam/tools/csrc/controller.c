@@ -112,6 +112,11 @@ static int model_initialize(Instance *in, char *msg, size_t n) {
                  DESIGNS[method][kind].max_pole);
         return 1;
     }
+    if (!is_direct(st) && DROPPED_LOW_MODES[method][0] != '\0')
+        log_message(in, fmi2Warning, "logStatusWarning", "control_law = %s with reduction_method = %s: the design "
+                    "model drops mode(s) %s below the highest it keeps, so the law cannot damp them (it is stable, "
+                    "but may not beat open loop); reduction_method = modal keeps the lowest modes", kinds[kind],
+                    methods[method], DROPPED_LOW_MODES[method]);
     memset(m, 0, sizeof *m);
     m->law = is_direct(st) ? 2 : 1;
     m->method = method;
