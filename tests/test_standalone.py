@@ -273,6 +273,38 @@ def test_unstable_design_is_refused_by_both_kinds(unstable_build, method):
             ctrl.free()
 
 
+def test_unstable_direct_gain_is_refused_by_both_kinds(fmus, standalone):
+    """Direct feedback is stable with the full plant for gains in (-5.65e6, 2.32e7) V/V (element 2; the build
+    record): 5e7 is refused at initialisation and when tuned while running; 1e7 runs."""
+    for kind, pair in (("py", fmus), ("c", standalone)):
+        ctrl = FMUInstance(pair["AvcController"], "ctrl")
+        try:
+            ctrl.set("control_law", "direct")
+            ctrl.set("direct_gain", 5e7)
+            ctrl.fmu.setupExperiment(startTime=0.0)
+            ctrl.fmu.enterInitializationMode()
+            with pytest.raises(FMICallException):
+                ctrl.fmu.exitInitializationMode()
+                ctrl.fmu.doStep(0.0, 1e-3)  # the Python FMU refuses here (fmi2Discard)
+            assert "direct_gain = 50000000.0 is refused" in ctrl.last_messages(3).replace("5e+07", "50000000.0")
+            ctrl.reset()
+            ctrl.set("control_law", "direct")
+            ctrl.set("direct_gain", 1e7)
+            _init(ctrl)
+            ctrl.fmu.doStep(0.0, 1e-3)
+            if kind == "c":
+                with pytest.raises(FMICallException):
+                    ctrl.fmu.setReal([ctrl.vr("direct_gain")], [5e7])
+            else:
+                ctrl.fmu.setReal([ctrl.vr("direct_gain")], [5e7])  # pythonfmu: refused, reported by the next step
+                with pytest.raises(FMICallException):
+                    ctrl.fmu.doStep(1e-3, 1e-3)
+            assert "the stable gains are" in ctrl.last_messages(3)
+            assert ctrl.fmu.getReal([ctrl.vr("direct_gain")]) == [1e7]  # kept
+        finally:
+            ctrl.free()
+
+
 def test_steps_beyond_the_largest_time_are_refused(standalone):
     beam = FMUInstance(standalone["SmartBeam"], "beam")
     try:

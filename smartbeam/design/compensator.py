@@ -25,6 +25,7 @@ __all__ = [
     "design_poles",
     "design_compensator",
     "closed_loop_poles",
+    "direct_gain_interval",
     "simulate",
     "RESULT_COLUMNS",
 ]
@@ -107,6 +108,36 @@ def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator 
     bottom = np.hstack([c.L @ Cs, c.Phi - c.Gamma @ c.K - c.L @ c.C])
     lam = np.linalg.eigvals(np.vstack([top, bottom]))
     return lam[np.argsort(np.abs(lam))]
+
+
+def direct_gain_interval(config: SmartBeamConfig, sample_period: float, voltage_limit: float = 100.0,
+                         rtol: float = 1e-6) -> tuple[float, float]:
+    """``(g_min, g_max)``: the interval of gains around 0 for which direct feedback ``u[k+1] = −g V_s[k]`` is
+    stable with the full plant (unsaturated; the ends to a relative ``rtol``; ±inf if stable throughout).
+
+    At ``g = 0`` the loop is the damped beam, stable; each side is scanned over decades up to 1e12 (the
+    FMU's bound on ``direct_gain``) and the first loss of stability bisected.
+    """
+    def stable(g):
+        return np.abs(closed_loop_poles(config, DirectFeedback(g, sample_period, voltage_limit))).max() < 1
+
+    ends = []
+    for sign in (-1.0, 1.0):
+        lo, hi = 0.0, None
+        for e in range(-3, 13):
+            g = sign * 10.0**e
+            if not stable(g):
+                hi = g
+                break
+            lo = g
+        if hi is None:
+            ends.append(sign * np.inf)
+            continue
+        while abs(hi - lo) > rtol * abs(hi):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+        ends.append(lo)
+    return ends[0], ends[1]
 
 
 def simulate(

@@ -74,6 +74,8 @@ class ControllerSlave(SafeSlave):
             if not (math.isfinite(value) and abs(value) <= DIRECT_GAIN_MAX):
                 raise ValueError(f"parameter direct_gain = {value!r} is invalid: must be a finite number with "
                                  f"|g| <= {DIRECT_GAIN_MAX:g}")
+            if self._mode == "step" and self._params.get("control_law") == "direct":
+                self._check_direct_gain(value)
 
     def _parameters_changed(self):
         law, p = self._law, self._params
@@ -89,6 +91,15 @@ class ControllerSlave(SafeSlave):
         if self._mode == "initialization":
             self._values["actuator_voltage"] = 0.0  # both laws start from a zero command
 
+    def _check_direct_gain(self, g):
+        """Refuse a direct-feedback gain outside the build's stable interval (the loop with the full plant)."""
+        lo, hi = (self._build.get("direct_gain_interval") or [None, None])
+        lo = -math.inf if lo is None else lo
+        hi = math.inf if hi is None else hi
+        if not lo < g < hi:
+            raise ValueError(f"direct_gain = {g!r} is refused for control_law = direct: its loop with the full plant "
+                             f"is unstable; the stable gains are ({lo:.6g}, {hi:.6g}) V/V")
+
     def _command(self, u):
         return u if self._enabled else 0.0
 
@@ -99,6 +110,7 @@ class ControllerSlave(SafeSlave):
         p = self._params if p is None else p
         key = (p["control_law"], p["reduction_method"])
         if p["control_law"] == "direct":
+            self._check_direct_gain(p["direct_gain"])
             law = DirectFeedback(p["direct_gain"], p["sample_period"], p["voltage_limit"])
         else:
             designs = self._build.get("designs", {})

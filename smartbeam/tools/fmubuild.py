@@ -110,6 +110,16 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
     return designs
 
 
+def _direct_gain_interval(config: SmartBeamConfig, settings: ControllerSettings) -> list:
+    """The direct law's stable gains ``[g_min, g_max]`` with the full plant (None: unbounded on that side)."""
+    import math
+
+    from ..design.compensator import direct_gain_interval
+
+    return [None if math.isinf(g) else g for g in direct_gain_interval(config, settings.sample_period,
+                                                                       settings.voltage_limit)]
+
+
 def _control_version() -> str:
     import control
 
@@ -131,7 +141,8 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
                              "control_law": settings.control_law, "reduction_method": settings.reduction_method},
             "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
             "design_code": design_code_hash(), "python_control": _control_version(),
-            "designs": _controller_designs(config, settings)}
+            "designs": _controller_designs(config, settings),
+            "direct_gain_interval": _direct_gain_interval(config, settings)}
     source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
               "start_values": {"amplitude": 0.0, "frequency": 0.0, "start_time": 0.0, "duration": 1e9}}
     for rec in (beam, ctrl, source):

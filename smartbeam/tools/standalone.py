@@ -244,6 +244,10 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
         rows.append("    {\n" + "\n".join(entries) + "\n    },")
     body.append("/* [reduction_method - 1][control_law - 1]: balanced, modal x " + ", ".join(laws) + " */\n"
                 "static const Design DESIGNS[2][NLAWS] = {\n" + "\n".join(rows) + "\n};\n")
+    lo, hi = record["direct_gain_interval"]
+    body.append("/* the direct law's stable gains with the full plant (open interval) */\n"
+                f"#define DIRECT_GAIN_MIN {'-HUGE_VAL' if lo is None else repr(float(lo))}\n"
+                f"#define DIRECT_GAIN_MAX {'HUGE_VAL' if hi is None else repr(float(hi))}\n\n")
     dropped = [", ".join(str(m) for m in record["designs"][m]["dropped_low_modes"]) for m in ("balanced", "modal")]
     body.append("/* per reduction_method: the modes below the highest kept that its design model drops */\n"
                 f"static const char *const DROPPED_LOW_MODES[2] = {{{_c_string(dropped[0])}, "

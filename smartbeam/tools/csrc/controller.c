@@ -56,15 +56,25 @@ static int is_direct(const State *st) { return st->v[VR_control_law] == NLAWS + 
 
 static double command(const State *st, double u) { return st->v[VR_enabled] != 0.0 ? u : 0.0; }
 
+/* 0 if direct feedback with gain g is stable with the full plant, else a message */
+static int check_direct_gain(double g, char *msg, size_t n) {
+    char a[32], b[32], c[32];
+    if (g > DIRECT_GAIN_MIN && g < DIRECT_GAIN_MAX) return 0;
+    snprintf(msg, n, "direct_gain = %s is refused for control_law = direct: its loop with the full plant is "
+             "unstable; the stable gains are (%s, %s) V/V", num(g, a), num(DIRECT_GAIN_MIN, b), num(DIRECT_GAIN_MAX, c));
+    return 1;
+}
+
 static int model_check_parameter(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
     const VarInfo *var = &VARS[vr];
-    (void)in;
     if (var->type == 'R' && !(isfinite(value) && value >= var->min && value <= var->max)) {
         char a[32];
         snprintf(msg, n, "parameter %s = %s is invalid: must lie in [%g, %g] %s (%s)", var->name, num(value, a),
                  var->min, var->max, var->unit, var->bound_reason);
         return 1;
     }
+    if (vr == VR_direct_gain && in->st.mode == MODE_STEP && in->st.v[VR_control_law] == NLAWS + 1)
+        return check_direct_gain(value, msg, n);
     return 0;
 }
 
@@ -105,6 +115,7 @@ static int model_initialize(Instance *in, char *msg, size_t n) {
     static const char *const methods[2] = {"balanced", "modal"};
     static const char *const kinds[3] = {"pole_placement", "lqg", "ppf"};
     int method = st->v[VR_reduction_method] == 2.0 ? 1 : 0, kind = (int)st->v[VR_control_law] - 1;
+    if (is_direct(st) && check_direct_gain(st->v[VR_direct_gain], msg, n)) return 1;
     if (!is_direct(st) && !DESIGNS[method][kind].stable) {
         snprintf(msg, n, "control_law = %s with reduction_method = %s is refused: its closed loop with the full "
                  "plant is unstable (largest pole modulus %.6f >= 1, spillover into modes the design does not "
@@ -340,6 +351,7 @@ static int model_check_state(const Instance *in, const State *s, char *msg, size
         snprintf(msg, n, "the state's control law is not the one its parameters choose");
         return 1;
     }
+    if (m->law == 2 && check_direct_gain(s->v[VR_direct_gain], msg, n)) return 1;
     if ((s->mode >= MODE_STEP) != (m->law != 0)) {
         snprintf(msg, n, "the state's control law does not fit its mode (a law exactly when stepping)");
         return 1;
