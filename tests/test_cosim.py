@@ -116,7 +116,7 @@ def test_report_after_a_custom_build_uses_fmus_built_for_the_reference(fmus, rep
     r = cli("build", "--config", str(cfg), "--out", str(fmu_dir))
     assert r.returncode == 0, r.stderr
     assert read_build_info(fmu_dir / "SmartBeam.fmu")["start_values"]["rayleigh_beta"] == 2e-4
-    rep = run_report(tmp_path / "results", fmu_dir, progress=False)
+    rep = run_report(tmp_path / "results", fmu_dir, progress=False, laws=False)  # the study's figures only
     for e in ("element2", "element4"):
         for key in ("balanced_ise", "modal_ise", "open_loop_ise", "balanced_peak_actuator_voltage_V"):
             assert rep["summary"][e][key] == report["summary"][e][key], (e, key)
@@ -208,8 +208,7 @@ CLI_MISTAKES = [
 ]
 
 
-@pytest.mark.parametrize("args,text", CLI_MISTAKES, ids=[" ".join(a) for a, _ in CLI_MISTAKES])
-def test_cli_user_mistakes_are_one_line_and_exit_2(fmus, args, text, tmp_path):
+def _mistake_argv(fmus, args, tmp_path):
     paths = {"fmus": str(fmus["SmartBeam"].parent), "file": str(tmp_path / "a_file.txt"), "dir": str(tmp_path),
              "typo": str(tmp_path / "typo.toml"), "misaligned": str(tmp_path / "misaligned.toml")}
     (tmp_path / "a_file.txt").write_text("not a folder")
@@ -220,6 +219,30 @@ def test_cli_user_mistakes_are_one_line_and_exit_2(fmus, args, text, tmp_path):
         argv += ["--fmu-dir", paths["fmus"]]
     if argv[0] in ("simulate", "report", "build") and "--out" not in argv:
         argv += ["--out", str(tmp_path / "out")]
+    return argv, paths
+
+
+@pytest.mark.parametrize("args,text", CLI_MISTAKES, ids=[" ".join(a) for a, _ in CLI_MISTAKES])
+def test_cli_user_mistakes_are_one_line_and_exit_2(fmus, args, text, tmp_path, capsys):
+    """In-process (`main(argv)` returns the exit code the console script exits with): what is printed and
+    returned; the subprocess test below checks the real exit path once."""
+    from smartbeam.tools.cli import main
+
+    argv, paths = _mistake_argv(fmus, args, tmp_path)
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse's own refusals
+        rc = exc.code
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert rc == 2, err
+    assert len(lines) == 1 and text.format(**paths) in lines[0], err
+    assert not (tmp_path / "out").exists()  # nothing was run or written
+
+
+@pytest.mark.parametrize("args,text", CLI_MISTAKES[:1], ids=[" ".join(a) for a, _ in CLI_MISTAKES[:1]])
+def test_cli_user_mistake_in_a_subprocess(fmus, args, text, tmp_path):
+    argv, paths = _mistake_argv(fmus, args, tmp_path)
     r = cli(*argv)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2, r.stderr

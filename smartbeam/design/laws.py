@@ -44,7 +44,7 @@ from ..runtime.model import initial_state, modal_model, sensor_actuator_vectors
 from .statespace import zoh
 
 __all__ = ["energy_coordinates", "reference_energy", "lqg_gains", "design_lqg", "design_ppf", "ppf_gain_bound",
-           "ppf_continuous", "DESIGNED_LAWS", "PPF_BACK_OFF_MAX"]
+           "ppf_continuous", "design_law", "DESIGNED_LAWS", "PPF_BACK_OFF_MAX"]
 
 #: The laws a build designs (``direct`` needs no design).
 DESIGNED_LAWS = ("pole_placement", "lqg", "ppf")
@@ -222,3 +222,25 @@ def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSetting
             return comp
         gamma *= 0.5
     raise AssertionError("unreachable")
+
+
+def design_law(law: str, config: SmartBeamConfig, settings: ControllerSettings, reduced=None) -> ObserverCompensator:
+    """The compensator of a designed ``law`` (:data:`DESIGNED_LAWS`) for ``config``: on ``reduced`` (a
+    :class:`~.reduction.ReducedModel`), by default the reduction ``settings.reduction_method`` of order
+    ``settings.reduction_order``. What the controller FMU's build makes for each law and method."""
+    import warnings
+
+    from .compensator import design_compensator
+    from .reduction import DroppedModeWarning, reduce_model
+
+    if reduced is None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DroppedModeWarning)
+            reduced = reduce_model(config, settings.reduction_order, settings.reduction_method)
+    if law == "pole_placement":
+        return design_compensator(reduced.A, reduced.B, reduced.C, settings)
+    if law == "lqg":
+        return design_lqg(reduced.A, reduced.B, reduced.C, config, settings)
+    if law == "ppf":
+        return design_ppf([2 * np.pi * m.reduced_frequency_hz for m in reduced.retained], config, settings)
+    raise ValueError(f"control_law = {law!r} has no design: the designed laws are {', '.join(DESIGNED_LAWS)}")

@@ -88,6 +88,32 @@ def _load_design(args):
     return SmartBeamConfig(), ControllerSettings()
 
 
+def _cmd_sweep(args) -> int:
+    from pathlib import Path
+
+    try:
+        from .sweep import load_grid, run_sweep
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        raise UserError("smartbeam sweep needs Dask: pip install -e \".[sweep]\"") from None
+    out = _out_dir(args.out)
+    grid_path = Path(args.grid)
+    if not grid_path.is_file():
+        raise UserError(f"--grid {args.grid}: no such file")
+    try:
+        grid = load_grid(grid_path)
+    except (OSError, ValueError) as exc:
+        raise _user(f"--grid {args.grid}", exc) from None
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers {args.workers}: must be >= 1")
+    res = run_sweep(grid, out, scheduler=args.scheduler, engine=args.engine, workers=args.workers,
+                    progress=not args.quiet)
+    ok = sum(r.get("status") == "ok" for r in res.rows)
+    print(f"\n{len(res.rows)} cases ({res.computed} run, {res.cached} from the cache, {res.builds} configurations "
+          f"built): {ok} ok, {len(res.rows) - ok} refused or invalid; {res.csv}")
+    return 0
+
+
 def _cmd_build(args) -> int:
     from .fmubuild import build_fmus
 
@@ -331,6 +357,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write standalone/SmartBeam.fmu and standalone/AvcController.fmu: the same model as "
                         "C-source FMUs that need no Python at the importer (compiled with the system C compiler)")
     p.set_defaults(func=_cmd_build)
+
+    p = sub.add_parser("sweep", help="a design study: the full factorial of a grid, co-simulated on Dask",
+                       description="Run every case of GRID.toml ([beam] and [controller] lists of values, or [[case]] "
+                                   "tables; stop_time, step_size) and write one row per case to OUT/sweep.csv: "
+                                   "frequencies, retained modes, stability, settling, integral of w^2, peak voltage, "
+                                   "actuator energy, placement measures and a status. Needs the [sweep] extra.")
+    p.add_argument("--grid", required=True, help="the grid file (TOML or JSON)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    p.add_argument("--engine", choices=("fmu", "monolithic"), default="fmu",
+                   help="fmu: co-simulate the standalone C FMUs of each configuration (default); monolithic: the "
+                        "same model and design in one process")
+    p.add_argument("--workers", type=int, help="local cluster size (default: one worker per core)")
+    p.add_argument("--out", default="results/sweep", help="output folder (default: results/sweep)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("report", help="the main job: build the FMUs if missing, co-simulate, print and plot",
                        description="Reference-case report: natural frequencies, retained modes, controller poles, "

@@ -83,8 +83,8 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
     pole modulus and whether it is stable (the FMU refuses an unstable one)."""
     import numpy as np
 
-    from ..design.compensator import closed_loop_poles, design_compensator
-    from ..design.laws import design_lqg, design_ppf
+    from ..design.compensator import closed_loop_poles
+    from ..design.laws import DESIGNED_LAWS, design_law
     from ..design.reduction import DroppedModeWarning, reduce_model
 
     designs = {}
@@ -92,9 +92,7 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DroppedModeWarning)  # recorded in the design instead
             red = reduce_model(config, settings.reduction_order, method)
-        laws = {"pole_placement": design_compensator(red.A, red.B, red.C, settings),
-                "lqg": design_lqg(red.A, red.B, red.C, config, settings),
-                "ppf": design_ppf([2 * np.pi * m.reduced_frequency_hz for m in red.retained], config, settings)}
+        laws = {law: design_law(law, config, settings, red) for law in DESIGNED_LAWS}
         out = {}
         for law, comp in laws.items():
             radius = float(np.abs(closed_loop_poles(config, comp)).max())

@@ -98,7 +98,7 @@ def ensure_fmus(fmu_dir: Path, element: int, settings: ControllerSettings, verbo
 
 
 def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: float, out: Path,
-          progress: bool) -> CaseResult:
+          progress: bool, laws: bool = True) -> CaseResult:
     cfg = reference_config(element)
     fmus = ensure_fmus(fmu_dir, element, settings, verbose=progress)
     w0 = cfg.experiment.initial_tip_displacement
@@ -124,7 +124,7 @@ def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: 
             t_closed[method] = settling_time(r["time"], r["tip_displacement"], w0)
             peak[method] = float(np.abs(r["actuator_voltage"]).max())
             ise_closed[method] = integrated_squared(r["time"], r["tip_displacement"])
-    laws = _laws(cfg, fmus, beam_params, settings, stop_time, out, progress)
+    laws = _laws(cfg, fmus, beam_params, settings, stop_time, out, progress) if laws else []
     with CoSimulation(fmus["SmartBeam"], controller_fmu=False) as cs:
         opened = cs.run(stop_time, settings.sample_period, beam_params, progress=progress)
         write_csv(str(out / f"open_loop_element{element}.csv"), opened)
@@ -469,8 +469,10 @@ def _save(fig, path: Path) -> Path:
 
 
 def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmus", stop_time: float = 10.0,
-               settings: ControllerSettings | None = None, progress: bool = True) -> dict:
+               settings: ControllerSettings | None = None, progress: bool = True, laws: bool = True) -> dict:
     """Produce the reference-case report into ``out_dir``; return its figures.
+
+    ``laws``: also compare every control law (:func:`_laws`); without it, the study's figures only.
 
     FMUs: those in ``fmu_dir`` where their build records fit the case, else pairs built to fit
     below it (:func:`ensure_fmus`).
@@ -484,11 +486,14 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
         d = fmu_dir
         if progress:
             print(f"patch on element {element}: co-simulating open and closed loop ...", flush=True)
-        cases.append(_case(element, d, settings, stop_time, out, progress))
+        cases.append(_case(element, d, settings, stop_time, out, progress, laws))
     tables = _tables(cases, settings)
     conclusion = _conclusion(cases)
-    figures = _plots(cases, settings, out) + [_law_plot(cases, out)]
-    text = (tables + "\n\n" + conclusion + "\n\n" + _law_table(cases) + "\n\n" + _law_conclusion(cases) + "\n")
+    figures = _plots(cases, settings, out)
+    text = tables + "\n\n" + conclusion + "\n"
+    if laws:
+        figures.append(_law_plot(cases, out))
+        text += "\n" + _law_table(cases) + "\n\n" + _law_conclusion(cases) + "\n"
     (out / "report.txt").write_text(text)
     summary = {"design_settings": dict(settings.__dict__)}
     summary.update({

@@ -1,0 +1,484 @@
+"""Design studies at scale: sweeps of co-simulations on Dask (``smartbeam sweep``).
+
+A grid (TOML) lists, under ``[beam]`` and ``[controller]``, the values to take for any beam FMU parameter
+and any controller setting; the sweep is their full factorial (or the explicit ``[[case]]`` list). Each
+case gives one row of ``sweep.csv``: the varied parameters, the first three natural frequencies, the
+retained modes, the closed loop's stability with the full plant and its largest pole modulus, the
+release's 2 % settling time, ``∫w² dt``, the peak voltage, the actuator energy ``∫u² dt``, a status,
+and a placement measure of the first three modes (:func:`placement_measures`, Hać & Liu 1993).
+
+**Engines.** ``fmu``: the case runs as a co-simulation of the standalone C FMUs built for its
+configuration (:mod:`.standalone`: the build is a Dask task whose FMU files travel to the workers that
+need them; each worker keeps one :class:`~.cosim.CoSimulation` per build and reuses its instances,
+``fmi2Reset``, across cases). ``monolithic``: the same design and the same exact plant stepping in one
+process (:func:`smartbeam.design.compensator.simulate`). The two agree to round-off (tested to 1e-9).
+
+A case's *configuration* is everything that needs its own build: the beam parameters and the design
+settings; ``control_law``, ``reduction_method``, ``direct_gain`` and ``enabled`` are chosen on the
+controller FMU at run time.
+
+**Execution.** Without a scheduler address a local Dask cluster of processes (one single-threaded worker
+per core); with one, an existing cluster. Rows are sorted by case index: results do not depend on the
+number of workers or their order. Finished cases are cached in ``DIR/cache`` under a hash of their
+parameters, the engine, the run settings and the code that builds and runs them (which fixes every build
+stamp): an interrupted sweep resumes without repeating them.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+__all__ = ["Grid", "Case", "load_grid", "expand", "run_case", "run_sweep", "placement_measures", "COLUMNS",
+           "RUNTIME_CONTROLLER", "SweepResult"]
+
+#: Controller parameters the controller FMU takes at run time (the others are design settings: a build).
+RUNTIME_CONTROLLER = ("control_law", "reduction_method", "direct_gain", "enabled")
+#: Controller FMU start values of the run-time parameters not in ControllerSettings.
+_RUNTIME_DEFAULTS = {"direct_gain": 1.0e7, "enabled": True}
+#: The result columns after the varied parameters.
+COLUMNS = ("f1_hz", "f2_hz", "f3_hz", "retained_modes", "stable", "max_pole_radius", "settling_time_s",
+           "integral_w2", "peak_voltage", "actuator_energy",
+           *(f"{m}_mode{i}" for i in (1, 2, 3) for m in ("ctrb", "obsv", "hsv")), "status")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A sweep's definition: the values per parameter (or explicit cases) and the run settings."""
+
+    beam: dict
+    controller: dict
+    cases: tuple = ()  # explicit cases (dicts of name = value); when given, beam/controller are not expanded
+    stop_time: float = 10.0
+    step_size: float = 1e-3
+
+    @property
+    def varied(self) -> list[str]:
+        if self.cases:
+            names = []
+            for c in self.cases:
+                names += [n for n in c if n not in names]
+            return names
+        return [*self.beam, *self.controller]
+
+
+@dataclass(frozen=True)
+class Case:
+    index: int
+    params: dict  # name -> value, as the grid gives them
+
+
+def load_grid(path: str | Path) -> Grid:
+    """Read ``GRID.toml`` (or ``.json``): ``[beam]`` and ``[controller]`` tables of lists, or ``[[case]]`` tables;
+    ``stop_time`` and ``step_size`` at the top level.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, a value that is not a list, or a table that is neither.
+    """
+    path = Path(path)
+    text = path.read_text()
+    if path.suffix.lower() == ".json":
+        data = json.loads(text)
+    else:
+        try:
+            import tomllib
+        except ImportError:  # Python 3.10
+            import tomli as tomllib
+        data = tomllib.loads(text)
+    data = dict(data)
+    beam, ctrl, cases = data.pop("beam", {}), data.pop("controller", {}), data.pop("case", [])
+    stop, step = data.pop("stop_time", 10.0), data.pop("step_size", 1e-3)
+    if data:
+        raise ValueError(f"grid {path}: unknown key(s) {', '.join(sorted(data))}: allowed are [beam], [controller], "
+                         "[[case]], stop_time, step_size")
+    known = _known_names()
+    for table, values in (("beam", beam), ("controller", ctrl)):
+        if not isinstance(values, dict):
+            raise ValueError(f"grid {path}: [{table}] must be a table of name = [values]")
+        for name, v in values.items():
+            if name not in known[table]:
+                raise ValueError(f"grid {path}: unknown {table} parameter {name!r}: allowed are "
+                                 f"{', '.join(known[table])}")
+            if not isinstance(v, list) or not v:
+                raise ValueError(f"grid {path}: {table}.{name} must be a non-empty list of values, not {v!r}")
+    if not isinstance(cases, list) or not all(isinstance(c, dict) for c in cases):
+        raise ValueError(f"grid {path}: [[case]] must be tables of name = value")
+    for c in cases:
+        for name in c:
+            if name not in known["beam"] and name not in known["controller"]:
+                raise ValueError(f"grid {path}: unknown parameter {name!r} in a [[case]]")
+    if cases and (beam or ctrl):
+        raise ValueError(f"grid {path}: give either [[case]] tables or [beam]/[controller] lists, not both")
+    for name, v in (("stop_time", stop), ("step_size", step)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1e6:
+            raise ValueError(f"grid {path}: {name} = {v!r} must be a number of seconds in (0, 1e6]")
+    return Grid(beam, ctrl, tuple(cases), float(stop), float(step))
+
+
+def _known_names() -> dict[str, list[str]]:
+    from ..runtime.config import ControllerSettings
+    from ..runtime.interface import variables
+
+    beam = [v.name for v in variables("SmartBeam", "parameter")]
+    ctrl = [f.name for f in fields(ControllerSettings)] + [n for n in RUNTIME_CONTROLLER
+                                                         if n not in {f.name for f in fields(ControllerSettings)}]
+    return {"beam": beam, "controller": ctrl}
+
+
+def expand(grid: Grid) -> list[Case]:
+    """The cases of ``grid``: its explicit list, or the full factorial in the grid's order (last name fastest)."""
+    if grid.cases:
+        return [Case(i, dict(c)) for i, c in enumerate(grid.cases)]
+    names = grid.varied
+    lists = [*grid.beam.values(), *grid.controller.values()]
+    return [Case(i, dict(zip(names, combo))) for i, combo in enumerate(itertools.product(*lists))]
+
+
+# --- one case -------------------------------------------------------------------------------------------
+
+def _split(params: dict):
+    """``(config, settings, runtime controller parameters)`` of a case (base: the reference beam, patch on
+    element 2, and the default settings). Raises ValueError for an invalid case."""
+    from ..runtime.config import ControllerSettings, SmartBeamConfig, reference_config
+
+    known = _known_names()
+    beam = {k: v for k, v in params.items() if k in known["beam"]}
+    ctrl = {k: v for k, v in params.items() if k in known["controller"]}
+    config = SmartBeamConfig.from_parameters(beam, reference_config(2))
+    design = {k: v for k, v in ctrl.items() if k in {f.name for f in fields(ControllerSettings)}
+              and k not in RUNTIME_CONTROLLER}
+    settings = replace(ControllerSettings(), **design)
+    runtime = {"control_law": ctrl.get("control_law", settings.control_law),
+               "reduction_method": ctrl.get("reduction_method", settings.reduction_method),
+               "direct_gain": ctrl.get("direct_gain", _RUNTIME_DEFAULTS["direct_gain"]),
+               "enabled": ctrl.get("enabled", _RUNTIME_DEFAULTS["enabled"])}
+    replace(settings, control_law=runtime["control_law"], reduction_method=runtime["reduction_method"])  # validate
+    g = runtime["direct_gain"]
+    if isinstance(g, bool) or not isinstance(g, (int, float)) or not math.isfinite(g):
+        raise ValueError(f"direct_gain = {g!r} is invalid: must be a finite number")
+    return config, settings, runtime
+
+
+def configuration_key(config, settings) -> str:
+    """A hash of what a build depends on: the beam, the design settings and the building code."""
+    from .fmubuild import design_code_hash, runtime_hash
+    from .standalone import csource_hash
+    from .. import __version__
+
+    text = json.dumps({"beam": config.to_parameters(), "settings": asdict(settings), "version": __version__,
+                       "runtime": runtime_hash(), "design": design_code_hash(), "csource": csource_hash()},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def case_key(case: Case, grid: Grid, engine: str) -> str:
+    """The cache key of a case: its parameters, the engine, the run settings and the code (build stamps)."""
+    from .fmubuild import design_code_hash, runtime_hash
+    from .standalone import csource_hash
+    from .. import __version__
+
+    text = json.dumps({"params": case.params, "engine": engine, "stop": grid.stop_time, "step": grid.step_size,
+                       "version": __version__, "runtime": runtime_hash(), "design": design_code_hash(),
+                       "csource": csource_hash()}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def placement_measures(config, n_modes: int = 3) -> dict:
+    """Modal controllability and observability of the patch for the first ``n_modes`` modes (Hać & Liu 1993).
+
+    For mode ``i`` (``η̈ + 2ζω η̇ + ω² η = bᵢ V_a``, sensor ``cᵢ η̇``) the Gramians of its 2×2 state
+    ``(η, η̇)``: ``ctrb_mode{i}`` the largest eigenvalue of the controllability Gramian, ``obsv_mode{i}`` of the
+    observability Gramian, ``hsv_mode{i}`` the mode's Hankel singular value ``√λ_max(W_c W_o)``
+    (≈ ``|bᵢ cᵢ| / (4 ζ ω)`` for light damping): the input-output strength that balanced truncation ranks.
+    """
+    import numpy as np
+    import scipy.linalg as sl
+
+    from ..runtime.model import modal_model
+
+    mm = modal_model(config)
+    n = mm.w2.shape[0]
+    out = {}
+    for i in range(min(n_modes, n)):
+        w2, c, b, cs = mm.w2[i], mm.c[i], mm.b[i, 0], mm.C[0, n + i]
+        A = np.array([[0.0, 1.0], [-w2, -c]])
+        B, C = np.array([[0.0], [b]]), np.array([[0.0, cs]])
+        Wc = sl.solve_continuous_lyapunov(A, -B @ B.T)
+        Wo = sl.solve_continuous_lyapunov(A.T, -C.T @ C)
+        out[f"ctrb_mode{i + 1}"] = float(np.linalg.eigvalsh(Wc).max())
+        out[f"obsv_mode{i + 1}"] = float(np.linalg.eigvalsh(Wo).max())
+        out[f"hsv_mode{i + 1}"] = float(np.sqrt(max(np.linalg.eigvals(Wc @ Wo).real.max(), 0.0)))
+    return out
+
+
+def _metrics(config, r, w0: float) -> dict:
+    import numpy as np
+
+    from ..design.analysis import integrated_squared, settling_time
+
+    ts = settling_time(r["time"], r["tip_displacement"], w0)
+    return {"settling_time_s": ts if np.isfinite(ts) else None,
+            "integral_w2": integrated_squared(r["time"], r["tip_displacement"]),
+            "peak_voltage": float(np.abs(r["actuator_voltage"]).max()),
+            "actuator_energy": integrated_squared(r["time"], r["actuator_voltage"])}
+
+
+def _base_row(config, settings, runtime) -> dict:
+    from ..runtime.fem import natural_frequencies
+
+    f = natural_frequencies(config, 3)
+    row = {"f1_hz": float(f[0]), "f2_hz": float(f[1]) if len(f) > 1 else None,
+           "f3_hz": float(f[2]) if len(f) > 2 else None}
+    row.update(placement_measures(config))
+    return row
+
+
+def _stability(config, settings, runtime, designs: dict | None, interval: list | None):
+    """``(retained modes, stable, max pole radius)`` of the case's law (from the build record when given)."""
+    import numpy as np
+
+    from ..design.compensator import DirectFeedback, closed_loop_poles
+    from ..design.laws import design_law
+    from ..design.reduction import reduce_model
+
+    law, method = runtime["control_law"], runtime["reduction_method"]
+    if law == "direct":
+        g = runtime["direct_gain"]
+        radius = float(np.abs(closed_loop_poles(config, DirectFeedback(g, settings.sample_period,
+                                                                       settings.voltage_limit))).max())
+        return "", radius < 1, radius, None
+    if designs is not None:
+        d = designs[method]
+        rec = d["laws"][law]
+        return " ".join(map(str, d["retained_modes"])), rec["stable"], rec["max_closed_loop_pole"], None
+    import warnings
+
+    from ..design.reduction import DroppedModeWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedModeWarning)
+        red = reduce_model(config, settings.reduction_order, method)
+    comp = design_law(law, config, replace(settings, reduction_method=method), red)
+    radius = float(np.abs(closed_loop_poles(config, comp)).max())
+    return " ".join(map(str, red.retained_modes)), radius < 1, radius, comp
+
+
+def run_case_monolithic(params: dict, stop_time: float, step_size: float) -> dict:
+    """One case with the monolithic engine (the design and the plant of the FMUs, in one process)."""
+    from ..design.compensator import DirectFeedback, simulate
+
+    config, settings, runtime = _split(params)
+    row = _base_row(config, settings, runtime)
+    retained, stable, radius, comp = _stability(config, settings, runtime, None, None)
+    row.update(retained_modes=retained, stable=stable, max_pole_radius=radius)
+    if not stable:
+        row["status"] = f"refused: control_law = {runtime['control_law']} is unstable with the full plant"
+        return row
+    if runtime["control_law"] == "direct":
+        comp = DirectFeedback(runtime["direct_gain"], settings.sample_period, settings.voltage_limit)
+    if not runtime["enabled"]:
+        comp = None
+    r = simulate(config, comp, stop_time=stop_time, step_size=step_size)
+    row.update(_metrics(config, r, config.experiment.initial_tip_displacement))
+    row["status"] = "ok"
+    return row
+
+
+# --- the FMU engine (on workers) ----------------------------------------------------------------------------
+
+def build_configuration(params: dict) -> dict:
+    """Build the standalone pair for a case's configuration; return the FMU files' bytes and the records."""
+    from .fmubuild import build_records
+    from .standalone import build_standalone
+
+    config, settings, _ = _split(params)
+    records = build_records(config, settings)
+    with tempfile.TemporaryDirectory(prefix="smartbeam_sweep_build_") as tmp:
+        built = build_standalone(tmp, records, check=False, verbose=False)
+        files = {m: Path(p).read_bytes() for m, p in built.items()}
+    return {"files": files, "designs": records["AvcController"]["designs"],
+            "stamp": records["AvcController"]["stamp"] + records["SmartBeam"]["stamp"]}
+
+
+_WORKER_SIMS: dict = {}  # build stamp -> (folder, CoSimulation): one per configuration per worker process
+
+
+def _close_simulations() -> None:
+    """Free every instance this process holds and remove its FMU folders (at exit)."""
+    import shutil
+
+    while _WORKER_SIMS:
+        _, (folder, cs) = _WORKER_SIMS.popitem()
+        try:
+            cs.close()
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _simulation(build: dict):
+    import atexit
+    from .cosim import CoSimulation
+
+    stamp = build["stamp"]
+    if not _WORKER_SIMS:
+        atexit.register(_close_simulations)
+    if stamp not in _WORKER_SIMS:
+        folder = Path(tempfile.mkdtemp(prefix=f"smartbeam_sweep_{stamp[:8]}_"))
+        paths = {}
+        for model, data in build["files"].items():
+            paths[model] = folder / f"{model}.fmu"
+            paths[model].write_bytes(data)
+        _WORKER_SIMS[stamp] = (folder, CoSimulation(paths["SmartBeam"], paths["AvcController"]))
+    return _WORKER_SIMS[stamp][1]
+
+
+def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) -> dict:
+    """One case through the standalone FMUs of its configuration (instances reused across cases)."""
+    from .cosim import CosimError
+
+    config, settings, runtime = _split(params)
+    row = _base_row(config, settings, runtime)
+    retained, stable, radius, _ = _stability(config, settings, runtime, build["designs"], None)
+    row.update(retained_modes=retained, stable=stable, max_pole_radius=radius)
+    cs = _simulation(build)
+    ctrl = {"control_law": runtime["control_law"], "reduction_method": runtime["reduction_method"],
+            "direct_gain": runtime["direct_gain"], "enabled": runtime["enabled"]}
+    try:
+        r = cs.run(stop_time, step_size, controller_parameters=ctrl)
+    except CosimError as exc:
+        row["status"] = "refused: " + " ".join(str(exc).split("FMU log:")[-1].split())[:300]
+        return row
+    row.update(_metrics(config, r, config.experiment.initial_tip_displacement))
+    row["status"] = "ok"
+    return row
+
+
+def run_case(case: Case, grid: Grid, engine: str = "fmu", build: dict | None = None) -> dict:
+    """The row of one case (an invalid case gives a row whose status says why)."""
+    try:
+        _split(case.params)
+    except (ValueError, TypeError) as exc:
+        from ..runtime.config import flat_names
+
+        return {"status": "invalid: " + flat_names(" ".join(str(exc).split())).replace("ControllerSettings.", "")}
+    if engine == "monolithic":
+        return run_case_monolithic(case.params, grid.stop_time, grid.step_size)
+    if build is None:
+        build = build_configuration(case.params)
+    return run_case_fmu(case.params, build, grid.stop_time, grid.step_size)
+
+
+# --- the sweep --------------------------------------------------------------------------------------------
+
+@dataclass
+class SweepResult:
+    rows: list  # one dict per case, in case order
+    computed: int  # cases run by this call
+    cached: int  # cases taken from the cache
+    builds: int  # configurations built by this call
+    csv: Path | None = None
+
+
+def _worker_case(index: int, params: dict, grid_dict: dict, engine: str, build: dict | None) -> tuple[int, dict]:
+    grid = Grid(**grid_dict)
+    return index, run_case(Case(index, params), grid, engine, build)
+
+
+def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine: str = "fmu",
+              workers: int | None = None, progress: bool = False, client=None) -> SweepResult:
+    """Run every case of ``grid`` on Dask; write ``out/sweep.csv`` (and ``sweep.parquet`` with pyarrow).
+
+    ``scheduler``: the address of an existing Dask scheduler; else a local cluster of ``workers`` processes
+    (default: one per core), closed at the end. ``client``: an existing ``distributed.Client`` instead.
+    """
+    from dask.distributed import Client, LocalCluster
+
+    if engine not in ("fmu", "monolithic"):
+        raise ValueError(f"engine = {engine!r} is invalid: must be fmu or monolithic")
+    out = Path(out)
+    cache = out / "cache"
+    cache.mkdir(parents=True, exist_ok=True)
+    cases = expand(grid)
+    rows: dict[int, dict] = {}
+    todo = []
+    for case in cases:
+        f = cache / f"{case_key(case, grid, engine)}.json"
+        if f.is_file():
+            rows[case.index] = json.loads(f.read_text())
+        else:
+            todo.append(case)
+    cached = len(rows)
+    own = None
+    if client is None:
+        if scheduler:
+            client = own = Client(scheduler)
+        else:
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = own = Client(cluster)
+    builds = 0
+    try:
+        grid_dict = asdict(grid)
+        futures, build_futures = [], {}
+        for case in todo:
+            build = None
+            if engine == "fmu":
+                try:
+                    config, settings, _ = _split(case.params)
+                except (ValueError, TypeError):
+                    config = None
+                if config is not None:
+                    key = configuration_key(config, settings)
+                    if key not in build_futures:
+                        build_futures[key] = client.submit(build_configuration, case.params, key=f"build-{key}",
+                                                           pure=False)
+                    build = build_futures[key]
+            futures.append(client.submit(_worker_case, case.index, case.params, grid_dict, engine, build,
+                                         key=f"case-{case_key(case, grid, engine)}", pure=False))
+        builds = len(build_futures)
+        if progress and futures:
+            from dask.distributed import progress as dask_progress
+
+            dask_progress(futures)
+        by_index = {c.index: c for c in todo}
+        for fut in futures:
+            index, row = fut.result()
+            rows[index] = row
+            (cache / f"{case_key(by_index[index], grid, engine)}.json").write_text(json.dumps(row))
+    finally:
+        if own is not None:
+            cluster = getattr(own, "cluster", None)
+            own.close()
+            if cluster is not None:
+                cluster.close()
+    ordered = [rows[c.index] for c in cases]
+    path = _write(out, grid, cases, ordered)
+    return SweepResult(ordered, len(todo), cached, builds, path)
+
+
+def _write(out: Path, grid: Grid, cases: list[Case], rows: list[dict]) -> Path:
+    names = grid.varied
+    path = out / "sweep.csv"
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([*names, *COLUMNS])
+        for case, row in zip(cases, rows):
+            w.writerow([case.params.get(n, "") for n in names] + ["" if row.get(c) is None else row.get(c)
+                                                                   for c in COLUMNS])
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return path
+    import pandas as pd  # pyarrow's users have pandas
+
+    pd.read_csv(path).to_parquet(out / "sweep.parquet")
+    return path

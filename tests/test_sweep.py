@@ -1,0 +1,135 @@
+"""Design sweeps on Dask: the same numbers as one-by-one co-simulations, independent of the cluster.
+
+References: `CoSimulation` runs of the standalone FMUs one case at a time (the same FMUs the sweep
+builds); the monolithic engine (the library's simulate with the same design); the equality bound 1e-9
+of range is the issue's. Clusters are local (127.0.0.1), bounded in time, and closed by the tests.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import pytest
+
+distributed = pytest.importorskip("dask.distributed")
+
+from smartbeam.tools.standalone import find_compiler  # noqa: E402
+from smartbeam.tools.sweep import COLUMNS, Grid, expand, load_grid, run_case, run_sweep  # noqa: E402
+
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(find_compiler() is None, reason="no C compiler for the standalone FMUs")]
+
+GRID = Grid(beam={"piezo_start": [0.0, 0.075]}, controller={"control_law": ["pole_placement", "lqg"]},
+            stop_time=2.0)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """Two single-threaded worker processes on this machine, closed at the end."""
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  host="127.0.0.1") as c, distributed.Client(c) as client:
+        yield c, client
+
+
+@pytest.fixture(scope="module")
+def swept(cluster, tmp_path_factory):
+    _, client = cluster
+    return run_sweep(GRID, tmp_path_factory.mktemp("sweep"), client=client)
+
+
+def test_grid_expands_to_its_full_factorial(tmp_path):
+    path = tmp_path / "grid.toml"
+    path.write_text('stop_time = 1.0\n[beam]\npiezo_start = [0.0, 0.075, 0.15]\n'
+                    '[controller]\ncontrol_law = ["lqg", "ppf"]\nvoltage_limit = [50.0, 100.0]\n')
+    grid = load_grid(path)
+    cases = expand(grid)
+    assert len(cases) == 12 and grid.varied == ["piezo_start", "control_law", "voltage_limit"]
+    assert cases[0].params == {"piezo_start": 0.0, "control_law": "lqg", "voltage_limit": 50.0}
+    assert cases[-1].params == {"piezo_start": 0.15, "control_law": "ppf", "voltage_limit": 100.0}
+    path.write_text('[beam]\npiezo_strat = [0.0]\n')
+    with pytest.raises(ValueError, match="unknown beam parameter 'piezo_strat'"):
+        load_grid(path)
+
+
+def _same(a: dict, b: dict, rtol: float = 1e-9):
+    """Rows equal: text columns exactly, numbers to ``rtol`` (this process runs two BLAS threads, Dask's
+    workers one: eigenvalues differ in the last bits)."""
+    for col in COLUMNS:
+        x, y = a.get(col), b.get(col)
+        if isinstance(x, float) and isinstance(y, float):
+            assert abs(x - y) <= rtol * max(abs(x), abs(y), 1e-300), (col, x, y)
+        else:
+            assert x == y, (col, x, y)
+
+
+def test_sweep_equals_the_cases_run_one_by_one(swept, tmp_path):
+    """Each row equals the same case co-simulated on its own with CoSimulation (here, in this process)."""
+    assert swept.computed == 4 and swept.builds == 2 and swept.cached == 0
+    for case, row in zip(expand(GRID), swept.rows):
+        alone = run_case(case, GRID, "fmu")
+        assert row["status"] == alone["status"] == "ok"
+        _same(row, alone)
+
+
+def test_csv_has_a_row_per_case_with_the_varied_parameters_first(swept):
+    lines = swept.csv.read_text().splitlines()
+    assert lines[0].split(",")[:2] == ["piezo_start", "control_law"]
+    assert lines[0].split(",")[2:] == list(COLUMNS)
+    assert len(lines) == 1 + 4
+
+
+def test_monolithic_engine_equals_the_fmu_engine(swept, cluster, tmp_path):
+    _, client = cluster
+    mono = run_sweep(GRID, tmp_path, engine="monolithic", client=client)
+    for a, b in zip(swept.rows, mono.rows):
+        _same(a, b)
+
+
+def test_results_do_not_depend_on_the_cluster(swept, cluster, tmp_path):
+    """One local worker, and the two-worker cluster addressed by its scheduler address (a --scheduler run)."""
+    c, _ = cluster
+    one = run_sweep(GRID, tmp_path / "one", workers=1)
+    addressed = run_sweep(GRID, tmp_path / "addressed", scheduler=c.scheduler_address)
+    assert one.rows == swept.rows == addressed.rows
+
+
+def test_resume_repeats_no_finished_case(cluster, tmp_path):
+    """A sweep interrupted after part of its cases (here: run on a sub-grid sharing the cases) resumes without
+    repeating them; their cached rows are the ones a fresh run gives."""
+    _, client = cluster
+    part = Grid(beam={"piezo_start": [0.0]}, controller={"control_law": ["pole_placement", "lqg"]}, stop_time=2.0)
+    first = run_sweep(part, tmp_path, client=client)
+    assert first.computed == 2
+    rest = run_sweep(GRID, tmp_path, client=client)
+    assert rest.cached == 2 and rest.computed == 2
+    again = run_sweep(GRID, tmp_path, client=client)
+    assert again.cached == 4 and again.computed == 0 and again.rows == rest.rows
+
+
+def test_an_invalid_case_is_a_row_with_its_reason(cluster, tmp_path):
+    _, client = cluster
+    grid = Grid(beam={"piezo_start": [0.08, 0.075]}, controller={}, stop_time=1.0)
+    res = run_sweep(grid, tmp_path, client=client)
+    bad, good = res.rows
+    assert bad["status"].startswith("invalid: ") and "piezo_start = 0.08 m does not fall on an element node" \
+        in bad["status"]
+    assert good["status"] == "ok"
+    assert res.csv.read_text().splitlines()[1].startswith("0.08,")
+
+
+def test_placement_measure_explains_what_balanced_truncation_keeps():
+    """The modes' Hankel singular values (Hać & Liu's input-output measure) rank them as balanced truncation
+    does: with the patch on element 4 mode 1 has the smallest of modes 1-4, so order 6 keeps modes 2-4 (what
+    the study's design drops); on element 2 mode 1 has the largest."""
+    from smartbeam.design.reduction import DroppedModeWarning, reduce_model
+    from smartbeam.runtime.config import reference_config
+    from smartbeam.tools.sweep import placement_measures
+
+    for element, kept in ((4, (2, 3, 4)), (2, (1, 2, 3))):
+        cfg = reference_config(element)
+        hsv = [placement_measures(cfg, 4)[f"hsv_mode{i}"] for i in range(1, 5)]
+        ranked = tuple(sorted(sorted(range(1, 5), key=lambda i: -hsv[i - 1])[:3]))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DroppedModeWarning)  # element 4: mode 1 dropped, as asserted
+            assert ranked == kept == reduce_model(cfg, 6, "balanced").retained_modes
+        assert all(math.isfinite(v) and v > 0 for v in hsv)
