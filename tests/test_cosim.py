@@ -205,6 +205,10 @@ CLI_MISTAKES = [
     (["report", "--out", "{file}"], "--out {file}: exists and is not a folder"),
     (["report", "--stop-time", "-1"], "--stop-time -1.0: must be a number of seconds"),
     (["regress", "{file}"], "not an FMU"),
+    (["sweep", "--grid", "{dir}/missing.toml", "--out", "{dir}/out"], "no such file"),
+    (["sweep", "--grid", "{typo}", "--out", "{dir}/out"], "unknown controller parameter 'target_damping'"),
+    (["sweep", "--grid", "{file}", "--out", "{dir}/out"], "--grid"),
+    (["sweep", "--grid", "{typo}", "--out", "{file}"], "exists and is not a folder"),
 ]
 
 
@@ -248,6 +252,28 @@ def test_cli_user_mistake_in_a_subprocess(fmus, args, text, tmp_path):
     assert r.returncode == 2, r.stderr
     assert len(lines) == 1 and text.format(**paths) in lines[0], r.stderr
     assert not (tmp_path / "out").exists()  # nothing was run or written
+
+
+def test_cli_sweep_writes_rows_and_figures(tmp_path, capsys):
+    """`smartbeam sweep` end to end (monolithic engine, one local worker): a row per case, the placement curve
+    and the heatmap; the rows equal the library's run_case."""
+    pytest.importorskip("dask.distributed")
+    from smartbeam.tools.cli import main
+    from smartbeam.tools.sweep import expand, load_grid, run_case
+
+    grid = tmp_path / "grid.toml"
+    grid.write_text("stop_time = 2.0\n[beam]\npiezo_start = [0.0, 0.075]\n[controller]\n"
+                    "voltage_limit = [50.0, 100.0]\n")
+    out = tmp_path / "out"
+    assert main(["sweep", "--grid", str(grid), "--out", str(out), "--engine", "monolithic", "--workers", "1",
+                 "--quiet"]) == 0
+    assert "4 cases (4 run, 0 from the cache" in capsys.readouterr().out
+    assert (out / "placement.png").is_file() and (out / "heatmap.png").is_file()
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert len(rows) == 5
+    g = load_grid(grid)
+    first = run_case(expand(g)[0], g, "monolithic")
+    assert rows[1].split(",")[:3] == ["0.0", "50.0", repr(first["f1_hz"])]
 
 
 def test_cli_simulate_writes_csv(fmus, tmp_path):

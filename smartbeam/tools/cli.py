@@ -106,11 +106,15 @@ def _cmd_sweep(args) -> int:
         raise _user(f"--grid {args.grid}", exc) from None
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: must be >= 1")
+    from .sweep import plot_sweep
+
     res = run_sweep(grid, out, scheduler=args.scheduler, engine=args.engine, workers=args.workers,
                     progress=not args.quiet)
+    figures = plot_sweep(out, grid, res.rows)
     ok = sum(r.get("status") == "ok" for r in res.rows)
     print(f"\n{len(res.rows)} cases ({res.computed} run, {res.cached} from the cache, {res.builds} configurations "
-          f"built): {ok} ok, {len(res.rows) - ok} refused or invalid; {res.csv}")
+          f"built): {ok} ok, {len(res.rows) - ok} refused or invalid; {res.csv}"
+          + "".join(f", {p.name}" for p in figures))
     return 0
 
 

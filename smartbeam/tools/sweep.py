@@ -36,8 +36,8 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Grid", "Case", "load_grid", "expand", "run_case", "run_sweep", "placement_measures", "COLUMNS",
-           "RUNTIME_CONTROLLER", "SweepResult"]
+__all__ = ["Grid", "Case", "load_grid", "expand", "run_case", "run_sweep", "placement_measures", "plot_sweep",
+           "COLUMNS", "RUNTIME_CONTROLLER", "SweepResult"]
 
 #: Controller parameters the controller FMU takes at run time (the others are design settings: a build).
 RUNTIME_CONTROLLER = ("control_law", "reduction_method", "direct_gain", "enabled")
@@ -482,3 +482,74 @@ def _write(out: Path, grid: Grid, cases: list[Case], rows: list[dict]) -> Path:
 
     pd.read_csv(path).to_parquet(out / "sweep.parquet")
     return path
+
+
+# --- plots -------------------------------------------------------------------------------------------------
+
+def _numeric(values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
+    """The sweep's figures (PNG in ``out``): with ``piezo_start`` varied, the placement curve -- each metric
+    against the patch position, one line per control law (and patch length); with two numeric parameters
+    varied, a heatmap of ``integral_w2`` over them (the others at their first value)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    out = Path(out)
+    cases = expand(grid)
+    figures = []
+    if "piezo_start" in grid.varied:
+        metrics = [("integral_w2", "∫w² dt [m²s]"), ("settling_time_s", "2 % settling [s]"),
+                   ("hsv_mode1", "mode-1 Hankel s.v."), ("peak_voltage", "peak |u| [V]")]
+        others = [n for n in grid.varied if n != "piezo_start"]
+        fig, axes = plt.subplots(len(metrics), 1, figsize=(8, 2.4 * len(metrics)), sharex=True)
+        groups: dict = {}
+        for case, row in zip(cases, rows):
+            if row.get("status") != "ok":
+                continue
+            label = ", ".join(f"{n}={case.params[n]}" for n in others if n in case.params) or "all"
+            groups.setdefault(label, []).append((case.params["piezo_start"], row))
+        for ax, (key, name) in zip(axes, metrics):
+            for label, pts in sorted(groups.items()):
+                pts.sort(key=lambda p: p[0])
+                xs = [p for p, r in pts if r.get(key) is not None]
+                ys = [r[key] for _, r in pts if r.get(key) is not None]
+                if xs:
+                    ax.plot(xs, ys, marker="o", ms=3, lw=1, label=label)
+            ax.set_ylabel(name, fontsize=8)
+            if key in ("integral_w2", "hsv_mode1"):
+                ax.set_yscale("log")
+        axes[0].legend(fontsize=6, ncol=2)
+        axes[-1].set_xlabel("patch start x_s [m] (unsettled or refused cases left out)")
+        fig.tight_layout()
+        figures.append(out / "placement.png")
+        fig.savefig(figures[-1], dpi=110)
+        plt.close(fig)
+    numeric = [n for n in grid.varied if not grid.cases and _numeric((grid.beam | grid.controller)[n])]
+    if len(numeric) >= 2:
+        a, b = numeric[:2]
+        va, vb = (grid.beam | grid.controller)[a], (grid.beam | grid.controller)[b]
+        first = {n: (grid.beam | grid.controller)[n][0] for n in grid.varied if n not in (a, b)}
+        Z = np.full((len(vb), len(va)), np.nan)
+        for case, row in zip(cases, rows):
+            if all(case.params[n] == v for n, v in first.items()) and row.get("integral_w2") is not None:
+                Z[vb.index(case.params[b]), va.index(case.params[a])] = row["integral_w2"]
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        im = ax.imshow(np.log10(Z), origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(len(va)), [f"{v:g}" for v in va], fontsize=7)
+        ax.set_yticks(range(len(vb)), [f"{v:g}" for v in vb], fontsize=7)
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+        ax.set_title("log10 ∫w² dt" + (f" ({', '.join(f'{n}={v}' for n, v in first.items())})" if first else ""),
+                     fontsize=8)
+        fig.colorbar(im, ax=ax)
+        fig.tight_layout()
+        figures.append(out / "heatmap.png")
+        fig.savefig(figures[-1], dpi=110)
+        plt.close(fig)
+    return figures
