@@ -283,11 +283,15 @@ def test_cli_simulate_writes_csv(fmus, tmp_path):
     assert (tmp_path / "closed_loop_element2.csv").is_file() and "settling" in r.stdout
 
 
-@pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection", "ssp_engines"])
+@pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection", "ssp_engines",
+                                  "placement_study"])
 def test_examples_run(fmus, name, tmp_path):
+    if name == "placement_study":
+        pytest.importorskip("dask.distributed")
     spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    result = mod.run(show_plot=True, fmu_dir=fmus["SmartBeam"].parent, out_dir=tmp_path)
+    extra = {"quick": True} if name == "placement_study" else {}  # the 4-element beam only
+    result = mod.run(show_plot=True, fmu_dir=fmus["SmartBeam"].parent, out_dir=tmp_path, **extra)
     assert result is not None
     assert list(tmp_path.glob("*.png"))
