@@ -1,0 +1,86 @@
+"""Sweep throughput on Dask: cases per second, scaling from 1 to 2 workers, Dask's overhead, a projection.
+
+    python benchmarks/bench_sweep.py [--repeat 3]
+
+The grid: the patch at 0, 7.5 and 15 cm × control_law (pole placement, LQG, PPF) × reduction_method
+(balanced, modal) = 18 cases of 10 s in 3 configurations (3 builds of the standalone pair for the FMU
+engine). Measured side by side in this one run, median of ``--repeat`` (clusters started before the
+clock: their start-up is printed apart), every run with an empty cache:
+
+* cases per second, FMU engine and monolithic engine, with 1 and 2 local workers (one process each);
+* scaling efficiency 1 → 2 workers: (t₁ / t₂) / 2;
+* Dask's per-case overhead: a 1-worker sweep against the same cases run by a plain loop in this process;
+* a projection of a 100,000-case study on a 64-worker cluster, from the measured per-case cost and
+  efficiency (builds amortised as in this grid: one per 6 cases).
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from smartbeam.tools.cosim import CoSimulation  # noqa: F401  (numpy, scipy, control before any FMU)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    from dask.distributed import Client, LocalCluster
+
+    from smartbeam.tools.sweep import Grid, expand, run_case, run_sweep
+
+    grid = Grid(beam={"piezo_start": [0.0, 0.075, 0.15]},
+                controller={"control_law": ["pole_placement", "lqg", "ppf"], "reduction_method": ["balanced", "modal"]},
+                stop_time=10.0)
+    n = len(expand(grid))
+    times: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                              host="127.0.0.1") as cluster, Client(cluster) as client:
+                client.wait_for_workers(workers)
+                print(f"local cluster of {workers} worker(s) started in {time.perf_counter() - t0:.2f} s",
+                      flush=True)
+                for engine in ("fmu", "monolithic"):
+                    for k in range(args.repeat):
+                        out = tmp / f"{engine}-{workers}-{k}"
+                        t = time.perf_counter()
+                        res = run_sweep(grid, out, engine=engine, client=client)
+                        times.setdefault((engine, workers), []).append(time.perf_counter() - t)
+                        assert res.computed == n
+                client.restart()  # fresh worker processes: no FMUs cached from the last engine
+        plain = []
+        for _ in range(args.repeat):
+            t = time.perf_counter()
+            for case in expand(grid):
+                run_case(case, grid, "monolithic")
+            plain.append(time.perf_counter() - t)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"\n{n} cases of {grid.stop_time:g} s, 3 configurations; median of {args.repeat} (min–max)\n")
+    print("| engine | workers | wall [s] | cases/s |\n|---|---|---|---|")
+    for (engine, workers), v in sorted(times.items()):
+        print(f"| {engine} | {workers} | {med[engine, workers]:.2f} ({min(v):.2f}–{max(v):.2f}) | "
+              f"{n / med[engine, workers]:.2f} |")
+    for engine in ("fmu", "monolithic"):
+        eff = med[engine, 1] / med[engine, 2] / 2
+        print(f"scaling 1 -> 2 workers, {engine}: efficiency {eff:.2f} (target >= 0.8)")
+    pl = statistics.median(plain)
+    over = (med["monolithic", 1] - pl) / n
+    print(f"plain loop in this process (monolithic): {pl:.2f} s; Dask's overhead per case (1 worker): "
+          f"{1e3 * over:.1f} ms ({med['monolithic', 1] / pl:.2f}x the plain loop)")
+    per_case = med["fmu", 2] * 2 / n  # worker-seconds per case, builds included
+    eff = med["fmu", 1] / med["fmu", 2] / 2
+    hours = 100_000 * per_case / (64 * eff) / 3600
+    print(f"projection: 100,000 cases (one build per 6) on 64 workers at {per_case:.2f} worker-s per case and "
+          f"efficiency {eff:.2f}: {hours:.1f} h")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
