@@ -133,3 +133,36 @@ def test_placement_measure_explains_what_balanced_truncation_keeps():
             warnings.simplefilter("ignore", DroppedModeWarning)  # element 4: mode 1 dropped, as asserted
             assert ranked == kept == reduce_model(cfg, 6, "balanced").retained_modes
         assert all(math.isfinite(v) and v > 0 for v in hsv)
+
+
+def test_resume_after_a_killed_sweep_repeats_no_finished_case(tmp_path):
+    """`smartbeam sweep` killed (SIGKILL to its whole process group: the command, its scheduler and workers)
+    once some cases are cached; the resumed sweep runs only the others, and its rows equal a fresh sweep's."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    grid = tmp_path / "grid.toml"
+    grid.write_text("stop_time = 5.0\n[beam]\npiezo_start = [0.0, 0.075, 0.15, 0.225]\n[controller]\n"
+                    "control_law = [\"pole_placement\", \"lqg\", \"ppf\"]\nvoltage_limit = [50.0, 100.0]\n")
+    out = tmp_path / "out"
+    cache = out / "cache"
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "sweep", "--grid", str(grid), "--out",
+                             str(out), "--engine", "monolithic", "--workers", "1", "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list(cache.glob("*.json"))) < 3 and proc.poll() is None:
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finished = len(list(cache.glob("*.json")))
+    assert 3 <= finished < 24, finished  # killed part-way
+    g = load_grid(grid)
+    resumed = run_sweep(g, out, engine="monolithic", workers=1)
+    assert resumed.cached == finished and resumed.computed == 24 - finished
+    fresh = run_sweep(g, tmp_path / "fresh", engine="monolithic", workers=1)
+    assert resumed.rows == fresh.rows
