@@ -105,10 +105,12 @@ def test_report_says_what_the_physics_says(report):
 
 
 def test_report_after_a_custom_build_uses_fmus_built_for_the_reference(fmus, report, tmp_path):
-    """`smartbeam build --config other.toml` into the report's FMU folder: the report still reports the
-    reference case, from FMUs it builds to match (their build records say what they are)."""
+    """`smartbeam build --config other.toml` into the report's FMU folder: the report's FMU choice
+    (`ensure_fmus`, what `run_report` calls per case) builds FMUs for the reference case instead (their build
+    records say what they are), and they give the report's own closed loop."""
+    from smartbeam.runtime.config import ControllerSettings
     from smartbeam.tools.fmufiles import read_build_info
-    from smartbeam.tools.report import run_report
+    from smartbeam.tools.report import ensure_fmus
 
     cfg = tmp_path / "other.toml"
     cfg.write_text("[beam]\nrayleigh_beta = 2e-4\n[controller]\ntarget_damping_ratio = 0.05\n")
@@ -116,11 +118,18 @@ def test_report_after_a_custom_build_uses_fmus_built_for_the_reference(fmus, rep
     r = cli("build", "--config", str(cfg), "--out", str(fmu_dir))
     assert r.returncode == 0, r.stderr
     assert read_build_info(fmu_dir / "SmartBeam.fmu")["start_values"]["rayleigh_beta"] == 2e-4
-    rep = run_report(tmp_path / "results", fmu_dir, progress=False, laws=False)  # the study's figures only
-    for e in ("element2", "element4"):
-        for key in ("balanced_ise", "modal_ise", "open_loop_ise", "balanced_peak_actuator_voltage_V"):
-            assert rep["summary"][e][key] == report["summary"][e][key], (e, key)
-    assert (fmu_dir / "matched").is_dir()  # the custom FMUs were not used
+    for case in report["cases"]:
+        chosen = ensure_fmus(fmu_dir, case.element, ControllerSettings(), verbose=False)
+        assert chosen["AvcController"].parent.parent.name == "matched"  # the custom FMUs were not used
+        info = read_build_info(chosen["AvcController"])
+        assert info["beam_parameters"] == reference_config(case.element).to_parameters()
+        with CoSimulation(chosen["SmartBeam"], chosen["AvcController"]) as cs:
+            beam = {"piezo_start": reference_config(case.element).patch.start,
+                    "piezo_length": reference_config(case.element).patch.length}
+            run = cs.run(1.0, 1e-3, beam)
+        ref = case.closed_loop["balanced"]
+        for sig in ("tip_displacement", "actuator_voltage"):
+            np.testing.assert_array_equal(run[sig], ref[sig][: len(run)])  # the report's run, bit for bit
 
 
 def test_monolithic_simulate_does_not_step_the_callers_compensator():

@@ -1,6 +1,7 @@
 """Regression of FMU outputs against the committed references in smartbeam/tools/reference (written by `smartbeam regress --update`)."""
-import subprocess
-import sys
+import contextlib
+import io
+from types import SimpleNamespace
 
 import pytest
 
@@ -8,8 +9,17 @@ pytestmark = pytest.mark.integration
 
 
 def regress(fmu_dir, *extra):
-    return subprocess.run([sys.executable, "-m", "smartbeam.tools.cli", "regress", "--fmu-dir", str(fmu_dir), *extra],
-                          capture_output=True, text=True, timeout=600)
+    """`smartbeam regress --fmu-dir DIR ...` in this process (main() returns the console script's exit code;
+    tests/test_cosim.py runs the command line once in a subprocess): its exit code, stdout and stderr."""
+    from smartbeam.tools.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(["regress", "--fmu-dir", str(fmu_dir), *extra])
+        except SystemExit as exc:
+            rc = exc.code
+    return SimpleNamespace(returncode=rc, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 @pytest.fixture(scope="module")
