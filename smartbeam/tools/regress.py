@@ -39,11 +39,16 @@ DECIMATE = 10
 #: the loops' own sensitivity to round-off, measured at every run (a 4-ulp change of the initial
 #: state moves every signal, the saturated actuator voltage included, by at most ~2e-13 of range),
 #: and the spread across Pythons 3.10-3.13, numpy and scipy versions (<= 5e-13 of range, measured
-#: with benchmarks/check_pythons.py) are six orders below it; physical changes are orders above it
-#: (a doubled rayleigh_beta, beam_thickness +1 %, target_damping_ratio -5 %: all fail, tested).
+#: with benchmarks/check_pythons.py) are far below it. The largest effect is the machine's: the
+#: controller design (balanced truncation, pole placement) is rebuilt with the machine's BLAS, and
+#: its kernel moves the closed-loop actuator voltage by 1.8e-7 to 1.13e-6 of range (five OpenBLAS
+#: kernels forced with OPENBLAS_CORETYPE: Nehalem, Sandybridge, Haswell, Zen, Prescott -- the last
+#: failed the earlier 1e-6). 1e-5 is 9x above that; the physical changes tested deviate by 2e-2 to
+#: 9e-1 of range, 2000x and more above it (a doubled rayleigh_beta, beam_thickness +1 %,
+#: target_damping_ratio -5 %, a doubled release: all fail, tested).
 #: A run whose measured sensitivity comes within 1/100 of it is reported as not conclusive.
 #: FMPy's tube alone lets a doubled rayleigh_beta pass (it also allows a time shift).
-RANGE_TOL = 1e-6
+RANGE_TOL = 1e-5
 #: The measured round-off sensitivity must stay this far below RANGE_TOL for a run to be conclusive.
 SENSITIVITY_MARGIN = 100.0
 
