@@ -10,8 +10,9 @@ clock: their start-up is printed apart), every run with an empty cache:
 * cases per second, FMU engine and monolithic engine, with 1 and 2 local workers (one process each);
 * scaling efficiency 1 → 2 workers: (t₁ / t₂) / 2;
 * Dask's per-case overhead: a 1-worker sweep against the same cases run by a plain loop in this process;
-* a projection of a 100,000-case study on a 64-worker cluster, from the measured per-case cost and
-  efficiency (builds amortised as in this grid: one per 6 cases).
+* a projection of a 100,000-case study on a 64-worker cluster, from the measured per-case cost on one
+  cold worker and the measured efficiency (builds amortised as in this grid: one per 6 cases), with the
+  client's own per-case cost beside it.
 """
 from __future__ import annotations
 
@@ -38,23 +39,25 @@ def main(argv=None):
                 stop_time=10.0)
     n = len(expand(grid))
     times: dict = {}
+    startup: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for workers in (1, 2):
-            t0 = time.perf_counter()
-            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                              host="127.0.0.1") as cluster, Client(cluster) as client:
-                client.wait_for_workers(workers)
-                print(f"local cluster of {workers} worker(s) started in {time.perf_counter() - t0:.2f} s",
-                      flush=True)
-                for engine in ("fmu", "monolithic"):
-                    for k in range(args.repeat):
+            for engine in ("fmu", "monolithic"):
+                for k in range(args.repeat):
+                    # a new cluster for every run (cold workers: no FMUs loaded), started before the clock
+                    t0 = time.perf_counter()
+                    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                      dashboard_address=None, host="127.0.0.1") as cluster, Client(cluster) as client:
+                        client.wait_for_workers(workers)
+                        startup.setdefault(workers, []).append(time.perf_counter() - t0)
                         out = tmp / f"{engine}-{workers}-{k}"
                         t = time.perf_counter()
                         res = run_sweep(grid, out, engine=engine, client=client)
                         times.setdefault((engine, workers), []).append(time.perf_counter() - t)
                         assert res.computed == n
-                client.restart()  # fresh worker processes: no FMUs cached from the last engine
+            print(f"local cluster of {workers} worker(s): started in {statistics.median(startup[workers]):.2f} s "
+                  "(median; not in the times below)", flush=True)
         plain = []
         for _ in range(args.repeat):
             t = time.perf_counter()
@@ -74,11 +77,19 @@ def main(argv=None):
     over = (med["monolithic", 1] - pl) / n
     print(f"plain loop in this process (monolithic): {pl:.2f} s; Dask's overhead per case (1 worker): "
           f"{1e3 * over:.1f} ms ({med['monolithic', 1] / pl:.2f}x the plain loop)")
-    per_case = med["fmu", 2] * 2 / n  # worker-seconds per case, builds included
+    per_case = med["fmu", 1] / n  # worker-seconds per case on one worker, builds included (cold workers)
     eff = med["fmu", 1] / med["fmu", 2] / 2
     hours = 100_000 * per_case / (64 * eff) / 3600
-    print(f"projection: 100,000 cases (one build per 6) on 64 workers at {per_case:.2f} worker-s per case and "
-          f"efficiency {eff:.2f}: {hours:.1f} h")
+    from smartbeam.tools.sweep import case_key, code_hash
+
+    t = time.perf_counter()
+    code = code_hash()
+    for case in expand(grid):
+        case_key(case, grid, "fmu", code)
+    client_cost = (time.perf_counter() - t) / n
+    print(f"projection: 100,000 cases (one build per 6) on 64 workers at {per_case:.2f} worker-s per case "
+          f"(1 worker) and the 1 -> 2 efficiency {eff:.2f} held up: {hours:.1f} h; the client's own cost per case "
+          f"(its cache key) is {1e3 * client_cost:.2f} ms, {100_000 * client_cost:.0f} s for the study")
     return 0
 
 

@@ -48,23 +48,28 @@ def conclusions(grid, rows):
     patch couples to mode 1, the smaller the response). All from the rows."""
     lines = []
     table = {}
+    refused = []
     for case, row in zip(expand(grid), rows):
         p = case.params
         if row.get("status") == "ok":
             table.setdefault((p["n_elements"], p["piezo_length"], p["reduction_method"]), []).append((p, row))
+        else:
+            refused.append(f"{p['n_elements']} elements, {100 * p['piezo_length']:g} cm at x_s = {p['piezo_start']:.4f} "
+                           f"m, {p['reduction_method']}: {row.get('status')}")
     for (n, length, method), items in sorted(table.items()):
         items.sort(key=lambda pr: pr[0]["piezo_start"])
         ise = np.array([r["integral_w2"] for _, r in items])
         hsv = np.array([r["hsv_mode1"] for _, r in items])
         best, worst = items[int(np.argmin(ise))], items[int(np.argmax(ise))]
-        rho = float(np.corrcoef(_rank(ise), _rank(hsv))[0, 1]) if len(items) > 2 else float("nan")
+        # Spearman over fewer than 5 positions can take only a few coarse values: not stated
+        rho = float(np.corrcoef(_rank(ise), _rank(hsv))[0, 1]) if len(items) >= 5 else float("nan")
         ts = best[1]["settling_time_s"]
         lines.append(f"{n:2d} elements, patch {100 * length:4.1f} cm, {method:8s} design: best at x_s = "
                      f"{best[0]['piezo_start']:.4f} m (∫w² {best[1]['integral_w2']:.3g} m²s, settling "
                      + (f"{ts:.2f} s" if ts is not None else "not within 10 s")
                      + f"), worst at {worst[0]['piezo_start']:.4f} m ({worst[1]['integral_w2'] / best[1]['integral_w2']:.1f}"
-                     f"x the best); rank correlation of ∫w² with the mode-1 Hankel s.v. {rho:+.2f} over {len(items)} "
-                     "positions")
+                     f"x the best)" + (f"; rank correlation of ∫w² with the mode-1 Hankel s.v. {rho:+.2f} over "
+                                       f"{len(items)} positions" if np.isfinite(rho) else ""))
     study = {p["piezo_start"]: r for (n, length, method), items in table.items() if (n, length, method) ==
              (4, 0.075, "balanced") for p, r in items}
     if 0.075 in study and 0.225 in study:
@@ -72,6 +77,7 @@ def conclusions(grid, rows):
                      f"{study[0.075]['integral_w2']:.3g} m²s, element 4 {study[0.225]['integral_w2']:.3g} m²s -- "
                      + ("element 2 better, as the study found" if study[0.075]["integral_w2"] <
                         study[0.225]["integral_w2"] else "element 4 better, against the study"))
+    lines += [f"not run (refused or invalid): {r}" for r in refused]
     return lines, table
 
 

@@ -218,12 +218,18 @@ CLI_MISTAKES = [
     (["sweep", "--grid", "{typo}", "--out", "{dir}/out"], "unknown controller parameter 'target_damping'"),
     (["sweep", "--grid", "{file}", "--out", "{dir}/out"], "--grid"),
     (["sweep", "--grid", "{typo}", "--out", "{file}"], "exists and is not a folder"),
+    (["sweep", "--grid", "{sweepgrid}", "--out", "{dir}/out", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
+     "--workers sizes a local cluster"),
+    (["sweep", "--grid", "{sweepgrid}", "--out", "{dir}/out", "--scheduler", "tcp://127.0.0.1:1"],
+     "--scheduler tcp://127.0.0.1:1: cannot connect"),
 ]
 
 
 def _mistake_argv(fmus, args, tmp_path):
     paths = {"fmus": str(fmus["SmartBeam"].parent), "file": str(tmp_path / "a_file.txt"), "dir": str(tmp_path),
-             "typo": str(tmp_path / "typo.toml"), "misaligned": str(tmp_path / "misaligned.toml")}
+             "typo": str(tmp_path / "typo.toml"), "misaligned": str(tmp_path / "misaligned.toml"),
+             "sweepgrid": str(tmp_path / "sweep.toml")}
+    (tmp_path / "sweep.toml").write_text("[beam]\npiezo_start = [0.075]\n")
     (tmp_path / "a_file.txt").write_text("not a folder")
     (tmp_path / "typo.toml").write_text("[controller]\ntarget_damping = 0.2\n")
     (tmp_path / "misaligned.toml").write_text("[beam]\npiezo_start = 0.08\n")

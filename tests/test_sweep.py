@@ -63,12 +63,36 @@ def _same(a: dict, b: dict, rtol: float = 1e-9):
 
 
 def test_sweep_equals_the_cases_run_one_by_one(swept, tmp_path):
-    """Each row equals the same case co-simulated on its own with CoSimulation (here, in this process)."""
+    """Each row equals the same case run on its own in this process, every one with a fresh build and a fresh
+    CoSimulation; and the rows' numbers are those of that run."""
+    from smartbeam.tools import sweep
+
     assert swept.computed == 4 and swept.builds == 2 and swept.cached == 0
     for case, row in zip(expand(GRID), swept.rows):
+        sweep._close_simulations()  # no instance kept from the last case
         alone = run_case(case, GRID, "fmu")
         assert row["status"] == alone["status"] == "ok"
         _same(row, alone)
+
+
+def test_multithreaded_workers_never_share_an_fmu_instance(swept, tmp_path):
+    """One worker with two threads runs cases of one configuration at the same time: every row is still right."""
+    grid = Grid(beam={"piezo_start": [0.075]}, controller={"control_law": ["pole_placement", "lqg", "ppf"],
+                                                           "reduction_method": ["balanced", "modal"]},
+                stop_time=2.0)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None,
+                                  host="127.0.0.1") as c, distributed.Client(c) as client:
+        two = run_sweep(grid, tmp_path / "two", client=client)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  host="127.0.0.1") as c, distributed.Client(c) as client:
+        one = run_sweep(grid, tmp_path / "one", client=client)
+    assert all(r["status"] == "ok" for r in two.rows)
+    assert two.rows == one.rows
+
+
+MORE = Grid(beam={"piezo_start": [0.075]},
+            controller={"control_law": ["ppf", "direct"], "reduction_method": ["modal"],
+                        "direct_gain": [1e7, 1e9], "enabled": [True, False]}, stop_time=2.0)
 
 
 def test_csv_has_a_row_per_case_with_the_varied_parameters_first(swept):
@@ -79,9 +103,16 @@ def test_csv_has_a_row_per_case_with_the_varied_parameters_first(swept):
 
 
 def test_monolithic_engine_equals_the_fmu_engine(swept, cluster, tmp_path):
+    """Every law, both design models, an unstable direct gain (refused), the controller switched off."""
     _, client = cluster
-    mono = run_sweep(GRID, tmp_path, engine="monolithic", client=client)
+    mono = run_sweep(GRID, tmp_path / "a", engine="monolithic", client=client)
     for a, b in zip(swept.rows, mono.rows):
+        _same(a, b)
+    fmu = run_sweep(MORE, tmp_path / "b", client=client)
+    mono = run_sweep(MORE, tmp_path / "c", engine="monolithic", client=client)
+    statuses = [r["status"] for r in fmu.rows]
+    assert statuses.count("ok") == 6 and sum(s.startswith("refused: direct_gain = 1e+09") for s in statuses) == 2
+    for a, b in zip(fmu.rows, mono.rows):
         _same(a, b)
 
 
@@ -117,6 +148,17 @@ def test_an_invalid_case_is_a_row_with_its_reason(cluster, tmp_path):
     assert res.csv.read_text().splitlines()[1].startswith("0.08,")
 
 
+@pytest.mark.parametrize("engine", ["fmu", "monolithic"])
+def test_a_case_invalid_only_for_the_design_is_a_row_too(cluster, tmp_path, engine):
+    """One element (2 modes) cannot carry the order-6 design: found at build time, a row with the reason."""
+    _, client = cluster
+    grid = Grid(beam={"n_elements": [1, 4], "piezo_start": [0.0], "piezo_length": [0.3]}, controller={},
+                stop_time=1.0)
+    res = run_sweep(grid, tmp_path, engine=engine, client=client)
+    assert res.rows[0]["status"].startswith("invalid: ") and "order" in res.rows[0]["status"]
+    assert res.rows[1]["status"] == "ok"
+
+
 def test_placement_measure_explains_what_balanced_truncation_keeps():
     """The modes' Hankel singular values (Hać & Liu's input-output measure) rank them as balanced truncation
     does: with the patch on element 4 mode 1 has the smallest of modes 1-4, so order 6 keeps modes 2-4 (what
@@ -137,7 +179,8 @@ def test_placement_measure_explains_what_balanced_truncation_keeps():
 
 def test_resume_after_a_killed_sweep_repeats_no_finished_case(tmp_path):
     """`smartbeam sweep` killed (SIGKILL to its whole process group: the command, its scheduler and workers)
-    once some cases are cached; the resumed sweep runs only the others, and its rows equal a fresh sweep's."""
+    once some cases are cached -- each is cached as it completes, with the progress bar on -- the resumed sweep
+    runs only the others, and its rows equal a fresh sweep's."""
     import os
     import signal
     import subprocess
@@ -150,7 +193,7 @@ def test_resume_after_a_killed_sweep_repeats_no_finished_case(tmp_path):
     out = tmp_path / "out"
     cache = out / "cache"
     proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "sweep", "--grid", str(grid), "--out",
-                             str(out), "--engine", "monolithic", "--workers", "1", "--quiet"],
+                             str(out), "--engine", "monolithic", "--workers", "1"],  # the progress bar on
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.monotonic() + 120

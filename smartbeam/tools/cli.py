@@ -106,10 +106,17 @@ def _cmd_sweep(args) -> int:
         raise _user(f"--grid {args.grid}", exc) from None
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: must be >= 1")
+    if args.workers is not None and args.scheduler:
+        raise UserError("--workers sizes a local cluster: with --scheduler the cluster has its own workers")
     from .sweep import plot_sweep
 
-    res = run_sweep(grid, out, scheduler=args.scheduler, engine=args.engine, workers=args.workers,
-                    progress=not args.quiet)
+    try:
+        res = run_sweep(grid, out, scheduler=args.scheduler, engine=args.engine, workers=args.workers,
+                        progress=not args.quiet)
+    except OSError as exc:  # the scheduler cannot be reached (distributed raises OSError and its subclasses)
+        if not args.scheduler:
+            raise
+        raise UserError(f"--scheduler {args.scheduler}: cannot connect ({' '.join(str(exc).split())[:200]})") from None
     figures = plot_sweep(out, grid, res.rows)
     ok = sum(r.get("status") == "ok" for r in res.rows)
     print(f"\n{len(res.rows)} cases ({res.computed} run, {res.cached} from the cache, {res.builds} configurations "

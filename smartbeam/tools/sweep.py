@@ -168,37 +168,50 @@ def _split(params: dict):
     return config, settings, runtime
 
 
-def configuration_key(config, settings) -> str:
-    """A hash of what a build depends on: the beam, the design settings and the building code."""
-    from .fmubuild import design_code_hash, runtime_hash
-    from .standalone import csource_hash
+def code_hash() -> str:
+    """What a row depends on besides its parameters: the package version, the sources of the runtime, the
+    design, the tools and the C, and the versions of the libraries that make the designs and run the cases
+    (python-control, numpy, scipy, FMPy). Computed once per sweep."""
+    import control
+    import fmpy
+    import numpy
+    import scipy
+
     from .. import __version__
 
-    text = json.dumps({"beam": config.to_parameters(), "settings": asdict(settings), "version": __version__,
-                       "runtime": runtime_hash(), "design": design_code_hash(), "csource": csource_hash()},
+    h = hashlib.sha256(json.dumps([__version__, control.__version__, numpy.__version__, scipy.__version__,
+                                   fmpy.__version__]).encode())
+    root = Path(__file__).resolve().parents[1]
+    for sub in ("runtime", "design", "tools", "tools/csrc"):
+        for f in sorted((root / sub).glob("*")):
+            if f.is_file() and f.suffix in (".py", ".c", ".h"):
+                h.update(f"{sub}/{f.name}".encode())
+                h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def configuration_key(config, settings, code: str) -> str:
+    """A hash of what a build depends on: the beam, the design settings and the code (:func:`code_hash`)."""
+    text = json.dumps({"beam": config.to_parameters(), "settings": asdict(settings), "code": code},
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def case_key(case: Case, grid: Grid, engine: str) -> str:
-    """The cache key of a case: its parameters, the engine, the run settings and the code (build stamps)."""
-    from .fmubuild import design_code_hash, runtime_hash
-    from .standalone import csource_hash
-    from .. import __version__
-
+def case_key(case: Case, grid: Grid, engine: str, code: str) -> str:
+    """The cache key of a case: its parameters, the engine, the run settings and the code."""
     text = json.dumps({"params": case.params, "engine": engine, "stop": grid.stop_time, "step": grid.step_size,
-                       "version": __version__, "runtime": runtime_hash(), "design": design_code_hash(),
-                       "csource": csource_hash()}, sort_keys=True, default=str)
+                       "code": code}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
 def placement_measures(config, n_modes: int = 3) -> dict:
     """Modal controllability and observability of the patch for the first ``n_modes`` modes (Hać & Liu 1993).
 
-    For mode ``i`` (``η̈ + 2ζω η̇ + ω² η = bᵢ V_a``, sensor ``cᵢ η̇``) the Gramians of its 2×2 state
-    ``(η, η̇)``: ``ctrb_mode{i}`` the largest eigenvalue of the controllability Gramian, ``obsv_mode{i}`` of the
-    observability Gramian, ``hsv_mode{i}`` the mode's Hankel singular value ``√λ_max(W_c W_o)``
-    (≈ ``|bᵢ cᵢ| / (4 ζ ω)`` for light damping): the input-output strength that balanced truncation ranks.
+    For mode ``i`` (``η̈ + 2ζω η̇ + ω² η = bᵢ V_a``, sensor ``cᵢ η̇``) the Gramians of its 2×2 state in
+    energy coordinates ``(ω η, η̇)`` (mass-normalised ``η``): ``ctrb_mode{i}`` the largest eigenvalue of the
+    controllability Gramian (≈ ``bᵢ² / (4ζω)``), ``obsv_mode{i}`` of the observability Gramian
+    (≈ ``cᵢ² / (4ζω)``), ``hsv_mode{i}`` the mode's Hankel singular value ``√λ_max(W_c W_o)`` (≈ ``|bᵢ cᵢ| /
+    (4 ζ ω)``, coordinate-free): the input-output strength that balanced truncation ranks.
     """
     import numpy as np
     import scipy.linalg as sl
@@ -210,7 +223,9 @@ def placement_measures(config, n_modes: int = 3) -> dict:
     out = {}
     for i in range(min(n_modes, n)):
         w2, c, b, cs = mm.w2[i], mm.c[i], mm.b[i, 0], mm.C[0, n + i]
-        A = np.array([[0.0, 1.0], [-w2, -c]])
+        w = np.sqrt(w2)
+        # in the mode's energy coordinates (ω η, η̇), where both Gramians are nearly ∝ I for light damping
+        A = np.array([[0.0, w], [-w, -c]])
         B, C = np.array([[0.0], [b]]), np.array([[0.0, cs]])
         Wc = sl.solve_continuous_lyapunov(A, -B @ B.T)
         Wo = sl.solve_continuous_lyapunov(A.T, -C.T @ C)
@@ -272,16 +287,26 @@ def _stability(config, settings, runtime, designs: dict | None, interval: list |
     return " ".join(map(str, red.retained_modes)), radius < 1, radius, comp
 
 
+def _refused(runtime: dict, radius: float) -> str:
+    """The status of a case whose loop with the full plant is unstable (the controller FMU refuses it)."""
+    what = f"direct_gain = {runtime['direct_gain']:g}" if runtime["control_law"] == "direct" else \
+        f"control_law = {runtime['control_law']} with reduction_method = {runtime['reduction_method']}"
+    return f"refused: {what} is unstable with the full plant (largest pole modulus {radius:.6f})"
+
+
 def run_case_monolithic(params: dict, stop_time: float, step_size: float) -> dict:
     """One case with the monolithic engine (the design and the plant of the FMUs, in one process)."""
     from ..design.compensator import DirectFeedback, simulate
 
     config, settings, runtime = _split(params)
-    row = _base_row(config, settings, runtime)
-    retained, stable, radius, comp = _stability(config, settings, runtime, None, None)
+    try:
+        row = _base_row(config, settings, runtime)
+        retained, stable, radius, comp = _stability(config, settings, runtime, None, None)
+    except ValueError as exc:  # a configuration the design refuses (e.g. a mesh too coarse for the order)
+        return {"status": "invalid: " + " ".join(str(exc).split())}
     row.update(retained_modes=retained, stable=stable, max_pole_radius=radius)
     if not stable:
-        row["status"] = f"refused: control_law = {runtime['control_law']} is unstable with the full plant"
+        row["status"] = _refused(runtime, radius)
         return row
     if runtime["control_law"] == "direct":
         comp = DirectFeedback(runtime["direct_gain"], settings.sample_period, settings.voltage_limit)
@@ -301,7 +326,10 @@ def build_configuration(params: dict) -> dict:
     from .standalone import build_standalone
 
     config, settings, _ = _split(params)
-    records = build_records(config, settings)
+    try:
+        records = build_records(config, settings)
+    except ValueError as exc:  # a configuration the design refuses: its cases become invalid rows
+        return {"invalid": " ".join(str(exc).split())}
     with tempfile.TemporaryDirectory(prefix="smartbeam_sweep_build_") as tmp:
         built = build_standalone(tmp, records, check=False, verbose=False)
         files = {m: Path(p).read_bytes() for m, p in built.items()}
@@ -309,36 +337,49 @@ def build_configuration(params: dict) -> dict:
             "stamp": records["AvcController"]["stamp"] + records["SmartBeam"]["stamp"]}
 
 
-_WORKER_SIMS: dict = {}  # build stamp -> (folder, CoSimulation): one per configuration per worker process
+#: (build stamp, thread) -> (folder, CoSimulation): FMU instances are never shared between threads (a
+#: multi-threaded Dask worker runs cases at the same time), and at most WORKER_SIMS_MAX stay loaded.
+_WORKER_SIMS: "dict[tuple, tuple]" = {}
+WORKER_SIMS_MAX = 8
+
+
+def _close(entry) -> None:
+    import shutil
+
+    folder, cs = entry
+    try:
+        cs.close()
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _close_simulations() -> None:
     """Free every instance this process holds and remove its FMU folders (at exit)."""
-    import shutil
-
     while _WORKER_SIMS:
-        _, (folder, cs) = _WORKER_SIMS.popitem()
-        try:
-            cs.close()
-        finally:
-            shutil.rmtree(folder, ignore_errors=True)
+        _close(_WORKER_SIMS.popitem()[1])
 
 
 def _simulation(build: dict):
     import atexit
+    import threading
+
     from .cosim import CoSimulation
 
-    stamp = build["stamp"]
+    key = (build["stamp"], threading.get_ident())
     if not _WORKER_SIMS:
         atexit.register(_close_simulations)
-    if stamp not in _WORKER_SIMS:
-        folder = Path(tempfile.mkdtemp(prefix=f"smartbeam_sweep_{stamp[:8]}_"))
+    entry = _WORKER_SIMS.pop(key, None)  # re-inserted last: the dict's order is the LRU order
+    if entry is None:
+        if len(_WORKER_SIMS) >= WORKER_SIMS_MAX:
+            _close(_WORKER_SIMS.pop(next(iter(_WORKER_SIMS))))
+        folder = Path(tempfile.mkdtemp(prefix=f"smartbeam_sweep_{build['stamp'][:8]}_"))
         paths = {}
         for model, data in build["files"].items():
             paths[model] = folder / f"{model}.fmu"
             paths[model].write_bytes(data)
-        _WORKER_SIMS[stamp] = (folder, CoSimulation(paths["SmartBeam"], paths["AvcController"]))
-    return _WORKER_SIMS[stamp][1]
+        entry = (folder, CoSimulation(paths["SmartBeam"], paths["AvcController"]))
+    _WORKER_SIMS[key] = entry
+    return entry[1]
 
 
 def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) -> dict:
@@ -346,16 +387,21 @@ def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) 
     from .cosim import CosimError
 
     config, settings, runtime = _split(params)
+    if "invalid" in build:
+        return {"status": "invalid: " + build["invalid"]}
     row = _base_row(config, settings, runtime)
     retained, stable, radius, _ = _stability(config, settings, runtime, build["designs"], None)
     row.update(retained_modes=retained, stable=stable, max_pole_radius=radius)
+    if not stable:  # the controller FMU refuses it (tested in tests/test_standalone.py); the same row as monolithic
+        row["status"] = _refused(runtime, radius)
+        return row
     cs = _simulation(build)
     ctrl = {"control_law": runtime["control_law"], "reduction_method": runtime["reduction_method"],
             "direct_gain": runtime["direct_gain"], "enabled": runtime["enabled"]}
     try:
         r = cs.run(stop_time, step_size, controller_parameters=ctrl)
-    except CosimError as exc:
-        row["status"] = "refused: " + " ".join(str(exc).split("FMU log:")[-1].split())[:300]
+    except CosimError as exc:  # not expected for a stable design: reported, and not cached
+        row["status"] = "error: " + " ".join(str(exc).split("FMU log:")[-1].split())[:300]
         return row
     row.update(_metrics(config, r, config.experiment.initial_tip_displacement))
     row["status"] = "ok"
@@ -390,7 +436,25 @@ class SweepResult:
 
 def _worker_case(index: int, params: dict, grid_dict: dict, engine: str, build: dict | None) -> tuple[int, dict]:
     grid = Grid(**grid_dict)
-    return index, run_case(Case(index, params), grid, engine, build)
+    try:
+        return index, run_case(Case(index, params), grid, engine, build)
+    except Exception as exc:  # noqa: BLE001 - a failed case is a row, not the end of the sweep
+        return index, {"status": f"error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"}
+
+
+def _cache_write(path: Path, row: dict) -> None:
+    """Write a finished row atomically (a kill mid-write leaves no half-written file)."""
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(row))
+    os.replace(tmp, path)
+
+
+def _cache_read(path: Path) -> dict | None:
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return row if isinstance(row, dict) and "status" in row else None
 
 
 def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine: str = "fmu",
@@ -399,33 +463,39 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
 
     ``scheduler``: the address of an existing Dask scheduler; else a local cluster of ``workers`` processes
     (default: one per core), closed at the end. ``client``: an existing ``distributed.Client`` instead.
+    Each finished case is cached as it completes (rows with status ``error`` are not), so a killed
+    sweep resumes where it was.
     """
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    from .cosim import _Progress
 
     if engine not in ("fmu", "monolithic"):
         raise ValueError(f"engine = {engine!r} is invalid: must be fmu or monolithic")
     out = Path(out)
     cache = out / "cache"
-    cache.mkdir(parents=True, exist_ok=True)
     cases = expand(grid)
+    code = code_hash()
+    keys = {c.index: case_key(c, grid, engine, code) for c in cases}
     rows: dict[int, dict] = {}
     todo = []
     for case in cases:
-        f = cache / f"{case_key(case, grid, engine)}.json"
-        if f.is_file():
-            rows[case.index] = json.loads(f.read_text())
+        row = _cache_read(cache / f"{keys[case.index]}.json")
+        if row is not None:
+            rows[case.index] = row
         else:
             todo.append(case)
     cached = len(rows)
     own = None
-    if client is None:
+    if client is None and todo:
         if scheduler:
-            client = own = Client(scheduler)
+            client = own = Client(scheduler, timeout="10s")
         else:
             cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address=None, host="127.0.0.1")
             client = own = Client(cluster)
     builds = 0
+    cache.mkdir(parents=True, exist_ok=True)  # only now: a sweep that cannot start writes nothing
     try:
         grid_dict = asdict(grid)
         futures, build_futures = [], {}
@@ -437,23 +507,23 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
                 except (ValueError, TypeError):
                     config = None
                 if config is not None:
-                    key = configuration_key(config, settings)
+                    key = configuration_key(config, settings, code)
                     if key not in build_futures:
                         build_futures[key] = client.submit(build_configuration, case.params, key=f"build-{key}",
                                                            pure=False)
                     build = build_futures[key]
             futures.append(client.submit(_worker_case, case.index, case.params, grid_dict, engine, build,
-                                         key=f"case-{case_key(case, grid, engine)}", pure=False))
+                                         key=f"case-{keys[case.index]}", pure=False))
         builds = len(build_futures)
-        if progress and futures:
-            from dask.distributed import progress as dask_progress
-
-            dask_progress(futures)
-        by_index = {c.index: c for c in todo}
-        for fut in futures:
-            index, row = fut.result()
+        bar = _Progress(len(futures), "sweep") if progress else None
+        for done, (_, (index, row)) in enumerate(as_completed(futures, with_results=True), start=1):
             rows[index] = row
-            (cache / f"{case_key(by_index[index], grid, engine)}.json").write_text(json.dumps(row))
+            if not str(row.get("status", "")).startswith("error"):
+                _cache_write(cache / f"{keys[index]}.json", row)
+            if bar is not None:
+                bar.update(done)
+        if bar is not None:
+            bar.close()
     finally:
         if own is not None:
             cluster = getattr(own, "cluster", None)
@@ -475,12 +545,13 @@ def _write(out: Path, grid: Grid, cases: list[Case], rows: list[dict]) -> Path:
             w.writerow([case.params.get(n, "") for n in names] + ["" if row.get(c) is None else row.get(c)
                                                                    for c in COLUMNS])
     try:
-        import pyarrow  # noqa: F401
+        import pyarrow as pa
+        import pyarrow.parquet as pq
     except ImportError:
         return path
-    import pandas as pd  # pyarrow's users have pandas
-
-    pd.read_csv(path).to_parquet(out / "sweep.parquet")
+    table = {n: [c.params.get(n) for c in cases] for n in names}
+    table.update({col: [row.get(col) for row in rows] for col in COLUMNS})
+    pq.write_table(pa.table(table), out / "sweep.parquet")
     return path
 
 
@@ -510,7 +581,7 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         fig, axes = plt.subplots(len(metrics), 1, figsize=(8, 2.4 * len(metrics)), sharex=True)
         groups: dict = {}
         for case, row in zip(cases, rows):
-            if row.get("status") != "ok":
+            if row.get("status") != "ok" or "piezo_start" not in case.params:
                 continue
             label = ", ".join(f"{n}={case.params[n]}" for n in others if n in case.params) or "all"
             groups.setdefault(label, []).append((case.params["piezo_start"], row))
