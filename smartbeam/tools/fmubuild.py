@@ -29,7 +29,7 @@ from .. import __version__
 from ..runtime.config import ControllerSettings, SmartBeamConfig
 from ..runtime.interface import INTERFACES, UNITS
 from ..runtime.slave import BUILD_FILE
-from .fmufiles import read_build_info, rewrite_zip, validate
+from .fmufiles import read_build_info, require_valid, rewrite_zip, validate
 
 __all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_hash",
            "write_build_record", "FMU_NAMES", "validate", "read_build_info"]
@@ -290,9 +290,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                           + [(p, f"resources/{runtime}/{p.name}") for p in sorted(pkg.glob("*.py"))]
                           + [(p, f"resources/pythonfmu/{p.name}") for p in _pythonfmu_sources()])
             if check:
-                problems = validate(fmu)
-                if problems:
-                    raise RuntimeError(f"{fmu.name} failed validation:\n" + "\n".join(map(str, problems)))
+                require_valid(fmu)
             built[model] = fmu
     if ssp:
         from .ssp import write_ssp

@@ -5,7 +5,7 @@ import json
 import zipfile
 from pathlib import Path
 
-__all__ = ["rewrite_zip", "validate", "read_build_info", "BUILD_MEMBER"]
+__all__ = ["rewrite_zip", "validate", "require_valid", "read_build_info", "BUILD_MEMBER"]
 
 BUILD_MEMBER = "resources/build.json"
 
@@ -32,6 +32,13 @@ def validate(fmu: Path) -> list[str]:
     from fmpy.validation import validate_fmu
 
     return list(validate_fmu(str(fmu)))
+
+
+def require_valid(fmu: Path, what: str = "") -> None:
+    """Raise RuntimeError listing FMPy's validation problems of ``fmu`` (``what``: how to name it)."""
+    problems = validate(fmu)
+    if problems:
+        raise RuntimeError(f"{what}{fmu.name} failed validation:\n" + "\n".join(map(str, problems)))
 
 
 def read_build_info(fmu: str | Path) -> dict:

@@ -77,24 +77,21 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
             name = read_model_description(str(path)).modelName
         except Exception as exc:  # noqa: BLE001 - not a zip, no modelDescription.xml, invalid XML ...
             raise ValueError(f"FMU {path}: not an FMU ({' '.join(str(exc).split())})") from None
+        def case_of(beam: dict, what: str) -> int:
+            elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]
+            if not elements:
+                raise ValueError(f"FMU {path}: {what} neither reference case (piezo_start = "
+                                 f"{beam.get('piezo_start')!r} m; the cases use element 2 or 4)")
+            return elements[0]
+
         if name == "SmartBeam":
             info = read_build_info(path)
             if info.get("kind") == "standalone":  # its patch is the build's: it serves that case only
-                start = info.get("start_values", {})
-                elements = [e for e in (2, 4) if reference_config(e).to_parameters() == start]
-                if not elements:
-                    raise ValueError(f"FMU {path}: a standalone beam generated for neither reference case "
-                                     f"(piezo_start = {start.get('piezo_start')!r} m; the cases use element 2 or 4)")
-                out[elements[0]][name] = path
+                out[case_of(info.get("start_values", {}), "a standalone beam generated for")][name] = path
             else:
                 out[2][name] = out[4][name] = path
         elif name == "AvcController":
-            beam = read_build_info(path)["beam_parameters"]
-            elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]
-            if not elements:
-                raise ValueError(f"FMU {path}: a controller designed for neither reference patch position "
-                                 f"(piezo_start = {beam.get('piezo_start')!r} m; the cases use element 2 or 4)")
-            out[elements[0]][name] = path
+            out[case_of(read_build_info(path)["beam_parameters"], "a controller designed for")][name] = path
         else:
             raise ValueError(f"FMU {path}: model {name!r} is neither SmartBeam nor AvcController")
     return out

@@ -376,7 +376,7 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
         If no C compiler is found, compiling fails, or validation reports a problem (``check``).
     """
     from .fmubuild import _stamp
-    from .fmufiles import validate
+    from .fmufiles import require_valid
 
     out = Path(out_dir) / STANDALONE_DIR
     out.mkdir(parents=True, exist_ok=True)
@@ -421,9 +421,7 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
                         z.write(p, p.relative_to(root).as_posix())
             shutil.move(str(tmp_fmu), str(fmu))
         if check:
-            problems = validate(fmu)
-            if problems:
-                raise RuntimeError(f"standalone {fmu.name} failed validation:\n" + "\n".join(map(str, problems)))
+            require_valid(fmu, "standalone ")
         built[model] = fmu
     if verbose:
         for fmu in built.values():
