@@ -6,10 +6,8 @@ standard for statuses and FMU states; the committed regression references for `r
 """
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
-import zipfile
 from pathlib import Path
 
 import numpy as np

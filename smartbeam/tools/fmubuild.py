@@ -47,22 +47,23 @@ def _runtime_sources() -> list[Path]:
     return sorted(p for p in _RUNTIME_DIR.glob("*.py"))
 
 
+def sources_digest(files, h=None, label=lambda p: p.name):
+    """``h`` (default a new sha256) updated with each file's ``label`` and bytes, in the order given."""
+    h = hashlib.sha256() if h is None else h
+    for p in files:
+        h.update(label(p).encode())
+        h.update(p.read_bytes())
+    return h
+
+
 def design_code_hash() -> str:
     """A hash of the design code (smartbeam/design) that made a controller's design."""
-    h = hashlib.sha256()
-    for p in sorted((_RUNTIME_DIR.parent / "design").glob("*.py")):
-        h.update(p.name.encode())
-        h.update(p.read_bytes())
-    return f"design-{h.hexdigest()[:12]}"
+    return f"design-{sources_digest(sorted((_RUNTIME_DIR.parent / 'design').glob('*.py'))).hexdigest()[:12]}"
 
 
 def runtime_hash() -> str:
     """``runtime-<hash>``: which runtime the FMUs bundle (a hash of its sources; part of each build record)."""
-    h = hashlib.sha256()
-    for p in _runtime_sources():
-        h.update(p.name.encode())
-        h.update(p.read_bytes())
-    return f"runtime-{h.hexdigest()[:12]}"
+    return f"runtime-{sources_digest(_runtime_sources()).hexdigest()[:12]}"
 
 
 def _slave_dir() -> Path:

@@ -144,8 +144,8 @@ def _laws(cfg, fmus, beam_params, settings, stop_time, out, progress) -> list[La
     from .cosim import CosimError
     from .fmufiles import read_build_info
 
-    designs = read_build_info(fmus["AvcController"])["designs"]
-    direct_gain = read_build_info(fmus["AvcController"])["start_values"]["direct_gain"]
+    build = read_build_info(fmus["AvcController"])
+    designs, direct_gain = build["designs"], build["start_values"]["direct_gain"]
     w0 = cfg.experiment.initial_tip_displacement
     rows = []
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:

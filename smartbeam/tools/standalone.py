@@ -22,7 +22,6 @@ so are the controller's design settings, as in the Python controller.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import platform
@@ -134,10 +133,6 @@ def _c_string(text: str) -> str:
         else:
             out.append(f"\\{byte:03o}")
     return '"' + "".join(out) + '"'
-
-
-def _number(v) -> float:
-    return float(v)
 
 
 def _start(var: Variable, start_values: dict):
@@ -332,12 +327,10 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
 # --- build -----------------------------------------------------------------------------------------
 
 def csource_hash() -> str:
-    h = hashlib.sha256()
-    for p in sorted(CSRC.glob("*")):
-        if p.is_file():
-            h.update(p.name.encode())
-            h.update(p.read_bytes())
-    return f"csource-{h.hexdigest()[:12]}"
+    """``csource-<hash>``: which hand-written C the standalone FMUs carry (part of their build records)."""
+    from .fmubuild import sources_digest
+
+    return f"csource-{sources_digest(p for p in sorted(CSRC.glob('*')) if p.is_file()).hexdigest()[:12]}"
 
 
 def _fmi_headers() -> Path:

@@ -25,6 +25,7 @@ stamp): an interrupted sweep resumes without repeating them.
 """
 from __future__ import annotations
 
+import atexit
 import csv
 import hashlib
 import itertools
@@ -34,7 +35,6 @@ import os
 import tempfile
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
-from typing import Any
 
 __all__ = ["Grid", "Case", "load_grid", "expand", "run_case", "run_sweep", "placement_measures", "plot_sweep",
            "COLUMNS", "RUNTIME_CONTROLLER", "SweepResult"]
@@ -179,14 +179,14 @@ def code_hash() -> str:
 
     from .. import __version__
 
+    from .fmubuild import sources_digest
+
     h = hashlib.sha256(json.dumps([__version__, control.__version__, numpy.__version__, scipy.__version__,
                                    fmpy.__version__]).encode())
     root = Path(__file__).resolve().parents[1]
     for sub in ("runtime", "design", "tools", "tools/csrc"):
-        for f in sorted((root / sub).glob("*")):
-            if f.is_file() and f.suffix in (".py", ".c", ".h"):
-                h.update(f"{sub}/{f.name}".encode())
-                h.update(f.read_bytes())
+        files = [f for f in sorted((root / sub).glob("*")) if f.is_file() and f.suffix in (".py", ".c", ".h")]
+        sources_digest(files, h, label=lambda f, sub=sub: f"{sub}/{f.name}")
     return h.hexdigest()[:16]
 
 
@@ -247,7 +247,7 @@ def _metrics(config, r, w0: float) -> dict:
             "actuator_energy": integrated_squared(r["time"], r["actuator_voltage"])}
 
 
-def _base_row(config, settings, runtime) -> dict:
+def _base_row(config) -> dict:
     from ..runtime.fem import natural_frequencies
 
     f = natural_frequencies(config, 3)
@@ -257,8 +257,9 @@ def _base_row(config, settings, runtime) -> dict:
     return row
 
 
-def _stability(config, settings, runtime, designs: dict | None, interval: list | None):
-    """``(retained modes, stable, max pole radius)`` of the case's law (from the build record when given)."""
+def _stability(config, settings, runtime, designs: dict | None):
+    """``(retained modes, stable, max pole radius, compensator)`` of the case's law: from the build record when
+    ``designs`` is given (compensator None), else designed here."""
     import numpy as np
 
     from ..design.compensator import DirectFeedback, closed_loop_poles
@@ -300,8 +301,8 @@ def run_case_monolithic(params: dict, stop_time: float, step_size: float) -> dic
 
     config, settings, runtime = _split(params)
     try:
-        row = _base_row(config, settings, runtime)
-        retained, stable, radius, comp = _stability(config, settings, runtime, None, None)
+        row = _base_row(config)
+        retained, stable, radius, comp = _stability(config, settings, runtime, None)
     except ValueError as exc:  # a configuration the design refuses (e.g. a mesh too coarse for the order)
         return {"status": "invalid: " + " ".join(str(exc).split())}
     row.update(retained_modes=retained, stable=stable, max_pole_radius=radius)
@@ -359,15 +360,15 @@ def _close_simulations() -> None:
         _close(_WORKER_SIMS.popitem()[1])
 
 
+atexit.register(_close_simulations)
+
+
 def _simulation(build: dict):
-    import atexit
     import threading
 
     from .cosim import CoSimulation
 
     key = (build["stamp"], threading.get_ident())
-    if not _WORKER_SIMS:
-        atexit.register(_close_simulations)
     entry = _WORKER_SIMS.pop(key, None)  # re-inserted last: the dict's order is the LRU order
     if entry is None:
         if len(_WORKER_SIMS) >= WORKER_SIMS_MAX:
@@ -389,8 +390,8 @@ def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) 
     config, settings, runtime = _split(params)
     if "invalid" in build:
         return {"status": "invalid: " + build["invalid"]}
-    row = _base_row(config, settings, runtime)
-    retained, stable, radius, _ = _stability(config, settings, runtime, build["designs"], None)
+    row = _base_row(config)
+    retained, stable, radius, _ = _stability(config, settings, runtime, build["designs"])
     row.update(retained_modes=retained, stable=stable, max_pole_radius=radius)
     if not stable:  # the controller FMU refuses it (tested in tests/test_standalone.py); the same row as monolithic
         row["status"] = _refused(runtime, radius)

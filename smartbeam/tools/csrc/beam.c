@@ -125,15 +125,8 @@ static void model_reset(Instance *in) {
 }
 
 static int model_check_parameter(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
-    const VarInfo *var = &VARS[vr];
-    (void)in;
-    if (var->type == 'R' && !(isfinite(value) && value >= var->min && value <= var->max)) {
-        char a[32];
-        snprintf(msg, n, "parameter %s = %s is invalid: must lie in [%g, %g] %s (%s)", var->name, num(value, a),
-                 var->min, var->max, var->unit, var->bound_reason);
-        return 1;
-    }
-    return 0;
+    (void)in; (void)vr; (void)value; (void)msg; (void)n;
+    return 0; /* the beam's parameters have their bounds only */
 }
 
 static void model_parameters_changed(Instance *in, fmi2ValueReference vr) {
@@ -158,7 +151,6 @@ static void step_coefficients(Instance *in, double h) {
         for (i = 0; i < NM; i++) w->c[i] = alpha + beta * W2[i];
         w->alpha = alpha;
         w->beta = beta;
-        w->h = 0.0;
     }
     for (i = 0; i < NM; i++) osc_zoh(W2[i], w->c[i], h, &w->g[i], &w->dg[i], &w->G[i], &w->p11[i]);
     w->h = h;

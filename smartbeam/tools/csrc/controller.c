@@ -66,13 +66,6 @@ static int check_direct_gain(double g, char *msg, size_t n) {
 }
 
 static int model_check_parameter(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
-    const VarInfo *var = &VARS[vr];
-    if (var->type == 'R' && !(isfinite(value) && value >= var->min && value <= var->max)) {
-        char a[32];
-        snprintf(msg, n, "parameter %s = %s is invalid: must lie in [%g, %g] %s (%s)", var->name, num(value, a),
-                 var->min, var->max, var->unit, var->bound_reason);
-        return 1;
-    }
     if (vr == VR_direct_gain && in->st.mode == MODE_STEP && in->st.v[VR_control_law] == NLAWS + 1)
         return check_direct_gain(value, msg, n);
     return 0;

@@ -64,7 +64,7 @@ typedef struct {
 
 /* st.m from st.v (the start values and any parameter set so far); called at instantiation and reset */
 static void model_reset(Instance *in);
-/* 0 if `value` is allowed for parameter `vr` (a tunable or honourable one), else a message */
+/* 0 if `value` is allowed for parameter `vr` beyond its bounds (checked here, from VARS), else a message */
 static int model_check_parameter(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n);
 /* parameter `vr` got a new value (already in st.v) */
 static void model_parameters_changed(Instance *in, fmi2ValueReference vr);
@@ -146,6 +146,15 @@ static void set_start_values(State *s) {
     for (i = 0; i < NV; i++) s->v[i] = VARS[i].start;
 }
 
+/* 0 if a Real parameter's `value` lies within its bounds (VARS: min, max, unit, reason), else a message */
+static int check_bounds(const VarInfo *var, double value, char *msg, size_t n) {
+    char a[32];
+    if (var->type != 'R' || (isfinite(value) && value >= var->min && value <= var->max)) return 0;
+    snprintf(msg, n, "parameter %s = %s is invalid: must lie in [%g, %g] %s (%s)", var->name, num(value, a),
+             var->min, var->max, var->unit, var->bound_reason);
+    return 1;
+}
+
 /* 0 if `value` may be given to variable `vr` now, else a message (nothing is changed) */
 static int check_value(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
     const VarInfo *var = &VARS[vr];
@@ -181,7 +190,7 @@ static int check_value(const Instance *in, fmi2ValueReference vr, double value, 
                  var->name, num(var->start, b));
         return 1;
     }
-    return model_check_parameter(in, vr, value, msg, n);
+    return check_bounds(var, value, msg, n) || model_check_parameter(in, vr, value, msg, n);
 }
 
 static fmi2Status set_values(Instance *in, const fmi2ValueReference vr[], size_t nvr, const double *values,
@@ -265,8 +274,7 @@ static int check_state_values(const Instance *in, const State *s, char *msg, siz
             snprintf(msg, n, "the state's %s = %.17g is out of range", var->name, v);
             return 1;
         }
-        if (!var->structural && var->type == 'R' && model_check_parameter(in, (fmi2ValueReference)i, v, msg, n))
-            return 1;
+        if (!var->structural && check_bounds(var, v, msg, n)) return 1;  /* the rest: model_check_state */
     }
     return model_check_state(in, s, msg, n);
 }
