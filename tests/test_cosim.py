@@ -222,6 +222,16 @@ CLI_MISTAKES = [
      "--workers sizes a local cluster"),
     (["sweep", "--grid", "{sweepgrid}", "--out", "{dir}/out", "--scheduler", "tcp://127.0.0.1:1"],
      "--scheduler tcp://127.0.0.1:1: cannot connect"),
+    # issue 19/20: each of these was a traceback, silently ignored or silently used
+    (["build", "--config", "{listjson}"], "the top level must be a table (an object)"),
+    (["sweep", "--grid", "{listjson}", "--out", "{dir}/out"], "the top level must be a table (an object)"),
+    (["build", "--config", "{order100}"], "reduction_order = 100 is invalid for this beam"),
+    (["simulate", "--param", "rayleigh_beta=1e-4", "--param", "rayleigh_beta=2e-4"], "--param rayleigh_beta is given twice"),
+    (["simulate", "--stop-time", "1e6", "--step", "1e-9"], "at most 1e+07"),
+    (["simulate", "--out", "/proc/smartbeam/out"], "--out /proc/smartbeam/out: cannot create it"),
+    (["sweep", "--grid", "{misspelt}", "--out", "{dir}/out"], "control_law = 'pole_placment' is invalid: must be one of"),
+    (["sweep", "--grid", "{floatint}", "--out", "{dir}/out"], "n_elements = 4.0 is invalid: must be an integer"),
+    (["sweep", "--grid", "{longrun}", "--out", "{dir}/out"], "steps: a case may have 1 to 1e+07"),
 ]
 
 
@@ -233,6 +243,13 @@ def _mistake_argv(fmus, args, tmp_path):
     (tmp_path / "a_file.txt").write_text("not a folder")
     (tmp_path / "typo.toml").write_text("[controller]\ntarget_damping = 0.2\n")
     (tmp_path / "misaligned.toml").write_text("[beam]\npiezo_start = 0.08\n")
+    extra = {"listjson": "[1, 2]", "order100": "[controller]\nreduction_order = 100\n",
+             "misspelt": "[controller]\ncontrol_law = [\"pole_placment\"]\n",
+             "floatint": "[beam]\nn_elements = [4.0]\n", "longrun": "stop_time = 1e6\nstep_size = 1e-6\n[beam]\n"}
+    for name, text in extra.items():
+        f = tmp_path / (f"{name}.json" if name == "listjson" else f"{name}.toml")
+        f.write_text(text)
+        paths[name] = str(f)
     argv = [a.format(**paths) for a in args]
     if argv[0] in ("simulate", "regress", "report") and "--fmu-dir" not in argv:
         argv += ["--fmu-dir", paths["fmus"]]

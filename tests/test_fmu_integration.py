@@ -235,7 +235,7 @@ def test_beam_fmu_runs_where_smartbeam_is_not_installed(fmus, tmp_path):
         import numpy, scipy.linalg, scipy.signal, control  # before the FMU: see README
         from fmpy import simulate_fmu
         r = simulate_fmu({str(fmus["SmartBeam"])!r}, stop_time=0.01, step_size=1e-3, output=["tip_displacement"])
-        print("TIP", r["tip_displacement"][0])
+        print("TIP", repr(float(r["tip_displacement"][0])))
     """))
     import site
     paths = [p for p in site.getsitepackages() + [site.getusersitepackages()] if Path(p).is_dir()]
@@ -244,4 +244,7 @@ def test_beam_fmu_runs_where_smartbeam_is_not_installed(fmus, tmp_path):
     # -S: no site processing, so the editable install's path hook for smartbeam is not active.
     proc = subprocess.run([sys.executable, "-S", str(script)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "TIP 0.01" in proc.stdout
+    # the initial shape is scaled to initial_tip_displacement = 0.01 m (its start value); compared as a number:
+    # its last bits depend on the numpy build (0.009999999999999997 with numpy 2.5)
+    tip = [float(line.split()[1]) for line in proc.stdout.splitlines() if line.startswith("TIP ")]
+    assert len(tip) == 1 and abs(tip[0] - 0.01) <= 1e-12 * 0.01, proc.stdout

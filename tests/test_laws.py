@@ -291,8 +291,12 @@ def test_simulate_runs_lqg_through_the_fmus(fmus, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["simulate", "--param", "control_law=lqg", "--fmu-dir", str(Path(fmus["SmartBeam"]).parent),
                  "--out", str(out)]) == 0
-    r = np.genfromtxt(out / "closed_loop_element2.csv", delimiter=",", names=True)
+    # named by the parameters set: the default run's closed_loop_element2.csv is not overwritten
+    assert [p.name for p in out.glob("*.csv")] == ["closed_loop_element2__control_law=lqg.csv"]
+    r = np.genfromtxt(out / "closed_loop_element2__control_law=lqg.csv", delimiter=",", names=True)
     ref = simulate(reference_config(2), _law("lqg", 2, "balanced"), stop_time=10.0)
     np.testing.assert_allclose(r["tip_displacement"], ref["tip_displacement"], rtol=0,
                                atol=1e-9 * np.ptp(ref["tip_displacement"]))
-    assert "2 % settling time" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "2 % settling time" in text
+    assert "lqg on the balanced model" in text and "control_law=lqg" in text  # the table says what ran

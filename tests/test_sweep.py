@@ -26,7 +26,7 @@ GRID = Grid(beam={"piezo_start": [0.0, 0.075]}, controller={"control_law": ["pol
 @pytest.fixture(scope="module")
 def cluster():
     """Two single-threaded worker processes on this machine, closed at the end."""
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
                                   host="127.0.0.1") as c, distributed.Client(c) as client:
         yield c, client
 
@@ -80,10 +80,10 @@ def test_multithreaded_workers_never_share_an_fmu_instance(swept, tmp_path):
     grid = Grid(beam={"piezo_start": [0.075]}, controller={"control_law": ["pole_placement", "lqg", "ppf"],
                                                            "reduction_method": ["balanced", "modal"]},
                 stop_time=2.0)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address="127.0.0.1:0",
                                   host="127.0.0.1") as c, distributed.Client(c) as client:
         two = run_sweep(grid, tmp_path / "two", client=client)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
                                   host="127.0.0.1") as c, distributed.Client(c) as client:
         one = run_sweep(grid, tmp_path / "one", client=client)
     assert all(r["status"] == "ok" for r in two.rows)

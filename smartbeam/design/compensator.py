@@ -15,9 +15,9 @@ import numpy as np
 from ..runtime.config import ControllerSettings, SmartBeamConfig
 from ..runtime.interface import RESULT_COLUMNS
 from ..runtime.laws import DirectFeedback, ObserverCompensator
-from ..runtime.model import initial_state, modal_model
+from ..runtime.model import initial_state
 from ..runtime.plant import DiscretePlant
-from .statespace import state_space_matrices, zoh
+from .statespace import full_modal_model, sampled_plant, zoh
 
 __all__ = [
     "ObserverCompensator",
@@ -93,37 +93,113 @@ def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverC
 def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator | DirectFeedback) -> np.ndarray:
     """z-plane poles of the full plant with the compensator (unsaturated), sorted by modulus.
 
-    Direct feedback ``u[k+1] = −g y[k]`` has the held command as its one state.
+    The plant is :func:`~.statespace.sampled_plant` (computed once per configuration and sample period, in
+    modal coordinates; the poles do not depend on the coordinates). Direct feedback ``u[k+1] = −g y[k]``
+    has the held command as its one state.
     """
-    m = state_space_matrices(config)
-    Phi, Gam = zoh(m.A, m.B[:, :1], compensator.sample_period)
-    Cs = m.C[:1, :]
     c = compensator
     if isinstance(c, DirectFeedback):
-        top = np.hstack([Phi, Gam])
-        bottom = np.hstack([-c.gain * Cs, np.zeros((1, 1))])
+        key = (config, c.sample_period, "direct", float(c.gain))
+    else:
+        key = (config, c.sample_period, "observer",
+               *(np.ascontiguousarray(a, dtype=float).tobytes() for a in (c.Phi, c.Gamma, c.C, c.K, c.L)))
+    lam = _POLES.get(key)
+    if lam is None:
+        p = sampled_plant(config, c.sample_period)
+        Phi, Gam, Cs = p.Phi, p.Gamma, p.C
+        if isinstance(c, DirectFeedback):
+            top = np.hstack([Phi, Gam])
+            bottom = np.hstack([-c.gain * Cs, np.zeros((1, 1))])
+        else:
+            top = np.hstack([Phi, -Gam @ c.K])
+            bottom = np.hstack([c.L @ Cs, c.Phi - c.Gamma @ c.K - c.L @ c.C])
         lam = np.linalg.eigvals(np.vstack([top, bottom]))
-        return lam[np.argsort(np.abs(lam))]
-    top = np.hstack([Phi, -Gam @ c.K])
-    bottom = np.hstack([c.L @ Cs, c.Phi - c.Gamma @ c.K - c.L @ c.C])
-    lam = np.linalg.eigvals(np.vstack([top, bottom]))
-    return lam[np.argsort(np.abs(lam))]
+        lam = lam[np.argsort(np.abs(lam))]
+        if len(_POLES) >= 32:
+            _POLES.pop(next(iter(_POLES)))
+        _POLES[key] = lam
+    return lam.copy()
+
+
+#: The last closed loops' poles (a build asks for the same loop more than once: PPF's back-off, then the record).
+_POLES: dict = {}
+
+
+def _direct_stable(config, g: float, sample_period: float, voltage_limit: float) -> bool:
+    return bool(np.abs(closed_loop_poles(config, DirectFeedback(g, sample_period, voltage_limit))).max() < 1)
+
+
+def _nyquist_crossings(plant) -> np.ndarray:
+    """The gains ``g`` at which direct feedback puts a closed-loop pole on the unit circle.
+
+    The loop is ``1 + g L(z)``, ``L(z) = C (zI − Φ)⁻¹ Γ / z`` (the one-sample delay of the held command), so a
+    pole sits at ``z = e^{jθ}`` exactly when ``L(e^{jθ})`` is real and ``g = −1/L``. ``Im L`` is sampled on
+    a grid refined around every mode's resonance (points at ``θ_d ± σT·k`` over six decades of ``k``), its
+    sign changes are refined with ``brentq``, and ``θ = 0`` and ``π`` (where ``L`` is real) are added.
+    """
+    from scipy.optimize import brentq
+
+    T = plant.sample_period
+    blocks = np.array([[plant.Eq[0], plant.Ev[0]], [plant.Eq[1], plant.Ev[1]]]).transpose(2, 0, 1)  # (N, 2, 2)
+    lam = np.linalg.eigvals(blocks)  # each mode's two z-plane poles
+    theta_d = np.abs(np.angle(lam)).ravel()
+    r = np.abs(lam).ravel()
+    with np.errstate(divide="ignore"):
+        width = np.where(r > 0, np.abs(np.log(np.where(r > 0, r, 1.0))), np.pi)  # σT of each pole
+    width = np.clip(width, 1e-12, np.pi)
+    k = np.concatenate([[0.0], np.geomspace(1e-3, 1e3, 121)])
+    pts = [np.linspace(0.0, np.pi, 4001)]
+    for th, w in zip(theta_d, width):
+        pts.append(th + w * k)
+        pts.append(th - w * k)
+    grid = np.unique(np.clip(np.concatenate(pts), 0.0, np.pi))
+
+    def im_l(th):
+        return float((plant.frequency_response(np.array([th]))[0] / np.exp(1j * th)).imag)
+
+    L = plant.frequency_response(grid) / np.exp(1j * grid)
+    im = L.imag
+    gains = [-1.0 / L[0].real, -1.0 / L[-1].real]
+    for i in np.nonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0)[0]:
+        th = brentq(im_l, grid[i], grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        Lc = plant.frequency_response(np.array([th]))[0] / np.exp(1j * th)
+        gains.append(-1.0 / Lc.real)
+    for i in np.nonzero(im[1:-1] == 0.0)[0] + 1:  # a grid point exactly on a crossing
+        gains.append(-1.0 / L[i].real)
+    g = np.array(gains)
+    return g[np.isfinite(g)]
 
 
 def direct_gain_interval(config: SmartBeamConfig, sample_period: float, voltage_limit: float = 100.0,
                          rtol: float = 1e-6) -> tuple[float, float]:
     """``(g_min, g_max)``: the interval of gains around 0 for which direct feedback ``u[k+1] = −g V_s[k]`` is
-    stable with the full plant (unsaturated; the ends to a relative ``rtol``; ±inf if stable throughout).
+    stable with the full plant (unsaturated; ±inf if stable throughout up to 1e12, the FMU's bound on
+    ``direct_gain``).
 
-    At ``g = 0`` the loop is the damped beam, stable; each side is scanned over decades up to 1e12 (the
-    FMU's bound on ``direct_gain``) and the first loss of stability bisected.
+    At ``g = 0`` the loop is the damped beam, stable, and the poles move continuously with ``g``: each end
+    is the crossing gain nearest to 0 on its side (:func:`_nyquist_crossings`: O(n) per frequency point).
+    Each end is then checked with the closed-loop eigenvalues (stable at ``(1 − rtol)`` times it: no crossing
+    nearer to 0 was missed); should the check fail, that side is found by scanning decades and
+    bisecting the eigenvalue test to ``rtol`` instead.
     """
+    plant = sampled_plant(config, sample_period)
+    crossings = _nyquist_crossings(plant)
+
     def stable(g):
-        return np.abs(closed_loop_poles(config, DirectFeedback(g, sample_period, voltage_limit))).max() < 1
+        return _direct_stable(config, g, sample_period, voltage_limit)
 
     ends = []
     for sign in (-1.0, 1.0):
-        lo, hi = 0.0, None
+        side = crossings[crossings * sign > 0]
+        cand = side[np.argmin(np.abs(side))] if side.size else sign * np.inf
+        if np.isinf(cand) or abs(cand) > 1e12:
+            if stable(sign * 1e12):
+                ends.append(sign * np.inf)
+                continue
+        elif stable(cand * (1 - rtol)):  # no crossing missed on the way (one that only touches still ends it)
+            ends.append(float(cand))
+            continue
+        lo, hi = 0.0, None  # the check failed: scan and bisect
         for e in range(-3, 13):
             g = sign * 10.0**e
             if not stable(g):
@@ -182,7 +258,7 @@ def simulate(
         compensator = ObserverCompensator.from_design(compensator.to_design())
     elif isinstance(compensator, DirectFeedback):
         compensator = DirectFeedback(compensator.gain, compensator.sample_period, compensator.voltage_limit)
-    modal = modal_model(config)
+    modal = full_modal_model(config)
     plant = DiscretePlant(modal, initial_state(modal.model) if x0 is None else x0)
     n_steps = int(round(stop_time / step_size))
     out = np.zeros(n_steps + 1, dtype=[("time", float)] + [(c, float) for c in RESULT_COLUMNS])

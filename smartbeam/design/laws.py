@@ -40,8 +40,8 @@ import numpy as np
 from ..runtime.config import ControllerSettings, SmartBeamConfig
 from ..runtime.fem import assemble
 from ..runtime.laws import ObserverCompensator
-from ..runtime.model import initial_state, modal_model, sensor_actuator_vectors
-from .statespace import zoh
+from ..runtime.model import initial_state, sensor_actuator_vectors
+from .statespace import full_modal_model, zoh
 
 __all__ = ["energy_coordinates", "reference_energy", "lqg_gains", "design_lqg", "design_ppf", "ppf_gain_bound",
            "ppf_continuous", "design_law", "DESIGNED_LAWS", "PPF_BACK_OFF_MAX"]
@@ -69,8 +69,8 @@ def energy_coordinates(A_r, B_r, config: SmartBeamConfig) -> np.ndarray:
     if np.any(np.abs(lam.imag) <= 1e-12 * np.abs(lam)):
         raise ValueError("the reduced model has a real pole: energy coordinates need oscillatory modes only")
     Vinv = np.linalg.inv(V)
-    w_full = np.sqrt(modal_model(config).w2)
-    b_full = modal_model(config).b[:, 0]
+    w_full = np.sqrt(full_modal_model(config).w2)
+    b_full = full_modal_model(config).b[:, 0]
     rows = []
     for i in np.argsort(np.abs(lam)):
         if lam[i].imag <= 0:
@@ -89,7 +89,7 @@ def energy_coordinates(A_r, B_r, config: SmartBeamConfig) -> np.ndarray:
 
 def reference_energy(config: SmartBeamConfig) -> float:
     """``E0``: the modal energy ``½ Σ ωᵢ² ηᵢ²`` of the reference release (at rest, ``w_tip = w0``)."""
-    mm = modal_model(config)
+    mm = full_modal_model(config)
     n = mm.w2.shape[0]
     eta = mm.to_modal(initial_state(mm.model))[:n]
     return float(0.5 * np.sum(mm.w2 * eta**2))

@@ -1,7 +1,8 @@
 """Model reduction of the actuator→sensor channel.
 
-Balanced truncation (python-control's ``balred``, which calls SLICOT's
-``ab09ad`` through slycot; the reference study used MATLAB ``balreal`` +
+Balanced truncation (the square-root method on the modal realisation, equal
+to python-control's ``balanced_reduction``/SLICOT ``ab09ad`` up to state signs
+and O(n²) where they are O(n³); the reference study used MATLAB ``balreal`` +
 ``modred``) and modal truncation (the ``r/2`` lowest modes). Every reduced
 model reports which full-model modes it retained; a dropped low mode raises a
 :class:`DroppedModeWarning`.
@@ -17,15 +18,17 @@ References
 """
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from ..runtime.config import REDUCTION_METHODS, SmartBeamConfig
 from ..runtime.fem import assemble, modes
 from ..runtime.model import sensor_actuator_vectors
-from .statespace import state_space_matrices
+from .statespace import full_modal_model, state_space_matrices
 
 __all__ = [
     "DroppedModeWarning",
@@ -35,6 +38,7 @@ __all__ = [
     "reduce_model",
     "balanced_truncation",
     "modal_truncation",
+    "hankel_singular_values",
 ]
 
 
@@ -110,7 +114,7 @@ class ReducedModel:
 
 def full_modes(config: SmartBeamConfig):
     """Full-model modes: natural frequencies [rad/s] and Rayleigh damping ratios."""
-    omega, _ = modes(assemble(config))
+    omega = np.sqrt(np.clip(full_modal_model(config).w2, 0.0, None))
     d = config.damping
     zeta = d.alpha / (2 * omega) + d.beta * omega / 2
     return omega, zeta
@@ -168,27 +172,108 @@ def _warn_dropped(reduced: ReducedModel, stacklevel: int = 3) -> None:
         )
 
 
+def _energy_realisation(config: SmartBeamConfig):
+    """The actuator → sensor channel in modal energy coordinates, modes interleaved.
+
+    Mode ``i`` has the state ``(ω_i η_i, η̇_i)``: ``A_i = [[0, ω_i], [−ω_i, −c_i]]``, ``B_i = [0; b_i]``,
+    ``C_i = [0, p_i]`` (mass-normalised modes, Rayleigh damping ``c_i = α + β ω_i²``). ``A`` is
+    block-diagonal; the transfer function is the physical model's (a similarity transform of it).
+    Returns ``(blocks (N, 2, 2), b (N,), p (N,))``.
+    """
+    mm = full_modal_model(config)
+    n = mm.w2.shape[0]
+    w = np.sqrt(mm.w2)
+    blocks = np.zeros((n, 2, 2))
+    blocks[:, 0, 1], blocks[:, 1, 0], blocks[:, 1, 1] = w, -w, -mm.c
+    return blocks, np.array(mm.b[:, 0]), np.array(mm.C[0, n:])
+
+
+def _block_lyapunov(blocks, u) -> np.ndarray:
+    """``W`` with ``A W + W Aᵀ + (e u)(e u)ᵀ = 0`` for block-diagonal ``A`` (2×2 ``blocks``) and an input
+    acting on each block's second state with weight ``u_i``: block ``(i, j)`` solves the 2×2 Sylvester
+    equation ``A_i X + X A_jᵀ = −u_i u_j e₂e₂ᵀ`` (a 4×4 linear system; O(N²) in all)."""
+    n = blocks.shape[0]
+    eye = np.eye(2)
+    W = np.empty((2 * n, 2 * n))
+    rows = max(1, 250_000 // max(n, 1))
+    for i0 in range(0, n, rows):
+        i1 = min(n, i0 + rows)
+        Ai = blocks[i0:i1]
+        # column-major vec: vec(A_i X + X A_jᵀ) = (I ⊗ A_i + A_j ⊗ I) vec(X)
+        M = np.kron(eye, Ai)[:, None] + np.kron(blocks, eye)[None, :]  # (ni, n, 4, 4)
+        rhs = np.zeros(M.shape[:2] + (4, 1))
+        rhs[..., 3, 0] = -u[i0:i1, None] * u[None, :]
+        X = np.linalg.solve(M, rhs)[..., 0]  # vec = [x00, x10, x01, x11]
+        blk = X.reshape(i1 - i0, n, 2, 2).transpose(0, 1, 3, 2)  # (i, j, row, col)
+        W[2 * i0:2 * i1] = blk.transpose(0, 2, 1, 3).reshape(2 * (i1 - i0), 2 * n)
+    return 0.5 * (W + W.T)
+
+
+def _square_root(W) -> np.ndarray:
+    """``L`` with ``L Lᵀ = W``: Cholesky (relatively accurate here, the modal Gramians being nearly diagonal
+    after scaling), the eigendecomposition where ``W`` is singular (a mode the patch cannot reach)."""
+    try:
+        return scipy.linalg.cholesky(W, lower=True)
+    except np.linalg.LinAlgError:
+        s, U = np.linalg.eigh(W)
+        return U * np.sqrt(np.clip(s, 0.0, None))
+
+
+@functools.lru_cache(maxsize=8)
+def _balanced(config: SmartBeamConfig):
+    """Square-root balancing of the actuator → sensor channel (once per configuration): the Hankel
+    singular values and the factors ``(Lc, Lo, Z, Σ, Y)`` with ``Lo_ᵀ Lc = Z Σ Yᵀ``."""
+    blocks, b, p = _energy_realisation(config)
+    Lc = _square_root(_block_lyapunov(blocks, b))
+    # observability Gramian: Aᵀ W + W A + Cᵀ C = 0, i.e. the same equation for the blocks' transposes
+    Lo = _square_root(_block_lyapunov(blocks.transpose(0, 2, 1), p))
+    Z, sv, Yt = np.linalg.svd(Lo.T @ Lc)
+    for a in (Lc, Lo, Z, sv, Yt):
+        a.setflags(write=False)
+    return blocks, b, p, Lc, Lo, Z, sv, Yt
+
+
+def hankel_singular_values(config: SmartBeamConfig) -> np.ndarray:
+    """The Hankel singular values of the actuator → sensor channel, descending (see
+    :func:`balanced_truncation`)."""
+    return np.array(_balanced(config)[6])
+
+
 def balanced_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
     """Balanced truncation of the actuator→sensor channel to ``order`` states.
+
+    The square-root method (Laub et al. 1987; Tombs & Sorensen 1987) on the modal realisation: in modal
+    energy coordinates ``A`` is block-diagonal, so both Gramians come block by block from 2×2 Sylvester
+    equations in O(n²) instead of the O(n³) Schur-based Lyapunov solvers (SLICOT ``ab09ad``, behind
+    python-control's ``balanced_reduction``, took 16 s for 64 elements and would take hours at 256); then
+    Cholesky factors ``Lc``, ``Lo``, the SVD ``Loᵀ Lc = Z Σ Yᵀ`` and the projection
+    ``T_r = Lc Y_r Σ_r^{-1/2}``, ``T_l = Σ_r^{-1/2} Z_rᵀ Loᵀ``. The reduced model is the balanced
+    realisation ab09ad returns, up to the sign of each state (tested against python-control).
 
     Raises
     ------
     ValueError
         If ``order`` is not an even integer in ``[2, n_states]``, or the model has no patch.
     """
-    import control
-
-    A, B, C, D = _siso(config)
-    _check_order(order, A.shape[0])
-    if not np.any(B) or not np.any(C):
+    n_states = 2 * full_modal_model(config).w2.shape[0]
+    _check_order(order, n_states)
+    blocks, b, p, Lc, Lo, Z, sv, Yt = _balanced(config)
+    if not np.any(b) or not np.any(p):
         raise ValueError("balanced truncation needs a piezo patch: the configuration has none (patch=None)")
-    sys = control.ss(A, B, C, D)
-    hsv = np.asarray(control.hankel_singular_values(sys))
-    red = control.balanced_reduction(sys, order, method="truncate")
+    if sv[order - 1] <= 0.0:
+        raise ValueError(f"order = {order} is invalid: the channel has only "
+                         f"{int(np.count_nonzero(sv > 0))} non-zero Hankel singular values")
+    s = 1.0 / np.sqrt(sv[:order])
+    Tr = Lc @ Yt[:order].T * s
+    Tl = (Z[:, :order] * s).T @ Lo.T
+    n = blocks.shape[0]
+    ATr = np.einsum("iab,ibk->iak", blocks, Tr.reshape(n, 2, order)).reshape(2 * n, order)  # A T_r, blockwise
+    Ar = Tl @ ATr
+    Br = Tl[:, 1::2] @ b[:, None]
+    Cr = p[None, :] @ Tr[1::2]
     omega, zeta = full_modes(config)
-    retained, dropped = _match_modes(red.A, omega, zeta)
-    out = ReducedModel(np.asarray(red.A), np.asarray(red.B), np.asarray(red.C), np.asarray(red.D),
-                       "balanced", retained, dropped, hsv)
+    retained, dropped = _match_modes(Ar, omega, zeta)
+    out = ReducedModel(Ar, Br, Cr, np.zeros((1, 1)), "balanced", retained, dropped, np.array(sv))
     _warn_dropped(out)
     return out
 
@@ -199,11 +284,8 @@ def modal_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
     With Rayleigh damping the modes decouple: ``η̈ + 2ζω η̇ + ω² η = Φᵀ h V_a``
     and ``V_s = pᵀ Φ η̇``; the state is ``[η; η̇]`` of the kept modes.
     """
-    import control
-
-    A, B, C, D = _siso(config)
-    _check_order(order, A.shape[0])
     model = assemble(config)
+    _check_order(order, 2 * model.n_dof)
     omega, Phi = modes(model)
     d = config.damping
     k = order // 2
@@ -218,7 +300,7 @@ def modal_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
     Br = np.concatenate([np.zeros(k), Phi_k.T @ h])[:, None]
     Cr = np.concatenate([np.zeros(k), Phi_k.T @ p])[None, :]
     Dr = np.zeros((1, 1))
-    hsv = np.asarray(control.hankel_singular_values(control.ss(A, B, C, D))) if np.any(B) and np.any(C) else np.zeros(0)
+    hsv = hankel_singular_values(config) if np.any(h) and np.any(p) else np.zeros(0)
     omega_all, zeta = full_modes(config)
     retained, dropped = _match_modes(Ar, omega_all, zeta)
     return ReducedModel(Ar, Br, Cr, Dr, "modal", retained, dropped, hsv)

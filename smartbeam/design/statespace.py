@@ -13,15 +13,18 @@ of :mod:`smartbeam.runtime.zoh` instead.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
 from ..runtime.fem import FEModel, assemble
-from ..runtime.model import INPUTS, OUTPUTS, sensor_actuator_vectors, tip_vector
+from ..runtime.model import INPUTS, OUTPUTS, ModalModel, modal_model, sensor_actuator_vectors, tip_vector
+from ..runtime.zoh import modal_zoh
 
-__all__ = ["StateSpaceMatrices", "state_space_matrices", "state_space", "zoh", "INPUTS", "OUTPUTS"]
+__all__ = ["StateSpaceMatrices", "state_space_matrices", "state_space", "zoh", "INPUTS", "OUTPUTS",
+           "SampledPlant", "sampled_plant", "full_modal_model"]
 
 
 @dataclass(frozen=True)
@@ -88,3 +91,70 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float):
     aug[:n, n:] = B
     E = scipy.linalg.expm(aug * dt)
     return E[:n, :n].copy(), E[:n, n:].copy()
+
+
+# --- the full plant, once per build ------------------------------------------------------------------------
+
+def _frozen(*arrays):
+    for a in arrays:
+        a.setflags(write=False)
+
+
+@functools.lru_cache(maxsize=8)
+def full_modal_model(config) -> ModalModel:
+    """The modal form of ``config``'s plant (:func:`smartbeam.runtime.model.modal_model`), computed once per
+    configuration and shared by every design step (its arrays are read-only)."""
+    mm = modal_model(config)
+    _frozen(mm.Phi, mm.w2, mm.c, mm.b, mm.C)
+    return mm
+
+
+@dataclass(frozen=True)
+class SampledPlant:
+    """The full plant's actuator → sensor channel sampled with zero-order hold at ``sample_period``.
+
+    In the modal coordinates ``[η; η̇]`` of :class:`~smartbeam.runtime.model.ModalModel`, with each
+    mode's exact 2×2 ZOH in closed form (:func:`smartbeam.runtime.zoh.modal_zoh`, the FMU's own): ``Phi``
+    is block-diagonal up to the ordering of the states, so the frequency response costs O(n) per point.
+    Every stability check, gain interval and margin of a build uses this one object
+    (:func:`sampled_plant`).
+    """
+
+    sample_period: float
+    Phi: np.ndarray  # (2N, 2N)
+    Gamma: np.ndarray  # (2N, 1): actuator voltage
+    C: np.ndarray  # (1, 2N): sensor voltage
+    Eq: np.ndarray  # (2, N): each mode's Φ column acting on η
+    Ev: np.ndarray  # (2, N): ... on η̇
+
+    def frequency_response(self, theta) -> np.ndarray:
+        """``C (e^{jθ} I − Φ)⁻¹ Γ`` at the normalised frequencies ``theta = ω T`` [rad] (mode by mode)."""
+        theta = np.asarray(theta, dtype=float)
+        n = self.Eq.shape[1]
+        a, c, b, d = self.Eq[0], self.Eq[1], self.Ev[0], self.Ev[1]  # Φ_i = [[a, b], [c, d]]
+        g0, g1 = self.Gamma[:n, 0], self.Gamma[n:, 0]
+        cs = self.C[0, n:]  # the sensor sees η̇ only
+        out = np.empty(theta.shape, dtype=complex)
+        flat = theta.reshape(-1)
+        res = out.reshape(-1)
+        chunk = max(1, 2_000_000 // max(n, 1))
+        for k in range(0, flat.size, chunk):
+            z = np.exp(1j * flat[k:k + chunk])[:, None]
+            det = (z - a) * (z - d) - b * c
+            # second row of (zI − Φ_i)⁻¹ = [c, z − a] / det, applied to Γ_i, seen through cs_i
+            res[k:k + chunk] = ((c * g0 + (z - a) * g1) * cs / det).sum(axis=1)
+        return out
+
+
+@functools.lru_cache(maxsize=8)
+def sampled_plant(config, sample_period: float) -> SampledPlant:
+    """The :class:`SampledPlant` of ``config`` at ``sample_period`` [s], computed once and cached."""
+    mm = full_modal_model(config)
+    Eq, Ev, Gam = modal_zoh(mm.w2, mm.c, mm.b[:, :1], float(sample_period))
+    n = Eq.shape[1]
+    i = np.arange(n)
+    Phi = np.zeros((2 * n, 2 * n))
+    Phi[i, i], Phi[n + i, i], Phi[i, n + i], Phi[n + i, n + i] = Eq[0], Eq[1], Ev[0], Ev[1]
+    C = np.array(mm.C[:1, :])
+    _frozen(Phi, Gam, C, Eq, Ev)
+    return SampledPlant(float(sample_period), Phi, Gam, C, Eq, Ev)

@@ -36,6 +36,23 @@ def _out_dir(path: str, flag: str = "--out"):
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise UserError(f"{flag} {path}: exists and is not a folder")
+    # a folder that cannot be made is the user's to fix, found before anything runs: made and removed again
+    missing = []
+    q = p.absolute()
+    while not q.exists() and q != q.parent:
+        missing.append(q)
+        q = q.parent
+    try:
+        if missing:
+            p.mkdir(parents=True)
+    except OSError as exc:
+        raise UserError(f"{flag} {path}: cannot create it ({exc.strerror or exc})") from None
+    finally:
+        for d in missing:
+            try:
+                d.rmdir()
+            except OSError:
+                pass
     return p
 
 
@@ -103,7 +120,10 @@ def _cmd_sweep(args) -> int:
     try:
         grid = load_grid(grid_path)
     except (OSError, ValueError) as exc:
-        raise _user(f"--grid {args.grid}", exc) from None
+        text = str(exc)
+        if text.startswith(f"grid {grid_path}: "):
+            text = text[len(f"grid {grid_path}: "):]
+        raise _user(f"--grid {args.grid}", ValueError(text)) from None
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: must be >= 1")
     if args.workers is not None and args.scheduler:
@@ -130,12 +150,27 @@ def _cmd_build(args) -> int:
 
     _out_dir(args.out)
     config, settings = _load_design(args)
+    _check_design(config, settings, args.config)
     try:
         build_fmus(args.out, config, settings, check=not args.no_validate, container=args.container,
                    standalone=args.standalone)
     except RuntimeError as exc:
         raise UserError(str(exc).replace("\n", "; ")) from None
     return 0
+
+
+def _check_design(config, settings, source) -> None:
+    """The design settings' checks that need the beam (a reduction order beyond its states, ...), made before
+    anything is built: a user error naming the setting, as the file or --param gave it."""
+    from ..design.reduction import _check_order
+
+    n_states = 2 * config.mesh.n_elements * 2
+    try:
+        _check_order(settings.reduction_order, n_states)
+    except ValueError as exc:
+        where = f"--config {source}" if source else "--param"
+        raise UserError(f"{where}: reduction_order = {settings.reduction_order!r} is invalid for this beam: "
+                        f"{str(exc).split(': ', 1)[-1]} ({config.mesh.n_elements} elements)") from None
 
 
 def _cmd_report(args) -> int:
@@ -152,6 +187,7 @@ def _cmd_report(args) -> int:
         raise UserError(f"--config {args.config}: the report is the reference study (the reference beam, patch on "
                         "elements 2 and 4); its [beam] section would be ignored -- give only [controller], or run "
                         "`smartbeam simulate` for another beam")
+    _check_design(config, settings, args.config)
     rep = run_report(args.out, args.fmu_dir, args.stop_time, settings, progress=not args.quiet)
     print()
     print(rep["text"])
@@ -166,7 +202,11 @@ def _parse_assignments(items):
         if "=" not in item:
             raise UserError(f"--param {item!r}: expected NAME=VALUE")
         name, value = item.split("=", 1)
-        out[name.strip()] = value.strip()
+        name = name.strip()
+        if name in out:
+            raise UserError(f"--param {name} is given twice ({name}={out[name]} and {name}={value.strip()}): "
+                            "give each parameter once")
+        out[name] = value.strip()
     return out
 
 
@@ -211,6 +251,11 @@ def _cmd_simulate(args) -> int:
     n = round(args.stop_time / args.step)
     if abs(n * args.step - args.stop_time) > 1e-9 * args.stop_time:
         raise UserError(f"--stop-time {args.stop_time!r}: must be a whole number of --step {args.step!r} s")
+    from .sweep import MAX_SAMPLES
+
+    if n > MAX_SAMPLES:
+        raise UserError(f"--stop-time {args.stop_time!r} with --step {args.step!r} is {n:.3g} steps: at most "
+                        f"{MAX_SAMPLES:.0e} (the result is held in memory and written as one CSV row per step)")
     element = int(args.case.replace("element", ""))
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else Path("build/fmus")
     beam_vars, ctrl_vars = by_name("SmartBeam"), by_name("AvcController")
@@ -231,6 +276,8 @@ def _cmd_simulate(args) -> int:
         settings = replace(ControllerSettings(), **design_p)
     except ValueError as exc:
         raise _user("--param", exc) from None
+    if not args.open_loop:
+        _check_design(config, settings, None)
     try:
         # a controller designed for this very beam and these settings (built once per configuration)
         fmus = matched_fmus(config, settings, fmu_dir)
@@ -239,13 +286,17 @@ def _cmd_simulate(args) -> int:
     except CosimError as exc:
         raise UserError(str(exc)) from None
     out.mkdir(parents=True, exist_ok=True)
-    name = f"{'open' if args.open_loop else 'closed'}_loop_{args.case}.csv"
+    given = {**beam_p, **design_p, **ctrl_p}
+    name = _run_name(args.open_loop, args.case, given)
     write_csv(str(out / name), r)
     w0 = r["tip_displacement"][0]
     print(_table(["quantity", "value"], [
         ("case", (f"patch on element {element}" if config.patch == reference_config(element).patch else
                   f"patch {config.patch.start:g}..{config.patch.start + config.patch.length:g} m")
          + (" (open loop)" if args.open_loop else " (closed loop)")),
+        *([] if args.open_loop else [("control law", f"{ctrl_p.get('control_law', settings.control_law)} on the "
+                                      f"{ctrl_p.get('reduction_method', settings.reduction_method)} model")]),
+        ("parameters set", ", ".join(f"{k}={v}" for k, v in given.items()) or "none (the defaults)"),
         ("FMUs", str(fmus["SmartBeam"].parent)),
         ("initial tip displacement [m]", f"{w0:.6g}"),
         ("2 % settling time [s]", _fmt_t(settling_time(r["time"], r["tip_displacement"], w0))),
@@ -254,6 +305,19 @@ def _cmd_simulate(args) -> int:
         ("result file", str(out / name)),
     ]))
     return 0
+
+
+def _run_name(open_loop: bool, case: str, given: dict) -> str:
+    """The result file of a ``simulate`` run: its loop, case and every parameter set (sorted), so that runs
+    with other parameters never overwrite each other (``closed_loop_element2.csv`` for the default run)."""
+    import re
+
+    parts = [f"{'open' if open_loop else 'closed'}_loop_{case}"]
+    for k in sorted(given):
+        v = given[k]
+        text = repr(v) if isinstance(v, float) else str(v)
+        parts.append(f"{k}={re.sub(r'[^A-Za-z0-9.+-]', '_', text)}")
+    return "__".join(parts) + ".csv"
 
 
 def _cmd_regress(args) -> int:
@@ -444,6 +508,18 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"smartbeam {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # every file the tools write is written whole or not at all
+        _quiet_exit()
+        print(f"smartbeam {args.command}: interrupted", file=sys.stderr, flush=True)
+        return 130
+
+
+def _quiet_exit() -> None:
+    """After Ctrl-C: no tracebacks from the shutdown of a local Dask cluster or of loaded FMUs."""
+    import logging
+
+    logging.disable(logging.CRITICAL)
+    warnings.simplefilter("ignore")
 
 
 if __name__ == "__main__":

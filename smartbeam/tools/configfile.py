@@ -37,6 +37,9 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
         data = json.loads(text)
     else:
         raise ValueError(f"config file {str(path)!r}: suffix {path.suffix!r} is not supported, use .toml or .json")
+    if not isinstance(data, dict):
+        raise ValueError(f"config file {str(path)!r}: the top level must be a table (an object) of [beam] and "
+                         f"[controller], not a {type(data).__name__}")
     data = dict(data)
     ctrl = data.pop("controller", {})
     beam = data.pop("beam", {})

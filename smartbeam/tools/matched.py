@@ -72,10 +72,15 @@ def matched_fmus(config: SmartBeamConfig, settings: ControllerSettings, folder: 
     """
     from .fmubuild import build_fmus
 
+    import sys
+
     folder = Path(folder)
-    if fmus_match(folder, config, settings) is None:
+    why = fmus_match(folder, config, settings)
+    if why is None:
         return {m: folder / f"{m}.fmu" for m in ("SmartBeam", "AvcController")}
     empty = not any((folder / f"{m}.fmu").exists() for m in ("SmartBeam", "AvcController"))
+    if not empty and verbose:  # the user's FMUs are left as they are, and not used: say why
+        print(f"not using the FMUs in {folder}: {why}", file=sys.stderr, flush=True)
     target = folder if empty else folder / MATCHED_DIR / design_key(config, settings)
     if fmus_match(target, config, settings) is not None:
         if verbose:

@@ -33,6 +33,8 @@ import json
 import math
 import os
 import tempfile
+import threading
+import time
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
@@ -94,6 +96,8 @@ def load_grid(path: str | Path) -> Grid:
         except ImportError:  # Python 3.10
             import tomli as tomllib
         data = tomllib.loads(text)
+    if not isinstance(data, dict):
+        raise ValueError(f"grid {path}: the top level must be a table (an object), not a {type(data).__name__}")
     data = dict(data)
     beam, ctrl, cases = data.pop("beam", {}), data.pop("controller", {}), data.pop("case", [])
     stop, step = data.pop("stop_time", 10.0), data.pop("step_size", 1e-3)
@@ -121,7 +125,75 @@ def load_grid(path: str | Path) -> Grid:
     for name, v in (("stop_time", stop), ("step_size", step)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1e6:
             raise ValueError(f"grid {path}: {name} = {v!r} must be a number of seconds in (0, 1e6]")
+    if step > stop or stop / step > MAX_SAMPLES:
+        raise ValueError(f"grid {path}: stop_time = {stop!r} s with step_size = {step!r} s is {stop / step:.3g} "
+                         f"steps: a case may have 1 to {MAX_SAMPLES:.0e} (each is a row of its result in memory)")
+    # every value checked before anything runs, and made the one type both engines take
+    beam = {n: [_checked_value("beam", n, v, path) for v in vs] for n, vs in beam.items()}
+    ctrl = {n: [_checked_value("controller", n, v, path) for v in vs] for n, vs in ctrl.items()}
+    cases = [{n: _checked_value("beam" if n in known["beam"] else "controller", n, v, path) for n, v in c.items()}
+             for c in cases]
     return Grid(beam, ctrl, tuple(cases), float(stop), float(step))
+
+
+#: Most communication steps of one case (its result is held in memory: 5 floats a step).
+MAX_SAMPLES = 10_000_000
+#: Beam parameters whose valid values depend on the others (node alignment, the patch within the beam):
+#: checked for type and sign here, in combination per case (an invalid combination is a row saying why).
+_COMBINED = ("n_elements", "beam_length", "piezo_start", "piezo_length")
+
+
+def _checked_value(table: str, name: str, value, path):
+    """``value`` of grid parameter ``name`` as the engines take it; ValueError naming it if it is invalid."""
+    from ..runtime.config import CONTROL_LAWS, REDUCTION_METHODS, ControllerSettings, SmartBeamConfig, reference_config
+    from ..runtime.interface import by_name
+
+    where = f"grid {path}: {table}.{name} = {value!r}"
+    if table == "beam":
+        var = by_name("SmartBeam")[name]
+        kind = var.type
+    else:
+        var = by_name("AvcController").get(name)
+        kind = var.type if var is not None else None
+        if kind is None:  # a design setting without an FMU variable (weights, orders, ...)
+            default = getattr(ControllerSettings(), name)
+            kind = "Integer" if isinstance(default, int) and not isinstance(default, bool) else \
+                "Boolean" if isinstance(default, bool) else "Real" if isinstance(default, float) else "Enumeration"
+    if kind == "Real":
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{where} is invalid: must be a finite number")
+        value = float(value)
+    elif kind == "Integer":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where} is invalid: must be an integer")
+    elif kind == "Boolean":
+        if not isinstance(value, bool):
+            raise ValueError(f"{where} is invalid: must be true or false")
+    else:
+        items = {"control_law": CONTROL_LAWS, "reduction_method": REDUCTION_METHODS}.get(name) or \
+            (var.items if var is not None and var.items else None)
+        if not isinstance(value, str) or (items and value not in items):
+            raise ValueError(f"{where} is invalid: must be one of {', '.join(items or ())}")
+    try:
+        if table == "beam":
+            if name in _COMBINED:
+                if value < 0 or (name != "piezo_start" and value == 0):
+                    raise ValueError(f"must be {'>= 0' if name == 'piezo_start' else '> 0'}")
+            else:
+                SmartBeamConfig.from_parameters({name: value}, reference_config(2))
+        elif name == "direct_gain":
+            from ..runtime.controller import DIRECT_GAIN_MAX
+
+            if abs(value) > DIRECT_GAIN_MAX:
+                raise ValueError(f"|direct_gain| must be at most {DIRECT_GAIN_MAX:g}")
+        elif name != "enabled":
+            replace(ControllerSettings(), **{name: value})
+    except ValueError as exc:
+        from ..runtime.config import flat_names
+
+        reason = flat_names(" ".join(str(exc).split())).replace("ControllerSettings.", "")
+        raise ValueError(f"{where} is invalid: {reason}") from None
+    return value
 
 
 def _known_names() -> dict[str, list[str]]:
@@ -338,9 +410,13 @@ def build_configuration(params: dict) -> dict:
             "stamp": records["AvcController"]["stamp"] + records["SmartBeam"]["stamp"]}
 
 
-#: (build stamp, thread) -> (folder, CoSimulation): FMU instances are never shared between threads (a
-#: multi-threaded Dask worker runs cases at the same time), and at most WORKER_SIMS_MAX stay loaded.
-_WORKER_SIMS: "dict[tuple, tuple]" = {}
+#: Each thread's own FMU instances: build stamp -> (folder, CoSimulation), in LRU order. A multi-threaded
+#: Dask worker runs cases at the same time; a thread evicts only its own entries (never an instance another
+#: thread is running) and keeps at most WORKER_SIMS_MAX.
+_THREAD = threading.local()
+#: Every thread's cache, for the exit handler.
+_ALL_CACHES: "list[dict]" = []
+_CACHES_LOCK = threading.Lock()
 WORKER_SIMS_MAX = 8
 
 
@@ -356,30 +432,42 @@ def _close(entry) -> None:
 
 def _close_simulations() -> None:
     """Free every instance this process holds and remove its FMU folders (at exit)."""
-    while _WORKER_SIMS:
-        _close(_WORKER_SIMS.popitem()[1])
+    with _CACHES_LOCK:
+        caches = list(_ALL_CACHES)
+    for cache in caches:
+        while cache:
+            _close(cache.popitem()[1])
 
 
 atexit.register(_close_simulations)
 
 
-def _simulation(build: dict):
-    import threading
+def _thread_cache() -> dict:
+    cache = getattr(_THREAD, "sims", None)
+    if cache is None:
+        cache = _THREAD.sims = {}
+        with _CACHES_LOCK:
+            _ALL_CACHES.append(cache)
+    return cache
 
+
+def _simulation(build: dict):
+    """This thread's CoSimulation of ``build`` (loaded once, reused with fmi2Reset across cases)."""
     from .cosim import CoSimulation
 
-    key = (build["stamp"], threading.get_ident())
-    entry = _WORKER_SIMS.pop(key, None)  # re-inserted last: the dict's order is the LRU order
+    cache = _thread_cache()
+    key = build["stamp"]
+    entry = cache.pop(key, None)  # re-inserted last: the dict's order is the LRU order
     if entry is None:
-        if len(_WORKER_SIMS) >= WORKER_SIMS_MAX:
-            _close(_WORKER_SIMS.pop(next(iter(_WORKER_SIMS))))
+        while len(cache) >= WORKER_SIMS_MAX:
+            _close(cache.pop(next(iter(cache))))
         folder = Path(tempfile.mkdtemp(prefix=f"smartbeam_sweep_{build['stamp'][:8]}_"))
         paths = {}
         for model, data in build["files"].items():
             paths[model] = folder / f"{model}.fmu"
             paths[model].write_bytes(data)
         entry = (folder, CoSimulation(paths["SmartBeam"], paths["AvcController"]))
-    _WORKER_SIMS[key] = entry
+    cache[key] = entry
     return entry[1]
 
 
@@ -443,11 +531,21 @@ def _worker_case(index: int, params: dict, grid_dict: dict, engine: str, build: 
         return index, {"status": f"error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"}
 
 
+def _atomic_bytes(path: Path, data: bytes) -> None:
+    """Write ``path`` through a temporary name in its folder: a kill or Ctrl-C mid-write leaves the old file
+    (or none), never a half-written one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def _cache_write(path: Path, row: dict) -> None:
     """Write a finished row atomically (a kill mid-write leaves no half-written file)."""
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(row))
-    os.replace(tmp, path)
+    _atomic_bytes(path, json.dumps(row).encode())
 
 
 def _cache_read(path: Path) -> dict | None:
@@ -458,93 +556,187 @@ def _cache_read(path: Path) -> dict | None:
     return row if isinstance(row, dict) and "status" in row else None
 
 
+#: Longest a sweep waits for the cluster to report progress before it checks every pending case itself [s].
+POLL_S = 2.0
+#: A case (or a build) not finished this long after its submission becomes an ``error`` row [s] (not cached).
+CASE_TIMEOUT_S = 3600.0
+
+
 def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine: str = "fmu",
-              workers: int | None = None, progress: bool = False, client=None) -> SweepResult:
+              workers: int | None = None, progress: bool = False, client=None, window: int | None = None,
+              case_timeout: float = CASE_TIMEOUT_S) -> SweepResult:
     """Run every case of ``grid`` on Dask; write ``out/sweep.csv`` (and ``sweep.parquet`` with pyarrow).
 
     ``scheduler``: the address of an existing Dask scheduler; else a local cluster of ``workers`` processes
     (default: one per core), closed at the end. ``client``: an existing ``distributed.Client`` instead.
-    Each finished case is cached as it completes (rows with status ``error`` are not), so a killed
-    sweep resumes where it was.
-    """
-    from dask.distributed import Client, LocalCluster, as_completed
 
+    Submission is bounded: at most ``window`` cases (default 64 per worker thread, at least 256) are on the
+    cluster at a time, so the client's memory does not grow with the grid beyond its rows, and each finished
+    case is cached the moment it completes (rows with status ``error`` are not), so a killed sweep resumes
+    where it was. Every wait is bounded (:data:`POLL_S`): a completion the client was not told of is found
+    by asking each pending future its status, and a case running longer than ``case_timeout`` seconds
+    becomes an ``error`` row. Cases with identical parameters run once. A sweep whose every case is cached
+    starts no cluster.
+    """
     from .cosim import _Progress
 
     if engine not in ("fmu", "monolithic"):
         raise ValueError(f"engine = {engine!r} is invalid: must be fmu or monolithic")
     out = Path(out)
     cache = out / "cache"
-    cases = expand(grid)
     code = code_hash()
-    keys = {c.index: case_key(c, grid, engine, code) for c in cases}
+    cases = expand(grid)
     rows: dict[int, dict] = {}
-    todo = []
+    todo: dict[str, list[int]] = {}  # case key -> indices of the cases with those parameters
+    params: dict[str, dict] = {}
     for case in cases:
-        row = _cache_read(cache / f"{keys[case.index]}.json")
+        key = case_key(case, grid, engine, code)
+        row = _cache_read(cache / f"{key}.json")
         if row is not None:
             rows[case.index] = row
         else:
-            todo.append(case)
+            todo.setdefault(key, []).append(case.index)
+            params.setdefault(key, case.params)
     cached = len(rows)
-    own = None
-    if client is None and todo:
-        if scheduler:
-            client = own = Client(scheduler, timeout="10s")
-        else:
-            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, host="127.0.0.1")
-            client = own = Client(cluster)
+    computed = sum(len(v) for v in todo.values())
     builds = 0
-    cache.mkdir(parents=True, exist_ok=True)  # only now: a sweep that cannot start writes nothing
-    try:
-        grid_dict = asdict(grid)
-        futures, build_futures = [], {}
-        for case in todo:
-            build = None
-            if engine == "fmu":
-                try:
-                    config, settings, _ = _split(case.params)
-                except (ValueError, TypeError):
-                    config = None
-                if config is not None:
-                    key = configuration_key(config, settings, code)
-                    if key not in build_futures:
-                        build_futures[key] = client.submit(build_configuration, case.params, key=f"build-{key}",
-                                                           pure=False)
-                    build = build_futures[key]
-            futures.append(client.submit(_worker_case, case.index, case.params, grid_dict, engine, build,
-                                         key=f"case-{keys[case.index]}", pure=False))
-        builds = len(build_futures)
-        bar = _Progress(len(futures), "sweep") if progress else None
-        for done, (_, (index, row)) in enumerate(as_completed(futures, with_results=True), start=1):
-            rows[index] = row
-            if not str(row.get("status", "")).startswith("error"):
-                _cache_write(cache / f"{keys[index]}.json", row)
-            if bar is not None:
-                bar.update(done)
-        if bar is not None:
-            bar.close()
-    finally:
-        if own is not None:
-            cluster = getattr(own, "cluster", None)
-            own.close()
+    own = cluster = None
+    if todo:
+        from dask.distributed import Client, LocalCluster
+
+        if client is None:
+            if scheduler:
+                client = own = Client(scheduler, timeout="10s")
+            else:
+                import logging
+
+                # the HTTP server on a free loopback port (not 8787, which another cluster may hold); the
+                # workers' warnings silenced (cancelled tasks after Ctrl-C), their errors not
+                cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                       processes=True, dashboard_address="127.0.0.1:0", host="127.0.0.1",
+                                       silence_logs=logging.ERROR)
+                client = own = Client(cluster)
+        cache.mkdir(parents=True, exist_ok=True)  # only now: a sweep that cannot start writes nothing
+        try:
+            builds = _run_pending(client, grid, engine, code, todo, params, rows, cache, progress, window,
+                                  case_timeout, _Progress)
+        finally:
+            if own is not None:
+                own.close()
             if cluster is not None:
                 cluster.close()
     ordered = [rows[c.index] for c in cases]
     path = _write(out, grid, cases, ordered)
-    return SweepResult(ordered, len(todo), cached, builds, path)
+    return SweepResult(ordered, computed, cached, builds, path)
+
+
+def _run_pending(client, grid, engine, code, todo, params, rows, cache, progress, window, case_timeout,
+                 progress_bar) -> int:
+    """Run the cases ``todo`` (key -> indices) with at most ``window`` on the cluster; return the builds made."""
+    import queue
+
+    if window is None:
+        threads = sum((client.nthreads() or {}).values()) or 1
+        window = max(256, 64 * threads)
+    grid_dict = asdict(grid)
+    keys = list(todo)
+    # configurations still needed by a case not yet finished: a build's files are released with its last case
+    need: dict[str, int] = {}
+    conf_of: dict[str, str | None] = {}
+    for key in keys:
+        conf = None
+        if engine == "fmu":
+            try:
+                config, settings, _ = _split(params[key])
+                conf = configuration_key(config, settings, code)
+            except (ValueError, TypeError):
+                conf = None
+        conf_of[key] = conf
+        if conf is not None:
+            need[conf] = need.get(conf, 0) + 1
+    build_futures: dict[str, object] = {}
+    built = 0
+    pending: dict = {}  # future -> (case key, submitted at)
+    total = sum(len(v) for v in todo.values())
+    done_cases = 0
+    bar = progress_bar(total, "sweep") if progress else None
+    nxt = 0
+    completed: "queue.Queue" = queue.Queue()  # futures, put by their done callbacks (run by the client)
+    try:
+        while nxt < len(keys) or pending:
+            while nxt < len(keys) and len(pending) < window:
+                key = keys[nxt]
+                nxt += 1
+                build = None
+                conf = conf_of[key]
+                if conf is not None:
+                    if conf not in build_futures:
+                        build_futures[conf] = client.submit(build_configuration, params[key], key=f"build-{conf}",
+                                                            pure=False)
+                        built += 1
+                    build = build_futures[conf]
+                f = client.submit(_worker_case, 0, params[key], grid_dict, engine, build, key=f"case-{key}",
+                                  pure=False)
+                pending[f] = (key, time.monotonic())
+                f.add_done_callback(completed.put)
+            finished = set()
+            try:
+                finished.add(completed.get(timeout=POLL_S))
+                while True:
+                    finished.add(completed.get_nowait())
+            except queue.Empty:
+                pass
+            finished &= pending.keys()
+            now = time.monotonic()
+            if not finished:  # a completion the client was not told of, or a case that hangs
+                finished = {f for f in pending if f.status in ("finished", "error", "cancelled")
+                            or now - pending[f][1] > case_timeout}
+            for f in finished:
+                key, t0 = pending.pop(f)
+                if f.status == "finished":
+                    _, row = f.result(timeout=POLL_S * 10)
+                elif f.status == "error":
+                    exc = f.exception(timeout=POLL_S * 10)
+                    row = {"status": f"error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"}
+                else:
+                    row = {"status": f"error: not finished within {case_timeout:g} s (or cancelled)"}
+                    f.cancel()
+                f.release()
+                for index in todo[key]:
+                    rows[index] = row
+                if not str(row.get("status", "")).startswith("error"):
+                    _cache_write(cache / f"{key}.json", row)
+                done_cases += len(todo[key])
+                conf = conf_of[key]
+                if conf is not None:
+                    need[conf] -= 1
+                    if need[conf] == 0:
+                        build_futures.pop(conf).release()
+                if bar is not None:
+                    bar.update(done_cases)
+    finally:
+        for f in pending:
+            f.cancel()
+        for f in build_futures.values():
+            f.cancel()
+        if bar is not None:
+            bar.close()
+    return built
 
 
 def _write(out: Path, grid: Grid, cases: list[Case], rows: list[dict]) -> Path:
+    import io
+
     names = grid.varied
     path = out / "sweep.csv"
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow([*names, *COLUMNS])
-        for case, row in zip(cases, rows):
-            w.writerow([case.params.get(n, "") for n in names] + ["" if row.get(c) is None else row.get(c)
-                                                                   for c in COLUMNS])
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow([*names, *COLUMNS])
+    for case, row in zip(cases, rows):
+        w.writerow([case.params.get(n, "") for n in names] + ["" if row.get(c) is None else row.get(c)
+                                                               for c in COLUMNS])
+    out.mkdir(parents=True, exist_ok=True)
+    _atomic_bytes(path, buf.getvalue().encode())
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -552,7 +744,9 @@ def _write(out: Path, grid: Grid, cases: list[Case], rows: list[dict]) -> Path:
         return path
     table = {n: [c.params.get(n) for c in cases] for n in names}
     table.update({col: [row.get(col) for row in rows] for col in COLUMNS})
-    pq.write_table(pa.table(table), out / "sweep.parquet")
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table(table), sink)
+    _atomic_bytes(out / "sweep.parquet", sink.getvalue().to_pybytes())
     return path
 
 
@@ -560,6 +754,14 @@ def _write(out: Path, grid: Grid, cases: list[Case], rows: list[dict]) -> Path:
 
 def _numeric(values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _save_figure(fig, path: Path) -> None:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=110, format="png")
+    _atomic_bytes(path, buf.getvalue())
 
 
 def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
@@ -600,7 +802,7 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         axes[-1].set_xlabel("patch start x_s [m] (unsettled or refused cases left out)")
         fig.tight_layout()
         figures.append(out / "placement.png")
-        fig.savefig(figures[-1], dpi=110)
+        _save_figure(fig, figures[-1])
         plt.close(fig)
     numeric = [n for n in grid.varied if not grid.cases and _numeric((grid.beam | grid.controller)[n])]
     if len(numeric) >= 2:
@@ -622,6 +824,6 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         fig.colorbar(im, ax=ax)
         fig.tight_layout()
         figures.append(out / "heatmap.png")
-        fig.savefig(figures[-1], dpi=110)
+        _save_figure(fig, figures[-1])
         plt.close(fig)
     return figures
