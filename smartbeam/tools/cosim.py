@@ -21,8 +21,12 @@ re-extracted and re-instantiated, so a sweep costs one set-up.
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import re
 import shutil
+import tempfile
 import sys
 import time
 import weakref
@@ -39,7 +43,7 @@ import scipy.signal  # noqa: F401
 import control  # noqa: F401
 import pythonfmu  # noqa: F401
 
-from ..runtime.interface import RESULT_COLUMNS
+from ..runtime.interface import INTERFACES, RESULT_COLUMNS
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -47,13 +51,73 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.util import write_csv
 
-__all__ = ["CosimError", "FMUInstance", "CoSimulation", "Wiring", "default_fmu_dir", "write_csv"]
+__all__ = ["CosimError", "FMUInstance", "CoSimulation", "Wiring", "default_fmu_dir", "write_csv", "atomic_write",
+           "column_unit", "write_results_csv", "read_results_csv"]
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
 
 class CosimError(RuntimeError):
     """A co-simulation failed: names the FMU, the call and the FMU's own log messages."""
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode: str = "w", **open_kw):
+    """Open a temporary file next to ``path`` for writing; on success it replaces ``path`` (``os.replace``).
+
+    If the body raises (an error, Ctrl-C), the temporary file is removed and ``path`` is untouched: a reader never
+    sees a half-written file, only the old one or the new one.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    try:
+        with os.fdopen(fd, mode, **open_kw) as f:
+            yield f
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def column_unit(name: str) -> str | None:
+    """The unit of a result column: ``s`` for ``time``, else the FMU variable's unit (``smartbeam.runtime.interface``)."""
+    if name == "time":
+        return "s"
+    for variables in INTERFACES.values():
+        for v in variables:
+            if v.name == name and v.unit:
+                return v.unit
+    return None
+
+
+def write_results_csv(path, result: np.ndarray) -> Path:
+    """Write a result (structured array, ``time`` first) as CSV, atomically (:func:`atomic_write`).
+
+    The header names every column with its unit, ``"time [s]","tip_displacement [m]",...``; the values are
+    written as :func:`fmpy.util.write_csv` writes them (shortest round-trip decimal). The one CSV writer of the
+    tools; :func:`read_results_csv` reads its files and the unit-less ones of ``fmpy.util.write_csv``.
+    """
+    names = result.dtype.names
+    header = ",".join('"' + (f"{n} [{column_unit(n)}]" if column_unit(n) else n) + '"' for n in names)
+    with atomic_write(path, "w", newline="\n") as f:
+        f.write(header + "\n")
+        for row in result.tolist():
+            f.write(",".join(map(repr, row)) + "\n")
+    return Path(path)
+
+
+_UNIT_SUFFIX = re.compile(r"\s*\[[^\]]*\]$")
+
+
+def read_results_csv(path) -> np.ndarray:
+    """A CSV of :func:`write_results_csv` or :func:`fmpy.util.write_csv` as a structured array, columns named
+    without their units (``time``, ``tip_displacement``, ...)."""
+    from fmpy.util import read_csv
+
+    r = read_csv(str(path))
+    r.dtype.names = tuple(_UNIT_SUFFIX.sub("", n) for n in r.dtype.names)
+    return r
 
 
 def default_fmu_dir() -> Path:
