@@ -158,9 +158,105 @@ def test_report_writes_every_figure_and_csv(report):
     for p in report["figures"]:
         img = matplotlib.image.imread(p)
         assert img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0
-    csvs = sorted(p.name for p in report["out"].glob("*.csv"))
+    csvs = {p.name for p in report["out"].glob("*.csv")}
     ran = [r for c in report["cases"] for r in c.laws if r.result is not None]
-    assert len(csvs) == 8 + len(ran)  # the study's runs, and one per control law that ran
+    # the study's 8 runs, and one per control law that ran, except the pole_placement rows: those are the
+    # study's closed-loop runs, bit for bit, and point at their files
+    study = {c.csv[k] for c in report["cases"] for k in ("open_loop", "open_loop_long", "balanced", "modal")}
+    assert len(study) == 8 and study <= csvs
+    for c in report["cases"]:
+        for r in c.laws:
+            if r.law == "pole_placement" and r.result is not None:
+                assert r.csv == c.csv[r.method]
+                np.testing.assert_array_equal(r.result, c.closed_loop[r.method])
+    assert len(csvs) == 8 + len([r for r in ran if r.law != "pole_placement"])
+    assert csvs == study | {r.csv for r in ran}  # every file is a run's, every run has its file
+
+
+def _readme_report_outputs():
+    text = (ROOT / "README.md").read_text()
+    section = text.split("#### What `smartbeam report` writes", 1)[1].split("\n#", 1)[0]
+    return section
+
+
+def test_readme_lists_every_figure_of_the_report(report):
+    """Every figure the report writes is in the README's list, with a sentence, and exists after a report."""
+    import re
+
+    section = _readme_report_outputs()
+    listed = set(re.findall(r"`([\w.]+\.png)`", section))
+    assert listed == {p.name for p in report["figures"]}
+    for name in listed:
+        assert (report["out"] / name).is_file(), name
+        line = next(ln for ln in section.splitlines() if f"`{name}`" in ln)
+        assert len(line.split(" — ", 1)[-1].split()) >= 6, line  # one sentence on what it shows
+    assert set(p.name for p in report["out"].glob("*.png")) == listed
+
+
+def test_report_output_files_are_all_distinct(report):
+    """No two output files are byte-identical (no CSV copied under a second name)."""
+    import hashlib
+
+    digests = {}
+    for p in sorted(report["out"].iterdir()):
+        digests.setdefault(hashlib.sha256(p.read_bytes()).hexdigest(), []).append(p.name)
+    assert [names for names in digests.values() if len(names) > 1] == []
+    assert not [p.name for p in report["out"].iterdir() if p.name.startswith(".")]  # no temporary file left
+
+
+def test_report_summary_json_states_precision_and_meaning_of_every_key(report):
+    import json
+    import re
+
+    from smartbeam.tools.report import key_path
+
+    data = json.loads((report["out"] / "summary.json").read_text())
+    keys = data.pop("keys")
+    for k, d in keys.items():
+        assert set(d) == {"meaning", "unit", "precision"} and len(d["meaning"]) > 10, k
+        assert re.fullmatch(r"exact|\d+ (significant digits|decimals)", d["precision"]), k
+    seen = set()
+
+    def walk(v, path):
+        if path:
+            seen.add(key_path(path))
+            assert key_path(path) in keys, f"{key_path(path)} is not explained"
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(x, (*path, k))
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                walk(x, (*path, i))
+        elif isinstance(v, float):
+            n, _, kind = keys[key_path(path)]["precision"].partition(" ")
+            if kind == "significant digits":
+                digits = re.sub(r"e.*$", "", repr(v)).replace(".", "").replace("-", "").lstrip("0").rstrip("0")
+                assert len(digits) <= int(n), (key_path(path), v)
+            elif kind == "decimals":
+                assert "e" not in repr(v) and len(repr(v).split(".")[1].rstrip("0")) <= int(n), (key_path(path), v)
+
+    walk(data, ())
+    assert seen | {"keys"} == set(keys)  # and no key is explained that the file does not have
+    s2 = data["element2"]
+    assert s2["frequencies_hz"] == [4.738, 27.43, 81.87]
+    assert s2["balanced_closed_loop_settling_s"] == round(report["summary"]["element2"]
+                                                          ["balanced_closed_loop_settling_s"], 3)
+
+
+def test_report_csv_headers_carry_units(report):
+    """Every CSV names each column with its unit (from the FMUs' interface) and reads back as the run."""
+    from smartbeam.runtime.interface import by_name
+    from smartbeam.tools.cosim import read_results_csv
+
+    units = {"time": "s", **{n: v.unit for n, v in by_name("SmartBeam").items() if v.unit},
+             "actuator_voltage": "V"}
+    for p in report["out"].glob("*.csv"):
+        header = p.read_text().split("\n", 1)[0]
+        cols = [h.strip('"') for h in header.split(",")]
+        names = [c.split(" [")[0] for c in cols]
+        assert names[0] == "time" and cols == [f"{n} [{units[n]}]" for n in names], (p.name, header)
+    c = report["cases"][1]
+    np.testing.assert_array_equal(read_results_csv(report["out"] / c.csv["balanced"]), c.closed_loop["balanced"])
 
 
 def test_report_compares_every_law_on_both_patches(report):
