@@ -391,9 +391,9 @@ def _t_text(t: float, stop: float) -> str:
 
 def _time_rows(fig, rows, w0_mm: float, stop: float, title: str):
     """One row per run: the tip displacement at full scale (left) and zoomed to ±_ZOOM bands (right), with the
-    2 % band and the settling instant. rows: (label, result, settling time, style, t_max or None)."""
+    2 % band and the settling instant. rows: (label, result, settling time, style[, note after the time])."""
     axes = fig.subplots(len(rows), 2, sharex="row", squeeze=False, gridspec_kw={"width_ratios": (1, 1)})
-    for (label, r, t_s, style), (ax_full, ax_zoom) in zip(rows, axes):
+    for (label, r, t_s, style, *note), (ax_full, ax_zoom) in zip(rows, axes):
         for ax in (ax_full, ax_zoom):
             _band(ax, w0_mm)
             ax.plot(r["time"], 1e3 * r["tip_displacement"], lw=0.7, zorder=2, **style)
@@ -402,7 +402,7 @@ def _time_rows(fig, rows, w0_mm: float, stop: float, title: str):
         ax_full.set_ylim(-1.08 * w0_mm, 1.08 * w0_mm)
         ax_zoom.set_ylim(-_ZOOM * SETTLING_BAND * w0_mm, _ZOOM * SETTLING_BAND * w0_mm)
         ax_full.set_ylabel("tip displacement [mm]")
-        ax_full.set_title(f"{label}: {_t_text(t_s, r['time'][-1])}", loc="left")
+        ax_full.set_title(f"{label}: {_t_text(t_s, r['time'][-1])}" + "".join(note), loc="left")
         ax_zoom.set_title(f"zoom to ±{_ZOOM * SETTLING_BAND * w0_mm:g} mm", loc="left")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
@@ -487,9 +487,8 @@ def _plots_styled(cases: list[CaseResult], settings: ControllerSettings, out: Pa
     files.append(_save(fig, out / "free_response.png"))
 
     for c in cases:
-        rows = [(f"uncontrolled (2 % settling: {_fmt_t(c.open_settling)} s in the {OPEN_LOOP_LONG_RUN[0]:g} s run)",
-                 c.open_loop, float("inf") if c.open_settling > c.stop_time else c.open_settling,
-                 dict(color=_OPEN))]
+        rows = [("uncontrolled", c.open_loop, float("inf") if c.open_settling > c.stop_time else c.open_settling,
+                 dict(color=_OPEN), f" (at {_fmt_t(c.open_settling)} s: free_response.png)")]
         rows += [(f"controlled, {meth} design (modes {list(c.retained[meth][0])})", c.closed_loop[meth],
                   c.closed_settling[meth], dict(color=_METHOD_STYLE[meth]["color"])) for meth in METHODS]
         fig = plt.figure(figsize=(10, 2.3 * len(rows) + 0.8), layout="constrained")
