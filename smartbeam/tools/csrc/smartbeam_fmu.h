@@ -12,7 +12,8 @@
  *     a step the model cannot take (non-finite result, a step size the controller cannot honour)
  *     fmi2Discard; either way the state is kept and the instance stays usable;
  *   - FMU states: get/set/free and serialisation, checked for format, build stamp and size, and
- *     validated in full before anything changes;
+ *     validated in full before anything changes; every state function checks an in-memory state's
+ *     tag (FMU and build) before it reads or writes anything else of it, and refuses another's;
  *   - no global state (any number of instances), no allocation in fmi2DoStep.
  */
 #ifndef SMARTBEAM_FMU_H
@@ -475,6 +476,22 @@ typedef struct {
     unsigned long long size; /* sizeof(State) */
 } StateHeader;
 
+/* 1 if the in-memory state `s` carries this FMU's and build's tag. The tag is the first member of
+ * every smartbeam FMU state (of either FMU, of any build) and every such state is larger than it, so
+ * reading it stays within the state's memory; nothing else of a state is read or written before this
+ * check (a state of another FMU or build has another size). */
+static int own_state(const void *s) {
+    char tag[TAG_SIZE];
+    state_tag(tag);
+    return memcmp(s, tag, TAG_SIZE) == 0;
+}
+
+static fmi2Status refuse_foreign(Instance *in, const char *call, const char *what) {
+    log_message(in, fmi2Error, "logStatusError", "%s refused: %s is not a state of this FMU and build (%s); "
+                "nothing of it was read or written", call, what, BUILD_STAMP);
+    return fmi2Error;
+}
+
 static int restore_state(Instance *in, const State *s) {
     char msg[1024];
     if (check_state_values(in, s, msg, sizeof msg)) {
@@ -493,6 +510,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     if (in == NULL) return fmi2Error;
     if (FMUstate == NULL) return refuse(in, fmi2Error, "fmi2GetFMUstate: FMUstate is NULL");
     s = (State *)*FMUstate;
+    if (s != NULL && !own_state(s)) return refuse_foreign(in, "fmi2GetFMUstate", "the state passed for reuse");
     if (s == NULL) {
         s = (State *)in->cb.allocateMemory(1, sizeof(State));
         if (s == NULL) return refuse(in, fmi2Error, "fmi2GetFMUstate: out of memory");
@@ -506,6 +524,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *in = (Instance *)c;
     if (in == NULL) return fmi2Error;
     if (FMUstate == NULL) return refuse(in, fmi2Error, "fmi2SetFMUstate: FMUstate is NULL");
+    if (!own_state(FMUstate)) return refuse_foreign(in, "fmi2SetFMUstate", "FMUstate");
     return restore_state(in, (const State *)FMUstate) ? fmi2Error : fmi2OK;
 }
 
@@ -513,6 +532,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *in = (Instance *)c;
     if (in == NULL) return fmi2Error;
     if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
+    if (!own_state(*FMUstate)) return refuse_foreign(in, "fmi2FreeFMUstate", "FMUstate");
     in->cb.freeMemory(*FMUstate);
     *FMUstate = NULL;
     return fmi2OK;
@@ -520,9 +540,9 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     Instance *in = (Instance *)c;
-    (void)FMUstate;
     if (in == NULL) return fmi2Error;
-    if (size == NULL) return refuse(in, fmi2Error, "fmi2SerializedFMUstateSize: size is NULL");
+    if (size == NULL || FMUstate == NULL) return refuse(in, fmi2Error, "fmi2SerializedFMUstateSize: NULL argument");
+    if (!own_state(FMUstate)) return refuse_foreign(in, "fmi2SerializedFMUstateSize", "FMUstate");
     *size = sizeof(StateHeader) + sizeof(State);
     return fmi2OK;
 }
@@ -541,6 +561,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     if (in == NULL) return fmi2Error;
     if (FMUstate == NULL || serializedState == NULL)
         return refuse(in, fmi2Error, "fmi2SerializeFMUstate: NULL argument");
+    if (!own_state(FMUstate)) return refuse_foreign(in, "fmi2SerializeFMUstate", "FMUstate");
     if (size < sizeof h + sizeof(State)) {
         log_message(in, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: the buffer of %lu bytes is too small "
                     "(%lu needed)", (unsigned long)size, (unsigned long)(sizeof h + sizeof(State)));
@@ -561,6 +582,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     if (in == NULL) return fmi2Error;
     if (serializedState == NULL || FMUstate == NULL)
         return refuse(in, fmi2Error, "fmi2DeSerializeFMUstate: NULL argument");
+    if (*FMUstate != NULL && !own_state(*FMUstate))
+        return refuse_foreign(in, "fmi2DeSerializeFMUstate", "the state to fill");
     state_header(&expected);
     if (size != sizeof h + sizeof(State)) {
         log_message(in, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate refused: %lu bytes, a state of this "
