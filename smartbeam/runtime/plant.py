@@ -7,12 +7,39 @@ over it, whatever the step size.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .model import ModalModel
 from .zoh import modal_zoh
 
-__all__ = ["DiscretePlant"]
+__all__ = ["DiscretePlant", "load_error"]
+
+_DBL_MAX = float(np.finfo(float).max)
+
+
+def load_error(b: np.ndarray, actuator_voltage: float, tip_force: float) -> str | None:
+    """Why held inputs cannot be stepped (a modal load ``b_act·V + b_tip·F`` is not finite), or None.
+
+    The rule of both kinds of FMU (the standalone beam.c checks the same loads, in the same
+    arithmetic, with the same message): a step is refused when it would form a non-finite
+    number from its inputs, whatever the step size.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        pa, pt = b[:, 0] * actuator_voltage, b[:, 1] * tip_force
+        f = pa + pt
+    bad = np.flatnonzero(~np.isfinite(f))
+    if bad.size == 0:
+        return None
+    i = int(bad[0])
+    if not math.isfinite(pa[i]):
+        what = f"input actuator_voltage = {actuator_voltage!r}"
+    elif not math.isfinite(pt[i]):
+        what = f"input tip_force = {tip_force!r}"
+    else:
+        what = f"inputs actuator_voltage = {actuator_voltage!r} and tip_force = {tip_force!r}"
+    return f"{what} refused for this step: the modal load of mode {i + 1} would not be a finite number"
 
 
 class DiscretePlant:
@@ -49,6 +76,10 @@ class DiscretePlant:
         self._w = np.zeros(n + 3)
         self._t1 = np.zeros(n)
         self._t2 = np.zeros(n)
+        # Inputs up to _u_safe in magnitude cannot make a modal load b_act·V + b_tip·F overflow
+        # (each product at most DBL_MAX/4); beyond it the loads are computed and checked.
+        bmax = float(np.abs(modal.b).max()) if modal.b.size else 0.0
+        self._u_safe = _DBL_MAX / (4.0 * bmax) if bmax > 0.0 else math.inf
         if x0 is not None:
             self.x = x0
 
@@ -115,9 +146,15 @@ class DiscretePlant:
         Raises
         ------
         FloatingPointError
-            If the new outputs would not be finite (the state is then unchanged). Every
-            mode of a cantilever moves its tip, so a non-finite state always shows here.
+            If a modal load of the inputs (:func:`load_error`), the new state or the new
+            outputs would not be finite; the state is then unchanged. (Above :attr:`DENSE_MAX`
+            the outputs are formed from the new state, and every mode of a cantilever moves
+            its tip, so a non-finite state shows in them.)
         """
+        if abs(actuator_voltage) > self._u_safe or abs(tip_force) > self._u_safe:
+            msg = load_error(self.modal.b, actuator_voltage, tip_force)
+            if msg is not None:
+                raise FloatingPointError(msg)
         data = self._step_data if h == self._h else self._prepare(h)
         # (numpy scalar access, not memoryviews: memoryviews of these buffers made the interpreter's
         # finalisation free memory twice in a C host, "free(): corrupted unsorted chunks")
@@ -127,10 +164,11 @@ class DiscretePlant:
         if self._dense:
             nxt = self._bufs[1 - cur]
             np.dot(data, z, out=nxt)
-            y = nxt[n:].tolist()
-            s = y[0] + y[1] + y[2]
-            if s - s != 0.0:
-                raise FloatingPointError(f"the step of {h!r} s would make the beam's outputs non-finite {y}")
+            vals = nxt.tolist()  # [s⁺; y⁺]: y⁺ is formed apart from s⁺, so both are checked
+            y = vals[n:]
+            s = sum(vals)
+            if s - s != 0.0 and not all(v - v == 0.0 for v in vals):  # (a sum of large finite values may overflow)
+                raise FloatingPointError(f"the step of {h!r} s would make the beam's state or outputs non-finite {y}")
             self._cur = 1 - cur
             self._z = nxt
             return y

@@ -156,6 +156,18 @@ static void step_coefficients(Instance *in, double h) {
     w->h = h;
 }
 
+/* a step whose modal load b_act V_a + b_tip F_tip of mode i is not finite is refused, naming the input
+ * (smartbeam.runtime.plant: the same rule and message) */
+static fmi2Status load_refused(int i, double va, double ft, char *msg, size_t n) {
+    char a[32], b[32];
+    if (!isfinite(B_ACT[i] * va)) snprintf(msg, n, "input actuator_voltage = %s", num(va, a));
+    else if (!isfinite(B_TIP[i] * ft)) snprintf(msg, n, "input tip_force = %s", num(ft, a));
+    else snprintf(msg, n, "inputs actuator_voltage = %s and tip_force = %s", num(va, a), num(ft, b));
+    snprintf(msg + strlen(msg), n - strlen(msg), " refused for this step: the modal load of mode %d would not be "
+             "a finite number", i + 1);
+    return fmi2Discard;
+}
+
 static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t n) {
     ModelWork *w = &in->w;
     State *st = &in->st;
@@ -172,6 +184,7 @@ static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t
         double e = s[i], ed = s[NM + i], f = B_ACT[i] * va + B_TIP[i] * ft, gi = w->g[i];
         double e1 = w->p11[i] * e + gi * ed + w->G[i] * f;
         double ed1 = -W2[i] * gi * e + w->dg[i] * ed + gi * f;
+        if (f - f != 0.0) return load_refused(i, va, ft, msg, n); /* only the spare buffer was written */
         s1[i] = e1;
         s1[NM + i] = ed1;
         vs += C_SENSOR[i] * ed1;
@@ -201,6 +214,19 @@ static int model_check_state(const Instance *in, const State *s, char *msg, size
     for (i = 0; i < 2 * NM; i++) {
         if (!isfinite(s->m.s[s->m.cur][i])) {
             snprintf(msg, n, "the state's modal state %d is not finite", i);
+            return 1;
+        }
+    }
+    {   /* its outputs (made from it on restore) must be finite too */
+        const double *x = s->m.s[s->m.cur];
+        double vs = 0.0, w = 0.0, wd = 0.0;
+        for (i = 0; i < NM; i++) {
+            vs += C_SENSOR[i] * x[NM + i];
+            w += C_TIP[i] * x[i];
+            wd += C_TIP[i] * x[NM + i];
+        }
+        if (!isfinite(vs) || !isfinite(w) || !isfinite(wd)) {
+            snprintf(msg, n, "the state's outputs would not be finite (its modal state is too large)");
             return 1;
         }
     }
