@@ -119,6 +119,10 @@ class BeamSlave(SafeSlave):
         for name, value in params.items():  # every value within its bounds (the patch is checked at init)
             validate_parameter(name, value)
         if x is None:
+            if self._stepping(state):
+                raise ValueError("the state's plant state x is null, but the state is of an initialised beam in step "
+                                 "mode (it would leave an instance that cannot step)")
+
             def commit():
                 self._plant = None
                 self._last_h = None

@@ -22,6 +22,7 @@ and are validated in full before anything is changed.
 """
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 from pathlib import Path
@@ -53,6 +54,26 @@ _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input
               "output": Fmi2Causality.output}
 _KIND = {"Real": Real, "Integer": Integer, "Enumeration": Integer, "Boolean": Boolean}
 _FMI_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}
+
+
+def _python_api():
+    """``(PyErr_Clear, PyList_GetItem)`` of the running interpreter, for :meth:`SafeSlave.set_string`
+    (own function objects: ``ctypes.pythonapi``'s are shared with the host); ``(None, None)`` if not found."""
+    import sysconfig
+
+    for lib in (None, sysconfig.get_config_var("LDLIBRARY")):
+        try:
+            api = ctypes.PyDLL(lib)
+            clear, item = api.PyErr_Clear, api.PyList_GetItem
+        except (OSError, AttributeError, TypeError):
+            continue
+        clear.argtypes, clear.restype = [], None
+        item.argtypes, item.restype = [ctypes.py_object, ctypes.c_ssize_t], ctypes.c_void_p
+        return clear, item
+    return None, None
+
+
+_PYERR_CLEAR, _PYLIST_GETITEM = _python_api()
 
 
 def time_tolerance(t: float, h: float) -> float:
@@ -318,9 +339,38 @@ class SafeSlave(Fmi2Slave):
     def get_boolean(self, vrs):
         return self._safe_get(vrs, "Boolean", False)
 
-    def set_string(self, vrs, values):
-        for vr in vrs:
-            self._error(f"setString: value reference {vr} is not a String variable (this FMU has none)")
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        # set_string in every class's own dict (see set_string): found by the first class of any MRO
+        if "set_string" not in cls.__dict__:
+            cls.set_string = SafeSlave.set_string
+
+    def set_string(self, vrs, values, _clear=_PYERR_CLEAR, _item=_PYLIST_GETITEM):
+        """fmi2SetString: refused, logged (this FMU has no String variables); never fatal.
+
+        pythonfmu 0.7.0 (``PySlaveInstance::SetString``) builds ``values`` with ``Py_BuildValue("s", ...)``:
+        bytes that are not UTF-8 give a NULL list item and a pending ``UnicodeDecodeError``, and it calls
+        this method anyway. With that exception pending, the method is found only in the first class dict
+        of the instance's MRO (``find_name_in_mro`` takes the pending error for a failed lookup after the
+        first miss: hence :meth:`__init_subclass__`); on return, pythonfmu would turn the pending error
+        into fmi2Fatal (whose path corrupts the host: the second such call crashed it). So the first
+        thing here clears it, and a NULL item is never touched (``values[i]`` on it would crash).
+        """
+        if _clear is not None:
+            _clear()  # before anything else: the decode error pythonfmu left pending (a no-op otherwise)
+        bad = set(range(len(vrs)))  # without the C API no item is read (a NULL one would crash)
+        if _item is not None:
+            try:
+                bad = {i for i in range(len(vrs)) if not _item(values, i)}
+            except Exception:  # noqa: BLE001
+                bad = set(range(len(vrs)))
+        for i, vr in enumerate(vrs):
+            try:
+                value = "bytes that are not UTF-8" if i in bad else repr(values[i])
+            except Exception:  # noqa: BLE001
+                value = "an unreadable value"
+            self._error(f"fmi2SetString refused: value reference {vr} (value {value}): this FMU has no String "
+                        "variables")
 
     def get_string(self, vrs):
         for vr in vrs:
@@ -452,6 +502,14 @@ class SafeSlave(Fmi2Slave):
         self._refused.clear()  # the same dict: the input setters hold it
         self._refused.update({k: v for k, v in refused.items() if k != "state"})
         commit()
+
+    @staticmethod
+    def _stepping(state: dict) -> bool:
+        """Whether a state to restore is of an instance that can step (step mode, initialised): its model
+        part must then be there -- a state without it would leave an instance that only discards."""
+        refused = state.get("refused")
+        failed = isinstance(refused, dict) and bool({"initialization", "build"} & set(refused))
+        return state.get("mode") == "step" and not failed
 
     @staticmethod
     def _fmu_state_to_bytes(state):

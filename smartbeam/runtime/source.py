@@ -80,6 +80,9 @@ class SourceSlave(SafeSlave):
         for name, value in state["params"].items():
             self._apply_parameter(name, value)
         grid = state.get("grid")
+        if grid is None and self._stepping(state):
+            raise ValueError("the state's time grid is null, but the state is of an initialised source in step mode "
+                             "(it would leave an instance that cannot step)")
 
         def number(g):
             return isinstance(g, (int, float)) and not isinstance(g, bool) and math.isfinite(g)
