@@ -33,6 +33,12 @@ TABLE = [
     ("controller_overflowing_input", [D], "the observer state would become non-finite"),
     ("controller_bad_steps_and_parameters", [OK, OK, OK, OK, D, OK, D],
      "s is invalid: must equal the FMU's current time 1020000.00001 s"),
+    ("set_string_not_utf8", [OK] * 5,
+     "fmi2SetString refused: value reference 0 (value bytes that are not UTF-8): this FMU has no String variables"),
+    ("null_model_parts", ["refused", D] * 3, "the state's plant state x is null"),
+    ("huge_inputs", [D, OK, D, OK],
+     "input tip_force = 1e+308 refused for this step: the modal load of mode 1 would not be a finite number"),
+    ("state_fuzzing", [[True, True]] * 3, ""),
 ]
 MORE_TEXT = {  # further texts some cases must log
     "bad_steps": ["communicationStepSize = 0.0 s", "communicationStepSize = nan s",
@@ -40,6 +46,8 @@ MORE_TEXT = {  # further texts some cases must log
     "hostile_parameters": ["beam_youngs_modulus = 1e+308 is invalid", "piezo_length = 1e-12 is invalid",
                            "n_elements = 2147483647 is invalid", "n_elements = 2000 is invalid"],
     "bad_states": ["not a smartbeam FMU state", "NaN in the state"],
+    "null_model_parts": ["the state's time grid is null", "the state's control law does not fit its mode"],
+    "huge_inputs": ["input tip_force = -1e+308 refused for this step"],
     "controller_bad_steps_and_parameters": ["sample_period = 1e-300 refused", "voltage_limit = inf is invalid",
                                             "reduction_method = 9 is invalid",
                                             "divides sample_period = 0.001 s into 10000000000 parts"],
