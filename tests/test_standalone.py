@@ -303,6 +303,39 @@ def test_unstable_direct_gain_is_refused_by_both_kinds(fmus, standalone):
             ctrl.free()
 
 
+@pytest.mark.parametrize("force", [1e308, 1e200, -1e308, 1e6])
+def test_huge_inputs_one_rule_in_both_kinds(fmus, standalone, force):
+    """A step whose modal load b_act V + b_tip F would not be finite is refused by both kinds (fmi2Discard,
+    the state kept, the same message naming the input and its value); any other step is taken by both,
+    with the same outputs (1e-12 of their magnitude)."""
+    answers = []
+    for fmu in (fmus["SmartBeam"], standalone["SmartBeam"]):
+        beam = FMUInstance(fmu, "beam")
+        try:
+            _init(beam)
+            before = beam.get_real(["sensor_voltage", "tip_displacement", "tip_velocity"])
+            beam.set("tip_force", force)
+            try:
+                beam.fmu.doStep(0.0, 1e-3)
+                status = 0
+            except FMICallException as err:
+                status = err.status
+            after = beam.get_real(["sensor_voltage", "tip_displacement", "tip_velocity"])
+            answers.append((status, before, after, beam.messages[-1][1] if status else ""))
+        finally:
+            beam.free()
+    (s_py, b_py, a_py, m_py), (s_c, b_c, a_c, m_c) = answers
+    refused = abs(force) > 1e300
+    assert (s_py, s_c) == ((2, 2) if refused else (0, 0))
+    # the same reason (the time prefix differs: Python prints 0.0 s, C 0 s)
+    assert m_py.split(" s: ", 1)[-1] == m_c.split(" s: ", 1)[-1]
+    if refused:
+        assert a_py == b_py and a_c == b_c
+        assert f"input tip_force = {force!r} refused for this step: the modal load of mode 1" in m_c
+    else:
+        assert all(np.isfinite(a_py)) and np.allclose(a_py, a_c, rtol=1e-12, atol=0.0)
+
+
 def test_steps_beyond_the_largest_time_are_refused(standalone):
     beam = FMUInstance(standalone["SmartBeam"], "beam")
     try:
@@ -426,24 +459,31 @@ def test_bare_c_host_runs_the_closed_loop_bit_identically(standalone, tmp_path):
 
 
 @pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
-def test_fmi_checks_in_a_c_host(standalone, tmp_path, sanitize):
+def test_fmi_checks_in_a_c_host(standalone, other_build, tmp_path, sanitize):
     """tests/chost/fmucheck.c: refusals, refused steps, FMU states, serialisation, reset, instances --
-    no allocation in doStep; also with host and FMUs built with -fsanitize=address,undefined (leak
-    detection on)."""
+    no allocation in doStep; foreign in-memory states (the other FMU's, another build's) refused by every
+    state function and left intact; fuzzed serialised states refused or stepping to finite outputs; also
+    with host and FMUs built with -fsanitize=address,undefined (leak detection on)."""
     flags = ("-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all", "-g") \
         if sanitize else ()
     exe = build_chost(tmp_path, CHOST_DIR / "fmucheck.c", flags)
     dirs = []
-    for model, fmu in standalone.items():
+    for model, fmu in [*standalone.items(), ("SmartBeam-other", other_build)]:
         d = extract(fmu, tmp_path / model)
         if sanitize:  # the FMU rebuilt from its own sources, instrumented
-            lib = d / "binaries" / "linux64" / f"{MODEL_IDENTIFIERS[model]}.so"
+            kind = model.split("-")[0]
+            lib = d / "binaries" / "linux64" / f"{MODEL_IDENTIFIERS[kind]}.so"
             subprocess.run([*find_compiler(), *compile_flags(), *flags, f"-I{d / 'sources'}",
-                            str(d / "sources" / C_SOURCES[model]), "-o", str(lib), "-lm"], check=True)
+                            str(d / "sources" / C_SOURCES[kind]), "-o", str(lib), "-lm"], check=True)
         dirs.append(str(d))
     env = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}
     p = subprocess.run([str(exe), *dirs], env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert "FAIL" not in p.stdout
     assert "checks passed" in p.stdout.splitlines()[-1]
+    for what in ("beam given the controller's state", "controller given the beam's state",
+                 "beam given another build's beam state", "another build given this beam's state"):
+        assert f"ok {what}: fmi2GetFMUstate reusing it refused" in p.stdout
+    fuzzed = [line for line in p.stdout.splitlines() if line.startswith("fuzz ") and "accepted," in line]
+    assert len(fuzzed) == 2, p.stdout[-2000:]
     assert "runtime error" not in p.stderr and "AddressSanitizer" not in p.stderr and "LeakSanitizer" not in p.stderr

@@ -1,8 +1,8 @@
 /* FMI checks of the standalone FMUs in a plain C host (also run under AddressSanitizer/UBSan).
  *
- *   fmucheck BEAM_DIR CTRL_DIR
+ *   fmucheck BEAM_DIR CTRL_DIR [OTHER_BEAM_DIR]
  *
- * BEAM_DIR and CTRL_DIR are extracted standalone FMUs. Every check prints one line "ok ..." or
+ * BEAM_DIR and CTRL_DIR are extracted standalone FMUs, OTHER_BEAM_DIR another build of the beam. Every check prints one line "ok ..." or
  * "FAIL ..."; the program exits 0 only if every check passed. What is checked:
  *   - refused values return fmi2Error and change nothing: a structural parameter, an out-of-bounds
  *     tunable one, a wrong type or value reference, a non-finite input, a fixed parameter after
@@ -14,7 +14,12 @@
  *     of the wrong size, format or content is refused (fmi2Error) and the instance runs on;
  *   - fmi2Reset and a second instance give the first run again, bit for bit;
  *   - no allocateMemory call during closed-loop steps;
- *   - calls out of order are refused; everything is freed and the libraries closed. */
+ *   - calls out of order are refused; everything is freed and the libraries closed;
+ *   - foreign in-memory states (beam <-> controller, and between two builds of the beam) given to every
+ *     state function are refused (fmi2Error) and left intact, read and written by none;
+ *   - fuzzed serialised states (every truncation, every single bit flip, seeded random buffers, every
+ *     8-byte slot overwritten with extreme finite values): each is refused or, if accepted, steps to
+ *     finite outputs; then the good state restores the run bit for bit. */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -73,6 +78,156 @@ static double loop(Fmu *b, Fmu *c, const char *bdir, const char *cdir, double t,
     return w;
 }
 
+/* --- foreign states ------------------------------------------------------------------------------- */
+
+/* every state function of x given an in-memory state of y: refused, and y's state left as it was */
+static void foreign_states(Fmu *x, Fmu *y, const char *what) {
+    fmi2FMUstate ys = NULL, xs = NULL, p;
+    size_t ysize = 0, xsize = 0, n = 0;
+    char *ybuf, *ybuf2, *xbuf, *big, line[256];
+    check(y->getState(y->c, &ys) == fmi2OK && y->stateSize(y->c, ys, &ysize) == fmi2OK, "foreign: a state to hand over");
+    check(x->getState(x->c, &xs) == fmi2OK && x->stateSize(x->c, xs, &xsize) == fmi2OK, "foreign: an own state");
+    ybuf = (char *)malloc(ysize);
+    ybuf2 = (char *)malloc(ysize);
+    xbuf = (char *)malloc(xsize);
+    big = (char *)calloc(1, 1 << 16);
+    check(y->serialize(y->c, ys, ybuf, ysize) == fmi2OK && x->serialize(x->c, xs, xbuf, xsize) == fmi2OK,
+          "foreign: both serialised by their own FMU");
+    quiet_logger = 1;
+    p = ys;
+    snprintf(line, sizeof line, "%s: fmi2GetFMUstate reusing it refused, the pointer kept", what);
+    check(x->getState(x->c, &p) == fmi2Error && p == ys, line);
+    snprintf(line, sizeof line, "%s: fmi2SetFMUstate refused", what);
+    check(x->setState(x->c, ys) == fmi2Error, line);
+    snprintf(line, sizeof line, "%s: fmi2SerializedFMUstateSize refused", what);
+    check(x->stateSize(x->c, ys, &n) == fmi2Error, line);
+    snprintf(line, sizeof line, "%s: fmi2SerializeFMUstate refused (a buffer large enough for any state)", what);
+    check(x->serialize(x->c, ys, big, 1 << 16) == fmi2Error, line);
+    p = ys;
+    snprintf(line, sizeof line, "%s: fmi2DeSerializeFMUstate into it refused, the pointer kept", what);
+    check(x->deserialize(x->c, xbuf, xsize, &p) == fmi2Error && p == ys, line);
+    p = ys;
+    snprintf(line, sizeof line, "%s: fmi2FreeFMUstate refused, the pointer kept", what);
+    check(x->freeState(x->c, &p) == fmi2Error && p == ys, line);
+    quiet_logger = 0;
+    snprintf(line, sizeof line, "%s: the state is intact (serialises as before, restores in its own FMU)", what);
+    check(y->serialize(y->c, ys, ybuf2, ysize) == fmi2OK && memcmp(ybuf, ybuf2, ysize) == 0
+          && y->setState(y->c, ys) == fmi2OK, line);
+    snprintf(line, sizeof line, "%s: the other FMU still takes its own state", what);
+    check(x->setState(x->c, xs) == fmi2OK, line);
+    check(y->freeState(y->c, &ys) == fmi2OK && ys == NULL && x->freeState(x->c, &xs) == fmi2OK && xs == NULL,
+          "foreign: both freed by their own FMU (and set to NULL)");
+    free(ybuf);
+    free(ybuf2);
+    free(xbuf);
+    free(big);
+}
+
+/* --- fuzzed serialised states ------------------------------------------------------------------ */
+
+static unsigned long long rng = 0x9e3779b97f4a7c15ULL; /* xorshift64*, seeded: the same run every time */
+static unsigned long long rnd(void) {
+    rng ^= rng >> 12;
+    rng ^= rng << 25;
+    rng ^= rng >> 27;
+    return rng * 2685821657736338717ULL;
+}
+
+typedef struct {
+    Fmu *m;
+    fmi2ValueReference out[4];
+    int nout;
+    long accepted, refused, bad;
+} Fuzz;
+
+/* a (fuzzed) serialised state: refused, or accepted and then a step gives finite outputs */
+static void try_state(Fuzz *f, const char *buf, size_t n) {
+    Fmu *m = f->m;
+    fmi2FMUstate s = NULL;
+    double t = 0.0, y[4];
+    fmi2Status st;
+    int i, ok = 1;
+    if (m->deserialize(m->c, buf, n, &s) != fmi2OK) {
+        if (s != NULL) f->bad++; /* a refusal leaves the pointer as it was */
+        f->refused++;
+        return;
+    }
+    if (m->setState(m->c, s) != fmi2OK) {
+        f->bad++; /* deserialisation validates in full: a state it gives is restorable */
+        m->freeState(m->c, &s);
+        return;
+    }
+    m->freeState(m->c, &s);
+    f->accepted++;
+    ok &= m->getRealStatus(m->c, fmi2LastSuccessfulTime, &t) == fmi2OK;
+    st = m->doStep(m->c, t, 1e-3, fmi2True);
+    ok &= st == fmi2OK || st == fmi2Discard || st == fmi2Error;
+    ok &= m->getReal(m->c, f->out, (size_t)f->nout, y) == fmi2OK;
+    for (i = 0; i < f->nout; i++) ok &= isfinite(y[i]) != 0;
+    if (!ok) {
+        f->bad++;
+        if (f->bad <= 5) fprintf(stderr, "fuzz: accepted state gave status %d, outputs not finite\n", (int)st);
+    }
+}
+
+/* every truncation, every bit flip, random buffers, extreme values in every 8-byte slot */
+static void fuzz_states(Fmu *m, const char *dir, const char *const *outs, int nout, const char *what) {
+    static const double extremes[] = {1.7976931348623157e308, -1.7976931348623157e308, 1e308, -1e308,
+                                      2.2250738585072014e-308, -2.2250738585072014e-308, 4.9e-324, 0.0};
+    Fuzz f;
+    fmi2FMUstate good = NULL;
+    size_t n = 0, i, k;
+    char *buf, *work, line[256];
+    double t = 0.0, y_ref[4], y[4];
+    int j;
+    memset(&f, 0, sizeof f);
+    f.m = m;
+    f.nout = nout;
+    for (j = 0; j < nout; j++) f.out[j] = vref(dir, outs[j]);
+    check(m->getState(m->c, &good) == fmi2OK && m->stateSize(m->c, good, &n) == fmi2OK, "fuzz: a good state");
+    buf = (char *)malloc(n);
+    work = (char *)malloc(2 * n + 16);
+    check(m->serialize(m->c, good, buf, n) == fmi2OK, "fuzz: serialised");
+    /* the reference: one step from the good state */
+    check(m->getRealStatus(m->c, fmi2LastSuccessfulTime, &t) == fmi2OK && m->doStep(m->c, t, 1e-3, fmi2True) == fmi2OK
+          && m->getReal(m->c, f.out, (size_t)nout, y_ref) == fmi2OK, "fuzz: a reference step");
+    quiet_logger = 1;
+    for (i = 0; i < n; i++) try_state(&f, buf, i); /* every truncation */
+    memcpy(work, buf, n);
+    for (i = 1; i <= 16; i++) try_state(&f, work, n + i); /* and longer (zeros appended) */
+    for (i = 0; i < 8 * n; i++) { /* every single bit flip */
+        memcpy(work, buf, n);
+        work[i / 8] ^= (char)(1 << (i % 8));
+        try_state(&f, work, n);
+    }
+    for (i = 0; i < 3000; i++) { /* random buffers: any length, the exact length, a good header */
+        size_t len = i < 1000 ? (size_t)(rnd() % (2 * n)) : n, keep = i < 2000 ? 0 : 112;
+        memcpy(work, buf, n);
+        for (k = keep; k < len; k++) work[k] = (char)(rnd() & 0xff);
+        try_state(&f, work, len);
+    }
+    for (i = 0; i + 8 <= n; i += 8) { /* every 8-byte slot: extreme finite values */
+        for (k = 0; k < sizeof extremes / sizeof extremes[0]; k++) {
+            memcpy(work, buf, n);
+            memcpy(work + i, &extremes[k], 8);
+            try_state(&f, work, n);
+        }
+    }
+    quiet_logger = 0;
+    printf("fuzz %s: %lu bytes, %ld accepted, %ld refused\n", what, (unsigned long)n, f.accepted, f.refused);
+    snprintf(line, sizeof line, "fuzz %s: every accepted state steps to finite outputs, no refusal changed anything",
+             what);
+    check(f.bad == 0, line);
+    snprintf(line, sizeof line, "fuzz %s: some states accepted, some refused", what);
+    check(f.accepted > 0 && f.refused > 0, line);
+    snprintf(line, sizeof line, "fuzz %s: the good state then restores the step bit for bit", what);
+    check(m->setState(m->c, good) == fmi2OK && m->doStep(m->c, t, 1e-3, fmi2True) == fmi2OK
+          && m->getReal(m->c, f.out, (size_t)nout, y) == fmi2OK && memcmp(y, y_ref, sizeof(double) * nout) == 0, line);
+    check(m->setState(m->c, good) == fmi2OK && m->freeState(m->c, &good) == fmi2OK, "fuzz: restored and freed");
+    free(buf);
+    free(work);
+}
+
 int main(int argc, char **argv) {
     fmi2CallbackFunctions cb = {logger, counting_calloc, free, NULL, NULL};
     Fmu beam, beam2, ctrl, ctrl2;
@@ -85,8 +240,8 @@ int main(int argc, char **argv) {
     char *buf;
     int i, n_elem;
 
-    if (argc != 3) {
-        fprintf(stderr, "usage: fmucheck BEAM_DIR CTRL_DIR\n");
+    if (argc != 3 && argc != 4) {
+        fprintf(stderr, "usage: fmucheck BEAM_DIR CTRL_DIR [OTHER_BEAM_DIR]\n");
         return 2;
     }
     bdir = argv[1];
@@ -189,6 +344,31 @@ int main(int argc, char **argv) {
     w = loop(&beam, &ctrl, bdir, cdir, 300 * h, h, 200, &u);
     check(w == w_ref && u == u_ref, "from the deserialised state: the same run, bit for bit");
     free(buf);
+
+    /* --- foreign in-memory states, and fuzzed serialised ones --------------------------------------- */
+    foreign_states(&beam, &ctrl, "beam given the controller's state");
+    foreign_states(&ctrl, &beam, "controller given the beam's state");
+    if (argc == 4) {
+        Fmu other;
+        load(&other, argv[3], "other-build", &cb);
+        init(&other);
+        foreign_states(&beam, &other, "beam given another build's beam state");
+        foreign_states(&other, &beam, "another build given this beam's state");
+        other.freeInstance(other.c);
+        dlclose(other.lib);
+    }
+    {
+        static const char *const beam_outs[] = {"sensor_voltage", "tip_displacement", "tip_velocity"};
+        static const char *const ctrl_outs[] = {"actuator_voltage"};
+        check(beam.setState(beam.c, bstate2) == fmi2OK && ctrl.setState(ctrl.c, cstate) == fmi2OK,
+              "back to the saved states");
+        fuzz_states(&beam, bdir, beam_outs, 3, "beam");
+        fuzz_states(&ctrl, cdir, ctrl_outs, 1, "controller");
+        check(beam.setState(beam.c, bstate2) == fmi2OK && ctrl.setState(ctrl.c, cstate) == fmi2OK,
+              "back to the saved states after fuzzing");
+        w = loop(&beam, &ctrl, bdir, cdir, 300 * h, h, 200, &u);
+        check(w == w_ref && u == u_ref, "after the foreign states and the fuzzing: the same run, bit for bit");
+    }
 
     /* --- a tunable parameter mid-run ---------------------------------------------------------- */
     value = 50.0;
