@@ -439,6 +439,11 @@ class SafeSlave(Fmi2Slave):
         self._mode = "terminated"
 
     # --- FMU state ---------------------------------------------------------
+    # Limits of pythonfmu 0.7.0's C++ wrapper (PySlaveInstance.cpp), not reachable from here:
+    # GetFMUstate calls _get_fmu_state() with no argument and overwrites the host's pointer with the new
+    # object without releasing the one passed for reuse (each such call leaks a state); FreeFMUstate
+    # releases the state but does not set the host's pointer to NULL (a second free of it is a double
+    # release). Hosts should pass NULL to fmi2GetFMUstate and forget a state once freed (FMPy does both).
 
     def _get_fmu_state(self):
         try:
