@@ -2,7 +2,8 @@
  *
  *   fmucheck BEAM_DIR CTRL_DIR [OTHER_BEAM_DIR]
  *
- * BEAM_DIR and CTRL_DIR are extracted standalone FMUs, OTHER_BEAM_DIR another build of the beam. Every check prints one line "ok ..." or
+ * BEAM_DIR and CTRL_DIR are extracted standalone FMUs, OTHER_BEAM_DIR another build of the beam.
+ * Every check prints one line "ok ..." or
  * "FAIL ..."; the program exits 0 only if every check passed. What is checked:
  *   - refused values return fmi2Error and change nothing: a structural parameter, an out-of-bounds
  *     tunable one, a wrong type or value reference, a non-finite input, a fixed parameter after
@@ -85,7 +86,8 @@ static void foreign_states(Fmu *x, Fmu *y, const char *what) {
     fmi2FMUstate ys = NULL, xs = NULL, p;
     size_t ysize = 0, xsize = 0, n = 0;
     char *ybuf, *ybuf2, *xbuf, *big, line[256];
-    check(y->getState(y->c, &ys) == fmi2OK && y->stateSize(y->c, ys, &ysize) == fmi2OK, "foreign: a state to hand over");
+    check(y->getState(y->c, &ys) == fmi2OK && y->stateSize(y->c, ys, &ysize) == fmi2OK,
+          "foreign: a state to hand over");
     check(x->getState(x->c, &xs) == fmi2OK && x->stateSize(x->c, xs, &xsize) == fmi2OK, "foreign: an own state");
     ybuf = (char *)malloc(ysize);
     ybuf2 = (char *)malloc(ysize);
