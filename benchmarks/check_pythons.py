@@ -1,6 +1,6 @@
 """The regression of FMU outputs on every Python the package claims (3.10-3.13).
 
-    python benchmarks/check_pythons.py [--pythons 3.10 3.11 3.12 3.13] [--venvs DIR]
+    python benchmarks/check_pythons.py [--pythons 3.10 3.11 3.12 3.13] [--venvs DIR] [--tests]
 
 For each Python found (``pythonX.Y`` on the PATH, or under pyenv), makes a
 virtual environment, installs the project with its test extras (optional ones
@@ -8,7 +8,9 @@ without a release for that Python are skipped by their markers), builds the FMUs
 and runs ``smartbeam regress`` against the references shipped with the package.
 Prints one line per Python: the versions of numpy, scipy and python-control,
 the largest deviation of any signal, the closed loops' measured round-off
-sensitivity, and pass/fail.
+sensitivity, and pass/fail. With ``--tests``, also the README's test command
+(``python -m pytest``) in a fresh clone of this checkout's committed HEAD, in a
+fresh virtual environment: its summary line and exit code.
 """
 from __future__ import annotations
 
@@ -37,10 +39,26 @@ def find_python(version: str) -> str | None:
     return None
 
 
+def run_tests(exe: str) -> str:
+    """The README's test command on a fresh clone of HEAD with a fresh venv of ``exe``: pytest's last line."""
+    with tempfile.TemporaryDirectory(prefix="smartbeam_clone_") as tmp:
+        clone = Path(tmp) / "smartbeam"
+        subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
+        venv = clone / ".venv"
+        subprocess.run([exe, "-m", "venv", str(venv)], check=True)
+        subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "-e", ".[test]"], cwd=clone,
+                       check=True)
+        r = subprocess.run([str(venv / "bin" / "python"), "-m", "pytest", "-q", "-p", "no:cacheprovider"], cwd=clone,
+                           capture_output=True, text=True)
+        last = (r.stdout.strip().splitlines() or ["(no output)"])[-1]
+        return f"exit {r.returncode}: {last}"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pythons", nargs="+", default=["3.10", "3.11", "3.12", "3.13"])
     ap.add_argument("--venvs", help="where to keep the virtual environments (default: a temporary folder)")
+    ap.add_argument("--tests", action="store_true", help="also run the README's test command on a fresh clone")
     args = ap.parse_args(argv)
     base = Path(args.venvs) if args.venvs else Path(tempfile.mkdtemp(prefix="smartbeam_pythons_"))
     rows = []
@@ -66,6 +84,8 @@ def main(argv=None):
         rows.append((versions, f"{max(devs):.1e}" if devs else "-", sens.group(1) if sens else "-",
                      "pass" if r.returncode == 0 else f"FAIL ({r.returncode}) " + (r.stderr.strip().splitlines() or [""])[-1]))
         print(f"{versions}: {rows[-1][1:]}", flush=True)
+        if args.tests:
+            print(f"{versions}: tests: {run_tests(exe)}", flush=True)
     print("\nPython numpy scipy control | largest deviation / range | round-off sensitivity | regress")
     for row in rows:
         print(" | ".join(row))

@@ -423,3 +423,34 @@ def test_examples_run(fmus, name, tmp_path):
     result = mod.run(show_plot=True, fmu_dir=fmus["SmartBeam"].parent, out_dir=tmp_path, **extra)
     assert result is not None
     assert list(tmp_path.glob("*.png"))
+
+
+@pytest.mark.integration
+def test_ctrl_c_during_report_is_one_line_exit_130_and_no_partial_file(fmus, tmp_path):
+    """SIGINT once the report has written its first CSV: one line, exit 130, and every file it left is whole
+    (a CSV used to be cut mid-row): no temporary file, and every CSV reads back with all its columns."""
+    import signal
+    import time
+
+    from smartbeam.tools.cosim import read_results_csv
+
+    out = tmp_path / "results"
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "report", "--out", str(out), "--fmu-dir",
+                             str(Path(fmus["SmartBeam"]).parent), "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not list(out.glob("*.csv")) and proc.poll() is None:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the report ended before it could be interrupted"
+    time.sleep(0.3)  # inside the next run or write
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["smartbeam report: interrupted"], err
+    files = [p for p in out.rglob("*") if p.is_file()]
+    assert not [p for p in files if p.name.startswith(".") or p.suffix in (".tmp", ".part")], files
+    csvs = [p for p in files if p.suffix == ".csv"]
+    assert csvs
+    for p in csvs:
+        r = read_results_csv(p)
+        assert r.dtype.names[0] == "time" and len(r) > 1 and np.all(np.isfinite(r["time"]))

@@ -293,7 +293,9 @@ def test_simulate_runs_lqg_through_the_fmus(fmus, tmp_path, capsys):
                  "--out", str(out)]) == 0
     # named by the parameters set: the default run's closed_loop_element2.csv is not overwritten
     assert [p.name for p in out.glob("*.csv")] == ["closed_loop_element2__control_law=lqg.csv"]
-    r = np.genfromtxt(out / "closed_loop_element2__control_law=lqg.csv", delimiter=",", names=True)
+    from smartbeam.tools.cosim import read_results_csv
+
+    r = read_results_csv(out / "closed_loop_element2__control_law=lqg.csv")
     ref = simulate(reference_config(2), _law("lqg", 2, "balanced"), stop_time=10.0)
     np.testing.assert_allclose(r["tip_displacement"], ref["tip_displacement"], rtol=0,
                                atol=1e-9 * np.ptp(ref["tip_displacement"]))

@@ -209,3 +209,121 @@ def test_resume_after_a_killed_sweep_repeats_no_finished_case(tmp_path):
     assert resumed.cached == finished and resumed.computed == 24 - finished
     fresh = run_sweep(g, tmp_path / "fresh", engine="monolithic", workers=1)
     assert resumed.rows == fresh.rows
+
+
+# --- issue 19/20: a sweep that never hangs, loses nothing and fails with one line ----------------------------
+
+def test_thread_cache_never_closes_an_instance_another_thread_runs(monkeypatch):
+    """More configurations than the cache holds, on two threads at once: a thread evicts only its own
+    instances, each closed exactly once and never while its thread is running a case on it (before the fix
+    the LRU spanned threads and evicted the oldest of any)."""
+    import threading
+
+    from smartbeam.tools import sweep, cosim
+
+    events = []
+
+    class FakeSim:
+        def __init__(self, beam, ctrl):
+            self.owner, self.busy, self.closed = threading.get_ident(), False, 0
+
+        def close(self):
+            events.append((self, threading.get_ident(), self.busy))
+            self.closed += 1
+
+    monkeypatch.setattr(cosim, "CoSimulation", FakeSim)
+    monkeypatch.setattr(sweep, "WORKER_SIMS_MAX", 3)
+    builds = [{"stamp": f"{k:016x}", "files": {"SmartBeam": b"x", "AvcController": b"y"}} for k in range(10)]
+    barrier = threading.Barrier(2)
+    made = []
+
+    def run():
+        barrier.wait()
+        for _ in range(3):
+            for b in builds:
+                cs = sweep._simulation(b)
+                cs.busy = True
+                made.append(cs)
+                barrier.wait(timeout=30)  # both threads hold an instance at the same time
+                cs.busy = False
+
+    threads = [threading.Thread(target=run) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert not any(t.is_alive() for t in threads)
+    assert len(events) == 2 * (3 * 10 - 3)  # every miss past the first three evicts one, per thread
+    assert all(closer == sim.owner and not busy for sim, closer, busy in events)
+    assert all(sim.closed <= 1 for sim in made)
+    sweep._close_simulations()
+    assert all(sim.closed == 1 for sim in set(made))
+
+
+def _cli(*args, timeout=300):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "smartbeam.tools.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_a_fully_cached_rerun_is_a_no_op_that_exits_0(tmp_path):
+    """Run again into the same folder, every case cached: no cluster, exit 0, the same CSV (it exited 1 with
+    `ValueError: No clients found`)."""
+    grid = tmp_path / "grid.toml"
+    grid.write_text("stop_time = 0.5\n[beam]\npiezo_start = [0.0, 0.075]\n")
+    out = tmp_path / "out"
+    first = _cli("sweep", "--grid", str(grid), "--out", str(out), "--engine", "monolithic", "--workers", "1",
+                 "--quiet")
+    assert first.returncode == 0, first.stderr
+    csv = (out / "sweep.csv").read_bytes()
+    again = _cli("sweep", "--grid", str(grid), "--out", str(out), "--engine", "monolithic", "--workers", "1",
+                 "--quiet")
+    assert again.returncode == 0, again.stderr
+    assert "(0 run, 2 from the cache, 0 configurations built)" in again.stdout
+    assert (out / "sweep.csv").read_bytes() == csv
+
+
+def test_duplicate_cases_run_once_and_each_has_its_row(cluster, tmp_path):
+    """A value listed twice, and two identical [[case]] tables: every case a row (it crashed with KeyError
+    after every case had run, and wrote no sweep.csv)."""
+    _, client = cluster
+    grid = Grid(beam={}, controller={}, cases=({"piezo_start": 0.075}, {"piezo_start": 0.0},
+                                               {"piezo_start": 0.075}), stop_time=0.5)
+    res = run_sweep(grid, tmp_path, engine="monolithic", client=client)
+    assert [r["status"] for r in res.rows] == ["ok"] * 3
+    assert res.rows[0] == res.rows[2] != res.rows[1]
+    assert len(list((tmp_path / "cache").glob("*.json"))) == 2
+    assert len(res.csv.read_text().splitlines()) == 1 + 3
+
+
+def test_ctrl_c_during_a_sweep_is_one_line_exit_130_and_no_partial_file(tmp_path):
+    """SIGINT (as Ctrl-C sends it) once a case is cached: one line on stderr, exit 130, every file left whole
+    (no temporary file, every cached row readable), and the rerun resumes from the cache."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    grid = tmp_path / "grid.toml"
+    grid.write_text("stop_time = 20.0\n[beam]\npiezo_start = [0.0, 0.075, 0.15, 0.225]\n[controller]\n"
+                    "control_law = [\"pole_placement\", \"lqg\"]\n")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "sweep", "--grid", str(grid), "--out",
+                             str(out), "--engine", "monolithic", "--workers", "1"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and not list((out / "cache").glob("*.json")) and proc.poll() is None:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the sweep ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["smartbeam sweep: interrupted"], err
+    files = [p for p in out.rglob("*") if p.is_file()]
+    assert not [p for p in files if p.name.startswith(".") or p.suffix in (".tmp", ".part")]
+    cached = list((out / "cache").glob("*.json"))
+    assert cached and all(json.loads(p.read_text())["status"] == "ok" for p in cached)
+    assert len(cached) < 8

@@ -237,7 +237,7 @@ def _cmd_simulate(args) -> int:
     from ..design.analysis import integrated_squared, settling_time
     from ..runtime.config import ControllerSettings, SmartBeamConfig, reference_config
     from ..runtime.interface import by_name
-    from .cosim import CoSimulation, CosimError, write_csv
+    from .cosim import CoSimulation, CosimError, write_results_csv
     from .matched import matched_fmus
     from .report import _fmt_t
 
@@ -288,7 +288,7 @@ def _cmd_simulate(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     given = {**beam_p, **design_p, **ctrl_p}
     name = _run_name(args.open_loop, args.case, given)
-    write_csv(str(out / name), r)
+    write_results_csv(out / name, r)
     w0 = r["tip_displacement"][0]
     print(_table(["quantity", "value"], [
         ("case", (f"patch on element {element}" if config.patch == reference_config(element).patch else

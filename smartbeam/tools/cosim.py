@@ -347,6 +347,12 @@ class CoSimulation:
             for inst in self._instances():
                 inst.reset()
         self._runs += 1
+        with deferred_interrupt() as interrupted:
+            return self._run(plant, ctrl, w, stop_time, step_size, plant_parameters, controller_parameters,
+                             tip_force, progress, interrupted)
+
+    def _run(self, plant, ctrl, w, stop_time, step_size, plant_parameters, controller_parameters, tip_force,
+             progress, interrupted):
         current = plant
         try:
             for inst, params in ((plant, plant_parameters), (ctrl, controller_parameters)):
@@ -398,6 +404,8 @@ class CoSimulation:
                     cf.doStep(t, step_size)
                 if bar is not None:
                     bar.update(k + 1)
+                if interrupted:
+                    raise KeyboardInterrupt
             if bar is not None:
                 bar.close()
             for i, c in enumerate(cols):
@@ -406,6 +414,33 @@ class CoSimulation:
         except FMICallException as exc:
             raise CosimError(f"{current.path.name} ({current.name}): {exc} -- FMU log: "
                              f"{current.last_messages()}") from None
+
+
+@contextlib.contextmanager
+def deferred_interrupt():
+    """Hold Ctrl-C (SIGINT) while FMUs step: raised as KeyboardInterrupt between two steps, never inside an FMU.
+
+    A pythonfmu FMU runs its slave in this interpreter: Python's own SIGINT handler would raise the
+    KeyboardInterrupt inside the slave, where pythonfmu turns it into fmi2Fatal (and its fatal path corrupts
+    the host). In the main thread, while the default handler is installed, the signal only sets the flag
+    yielded here (a list, true once interrupted), which the stepping loop checks; anywhere else, nothing
+    changes. If the body ends without raising, a held interrupt is raised on exit.
+    """
+    import signal
+    import threading
+
+    flag: list = []
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield flag
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if flag:
+        raise KeyboardInterrupt
 
 
 class _Progress:

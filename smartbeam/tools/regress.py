@@ -18,7 +18,7 @@ import numpy as np
 from ..runtime.interface import RESULT_COLUMNS
 
 from ..runtime.config import ControllerSettings, reference_config
-from .cosim import CoSimulation, write_csv
+from .cosim import CoSimulation, atomic_write, read_results_csv, write_results_csv
 
 __all__ = ["CASES", "REFERENCE_DIR", "run_cases", "compare", "update"]
 
@@ -142,14 +142,14 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
 
 def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
     """Rows ``(case, signal, outlier fraction, max deviation / range, passed)``."""
-    from fmpy.util import read_csv, validate_signal
+    from fmpy.util import validate_signal
 
     rows = []
     for name, res in results.items():
         if name in ("sensitivity", "fmus"):
             continue
         res = res[::DECIMATE]  # the references hold every DECIMATE-th communication point
-        ref = read_csv(str(ref_dir / f"{name}.csv"))
+        ref = read_results_csv(ref_dir / f"{name}.csv")
         for sig in SIGNALS:
             _, _, _, outliers = validate_signal(t=res["time"], y=res[sig], t_ref=ref["time"], y_ref=ref[sig])
             frac = float(np.sum(outliers)) / len(outliers)
@@ -172,7 +172,7 @@ def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[
     for name, res in results.items():
         if name not in CASES:
             continue
-        write_csv(str(ref_dir / f"{name}.csv"), res[::DECIMATE])
+        write_results_csv(ref_dir / f"{name}.csv", res[::DECIMATE])
     if old is None:
         changes.append("references created")
     else:
@@ -190,5 +190,6 @@ def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[
         "tolerance": "no outlier from the fmpy.util.validate_signal tube (FMI Cross-Check) and "
                      f"max |result - reference| <= {RANGE_TOL:g} x range of the reference signal",
     }
-    (ref_dir / "reference.json").write_text(json.dumps(meta, indent=2, default=str))
+    with atomic_write(ref_dir / "reference.json") as f:
+        f.write(json.dumps(meta, indent=2, default=str))
     return changes
