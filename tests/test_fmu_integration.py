@@ -219,8 +219,8 @@ def test_bad_inputs_and_steps_give_discard_logged_and_keep_outputs(fmus):
         assert "sensor_voltage = nan" in c.last_messages(1)
         c.fmu.setReal([c.vr("sensor_voltage")], [0.0])
         with pytest.raises(FMICallException):
-            c.fmu.doStep(0.0, 0.7e-3)
-        assert "must be a divisor or a multiple of sample_period" in c.last_messages(1)
+            c.fmu.doStep(0.0, 1.7e-3)  # passes the sample at 1e-3 s, ends off the grid
+        assert "passes the sample instant 0.001 s and ends off the grid" in c.last_messages(1)
         c.fmu.doStep(0.0, 1e-3)  # still usable
         assert c.get_real(["actuator_voltage"]) == [0.0]
     finally:

@@ -167,9 +167,37 @@ def test_controller_slave_multiple_steps_and_rejects_other_steps(resources):
     assert b.do_step(0.0, 3e-3)
     np.testing.assert_array_equal(a.get_real([vr(a, "actuator_voltage")]), b.get_real([vr(b, "actuator_voltage")]))
     before = b.get_real([vr(b, "actuator_voltage")])
-    assert not b.do_step(3e-3, 1.5e-3)
-    assert "must be a divisor or a multiple of sample_period" in last_error(b)
+    assert not b.do_step(3e-3, 1.5e-3)  # passes the sample at 4e-3 s, ends off the grid
+    assert ("communicationStepSize = 0.0015 s is invalid: from t = 0.003 s it passes the sample instant 0.004 s "
+            "and ends off the grid of sample_period = 0.001 s") in last_error(b)
     assert b.get_real([vr(b, "actuator_voltage")]) == before
+    assert b.do_step(3e-3, 0.5e-3) and b.do_step(3.5e-3, 1.5e-3)  # the state was kept: from off the grid
+    assert not b.do_step(5e-3, 1.0000001e-3)  # 1e-7 T past the sample at 6e-3 s: beyond TIME_RTOL
+
+
+def test_controller_slave_steps_ending_before_a_sample_or_on_one(resources):
+    """Any step that ends before the next sample instant holds the command, whatever its length (OMSimulator's
+    clipped last step is ~1e-13 s); one that ends on a sample instant runs the samples it passes. The
+    commands at the sample instants are those of even steps (the input only counts at a sample)."""
+    T = 1e-3
+    a, b = controller(resources), controller(resources)
+    ys = np.random.default_rng(4).normal(0, 1e-4, 60)
+    patterns = [[1.0], [0.3, 1.0], [1e-10, 0.3, 0.3 + 1e-7, 1.0], [0.999999, 1.0], [0.5, 1.0]]
+    t = 0.0
+    for k, y in enumerate(ys):
+        a.set_real([vr(a, "sensor_voltage")], [y])
+        assert a.do_step(k * T, T)
+        prev = 0.0
+        for frac in patterns[k % len(patterns)]:
+            end = (k + frac) * T
+            # the sample is taken by the step that leaves its instant (a step of 1e-10 T is within TIME_RTOL
+            # of it, of no length); an input set between samples is never read
+            b.set_real([vr(b, "sensor_voltage")], [y if prev <= 1e-9 else 7.0])
+            assert b.do_step(t, end - t), last_error(b)
+            t, prev = end, frac
+        assert b.get_real([vr(b, "actuator_voltage")]) == a.get_real([vr(a, "actuator_voltage")])
+    assert b.do_step(t, 1e-13)  # a sliver at a sample instant
+    assert b.do_step(t + 1e-13, 0.5e-3 - 1e-13) and b.do_step(t + 0.5e-3, 1.5e-3)  # off grid, across, on
 
 
 def test_controller_long_steps_jump_in_closed_form(resources):

@@ -31,7 +31,7 @@ TABLE = [
     ("bad_states", [OK, D] * 3, "the state comes from another build"),
     ("sweep_with_refusals", [OK, OK, D] * 4, "rayleigh_beta = -1.0 is invalid"),
     ("controller_overflowing_input", [D], "the observer state would become non-finite"),
-    ("controller_bad_steps_and_parameters", [OK, OK, OK, OK, D, OK, D],
+    ("controller_bad_steps_and_parameters", [OK, OK, OK, OK, OK, OK, D],  # the 1e-13 s sliver: ok (held)
      "s is invalid: must equal the FMU's current time 1020000.00001 s"),
 ]
 MORE_TEXT = {  # further texts some cases must log
@@ -41,8 +41,7 @@ MORE_TEXT = {  # further texts some cases must log
                            "n_elements = 2147483647 is invalid", "n_elements = 2000 is invalid"],
     "bad_states": ["not a smartbeam FMU state", "NaN in the state"],
     "controller_bad_steps_and_parameters": ["sample_period = 1e-300 refused", "voltage_limit = inf is invalid",
-                                            "reduction_method = 9 is invalid",
-                                            "divides sample_period = 0.001 s into 10000000000 parts"],
+                                            "reduction_method = 9 is invalid"],
 }
 
 

@@ -326,6 +326,119 @@ def test_regress_passes_on_the_committed_references(fmus, standalone):
                  str(standalone["SmartBeam"]), str(standalone["AvcController"])]) == 0
 
 
+# --- other masters' steps ------------------------------------------------------------------------
+
+def _master(pair, points):
+    """A Jacobi master like ours over the steps ``points`` ((t, h) pairs, in order) of both FMUs of ``pair``.
+    Returns every fmi2DoStep status (up to the first that is not fmi2OK or fmi2Warning), the controller's
+    command after each step and the last message of an FMU that failed."""
+    beam, ctrl = FMUInstance(pair["SmartBeam"], "beam"), FMUInstance(pair["AvcController"], "ctrl")
+    statuses, commands = [], []
+    try:
+        for inst in (beam, ctrl):
+            _init(inst)
+        for t, h in points:
+            y, u = _get(beam, "sensor_voltage"), _get(ctrl, "actuator_voltage")
+            ctrl.set("sensor_voltage", y)
+            beam.set("actuator_voltage", u)
+            for inst in (beam, ctrl):  # the raw status: FMPy raises above fmi2Warning only
+                try:
+                    statuses.append(inst.fmu.fmi2DoStep(inst.fmu.component, t, h, 1))
+                except FMICallException as exc:
+                    statuses.append(exc.status)
+                    return statuses, np.array(commands), inst.last_messages(1)
+            commands.append(_get(ctrl, "actuator_voltage"))
+        return statuses, np.array(commands), ""
+    finally:
+        beam.free()
+        ctrl.free()
+
+
+def _omsimulator_like(stop, h):
+    """OMSimulator's fixed-step master: t += h as a running sum, the step clipped at the stop time."""
+    t, steps = 0.0, []
+    while t < stop:
+        hk = min(h, stop - t)
+        steps.append((t, hk))
+        t += hk
+    return steps
+
+
+@pytest.mark.parametrize("kind", ["py", "c"])
+def test_omsimulator_like_master_runs_and_samples_as_even_steps(fmus, standalone, kind):
+    """10 s at h = 1e-3 summed as t += h and clipped at 10 s: its last step is 1.03e-13 s (computed here; the
+    issue's OMSimulator run logged one of 1.1e-13 s), which the controller used to refuse ("divides
+    sample_period into 9706033680 parts"). Every status fmi2OK and the commands at the sample instants
+    are those of our even-step master (the beam's steps are the same 1e-3 s: bit-identical)."""
+    pair = fmus if kind == "py" else standalone
+    steps = _omsimulator_like(10.0, 1e-3)
+    assert len(steps) == 10001 and 0 < steps[-1][1] < 1e-12  # the sliver is there
+    statuses, commands, msg = _master(pair, steps)
+    assert statuses == [0] * (2 * len(steps)), msg
+    with CoSimulation(pair["SmartBeam"], pair["AvcController"]) as cs:
+        even = cs.run(10.0, 1e-3)["actuator_voltage"]
+    assert np.abs(even).max() > 1.0  # the law acted
+    np.testing.assert_array_equal(commands[:-1], even[1:])
+    assert commands[-1] == even[-1]  # the sliver holds the command at t = 10 s
+
+
+#: Steps within one sample period, as fractions of it: each pattern ends on the next sample instant.
+SPLITS = [[1.0], [0.3, 1.0], [0.3, 0.3 + 1e-7, 1.0], [1e-10, 0.6, 1.0], [0.999, 1.0], [0.5, 0.75, 1.0]]
+
+
+def test_steps_between_samples_give_the_even_steps_samples(fmus, standalone):
+    """2 s of closed loop with steps of 0.3 T then 0.7 T, an off-grid 1e-10 s step, a 1e-13 s step at a sample
+    instant, ...: every status fmi2OK; at the sample instants the commands are those of even steps within
+    1e-9 of range (the issue's agreement bound; measured 6e-11, nearly all from the 1e-13 s step: within
+    TIME_RTOL it is at the sample instant, so that sample reads the sensor 1e-13 s late; without it 6e-14,
+    the beam's split zero-order holds rounding off), and the two kinds agree to 1e-12 of range (as
+    test_scripted_runs_equal_the_python_fmus)."""
+    T, n = 1e-3, 2000
+    steps, ends, t = [], [], 0.0
+    for k in range(n):
+        for frac in SPLITS[k % len(SPLITS)]:
+            end = (k + frac) * T
+            steps.append((t, end - t))
+            t = end
+        ends.append(len(steps) - 1)
+    out = {}
+    for kind, pair in (("py", fmus), ("c", standalone)):
+        statuses, commands, msg = _master(pair, steps)
+        assert statuses == [0] * (2 * len(steps)), msg
+        with CoSimulation(pair["SmartBeam"], pair["AvcController"]) as cs:
+            even = cs.run(n * T, T)["actuator_voltage"]
+        samples = commands[ends]
+        assert np.abs(even).max() > 1.0
+        assert np.abs(samples - even[1:]).max() <= 1e-9 * np.ptp(even)
+        out[kind] = commands
+    assert np.abs(out["c"] - out["py"]).max() <= 1e-12 * np.ptp(out["py"])
+
+
+@pytest.mark.parametrize("kind", ["py", "c"])
+def test_a_step_passing_a_sample_and_ending_off_the_grid_is_refused(fmus, standalone, kind):
+    """From 0.5 T a step of 1.5 T passes the sample at T and ends on 2 T: accepted. From 2 T one of 1.5 T passes
+    3 T and ends at 3.5 T, off the grid: fmi2Discard (both kinds; pythonfmu has no fmi2Error), the message
+    names the step and the rule, the command and the state are kept."""
+    pair = fmus if kind == "py" else standalone
+    T = 1e-3
+    ctrl = FMUInstance(pair["AvcController"], "ctrl")
+    try:
+        _init(ctrl)
+        ctrl.set("sensor_voltage", 1e-4)
+        ctrl.fmu.doStep(0.0, 0.5 * T)
+        ctrl.fmu.doStep(0.5 * T, 1.5 * T)  # across the sample at T, onto 2 T
+        before = _get(ctrl, "actuator_voltage")
+        with pytest.raises(FMICallException) as err:
+            ctrl.fmu.doStep(2 * T, 1.5 * T)
+        assert err.value.status == 2  # fmi2Discard
+        assert ("communicationStepSize = 0.0015 s is invalid: from t = 0.002 s it passes the sample instant "
+                "0.003 s and ends off the grid of sample_period = 0.001 s") in ctrl.last_messages(1)
+        assert _get(ctrl, "actuator_voltage") == before
+        ctrl.fmu.doStep(2 * T, T)  # the state was kept
+    finally:
+        ctrl.free()
+
+
 # --- FMI behaviour through FMPy ----------------------------------------------------------------------
 
 def test_refusals_are_fmi2error_with_a_message_and_change_nothing(standalone):

@@ -9,11 +9,28 @@ closed loop with the full plant is unstable is refused; ``voltage_limit``,
 ``target_damping_ratio`` and ``observer_speed`` are the design's and fixed
 by the build (any other value is refused: rebuild with the new settings).
 
-Samples fall at multiples of ``sample_period``: a communication step that
-divides it holds the output between samples; one that is a multiple runs
-that many samples with the input held (at the cost of the transient, not of
-the number of samples: :meth:`~.laws.ObserverCompensator.run`); any other
-step is refused.
+Samples fall at multiples of ``sample_period`` T; an instant counts as a
+sample instant within the communication points' relative tolerance
+(``TIME_RTOL``, in units of T). A communication step runs the samples in
+``[t, t + h)`` with the input held at its value at t, and is
+
+* accepted if it ends before the next sample instant after t (it runs at
+  most the sample at t and otherwise holds the command: any length, e.g. a
+  fraction of T, or the 1e-13 s last step of a master that sums t += h and
+  clips at the stop time);
+* accepted if it ends on a sample instant (whatever it passes: a multiple
+  of T runs that many samples with the input held, at the cost of the
+  transient, not of the number of samples:
+  :meth:`~.laws.ObserverCompensator.run`);
+* refused (fmi2Discard, the state kept) if it passes a sample instant and
+  ends off the grid: its step size does not fit the sample period, and
+  accepting it would take every later sample from an input up to h old,
+  silently. Ending on the grid after passing samples is the deliberate long
+  step; ending off it is a mismatched grid.
+
+A step shorter than the tolerance at a sample instant is of no length: its
+start and end are that instant, it holds the command, and the sample is
+taken by the step that leaves the instant.
 """
 from __future__ import annotations
 
@@ -25,10 +42,8 @@ from .bounds import BOUNDS
 from .laws import DirectFeedback, ObserverCompensator, saturate
 from .slave import STEP_MAX, TIME_RTOL, SafeSlave
 
-__all__ = ["ControllerSlave", "MAX_SUBDIVISIONS", "DIRECT_GAIN_MAX"]
+__all__ = ["ControllerSlave", "DIRECT_GAIN_MAX"]
 
-#: Finest subdivision of a sample period by communication steps.
-MAX_SUBDIVISIONS = 1_000_000
 #: |direct_gain| bound [V/V]: beyond it any sensor noise saturates the command.
 DIRECT_GAIN_MAX = 1e12
 
@@ -168,27 +183,25 @@ class ControllerSlave(SafeSlave):
         T = self._params["sample_period"]
         msg = self._check_step(current_time, step_size)
         if msg is None:
-            r = step_size / T
-            m = round(r) if r >= 1 else round(1 / r)
-            if r < 1 and m > MAX_SUBDIVISIONS:
-                msg = (f"communicationStepSize = {step_size!r} s is invalid: it divides sample_period = {T!r} s "
-                       f"into {m} parts, at most {MAX_SUBDIVISIONS} are allowed")
-            elif abs((r if r >= 1 else 1 / r) - m) > 1e-9 * m:
-                msg = (f"communicationStepSize = {step_size!r} s is invalid: must be a divisor or a multiple "
-                       f"of sample_period = {T!r} s")
+            end = current_time + step_size
+            # samples first..stop-1 lie in [t, t + h); sample indices compared with the time check's own
+            # relative tolerance (an absolute one would put samples in the wrong step after ~1e4 s of t += h)
+            e0, e1 = current_time / T, end / T
+            tol0, tol1 = TIME_RTOL * max(1.0, abs(e0)), TIME_RTOL * max(1.0, abs(e1))
+            first = math.ceil(e0 - tol0)
+            stop = math.ceil(e1 - tol1)
+            at_sample = abs(e1 - round(e1)) <= tol1
+            after = first + (abs(e0 - round(e0)) <= tol0)  # the first sample instant after t
+            if stop > after and not at_sample:
+                msg = (f"communicationStepSize = {step_size!r} s is invalid: from t = {current_time!r} s it "
+                       f"passes the sample instant {after * T!r} s and ends off the grid of sample_period = "
+                       f"{T!r} s; a step must end before the next sample instant or on one")
         if msg is not None:
             self._error(f"step refused, state kept at t = {self._time!r} s: {msg}")
             return False
-        end = current_time + step_size
-        # samples first..stop-1 lie in [t, t + h); sample indices compared with the time check's own
-        # relative tolerance (an absolute one would put samples in the wrong step after ~1e4 s of t += h)
-        e0, e1 = current_time / T, end / T
-        first = math.ceil(e0 - TIME_RTOL * max(1.0, abs(e0)))
-        stop = math.ceil(e1 - TIME_RTOL * max(1.0, abs(e1)))
         law, y = self._law, self._values["sensor_voltage"]
         if stop > first:  # all or nothing: run() leaves the state unchanged when it raises
             self._last_u = law.run(y, stop - first)
-        at_sample = abs(e1 - round(e1)) <= TIME_RTOL * max(1.0, abs(e1))
         u = law.output() if at_sample else self._last_u
         self._values["actuator_voltage"] = self._command(u)
         self._time = end

@@ -152,8 +152,8 @@ int main(int argc, char **argv) {
     check(beam.doStep(beam.c, 0.25, h, fmi2True) == fmi2Error, "doStep at a wrong communication point refused");
     check(beam.doStep(beam.c, 300 * h, -h, fmi2True) == fmi2Error, "doStep with a negative step refused");
     check(beam.doStep(beam.c, 300 * h, NAN, fmi2True) == fmi2Error, "doStep with a NaN step refused");
-    check(ctrl.doStep(ctrl.c, 300 * h, 0.7 * h, fmi2True) == fmi2Discard,
-          "controller step of 0.7 sample periods discarded");
+    check(ctrl.doStep(ctrl.c, 300 * h, 1.7 * h, fmi2True) == fmi2Discard,
+          "controller step of 1.7 sample periods (past a sample, off the grid) discarded");
     quiet_logger = 0;
     check(beam.getRealStatus != NULL && beam.getRealStatus(beam.c, fmi2LastSuccessfulTime, &t_last) == fmi2OK
           && t_last == 300 * h, "lastSuccessfulTime is the restored time");

@@ -11,9 +11,13 @@
  *
  * and, for steps of many samples with the measurement held, each saturation regime's affine map
  * x+ = A x + c with a bound on sup_j ||A^j|| (the certificate of smartbeam.runtime.laws). Direct
- * feedback (control_law 4) is u[k+1] = sat(-g y[k]). Samples fall at multiples of sample_period:
- * a communication step that divides it holds the command between samples; one that is a multiple
- * runs that many samples with the input held; any other step is discarded.
+ * feedback (control_law 4) is u[k+1] = sat(-g y[k]). Samples fall at multiples of sample_period T
+ * (within the relative TIME_RTOL, in units of T); a communication step runs the samples in [t, t + h)
+ * with the input held at its value at t. It is accepted if it ends before the next sample instant
+ * after t (it holds the command: any length, e.g. the 1e-13 s last step of a master that sums t += h
+ * and clips at the stop time) or on a sample instant (a multiple of T runs that many samples with the
+ * input held); a step that passes a sample instant and ends off the grid is discarded (its step size
+ * does not fit T: every later sample would take an input up to h old). As smartbeam.runtime.controller.
  */
 #include "model_data.h"
 
@@ -35,8 +39,6 @@ typedef struct {
 
 #include "smartbeam_fmu.h"
 
-/* Finest subdivision of a sample period by communication steps. */
-#define MAX_SUBDIVISIONS 1000000
 /* Up to this many samples a held-input run is stepped sample by sample; beyond, once a regime is
  * certain, it jumps in closed form. */
 #define SEQUENTIAL_MAX 1000
@@ -298,31 +300,23 @@ static int law_run(Instance *in, double y, long long m_samples, double *applied,
 static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t n) {
     State *st = &in->st;
     ModelState *m = &st->m;
-    double T = st->v[VR_sample_period], r = h / T, e0, e1, applied, u;
-    double ratio = r >= 1.0 ? r : 1.0 / r, mm = round(ratio);
-    long long first, stop;
-    int at_sample;
-    char a[32], b[32];
-    if (r < 1.0 && mm > MAX_SUBDIVISIONS) {
-        snprintf(msg, n, "communicationStepSize = %s s is invalid: it divides sample_period = %s s into %.0f parts, "
-                 "at most %d are allowed", num(h, a), num(T, b), mm, MAX_SUBDIVISIONS);
-        return fmi2Discard;
-    }
-    if (fabs(ratio - mm) > 1e-9 * mm) {
-        snprintf(msg, n, "communicationStepSize = %s s is invalid: must be a divisor or a multiple of "
-                 "sample_period = %s s", num(h, a), num(T, b));
-        return fmi2Discard;
-    }
+    double T = st->v[VR_sample_period], e0 = t / T, e1 = (t + h) / T, applied, u;
+    double tol0 = TIME_RTOL * (fabs(e0) > 1.0 ? fabs(e0) : 1.0), tol1 = TIME_RTOL * (fabs(e1) > 1.0 ? fabs(e1) : 1.0);
     /* samples first..stop-1 lie in [t, t + h), compared with the time check's relative tolerance */
-    e0 = t / T;
-    e1 = (t + h) / T;
-    first = (long long)ceil(e0 - TIME_RTOL * (fabs(e0) > 1.0 ? fabs(e0) : 1.0));
-    stop = (long long)ceil(e1 - TIME_RTOL * (fabs(e1) > 1.0 ? fabs(e1) : 1.0));
+    long long first = (long long)ceil(e0 - tol0), stop = (long long)ceil(e1 - tol1);
+    long long after = first + (fabs(e0 - round(e0)) <= tol0); /* the first sample instant after t */
+    int at_sample = fabs(e1 - round(e1)) <= tol1;
+    char a[32], b[32], c[32], d[32];
+    if (stop > after && !at_sample) {
+        snprintf(msg, n, "communicationStepSize = %s s is invalid: from t = %s s it passes the sample instant %s s "
+                 "and ends off the grid of sample_period = %s s; a step must end before the next sample instant "
+                 "or on one", num(h, a), num(t, b), num((double)after * T, c), num(T, d));
+        return fmi2Discard;
+    }
     if (stop > first) {
         if (law_run(in, st->v[VR_sensor_voltage], stop - first, &applied, msg, n)) return fmi2Discard;
         m->last_u = applied;
     }
-    at_sample = fabs(e1 - round(e1)) <= TIME_RTOL * (fabs(e1) > 1.0 ? fabs(e1) : 1.0);
     u = at_sample ? m->u : m->last_u;
     st->v[VR_actuator_voltage] = command(st, u);
     m->on_grid = at_sample;
