@@ -224,3 +224,108 @@ def test_ssp_copied_elsewhere_still_runs(fmus, tmp_path, master):
     ssp = shutil.copy(fmus["ssp"], tmp_path / "moved.ssp")
     r = run_fmpy_ssp(ssp, 1.0, H)
     assert deviation(r, master["free"][: round(1.0 / H) + 1]) == 0.0
+
+
+# --- InitialUnknowns: what the outputs at initialisation depend on ----------------------------------
+
+@pytest.fixture(scope="module")
+def standalone_pair(tmp_path_factory):
+    from smartbeam.tools.fmubuild import build_records
+    from smartbeam.tools.standalone import build_standalone, find_compiler
+
+    if find_compiler() is None:
+        pytest.skip("no C compiler to build the standalone FMUs")
+    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False)
+
+
+def _initial_unknowns(fmu):
+    """{output name: its InitialUnknowns dependencies as names, or None without the attribute}, read from the
+    archive's XML itself (FMPy's reader would turn a missing attribute and "" alike into lists)."""
+    root = ET.fromstring(zipfile.ZipFile(fmu).read("modelDescription.xml"))
+    svs = root.find("ModelVariables").findall("ScalarVariable")
+    out = {}
+    for u in root.find("ModelStructure").find("InitialUnknowns").findall("Unknown"):
+        deps = u.get("dependencies")
+        out[svs[int(u.get("index")) - 1].get("name")] = \
+            None if deps is None else [svs[int(i) - 1].get("name") for i in deps.split()]
+        assert deps is None or deps.split() == sorted(deps.split(), key=int)  # ascending, as FMI asks
+    outputs = {sv.get("name") for sv in svs if sv.get("causality") == "output"}
+    assert set(out) == outputs
+    return out
+
+
+def test_every_fmu_declares_its_initial_unknowns_dependencies(fmus, container, standalone_pair):
+    """Every InitialUnknowns entry of every FMU we build has a dependencies attribute (without it FMI says it
+    depends on every known, inputs too, and importers report an algebraic loop), equal to the interface's
+    (smartbeam.runtime.interface), and FMPy still finds no problem."""
+    from smartbeam.runtime.interface import INTERFACES
+    from smartbeam.tools.container import CONTAINER_VARIABLES
+
+    def expected(model):
+        return {v.name: list(v.initial_depends_on) for v in INTERFACES[model] if v.causality == "output"}
+
+    built = {"SmartBeam": fmus["SmartBeam"], "AvcController": fmus["AvcController"], "TipForce": fmus["TipForce"],
+             "standalone/SmartBeam": standalone_pair["SmartBeam"],
+             "standalone/AvcController": standalone_pair["AvcController"]}
+    for key, fmu in built.items():
+        assert validate(fmu) == [], key
+        assert _initial_unknowns(fmu) == expected(key.split("/")[-1]), key
+    assert validate(container) == []
+    # the container exposes none of the parameters its components' initial outputs depend on (fixed inside it)
+    assert _initial_unknowns(container) == {name: [] for name, (_, _, causality, _, _) in CONTAINER_VARIABLES.items()
+                                            if causality == "output"}
+    assert expected("SmartBeam")["tip_displacement"] == ["initial_tip_displacement"]
+
+
+@pytest.mark.parametrize("model, start_time", [("SmartBeam", 0.0), ("AvcController", 0.0), ("TipForce", 0.01)])
+def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, start_time):
+    """In Initialization Mode each known (every input and every parameter, all initial="exact") is changed in
+    turn: an output changes exactly when the interface lists that known among its initial dependencies
+    ("changes": by more than 1e-12 of itself; the beam's initial tip displacement is w0 whatever the beam,
+    up to the modal transformation's round-off, measured 1.6e-15 of it). TipForce starts at 0.01 s inside
+    a burst: at its start time a sine burst is 0 whatever its amplitude."""
+    from smartbeam.runtime.config import SmartBeamConfig, reference_config
+    from smartbeam.runtime.interface import INTERFACES
+    from smartbeam.tools.cosim import FMUInstance
+
+    spec = INTERFACES[model]
+    outs = [v.name for v in spec if v.causality == "output"]
+    declared = {v.name: set(v.initial_depends_on) for v in spec if v.causality == "output"}
+    # a valid change of each known that is not a plain 1 % (patch ends on element nodes; a burst of 0.05 N at
+    # 4.738 Hz from 0 s for 2 s set first, then each of its parameters changed so that it shows at 0.01 s)
+    change = {"n_elements": 8, "beam_length": 0.15, "piezo_start": 0.15, "piezo_length": 0.15, "actuator_model": "moment_pair",
+              "control_law": "lqg", "reduction_method": "modal", "enabled": False,
+              "amplitude": 0.06, "frequency": 5.0, "start_time": 0.002, "duration": 0.005}
+    burst = {"amplitude": 0.05, "frequency": 4.738, "duration": 2.0} if model == "TipForce" else {}
+    reference = reference_config(2).to_parameters()
+    inst = FMUInstance(fmus[model], "probe")
+    try:
+        inst.fmu.setupExperiment(startTime=start_time)
+        inst.fmu.enterInitializationMode()
+        for name, value in burst.items():
+            inst.set(name, value)
+        base = inst.get_real(outs)
+        assert model != "SmartBeam" or base == [0.0, 0.01, 0.0]  # zero velocity, the reference w0
+        assert model != "TipForce" or base[0] != 0.0
+        seen, roundoff = {o: set() for o in outs}, 0.0
+        for v in spec:
+            if v.causality == "output" or v.structural:  # a structural parameter has one allowed value
+                continue
+            var = inst.variables[v.name]
+            old = burst.get(v.name, var.start if v.causality == "parameter" else 0.0)
+            new = change[v.name] if v.name in change else float(old) * 1.01 if float(old) else 1e-3
+            if model == "SmartBeam" and v.causality == "parameter":  # a consistent beam (else no outputs)
+                SmartBeamConfig.from_parameters({**reference, v.name: new})
+            inst.set(v.name, new)
+            now = inst.get_real(outs)
+            assert all(np.isfinite(now)) and not [m for st, m in inst.messages if st >= 2], (v.name, now)
+            for o, a, b in zip(outs, base, now):
+                if abs(a - b) > 1e-12 * abs(a):  # beyond the modal transformation's round-off (seen: 1e-15)
+                    seen[o].add(v.name)
+                roundoff = max(roundoff, abs(a - b) / abs(a) if a and v.name not in declared[o] else 0.0)
+            inst.set(v.name, old)
+            assert inst.get_real(outs) == base, v.name
+        assert seen == declared, roundoff
+        print(f"{model}: largest change of an output by a known it does not depend on: {roundoff:.1e} of it")
+    finally:
+        inst.free()

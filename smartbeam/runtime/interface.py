@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 __all__ = ["Variable", "BEAM", "CONTROLLER", "SOURCE", "INTERFACES", "UNITS", "RESULT_COLUMNS", "variables",
-           "by_name", "enumeration_value", "enumeration_name"]
+           "by_name", "enumeration_value", "enumeration_name", "initial_dependencies"]
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,11 @@ class Variable:
     not set it there). ``structural``: a controller design
     parameter that the build fixed (the FMU refuses any other value).
     ``depends_on``: for an output, the inputs it depends on directly (none
-    here: neither FMU has direct feedthrough).
+    here: neither FMU has direct feedthrough). ``initial_depends_on``: for an
+    output, the knowns of Initialization Mode (inputs and the variables with
+    initial = "exact": here the parameters) that its value there depends on
+    (its ``InitialUnknowns`` dependencies; without the attribute an importer
+    must assume every known, inputs too, and reports an algebraic loop).
     """
 
     name: str
@@ -42,6 +46,7 @@ class Variable:
     items: tuple[str, ...] | None = None
     structural: bool = False
     depends_on: tuple[str, ...] = ()
+    initial_depends_on: tuple[str, ...] = ()
 
     @property
     def initial(self) -> str | None:
@@ -74,9 +79,13 @@ BEAM: tuple[Variable, ...] = (
        type="Enumeration", items=("force_pair", "moment_pair")),
     Variable("actuator_voltage", "Real", "input", "continuous", "voltage applied to the actuator layer", "V"),
     Variable("tip_force", "Real", "input", "continuous", "transverse force at the free end", "N"),
+    # At initialisation the beam rests in its static tip-load shape scaled to w0, with zero velocity
+    # (model.initial_state): the tip is at w0 whatever the other parameters, and the sensor voltage
+    # V_s = p^T q' (model.sensor_actuator_vectors) and the tip velocity are zero.
     Variable("sensor_voltage", "Real", "output", "continuous", "sensor-layer voltage after signal conditioning",
              "V"),
-    Variable("tip_displacement", "Real", "output", "continuous", "transverse displacement of the free end", "m"),
+    Variable("tip_displacement", "Real", "output", "continuous", "transverse displacement of the free end", "m",
+             initial_depends_on=("initial_tip_displacement",)),
     Variable("tip_velocity", "Real", "output", "continuous", "transverse velocity of the free end", "m/s"),
 )
 
@@ -98,6 +107,7 @@ CONTROLLER: tuple[Variable, ...] = (
     _p("reduction_method", "design model: 1 = balanced (the study's method), 2 = modal truncation",
        type="Enumeration", items=("balanced", "modal")),
     Variable("sensor_voltage", "Real", "input", "continuous", "measured sensor voltage V_s", "V"),
+    # every law starts from a zero command
     Variable("actuator_voltage", "Real", "output", "discrete", "actuator command, held between samples", "V"),
 )
 
@@ -107,7 +117,8 @@ SOURCE: tuple[Variable, ...] = (
     _p("start_time", "burst start t0", "s"),
     _p("duration", "burst duration d: tip_force = A sin(2 pi f (t - t0)) for t0 <= t < t0 + d, else 0", "s"),
     Variable("tip_force", "Real", "output", "discrete",
-             "disturbance force at the communication points, to be held over each step", "N"),
+             "disturbance force at the communication points, to be held over each step", "N",
+             initial_depends_on=("amplitude", "frequency", "start_time", "duration")),  # and the start time
 )
 
 INTERFACES = {"SmartBeam": BEAM, "AvcController": CONTROLLER, "TipForce": SOURCE}
@@ -147,3 +158,9 @@ def enumeration_value(var: Variable, item: str) -> int:
 
 def enumeration_name(var: Variable, value: int) -> str:
     return var.items[int(value) - 1]
+
+
+def initial_dependencies(var: Variable, index: dict[str, int]) -> str:
+    """``var``'s InitialUnknowns ``dependencies`` attribute: the model-description indices (``index``: name ->
+    index) of its :attr:`Variable.initial_depends_on`, ascending; "" (none of the knowns) if there are none."""
+    return " ".join(str(i) for i in sorted(index[d] for d in var.initial_depends_on))

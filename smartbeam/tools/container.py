@@ -76,6 +76,31 @@ def _float64_view(variable):
     return ModelVariable(name=variable.name, valueReference=variable.valueReference, type="Float64")
 
 
+def _unknowns(variables, Unknown):
+    """The container's Outputs and InitialUnknowns, with the components' dependencies (from the interface
+    description) on the container's own knowns. A component's dependency that the container does not
+    expose is one of its fixed parameters: a constant for the container's importer, left out. None of the
+    components' outputs depends on an input, so none depends on one through a connection either."""
+    from ..runtime.interface import by_name
+
+    own = {_MAPPING[v.name]: v for v in variables if v.name in _MAPPING}
+    outputs, initial = [], []
+    for name, (comp, var) in _MAPPING.items():
+        spec = by_name(_MODEL[comp])[var]
+        if spec.causality != "output":
+            continue
+        inputs = {v.name for v in by_name(_MODEL[comp]).values() if v.causality == "input"}
+        if inputs & {*spec.depends_on, *spec.initial_depends_on}:
+            raise ValueError(f"{comp}.{var} depends on an input: its dependencies through the container's "
+                             "connections are not derived here")
+        v = own[(comp, var)]
+        outputs.append(Unknown(variable=v, dependencies=[own[(comp, d)] for d in spec.depends_on
+                                                         if (comp, d) in own]))
+        initial.append(Unknown(variable=v, dependencies=[own[(comp, d)] for d in spec.initial_depends_on
+                                                         if (comp, d) in own]))
+    return outputs, initial
+
+
 def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: str | Path,
                         step_size: float, stop_time: float = 10.0) -> Path:
     """Build ``SmartBeamAVC.fmu`` (the closed loop in one FMU) and validate it with FMPy.
@@ -115,7 +140,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     time_var = ModelVariable(name="time", type="Real", causality="independent", variability="continuous",
                              description="Simulation time")
     time_var.unit = "s"
-    variables, mappings, outputs, used_units = [time_var], {}, [], ["s"]
+    variables, mappings, used_units = [time_var], {}, ["s"]
     for name, (comp, var, causality, variability, description) in CONTAINER_VARIABLES.items():
         src = cvars[comp][var]
         v = ModelVariable(name=name, type=src.type, causality=causality, variability=variability,
@@ -125,8 +150,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
             used_units.append(src.unit)
         variables.append(v)
         mappings[v] = [(comps[comp], src)]
-        if causality == "output":
-            outputs.append(Unknown(variable=v))
+    outputs, initial = _unknowns(variables, Unknown)
     md = ModelDescription(
         fmiVersion="2.0", modelName=CONTAINER_NAME, instantiationToken="{" + str(uuid.uuid4()) + "}",  # the FMI 2 guid
         description="Smart beam + active vibration controller, closed loop (FMPy container of "
@@ -138,7 +162,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
         modelVariables=variables,
     )
     md.outputs = outputs
-    md.initialUnknowns = list(outputs)
+    md.initialUnknowns = initial
     connections = [Connection(startElement=comps[a], startConnectors=[_float64_view(cvars[a][av])],
                               endElement=comps[b], endConnectors=[_float64_view(cvars[b][bv])])
                    for a, av, b, bv in _CONNECTIONS]

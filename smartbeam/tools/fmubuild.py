@@ -27,7 +27,7 @@ from xml.etree import ElementTree as ET
 
 from .. import __version__
 from ..runtime.config import ControllerSettings, SmartBeamConfig
-from ..runtime.interface import INTERFACES, UNITS
+from ..runtime.interface import INTERFACES, UNITS, initial_dependencies
 from ..runtime.slave import BUILD_FILE
 from .fmufiles import read_build_info, require_valid, rewrite_zip, validate
 
@@ -222,9 +222,11 @@ def complete_model_description(xml: bytes, model: str) -> bytes:
     init = structure.find("InitialUnknowns")
     if init is None:
         init = ET.SubElement(structure, "InitialUnknowns")
+    for unknown in list(init):
+        init.remove(unknown)
     for v in INTERFACES[model]:
         if v.causality == "output":
-            ET.SubElement(init, "Unknown", index=str(index[v.name]))
+            ET.SubElement(init, "Unknown", index=str(index[v.name]), dependencies=initial_dependencies(v, index))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

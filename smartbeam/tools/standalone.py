@@ -40,7 +40,7 @@ from .. import __version__
 from ..runtime.bounds import BOUNDS
 from ..runtime.config import SmartBeamConfig
 from ..runtime.controller import DIRECT_GAIN_MAX
-from ..runtime.interface import INTERFACES, UNITS, Variable, enumeration_value
+from ..runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, initial_dependencies
 from ..design.laws import DESIGNED_LAWS
 from ..runtime.laws import ObserverCompensator
 from ..runtime.model import initial_state, modal_model
@@ -319,7 +319,7 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
     init = ET.SubElement(ms, "InitialUnknowns")
     for v in spec:
         if v.causality == "output":
-            ET.SubElement(init, "Unknown", index=str(index[v.name]))
+            ET.SubElement(init, "Unknown", index=str(index[v.name]), dependencies=initial_dependencies(v, index))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
