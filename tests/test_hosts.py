@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -16,7 +17,7 @@ from smartbeam.design.reduction import reduce_model
 from smartbeam.runtime.config import ControllerSettings, reference_config
 from smartbeam.tools.cosim import CoSimulation, FMUInstance
 from smartbeam.tools.fmubuild import build_fmus, read_build_info
-from smartbeam.tools.hostenv import libpython, site_packages
+from smartbeam.tools.hostenv import libpython, python_home, site_packages
 
 pytestmark = pytest.mark.integration
 CHOST = Path(__file__).resolve().parent / "chost" / "chost.c"
@@ -36,13 +37,25 @@ def build_chost(out: Path, source: Path = CHOST, flags: tuple[str, ...] = ()) ->
     return exe
 
 
-def host_env() -> dict:
-    """The environment `smartbeam host-env` prints: libpython preloaded, site-packages on the path."""
-    lib = libpython()
-    if lib is None:
+def printed_env() -> dict:
+    """The variables `smartbeam host-env` prints, parsed from its `export` lines as a shell would."""
+    if libpython() is None:
         pytest.skip("this Python has no shared libpython (a non-Python host cannot run pythonfmu FMUs)")
+    p = subprocess.run([sys.executable, "-c", "from smartbeam.tools.cli import main; raise SystemExit(main(['host-env']))"],
+                       capture_output=True, text=True, check=True, timeout=120)
+    env = {}
+    for line in p.stdout.splitlines():
+        if line.startswith("export "):
+            (assignment,) = shlex.split(line[len("export "):])
+            name, value = assignment.split("=", 1)
+            env[name] = value
+    return env
+
+
+def host_env() -> dict:
+    """This environment without its PYTHON* variables, and what `smartbeam host-env` prints."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
-    env.update(LD_PRELOAD=lib, PYTHONPATH=os.pathsep.join(site_packages()))
+    env.update(printed_env())
     return env
 
 
@@ -81,6 +94,38 @@ def test_c_host_runs_the_closed_loop_bit_identically_and_exits_cleanly(fmus, tmp
             got = {line.split()[0]: float(line.split()[1]) for line in p.stdout.splitlines()}
             want = {line.split()[0]: float(line.split()[1]) for line in expected.splitlines()}
             assert got == want  # the C host's loop is ours: bit-identical
+
+
+def test_host_env_lines_alone_run_a_c_host_in_a_clean_environment(fmus, tmp_path):
+    """`env -i PATH=/usr/bin:/bin` plus exactly the `export` lines `smartbeam host-env` prints: the C host's
+    closed loop of the pythonfmu FMUs completes with the Python co-simulation's numbers (bit-identical: the
+    host's loop is ours). Without the PYTHONHOME line the embedded interpreter finds /usr/bin/python3 on PATH
+    and takes the system's standard library instead of this Python's: the FMUs cannot instantiate."""
+    env = printed_env()
+    assert set(env) == {"LD_PRELOAD", "PYTHONHOME", "PYTHONPATH"}
+    assert env["PYTHONHOME"] == python_home()
+    assert (Path(env["PYTHONHOME"]) / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "os.py").is_file()
+    assert set(env["PYTHONPATH"].split(os.pathsep)) == set(site_packages())  # the venv's, where numpy is
+    exe = build_chost(tmp_path)
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        r = cs.run(2.0, 1e-3)
+    want = {"tip_displacement": float(r["tip_displacement"][-1]),
+            "max_abs_actuator_voltage": float(np.abs(r["actuator_voltage"][:-1]).max())}
+    b, c = extract(fmus["SmartBeam"], tmp_path / "b"), extract(fmus["AvcController"], tmp_path / "c")
+    clean = {"PATH": "/usr/bin:/bin"}
+    p = subprocess.run([str(exe), str(b), str(c), "2", "0.001"], env={**clean, **env}, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    got = {line.split()[0]: float(line.split()[1]) for line in p.stdout.splitlines()}
+    assert all(np.isfinite(list(got.values())))
+    assert got == want
+    system = shutil.which("python3", path=clean["PATH"])
+    if system is None or Path(system).resolve().is_relative_to(Path(sys.base_prefix).resolve()):
+        return  # no other Python on that PATH: nothing for the interpreter to mistake for its own
+    without_home = {k: v for k, v in env.items() if k != "PYTHONHOME"}
+    p = subprocess.run([str(exe), str(b), str(c), "2", "0.001"], env={**clean, **without_home},
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode != 0 and "fmi2Instantiate" in p.stderr, (p.returncode, p.stderr[-2000:])
 
 
 def test_c_host_survives_repeated_refusals(fmus, tmp_path):
