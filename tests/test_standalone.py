@@ -560,3 +560,22 @@ def test_fmi_checks_in_a_c_host(standalone, tmp_path, sanitize):
     assert "FAIL" not in p.stdout
     assert "checks passed" in p.stdout.splitlines()[-1]
     assert "runtime error" not in p.stderr and "AddressSanitizer" not in p.stderr and "LeakSanitizer" not in p.stderr
+
+
+def test_container_of_the_standalone_fmus_is_the_two_fmu_run(standalone, tmp_path):
+    """`smartbeam build --standalone --container` also writes standalone/SmartBeamAVC.fmu: FMPy's container of
+    the C FMUs (no Python anywhere, so no pythonfmu exit path); it validates and its run is our master's with
+    the same two FMUs, exactly (as tests/test_interop.py finds for the pythonfmu container)."""
+    from smartbeam.tools.container import build_container_fmu
+    from smartbeam.tools.engines import FIELDS, run_container
+    from smartbeam.tools.fmufiles import validate
+
+    fmu = build_container_fmu(tmp_path / "SmartBeamAVC.fmu", standalone["SmartBeam"], standalone["AvcController"],
+                              1e-3)
+    assert validate(fmu) == []
+    r = run_container(fmu, 2.0, 1e-3)
+    with CoSimulation(standalone["SmartBeam"], standalone["AvcController"]) as cs:
+        ref = cs.run(2.0, 1e-3)
+    assert np.abs(ref["actuator_voltage"]).max() > 1.0
+    for f in FIELDS:
+        np.testing.assert_array_equal(r[f], ref[f])

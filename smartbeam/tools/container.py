@@ -17,8 +17,13 @@ sensor_voltage    output    beam.sensor_voltage [V]
 actuator_voltage  output    controller.actuator_voltage [V]
 ================  ========  ===================================================
 
-The nested FMUs are pythonfmu FMUs: the container inherits their host
-requirements (see README, "Using the FMUs in another simulator").
+Built from the pythonfmu FMUs the container inherits their host
+requirements (see README, "Using the FMUs in another simulator") and
+pythonfmu's exit path, which can abort a C host at exit after a complete
+result (heap corruption in the interpreter's finalisation, after every
+fmi2FreeInstance has returned). Built from the standalone FMUs
+(``smartbeam build --standalone --container``: ``standalone/SmartBeamAVC.fmu``)
+it needs no Python and has no such exit path.
 """
 from __future__ import annotations
 

@@ -248,7 +248,9 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     ``standalone`` also the C-source FMUs ``standalone/SmartBeam.fmu`` and
     ``standalone/AvcController.fmu`` (keys ``"standalone/SmartBeam"``,
     ``"standalone/AvcController"``; :mod:`.standalone`), compiled with the
-    system C compiler and validated.
+    system C compiler and validated; with both, also their container
+    ``standalone/SmartBeamAVC.fmu`` (key ``"standalone/container"``), which
+    needs no Python.
 
     Raises
     ------
@@ -314,7 +316,16 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
 
         for model, fmu in build_standalone(out, records, check=check, verbose=False).items():
             built[f"standalone/{model}"] = fmu
+        if container:  # the closed loop with no Python at all (the pythonfmu container inherits their exit path)
+            from .container import build_container_fmu
+
+            if verbose:
+                print("building the container standalone/SmartBeamAVC.fmu ...", flush=True)
+            built["standalone/container"] = build_container_fmu(
+                out / "standalone" / "SmartBeamAVC.fmu", built["standalone/SmartBeam"],
+                built["standalone/AvcController"], settings.sample_period)
     if verbose:
         for model, fmu in built.items():
-            print(f"  {fmu}  (validated: no problems)" if check or model in ("ssp", "container") else f"  {fmu}")
+            print(f"  {fmu}  (validated: no problems)" if check or model.endswith(("ssp", "container"))
+                  else f"  {fmu}")
     return built
