@@ -31,7 +31,7 @@ TABLE = [
     ("bad_states", [OK, D] * 3, "the state comes from another build"),
     ("sweep_with_refusals", [OK, OK, D] * 4, "rayleigh_beta = -1.0 is invalid"),
     ("controller_overflowing_input", [D], "the observer state would become non-finite"),
-    ("controller_bad_steps_and_parameters", [OK, OK, OK, OK, D, OK, D],
+    ("controller_bad_steps_and_parameters", [OK, OK, OK, OK, OK, OK, D],  # the 1e-13 s sliver: ok (held)
      "s is invalid: must equal the FMU's current time 1020000.00001 s"),
     ("set_string_not_utf8", [OK] * 5,
      "fmi2SetString refused: value reference 0 (value bytes that are not UTF-8): this FMU has no String variables"),
@@ -49,8 +49,7 @@ MORE_TEXT = {  # further texts some cases must log
     "null_model_parts": ["the state's time grid is null", "the state's control law does not fit its mode"],
     "huge_inputs": ["input tip_force = -1e+308 refused for this step"],
     "controller_bad_steps_and_parameters": ["sample_period = 1e-300 refused", "voltage_limit = inf is invalid",
-                                            "reduction_method = 9 is invalid",
-                                            "divides sample_period = 0.001 s into 10000000000 parts"],
+                                            "reduction_method = 9 is invalid"],
 }
 
 

@@ -27,7 +27,7 @@ from xml.etree import ElementTree as ET
 
 from .. import __version__
 from ..runtime.config import ControllerSettings, SmartBeamConfig
-from ..runtime.interface import INTERFACES, UNITS
+from ..runtime.interface import INTERFACES, UNITS, initial_dependencies
 from ..runtime.slave import BUILD_FILE
 from .fmufiles import read_build_info, require_valid, rewrite_zip, validate
 
@@ -222,9 +222,11 @@ def complete_model_description(xml: bytes, model: str) -> bytes:
     init = structure.find("InitialUnknowns")
     if init is None:
         init = ET.SubElement(structure, "InitialUnknowns")
+    for unknown in list(init):
+        init.remove(unknown)
     for v in INTERFACES[model]:
         if v.causality == "output":
-            ET.SubElement(init, "Unknown", index=str(index[v.name]))
+            ET.SubElement(init, "Unknown", index=str(index[v.name]), dependencies=initial_dependencies(v, index))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -246,7 +248,9 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     ``standalone`` also the C-source FMUs ``standalone/SmartBeam.fmu`` and
     ``standalone/AvcController.fmu`` (keys ``"standalone/SmartBeam"``,
     ``"standalone/AvcController"``; :mod:`.standalone`), compiled with the
-    system C compiler and validated.
+    system C compiler and validated; with both, also their container
+    ``standalone/SmartBeamAVC.fmu`` (key ``"standalone/container"``), which
+    needs no Python.
 
     Raises
     ------
@@ -312,7 +316,16 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
 
         for model, fmu in build_standalone(out, records, check=check, verbose=False).items():
             built[f"standalone/{model}"] = fmu
+        if container:  # the closed loop with no Python at all (the pythonfmu container inherits their exit path)
+            from .container import build_container_fmu
+
+            if verbose:
+                print("building the container standalone/SmartBeamAVC.fmu ...", flush=True)
+            built["standalone/container"] = build_container_fmu(
+                out / "standalone" / "SmartBeamAVC.fmu", built["standalone/SmartBeam"],
+                built["standalone/AvcController"], settings.sample_period)
     if verbose:
         for model, fmu in built.items():
-            print(f"  {fmu}  (validated: no problems)" if check or model in ("ssp", "container") else f"  {fmu}")
+            print(f"  {fmu}  (validated: no problems)" if check or model.endswith(("ssp", "container"))
+                  else f"  {fmu}")
     return built
