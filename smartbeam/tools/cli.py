@@ -491,7 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_regress)
 
     p = sub.add_parser("host-env", help="print the environment a non-Python FMI host needs for our FMUs",
-                       description="Print LD_PRELOAD (libpython) and PYTHONPATH (site-packages) lines for this Python.")
+                       description="Print the LD_PRELOAD (libpython), PYTHONHOME (the base installation) and PYTHONPATH (site-packages) lines a non-Python host needs for this Python.")
     p.add_argument("--shell", choices=["sh", "powershell"], default="sh", help="syntax (default: sh)")
     p.set_defaults(func=_cmd_host_env)
     return parser
