@@ -448,11 +448,39 @@ def state_fuzzing(beam, ctrl, other):
     return {"statuses": statuses, "message": " | ".join(msgs), "kept": kept, "clean_after": clean}
 
 
+def format_strings_in_logged_text(beam, ctrl, other):
+    """Text that reaches a log message from outside -- a state's strings ("%n%n%s" as the control law, the
+    mode, the actuator model), fmi2SetString of "%n%s%n" -- is logged as written: the FMI logger takes a
+    printf format, and an unescaped "%n" in the controller's refusal crashed the host (SIGSEGV, found by the
+    state fuzzing). Refused, the host survives, the instances then run clean."""
+    statuses, msgs, kept = [], [], True
+    hostile = "%n%n%s%s%x"
+    c = started(ctrl, "c")
+    steps(c, 0.0, 5, u=("sensor_voltage", lambda k: 1e-5 * math.sin(k)))
+    good = bytes(c.fmu.serializeFMUstate(c.fmu.getFMUstate()))
+    for key, value in (("params", {**json.loads(good)["params"], "control_law": hostile}), ("mode", hostile),
+                       ("stamp", hostile)):
+        statuses.append("refused" if _edited(c, good, key, value) else "accepted")
+    msgs += errors(c)
+    c.free()
+    b = started(beam, "b")
+    bgood = bytes(b.fmu.serializeFMUstate(b.fmu.getFMUstate()))
+    params = {**json.loads(bgood)["params"], "actuator_model": hostile}
+    statuses.append("refused" if _edited(b, bgood, "params", params) else "accepted")
+    statuses.append(_set_string(b, [0], [hostile.encode()]))
+    msgs += errors(b)
+    kept = len(msgs) >= 5 and all(hostile in m for m in msgs[:4])
+    state = b.fmu.deSerializeFMUstate(bgood)  # the good state clears the pending refusal
+    b.fmu.setFMUstate(state)
+    b.fmu.freeFMUstate(state)
+    return finish_beam(b, beam, statuses, " | ".join(msgs), kept)
+
+
 CASES = {f.__name__: f for f in (repeated_bad_parameters, nonfinite_inputs, bad_steps, huge_step_is_exact,
                                  hostile_parameters, fixed_parameter_after_init_and_terminate, bad_states,
                                  sweep_with_refusals, controller_overflowing_input,
                                  controller_bad_steps_and_parameters, set_string_not_utf8, null_model_parts,
-                                 huge_inputs, state_fuzzing)}
+                                 huge_inputs, state_fuzzing, format_strings_in_logged_text)}
 
 if __name__ == "__main__":
     case, beam, ctrl, other = sys.argv[1:5]

@@ -288,3 +288,73 @@ def test_bad_configuration_names_the_field(field, make):
 def test_from_parameters_rejects_unknown_name():
     with pytest.raises(ValueError, match="unknown beam parameter 'beam_lenght'"):
         SmartBeamConfig.from_parameters({"beam_lenght": 0.3})
+
+
+@pytest.mark.parametrize("n_elements,element,actuator", [(4, 2, "force_pair"), (4, 4, "moment_pair"),
+                                                        (16, 2, "force_pair"), (16, 4, "force_pair")])
+def test_balanced_truncation_equals_python_controls_on_the_same_realisation(n_elements, element, actuator):
+    """The square-root balancing on the modal Gramians (O(n²)) against python-control's balanced_reduction
+    and hankel_singular_values (SLICOT ab09ad and sb03md, O(n³)) on the same modal realisation: Hankel
+    singular values kept to 1e-10 relative (the round-off tail, below 1e-8 of the largest, to that), the reduced transfer function to 1e-8 of its peak. (On the
+    physical realisation SLICOT's Gramians lose 1e-6 at 4 elements and 2e-4 at 16: its A is badly scaled;
+    the modal realisation's transfer function equals the physical one to 1e-9, checked here too.)"""
+    import scipy.linalg as sl
+
+    from smartbeam.design import reduction as R
+
+    cfg = SmartBeamConfig.from_parameters({"n_elements": n_elements, "actuator_model": actuator},
+                                          reference_config(element))
+    blocks, b, p = R._energy_realisation(cfg)
+    n = blocks.shape[0]
+    A = sl.block_diag(*blocks)
+    B = np.zeros((2 * n, 1))
+    B[1::2, 0] = b
+    C = np.zeros((1, 2 * n))
+    C[0, 1::2] = p
+    modal = control.ss(A, B, C, 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedModeWarning)
+        red = balanced_truncation(cfg, 6)
+    ref_hsv = np.asarray(control.hankel_singular_values(modal)).real  # its tail is round-off, complex at 1e-16
+    np.testing.assert_allclose(red.hankel_singular_values[:6], ref_hsv[:6], rtol=1e-10)
+    np.testing.assert_allclose(red.hankel_singular_values, ref_hsv, rtol=0, atol=1e-8 * ref_hsv[0])
+    ref = control.balanced_reduction(modal, 6)
+    w = np.geomspace(1.0, 2e4, 600)  # rad/s, past the third mode
+    H = np.array([(red.C @ np.linalg.solve(1j * x * np.eye(6) - red.A, red.B))[0, 0] for x in w])
+    Hr = np.array([(np.asarray(ref.C) @ np.linalg.solve(1j * x * np.eye(6) - np.asarray(ref.A),
+                                                         np.asarray(ref.B)))[0, 0] for x in w])
+    assert np.abs(H - Hr).max() <= 1e-8 * np.abs(Hr).max()
+    m = state_space_matrices(cfg)  # the physical model's transfer function, by a direct solve
+    for x in (10.0, 100.0, 1000.0):
+        s = 1j * x
+        Hp = (m.C[:1] @ np.linalg.solve(s * np.eye(m.A.shape[0]) - m.A, m.B[:, :1]))[0, 0]
+        Hm = (C @ np.linalg.solve(s * np.eye(2 * n) - A, B))[0, 0]
+        assert abs(Hm - Hp) <= 1e-9 * abs(Hp)
+
+
+def test_direct_gain_interval_equals_bisection_of_the_eigenvalues():
+    """The Nyquist crossings (O(n) per frequency) against a bisection of the closed-loop eigenvalue test to
+    1e-10 (what the build used to do, to 1e-6): both ends to 1e-8, both patches, 4 and 16 elements; the
+    element-2 reference interval is (-5.65e6, 2.32e7) V/V (the build record of the standalone FMUs)."""
+    from smartbeam.design.compensator import _direct_stable, direct_gain_interval
+
+    def bisect(cfg, sign):
+        lo, hi = 0.0, None
+        for e in range(-3, 13):
+            g = sign * 10.0**e
+            if not _direct_stable(cfg, g, 1e-3, 100.0):
+                hi = g
+                break
+            lo = g
+        while abs(hi - lo) > 1e-10 * abs(hi):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _direct_stable(cfg, mid, 1e-3, 100.0) else (lo, mid)
+        return lo
+
+    for n, element in ((4, 2), (4, 4), (16, 2), (16, 4)):
+        cfg = SmartBeamConfig.from_parameters({"n_elements": n}, reference_config(element))
+        lo, hi = direct_gain_interval(cfg, 1e-3)
+        assert abs(lo - bisect(cfg, -1.0)) <= 1e-8 * abs(lo)
+        assert abs(hi - bisect(cfg, 1.0)) <= 1e-8 * abs(hi)
+        if (n, element) == (4, 2):
+            assert round(lo, -4) == -5.65e6 and round(hi, -5) == 2.32e7

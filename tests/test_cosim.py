@@ -408,7 +408,9 @@ def test_cli_simulate_writes_csv(fmus, tmp_path):
     r = cli("simulate", "--fmu-dir", str(fmus["SmartBeam"].parent), "--stop-time", "0.5", "--param",
             "target_damping_ratio=0.2", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "closed_loop_element2.csv").is_file() and "settling" in r.stdout
+    # named by the parameter set, so the default run's CSV is never overwritten
+    assert (tmp_path / "closed_loop_element2__target_damping_ratio=0.2.csv").is_file() and "settling" in r.stdout
+    assert not (tmp_path / "closed_loop_element2.csv").exists()
 
 
 @pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection", "ssp_engines",

@@ -39,6 +39,7 @@ TABLE = [
     ("huge_inputs", [D, OK, D, OK],
      "input tip_force = 1e+308 refused for this step: the modal load of mode 1 would not be a finite number"),
     ("state_fuzzing", [[True, True]] * 3, ""),
+    ("format_strings_in_logged_text", ["refused"] * 4 + [OK], "control_law = '%n%n%s%s%x' is invalid"),
 ]
 MORE_TEXT = {  # further texts some cases must log
     "bad_steps": ["communicationStepSize = 0.0 s", "communicationStepSize = nan s",

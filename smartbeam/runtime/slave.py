@@ -200,24 +200,28 @@ class SafeSlave(Fmi2Slave):
 
     # --- refusals ----------------------------------------------------------
 
+    def _log(self, message: str, status, category: str | None = None) -> None:
+        """Log ``message`` as written. The FMI logger takes a printf format and the host formats it: a
+        ``%`` from a value (a state's ``"pole_placem%nt"``) would be a conversion -- ``%n`` writes memory
+        and crashed the host -- so every ``%`` is escaped, as the C FMUs do. Logging never fails a callback."""
+        try:
+            text = str(message).replace("%", "%%")
+            if category is None:
+                self.log(text, status)
+            else:
+                self.log(text, status, category=category)
+        except Exception:  # noqa: BLE001
+            pass
+
     def _refuse(self, key: str, message: str) -> None:
         self._refused[key] = message
-        try:
-            self.log(message, Fmi2Status.error)
-        except Exception:  # noqa: BLE001 - logging must never fail a callback
-            pass
+        self._log(message, Fmi2Status.error)
 
     def _error(self, message: str) -> None:
-        try:
-            self.log(message, Fmi2Status.error)
-        except Exception:  # noqa: BLE001
-            pass
+        self._log(message, Fmi2Status.error)
 
     def _warning(self, message: str) -> None:
-        try:
-            self.log(message, Fmi2Status.warning, category="logStatusWarning")
-        except Exception:  # noqa: BLE001
-            pass
+        self._log(message, Fmi2Status.warning, category="logStatusWarning")
 
     def _pending(self) -> str | None:
         if not self._refused:
