@@ -322,6 +322,8 @@ CLI_MISTAKES = [
     (["build", "--config", "{listjson}"], "the top level must be a table (an object)"),
     (["sweep", "--grid", "{listjson}", "--out", "{dir}/out"], "the top level must be a table (an object)"),
     (["build", "--config", "{order100}"], "reduction_order = 100 is invalid for this beam"),
+    (["build", "--config", "{huge}"], "n_elements = 1000 is invalid for a controller build: at most"),
+    (["simulate", "--param", "n_elements=1000"], "n_elements = 1000 is invalid for a controller build"),
     (["simulate", "--param", "rayleigh_beta=1e-4", "--param", "rayleigh_beta=2e-4"], "--param rayleigh_beta is given twice"),
     (["simulate", "--stop-time", "1e6", "--step", "1e-9"], "at most 1e+07"),
     (["simulate", "--out", "/proc/smartbeam/out"], "--out /proc/smartbeam/out: cannot create it"),
@@ -340,6 +342,7 @@ def _mistake_argv(fmus, args, tmp_path):
     (tmp_path / "typo.toml").write_text("[controller]\ntarget_damping = 0.2\n")
     (tmp_path / "misaligned.toml").write_text("[beam]\npiezo_start = 0.08\n")
     extra = {"listjson": "[1, 2]", "order100": "[controller]\nreduction_order = 100\n",
+             "huge": "[beam]\nn_elements = 1000\n",
              "misspelt": "[controller]\ncontrol_law = [\"pole_placment\"]\n",
              "floatint": "[beam]\nn_elements = [4.0]\n", "longrun": "stop_time = 1e6\nstep_size = 1e-6\n[beam]\n"}
     for name, text in extra.items():

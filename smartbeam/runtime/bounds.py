@@ -5,12 +5,18 @@ without importing the beam's configuration classes.
 """
 from __future__ import annotations
 
-__all__ = ["BOUNDS", "N_ELEMENTS_MAX"]
+__all__ = ["BOUNDS", "N_ELEMENTS_MAX", "DESIGN_ELEMENTS_MAX"]
 
 #: Largest mesh. Cost: the FMU assembles dense (2n)×(2n) matrices and solves a dense
 #: symmetric eigenproblem at initialisation: 1000 elements are 2000 DOFs, 32 MB per
 #: matrix and a few seconds of set-up; 2³¹ elements would exhaust any machine.
 N_ELEMENTS_MAX = 1000
+
+#: Largest mesh a controller build designs for. Every design is checked against the full plant's
+#: closed-loop eigenvalues (dense, O(n³) in the 4n states, about ten eigenproblems per build): measured
+#: with ``benchmarks/bench_build.py``, 256 elements build in under a minute and 512 in minutes on 2 cores;
+#: 1000 would take most of an hour. The beam FMU alone takes up to N_ELEMENTS_MAX.
+DESIGN_ELEMENTS_MAX = 512
 
 #: (owner, field) -> (lowest, highest, reason) for every bounded number (closed intervals).
 BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {

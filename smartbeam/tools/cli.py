@@ -163,7 +163,12 @@ def _check_design(config, settings, source) -> None:
     """The design settings' checks that need the beam (a reduction order beyond its states, ...), made before
     anything is built: a user error naming the setting, as the file or --param gave it."""
     from ..design.reduction import _check_order
+    from .fmubuild import check_design_size
 
+    try:
+        check_design_size(config)
+    except ValueError as exc:
+        raise UserError(f"{f'--config {source}' if source else '--param'}: {exc}") from None
     n_states = 2 * config.mesh.n_elements * 2
     try:
         _check_order(settings.reduction_order, n_states)

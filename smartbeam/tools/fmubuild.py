@@ -78,6 +78,19 @@ def _stamp(record: dict) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
+def check_design_size(config: SmartBeamConfig) -> None:
+    """ValueError if ``config``'s mesh is beyond what a controller build designs for
+    (:data:`smartbeam.runtime.bounds.DESIGN_ELEMENTS_MAX`)."""
+    from ..runtime.bounds import DESIGN_ELEMENTS_MAX
+
+    n = config.mesh.n_elements
+    if n > DESIGN_ELEMENTS_MAX:
+        raise ValueError(f"n_elements = {n} is invalid for a controller build: at most {DESIGN_ELEMENTS_MAX} "
+                         f"(each design is checked against the full plant's closed-loop eigenvalues, O(n^3) in "
+                         f"its {4 * n} states: minutes at {DESIGN_ELEMENTS_MAX} elements, about an hour at 1000); "
+                         f"the beam FMU itself takes n_elements up to 1000 at run time")
+
+
 def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -> dict:
     """Every law's design for both reduction methods (made with python-control), each checked against
     the full plant: ``designs[method]["laws"][law]`` holds the compensator, the largest closed-loop
@@ -88,6 +101,7 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
     from ..design.laws import DESIGNED_LAWS, design_law
     from ..design.reduction import DroppedModeWarning, reduce_model
 
+    check_design_size(config)
     designs = {}
     for method in ("balanced", "modal"):
         with warnings.catch_warnings():

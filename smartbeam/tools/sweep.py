@@ -371,8 +371,11 @@ def run_case_monolithic(params: dict, stop_time: float, step_size: float) -> dic
     """One case with the monolithic engine (the design and the plant of the FMUs, in one process)."""
     from ..design.compensator import DirectFeedback, simulate
 
+    from .fmubuild import check_design_size
+
     config, settings, runtime = _split(params)
     try:
+        check_design_size(config)  # the FMU engine's build refuses it too: the same row
         row = _base_row(config)
         retained, stable, radius, comp = _stability(config, settings, runtime, None)
     except ValueError as exc:  # a configuration the design refuses (e.g. a mesh too coarse for the order)
