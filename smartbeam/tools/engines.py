@@ -121,10 +121,10 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
             if tip_force is not None:
                 raise ValueError("with ssp the disturbance is the SSP's own component: give its parameters as "
                                  "disturbance={...}, or wire the FMUs here (beam_fmu=, controller_fmu=)")
+            _checked_ssp(ssp)  # first: nothing else reads a file that has not passed
             base = read_base_step(ssp)
             if base is not None and abs(base - step_size) > 1e-15:
                 raise ValueError(f"step_size = {step_size!r} s differs from the SSP's OSP baseStepSize = {base!r} s")
-            _checked_ssp(ssp)
             try:
                 ex = CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
             except AssertionError:

@@ -192,7 +192,9 @@ def validate_ssp(path: str | Path) -> list[str]:
     ships; in addition every component source must be in the archive, every
     component connector must be a variable of its FMU with the same
     causality, every connection must name existing connectors, every input
-    connector must be connected, and both loop connections (:data:`LOOP`)
+    connector must be fed by exactly one connection (two would leave it to
+    the engine which one wins: FMPy's ``simulate_ssp`` runs such a file, in
+    silence, as an open loop when the feedback loses), and both loop connections (:data:`LOOP`)
     must be there -- without them an engine runs an open loop in silence.
     """
     import tempfile
@@ -226,15 +228,22 @@ def validate_ssp(path: str | Path) -> list[str]:
                     inputs.add((element.name, c.name))
             connectors |= {(element.name, c.name) for c in element.connectors}
     present = set()
+    feeds: dict[tuple, list[str]] = {}
     for c in ssd.system.connections:
         present.add((c.startElement, c.startConnector, c.endElement, c.endConnector))
+        feeds.setdefault((c.endElement, c.endConnector), []).append(f"{c.startElement or ssd.system.name}."
+                                                                    f"{c.startConnector}")
         for el, con in ((c.startElement, c.startConnector), (c.endElement, c.endConnector)):
             if (el, con) not in connectors:
                 problems.append(f"connection {c.startElement}.{c.startConnector} -> {c.endElement}."
                                 f"{c.endConnector}: no connector {el or ssd.system.name}.{con}")
-    fed = {(c[2], c[3]) for c in present}
-    for el, con in sorted(inputs - fed):
-        problems.append(f"input {el}.{con} is connected to nothing")
+    for el, con in sorted(inputs):
+        n = len(feeds.get((el, con), []))
+        if n == 0:
+            problems.append(f"input {el}.{con} is connected to nothing")
+        elif n > 1:
+            problems.append(f"input {el}.{con} is fed by {n} connections ({', '.join(feeds[el, con])}); "
+                            "an input must be fed by exactly one")
     for loop in LOOP:
         if loop not in present:
             problems.append(f"the loop connection {loop[0]}.{loop[1]} -> {loop[2]}.{loop[3]} is missing "
