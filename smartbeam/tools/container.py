@@ -124,6 +124,8 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     ------
     RuntimeError
         If ``fmpy validate`` reports a problem.
+    ValueError
+        (:class:`~smartbeam.tools.archives.ArchiveError`) If an FMU to embed fails the archive checks.
     """
     from fmpy import read_model_description
     from fmpy.container_fmu.cli import create_container_fmu
@@ -132,10 +134,14 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
                                         ModelVariable, Unit, Unknown)
 
     from ..runtime.interface import UNITS
+    from .archives import ArchiveError, check_archive
     from .fmufiles import rewrite_zip, validate
 
     out = Path(out)
     paths = {"beam": Path(beam_fmu), "controller": Path(controller_fmu)}
+    problems = [p for name, path in paths.items() for p in check_archive(path, f"{name} FMU {path}")]
+    if problems:  # FMPy's container builder extracts them: untrusted files are refused first
+        raise ArchiveError(problems)
     mds = {name: read_model_description(str(p)) for name, p in paths.items()}
     comps = {name: Component(name=name, filename=paths[name], modelDescription=mds[name]) for name in paths}
     cvars = {name: {v.name: v for v in md.modelVariables} for name, md in mds.items()}

@@ -44,14 +44,15 @@ import control  # noqa: F401
 import pythonfmu  # noqa: F401
 
 from ..runtime.interface import INTERFACES, RESULT_COLUMNS
+from .archives import ArchiveError, check_archive, safe_extract
 
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.util import write_csv
 
-__all__ = ["CosimError", "FMUInstance", "CoSimulation", "Wiring", "default_fmu_dir", "write_csv", "atomic_write",
+__all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir", "write_csv", "atomic_write",
            "column_unit", "write_results_csv", "read_results_csv"]
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
@@ -151,6 +152,26 @@ def _callbacks():
     return _CALLBACKS
 
 
+def read_fmu_description(path: str | Path):
+    """FMPy's model description of the FMU file ``path``, after the archive checks (an FMU is untrusted).
+
+    Raises
+    ------
+    CosimError
+        If ``path`` fails :func:`~smartbeam.tools.archives.check_archive` or holds no readable
+        ``modelDescription.xml``.
+    """
+    path = Path(path)
+    problems = check_archive(path, f"FMU {path}")
+    if problems:
+        raise CosimError("; ".join(problems))
+    try:
+        return read_model_description(str(path))
+    except Exception as exc:  # noqa: BLE001 - no modelDescription.xml (KeyError), not XML, not FMI ...
+        why = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc  # a KeyError without its quotes
+        raise CosimError(f"FMU {path}: not an FMU ({' '.join(str(why).split()) or type(exc).__name__})") from None
+
+
 class FMUInstance:
     """One loaded, instantiated FMI 2.0 CS FMU, with its variables by name and its log kept.
 
@@ -166,12 +187,17 @@ class FMUInstance:
         if not path.is_file():
             raise CosimError(f"FMU not found: {path} (build it with `smartbeam build`)")
         self.path = path
-        self.md = read_model_description(str(path))
+        self.md = read_fmu_description(path)
         if self.md.coSimulation is None:
             raise CosimError(f"{path.name} is not a Co-Simulation FMU")
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages: list[tuple[int, str]] = []
-        self._unzipdir = extract(str(path))
+        self._unzipdir = tempfile.mkdtemp()  # where FMPy's extract put it
+        try:
+            safe_extract(path, self._unzipdir, f"FMU {path}")
+        except ArchiveError as exc:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            raise CosimError(str(exc)) from None
         # FMPy's logger proxy keeps one Python logger for all FMUs: ours dispatches by
         # instance name, so every instance gets a unique one.
         global _instance_counter

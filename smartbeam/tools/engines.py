@@ -233,14 +233,14 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
     Raises
     ------
     CosimError
-        If the archive is not the closed loop, or the run's first step would
+        If the archive is not the closed loop or not a safe, readable archive
+        (:func:`~smartbeam.tools.ssp.validate_ssp`), or the run's first step would
         not be exact: the FMUs' initial outputs are not the zeros
         ``simulate_ssp`` starts its connectors at.
     """
-    import zipfile
-
     from fmpy.ssp.simulation import simulate_ssp
 
+    from .archives import safe_extract
     from .ssp import read_parameter_sets
 
     ssp = _checked_ssp(ssp)
@@ -251,8 +251,7 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
             raise ValueError(f"disturbance parameter {name!r}: the SSP's source has {', '.join(sets['disturbance'])}")
         sets["disturbance"][name] = ("Real", repr(float(value)))
     with tempfile.TemporaryDirectory(prefix="smartbeam_ssp_") as tmp:
-        with zipfile.ZipFile(ssp) as z:
-            z.extractall(tmp)
+        safe_extract(ssp, tmp, f"SSP {ssp.name}")  # checked by validate_ssp: never raises here
         _check_zero_start(sets, Path(tmp) / "resources", step_size)
     raw = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size, parameter_set=_fmpy_parameter_set(sets))
     if len(raw) < n:
@@ -273,6 +272,11 @@ def run_container(fmu: str | Path, stop_time: float = 10.0, step_size: float = 1
     """
     from fmpy import simulate_fmu
 
+    from .archives import check_archive
+
+    problems = check_archive(fmu, f"FMU {fmu}", verify=True)  # FMPy extracts it: refuse an untrusted one first
+    if problems:
+        raise CosimError("; ".join(problems))
     n = _steps(stop_time, step_size)
     t = np.arange(n + 1) * step_size
     kwargs = {}

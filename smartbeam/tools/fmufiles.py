@@ -5,6 +5,8 @@ import json
 import zipfile
 from pathlib import Path
 
+from .archives import ArchiveError, check_archive
+
 __all__ = ["rewrite_zip", "validate", "require_valid", "read_build_info", "BUILD_MEMBER"]
 
 BUILD_MEMBER = "resources/build.json"
@@ -18,6 +20,9 @@ def rewrite_zip(path: Path, edit) -> None:
     shared libraries cost about 5 ms of it.)
     """
     path = Path(path)
+    problems = check_archive(path, f"archive {path}")
+    if problems:
+        raise ArchiveError(problems)
     tmp = path.with_suffix(".tmp")
     with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w") as zout:
         for item in zin.infolist():
@@ -28,10 +33,16 @@ def rewrite_zip(path: Path, edit) -> None:
 
 
 def validate(fmu: Path) -> list[str]:
-    """FMPy's validation problems of ``fmu`` (empty list: none)."""
+    """FMPy's validation problems of ``fmu`` (empty list: none), after the archive checks (an FMU is untrusted)."""
     from fmpy.validation import validate_fmu
 
-    return list(validate_fmu(str(fmu)))
+    problems = check_archive(fmu, f"FMU {fmu}")
+    if problems:
+        return problems
+    try:
+        return list(validate_fmu(str(fmu)))
+    except Exception as exc:  # noqa: BLE001 - FMPy raises what zipfile and lxml raise on a broken FMU
+        return [f"FMU {fmu}: not an FMU ({' '.join(str(exc).split()) or type(exc).__name__})"]
 
 
 def require_valid(fmu: Path, what: str = "") -> None:
@@ -47,13 +58,19 @@ def read_build_info(fmu: str | Path) -> dict:
     Raises
     ------
     ValueError
-        If ``fmu`` is not a smartbeam FMU of this generation (no ``resources/build.json``).
+        If ``fmu`` is not a smartbeam FMU of this generation (no ``resources/build.json``), or
+        fails :func:`~smartbeam.tools.archives.check_archive` (an FMU is an untrusted file).
     """
     fmu = Path(fmu)
+    if not fmu.exists():
+        raise ValueError(f"FMU {fmu}: no such file")
+    problems = check_archive(fmu, f"FMU {fmu}")
+    if problems:
+        raise ArchiveError(problems)
     try:
         with zipfile.ZipFile(fmu) as z:
             return json.loads(z.read(BUILD_MEMBER))
     except FileNotFoundError:
         raise ValueError(f"FMU {fmu}: no such file") from None
-    except (KeyError, zipfile.BadZipFile, ValueError) as exc:
+    except (KeyError, zipfile.BadZipFile, EOFError, ValueError) as exc:  # ValueError: not JSON
         raise ValueError(f"FMU {fmu}: not a smartbeam FMU with a build record ({exc})") from None

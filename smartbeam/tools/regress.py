@@ -67,12 +67,17 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
     """
     from fmpy import read_model_description
 
+    from .archives import check_archive
     from .fmufiles import read_build_info
 
     out: dict[int, dict[str, Path]] = {2: {}, 4: {}}
     for path in map(Path, paths or []):
         if not path.is_file():
             raise ValueError(f"FMU {path}: no such file")
+        problems = check_archive(path, f"FMU {path}")
+        if problems:  # an untrusted file: refused before anything of it is read
+            raise ValueError(f"FMU {path}: not an FMU the tools will open ("
+                             + "; ".join(q.removeprefix(f"FMU {path}: ") for q in problems) + ")")
         try:
             name = read_model_description(str(path)).modelName
         except Exception as exc:  # noqa: BLE001 - not a zip, no modelDescription.xml, invalid XML ...

@@ -25,6 +25,7 @@ sets (libcosim and OMSimulator read Real, Integer and Boolean values).
 """
 from __future__ import annotations
 
+import re
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -54,6 +55,44 @@ LOOP = (
 CONNECTIONS = LOOP + (("disturbance", "tip_force", "beam", "tip_force"),)
 
 
+#: The system structure every SSP holds at its root.
+SSD = "SystemStructure.ssd"
+#: A URI scheme (``file:``, ``http:`` ...): such a source is not a member of the archive.
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+
+
+def _source_problems(root, names: set[str]) -> list[str]:
+    """Problems of the ``source`` attributes in an SSD (components, parameter sets, mappings, dictionaries).
+
+    Every source must be a member of the archive, named by a relative path that stays inside
+    it: no URI (``file:``, ``http:``), no absolute path, no ``..``. The SSD is read as
+    written, before FMPy resolves anything of it.
+    """
+    from .archives import member_name_problem
+
+    problems = []
+    for el in root.iter():
+        source = el.get("source")
+        if source is None:
+            continue
+        tag = el.tag.rpartition("}")[2]
+        who = f"component {el.get('name')}" if tag == "Component" else \
+            (f"{tag} {el.get('name')!r}" if el.get("name") else tag)
+        why = "is a URI" if _SCHEME.match(source) else member_name_problem(source)
+        if why is not None:
+            problems.append(f"{who}: source {source!r} points outside the archive (it {why}); "
+                            "a source must be a relative path to a member of the SSP")
+        elif el.get("sourceBase", "SSD") == "SSD" and source not in names:  # else: inside the component
+            problems.append(f"{who}: source {source!r} is not in the archive")
+    return problems
+
+
+def _why(exc: Exception) -> str:
+    """An exception's message on one line (a KeyError's without its quotes)."""
+    text = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+    return " ".join(str(text).split()) or type(exc).__name__
+
+
 def _q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
 
@@ -69,6 +108,11 @@ def _fmt(value: float) -> str:
 def _model_variables(fmu: Path):
     from fmpy import read_model_description
 
+    from .archives import ArchiveError, check_archive
+
+    problems = check_archive(fmu, f"FMU {fmu}")
+    if problems:
+        raise ArchiveError(problems)
     return read_model_description(str(fmu)).modelVariables
 
 
@@ -186,9 +230,15 @@ def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path
 
 
 def validate_ssp(path: str | Path) -> list[str]:
-    """Problems of an SSP archive of the closed loop (empty list: none).
+    """Problems of an SSP archive of the closed loop (empty list: none); never raises for a bad file.
 
-    ``SystemStructure.ssd`` is validated against the SSP 1.0 schema FMPy
+    The archive is an untrusted file: it must pass
+    :func:`~smartbeam.tools.archives.check_archive` (a zip, within the size
+    bounds, no member that could leave its folder, no corrupt member), hold
+    ``SystemStructure.ssd`` as XML, and every ``source`` the SSD names must be
+    a member of the archive (no URI, absolute path or ``..``); each component
+    FMU must pass the same archive checks and hold a readable modelDescription.
+    ``SystemStructure.ssd`` is then validated against the SSP 1.0 schema FMPy
     ships; in addition every component source must be in the archive, every
     component connector must be a variable of its FMU with the same
     causality, every connection must name existing connectors, every input
@@ -202,31 +252,64 @@ def validate_ssp(path: str | Path) -> list[str]:
     from fmpy import read_model_description
     from fmpy.ssp.ssd import read_ssd
 
+    from .archives import ArchiveError, check_archive, safe_extract
+
     path = Path(path)
+    what = f"SSP {path.name}"
+    problems = check_archive(path, what, verify=True)
+    if problems:
+        return problems
+    with zipfile.ZipFile(path) as z:
+        names = set(z.namelist())
+        if SSD not in names:
+            return [f"{what}: no {SSD} in the archive (it has: {', '.join(sorted(names)) or 'nothing'})"]
+        ssd_bytes = z.read(SSD)
+    try:
+        root = ET.fromstring(ssd_bytes)
+    except ET.ParseError as exc:
+        return [f"{what}: {SSD} is not XML ({exc})"]
+    problems = _source_problems(root, names)
+    if problems:
+        return problems
     try:
         ssd = read_ssd(str(path), validate=True)
     except Exception as exc:  # noqa: BLE001 - FMPy raises a bare Exception with the schema's messages
         return [" ".join(str(exc).split())]
-    problems = []
     inputs = set()
-    with zipfile.ZipFile(path) as z, tempfile.TemporaryDirectory() as tmp:
-        names = set(z.namelist())
+    with tempfile.TemporaryDirectory() as tmp:
         connectors = {(None, c.name) for c in ssd.system.connectors}
         for element in ssd.system.elements:
+            # the connectors the SSD declares (checked against the FMU below, where it can be read)
+            connectors |= {(element.name, c.name) for c in element.connectors}
+            inputs |= {(element.name, c.name) for c in element.connectors if c.kind == "input"}
             source = getattr(element, "source", None)
             if source not in names:
                 problems.append(f"component {element.name}: source {source!r} is not in the archive")
                 continue
-            z.extract(source, tmp)
-            fmu_vars = {v.name: v for v in read_model_description(str(Path(tmp) / source)).modelVariables}
+            fmu = f"component {element.name} ({source})"
+            try:
+                safe_extract(path, tmp, what, members={source})
+            except ArchiveError as exc:
+                problems += exc.problems
+                continue
+            found = check_archive(Path(tmp) / source, fmu, verify=True)
+            if found:
+                problems += found
+                continue
+            try:
+                md = read_model_description(str(Path(tmp) / source))
+            except Exception as exc:  # noqa: BLE001 - no modelDescription.xml, not XML, not FMI ...
+                problems.append(f"{fmu}: not an FMU ({_why(exc)})")
+                continue
+            if md.coSimulation is None:
+                problems.append(f"{fmu}: not a Co-Simulation FMU")
+                continue
+            fmu_vars = {v.name: v for v in md.modelVariables}
             for c in element.connectors:
                 v = fmu_vars.get(c.name)
                 if v is None or v.causality != c.kind:
                     problems.append(f"connector {element.name}.{c.name} ({c.kind}): {source} has "
                                     + ("no such variable" if v is None else f"it as {v.causality}"))
-                if c.kind == "input":
-                    inputs.add((element.name, c.name))
-            connectors |= {(element.name, c.name) for c in element.connectors}
     present = set()
     feeds: dict[tuple, list[str]] = {}
     for c in ssd.system.connections:
@@ -251,11 +334,43 @@ def validate_ssp(path: str | Path) -> list[str]:
     return problems
 
 
+def _checked_ssd(path: str | Path):
+    """The SSD of the SSP ``path`` as an XML element, after the archive checks; ValueError naming the problems."""
+    from .archives import check_archive
+
+    path = Path(path)
+    what = f"SSP {path.name}"
+    problems = check_archive(path, what)
+    if not problems:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            if SSD not in names:
+                raise ValueError(f"{what}: no {SSD} in the archive")
+            try:
+                root = ET.fromstring(z.read(SSD))
+            except (ET.ParseError, zipfile.BadZipFile, EOFError) as exc:
+                raise ValueError(f"{what}: {SSD} is not readable XML ({exc})") from None
+        problems = _source_problems(root, names)
+    if problems:
+        raise ValueError("; ".join(problems))
+    return root
+
+
 def read_parameter_sets(path: str | Path) -> dict[str, dict[str, tuple[str, str]]]:
-    """The inline parameter sets of an SSP: ``{component: {name: (type, value text)}}``."""
+    """The inline parameter sets of an SSP: ``{component: {name: (type, value text)}}``.
+
+    Raises
+    ------
+    ValueError
+        If the archive fails the checks of :func:`validate_ssp`'s first steps or its SSD cannot be read.
+    """
     from fmpy.ssp.ssd import read_ssd
 
-    ssd = read_ssd(str(path), validate=False)
+    _checked_ssd(path)
+    try:
+        ssd = read_ssd(str(path), validate=False)
+    except Exception as exc:  # noqa: BLE001 - FMPy raises what lxml and zipfile raise
+        raise ValueError(f"SSP {Path(path).name}: {SSD} cannot be read ({' '.join(str(exc).split())})") from None
     out = {}
     for element in ssd.system.elements:
         params = {}
@@ -268,8 +383,20 @@ def read_parameter_sets(path: str | Path) -> dict[str, dict[str, tuple[str, str]
 
 
 def read_base_step(path: str | Path) -> float | None:
-    """The OSP ``FixedStepAlgorithm baseStepSize`` [s] of an SSP's default experiment (None: absent)."""
-    with zipfile.ZipFile(path) as z:
-        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    """The OSP ``FixedStepAlgorithm baseStepSize`` [s] of an SSP's default experiment (None: absent).
+
+    Raises
+    ------
+    ValueError
+        If the archive fails the archive checks, has no readable SSD, or the step is not a number.
+    """
+    root = _checked_ssd(path)
     alg = root.find(f"{_q('ssd', 'DefaultExperiment')}//{_q('osp', 'FixedStepAlgorithm')}")
-    return None if alg is None else float(alg.get("baseStepSize"))
+    if alg is None:
+        return None
+    text = alg.get("baseStepSize")
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise ValueError(f"SSP {Path(path).name}: osp:FixedStepAlgorithm baseStepSize = {text!r} is not a "
+                         "number of seconds") from None
