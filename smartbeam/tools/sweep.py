@@ -27,11 +27,13 @@ from __future__ import annotations
 
 import atexit
 import csv
+import functools
 import hashlib
 import itertools
 import json
 import math
 import os
+import sys
 import tempfile
 import threading
 import time
@@ -196,6 +198,7 @@ def _checked_value(table: str, name: str, value, path):
     return value
 
 
+@functools.lru_cache(maxsize=None)
 def _known_names() -> dict[str, list[str]]:
     from ..runtime.config import ControllerSettings
     from ..runtime.interface import variables
@@ -206,38 +209,125 @@ def _known_names() -> dict[str, list[str]]:
     return {"beam": beam, "controller": ctrl}
 
 
-def expand(grid: Grid) -> list[Case]:
-    """The cases of ``grid``: its explicit list, or the full factorial in the grid's order (last name fastest)."""
+def n_cases(grid: Grid) -> int:
+    """The number of cases of ``grid`` (without making them)."""
     if grid.cases:
-        return [Case(i, dict(c)) for i, c in enumerate(grid.cases)]
+        return len(grid.cases)
+    return math.prod(len(v) for v in (*grid.beam.values(), *grid.controller.values()))
+
+
+def iter_cases(grid: Grid):
+    """The cases of ``grid`` one at a time, in case order (what :func:`expand` lists; none held)."""
+    if grid.cases:
+        for i, c in enumerate(grid.cases):
+            yield Case(i, dict(c))
+        return
     names = grid.varied
     lists = [*grid.beam.values(), *grid.controller.values()]
-    return [Case(i, dict(zip(names, combo))) for i, combo in enumerate(itertools.product(*lists))]
+    for i, combo in enumerate(itertools.product(*lists)):
+        yield Case(i, dict(zip(names, combo)))
+
+
+def expand(grid: Grid) -> list[Case]:
+    """The cases of ``grid``: its explicit list, or the full factorial in the grid's order (last name fastest)."""
+    return list(iter_cases(grid))
+
+
+def _submission_order(grid: Grid, configuration_major: bool):
+    """``(index, params)`` of every case, lazily. ``configuration_major``: a factorial's run-time controller
+    parameters vary fastest (whatever their place in the grid), so the cases of one configuration follow each
+    other (its build is needed by one run of consecutive cases); the index stays the case order's."""
+    if grid.cases or not configuration_major:
+        for case in iter_cases(grid):
+            yield case.index, case.params
+        return
+    names = grid.varied
+    lists = [*grid.beam.values(), *grid.controller.values()]
+    strides = [1] * len(names)
+    for k in range(len(names) - 2, -1, -1):
+        strides[k] = strides[k + 1] * len(lists[k + 1])
+    runtime = [k >= len(grid.beam) and names[k] in RUNTIME_CONTROLLER for k in range(len(names))]
+    order = [k for k in range(len(names)) if not runtime[k]] + [k for k in range(len(names)) if runtime[k]]
+    pos = [0] * len(names)
+    for combo in itertools.product(*(range(len(lists[k])) for k in order)):
+        for k, p in zip(order, combo):
+            pos[k] = p
+        yield sum(p * s for p, s in zip(pos, strides)), {n: lists[k][pos[k]] for k, n in enumerate(names)}
 
 
 # --- one case -------------------------------------------------------------------------------------------
 
-def _split(params: dict):
-    """``(config, settings, runtime controller parameters)`` of a case (base: the reference beam, patch on
-    element 2, and the default settings). Raises ValueError for an invalid case."""
+def _split_design(params: dict):
+    """``(config, settings)`` of a case: what its build depends on. Raises ValueError for an invalid one."""
     from ..runtime.config import ControllerSettings, SmartBeamConfig, reference_config
 
     known = _known_names()
     beam = {k: v for k, v in params.items() if k in known["beam"]}
-    ctrl = {k: v for k, v in params.items() if k in known["controller"]}
     config = SmartBeamConfig.from_parameters(beam, reference_config(2))
-    design = {k: v for k, v in ctrl.items() if k in {f.name for f in fields(ControllerSettings)}
-              and k not in RUNTIME_CONTROLLER}
-    settings = replace(ControllerSettings(), **design)
-    runtime = {"control_law": ctrl.get("control_law", settings.control_law),
-               "reduction_method": ctrl.get("reduction_method", settings.reduction_method),
-               "direct_gain": ctrl.get("direct_gain", _RUNTIME_DEFAULTS["direct_gain"]),
-               "enabled": ctrl.get("enabled", _RUNTIME_DEFAULTS["enabled"])}
+    design = {k: v for k, v in params.items() if k in _design_names()}
+    return config, replace(ControllerSettings(), **design)
+
+
+def _split_runtime(params: dict, settings) -> dict:
+    """The run-time controller parameters of a case with design ``settings``; ValueError if invalid."""
+    runtime = {"control_law": params.get("control_law", settings.control_law),
+               "reduction_method": params.get("reduction_method", settings.reduction_method),
+               "direct_gain": params.get("direct_gain", _RUNTIME_DEFAULTS["direct_gain"]),
+               "enabled": params.get("enabled", _RUNTIME_DEFAULTS["enabled"])}
     replace(settings, control_law=runtime["control_law"], reduction_method=runtime["reduction_method"])  # validate
     g = runtime["direct_gain"]
     if isinstance(g, bool) or not isinstance(g, (int, float)) or not math.isfinite(g):
         raise ValueError(f"direct_gain = {g!r} is invalid: must be a finite number")
-    return config, settings, runtime
+    return runtime
+
+
+def _split(params: dict):
+    """``(config, settings, runtime controller parameters)`` of a case (base: the reference beam, patch on
+    element 2, and the default settings). Raises ValueError for an invalid case."""
+    config, settings = _split_design(params)
+    return config, settings, _split_runtime(params, settings)
+
+
+@functools.lru_cache(maxsize=None)
+def _design_names() -> frozenset:
+    """Controller parameters that are design settings (a build), not chosen at run time."""
+    from ..runtime.config import ControllerSettings
+
+    return frozenset(f.name for f in fields(ControllerSettings)) - set(RUNTIME_CONTROLLER)
+
+
+class _Configurations:
+    """The configuration key (:func:`configuration_key`) of each case, or None for an invalid case: computed
+    when the case is submitted, from a bounded memo of the designs seen (the beam and the design settings of
+    a case; its run-time parameters are checked per case, which is cheap)."""
+
+    MAX = 4096
+
+    def __init__(self, code: str):
+        self.code = code
+        self.memo: dict = {}
+
+    def __call__(self, params: dict) -> str | None:
+        design = {k: v for k, v in params.items() if k not in RUNTIME_CONTROLLER}
+        memo_key = json.dumps(design, sort_keys=True, default=repr)
+        hit = self.memo.get(memo_key)
+        if hit is None:
+            try:
+                config, settings = _split_design(params)
+                hit = (settings, configuration_key(config, settings, self.code))
+            except (ValueError, TypeError):
+                hit = (None, None)
+            if len(self.memo) >= self.MAX:
+                self.memo.clear()
+            self.memo[memo_key] = hit
+        settings, conf = hit
+        if settings is None:
+            return None
+        try:
+            _split_runtime(params, settings)
+        except (ValueError, TypeError):
+            return None
+        return conf
 
 
 def code_hash() -> str:
@@ -516,7 +606,7 @@ def run_case(case: Case, grid: Grid, engine: str = "fmu", build: dict | None = N
 
 @dataclass
 class SweepResult:
-    rows: list  # one dict per case, in case order
+    rows: list  # one dict per case, in case order (a sequence of dicts, stored compactly)
     computed: int  # cases run by this call
     cached: int  # cases taken from the cache
     builds: int  # configurations built by this call
@@ -570,38 +660,24 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
     ``scheduler``: the address of an existing Dask scheduler; else a local cluster of ``workers`` processes
     (default: one per core), closed at the end. ``client``: an existing ``distributed.Client`` instead.
 
-    Submission is bounded: at most ``window`` cases (default 64 per worker thread, at least 256) are on the
-    cluster at a time, so the client's memory does not grow with the grid beyond its rows, and each finished
-    case is cached the moment it completes (rows with status ``error`` are not), so a killed sweep resumes
-    where it was. Every wait is bounded (:data:`POLL_S`): a completion the client was not told of is found
-    by asking each pending future its status, and a case running longer than ``case_timeout`` seconds
-    becomes an ``error`` row. Cases with identical parameters run once. A sweep whose every case is cached
-    starts no cluster.
+    The grid is walked lazily, one case at a time, and submission is bounded: at most ``window`` cases
+    (default 64 per worker thread, at least 256) are on the cluster at a time, so the client holds nothing per
+    case beyond its row (no list of cases, keys or configurations; the CSV is written as a stream), the first
+    case is submitted as soon as the cluster is up, and each finished case is cached the moment it completes
+    (rows with status ``error`` are not), so a killed sweep resumes where it was. Every wait is bounded
+    (:data:`POLL_S`): a completion the client was not told of is found by asking each pending future its
+    status, and a case running longer than ``case_timeout`` seconds becomes an ``error`` row. Cases with
+    identical parameters run once. A sweep whose every case is cached starts no cluster.
     """
     from .cosim import _Progress
 
     if engine not in ("fmu", "monolithic"):
         raise ValueError(f"engine = {engine!r} is invalid: must be fmu or monolithic")
-    out = Path(out)
-    cache = out / "cache"
-    code = code_hash()
-    cases = expand(grid)
-    rows: dict[int, dict] = {}
-    todo: dict[str, list[int]] = {}  # case key -> indices of the cases with those parameters
-    params: dict[str, dict] = {}
-    for case in cases:
-        key = case_key(case, grid, engine, code)
-        row = _cache_read(cache / f"{key}.json")
-        if row is not None:
-            rows[case.index] = row
-        else:
-            todo.setdefault(key, []).append(case.index)
-            params.setdefault(key, case.params)
-    cached = len(rows)
-    computed = sum(len(v) for v in todo.values())
-    builds = 0
+    run = _Run(grid, Path(out), engine, window, case_timeout, _Progress if progress else None)
     own = cluster = None
-    if todo:
+
+    def connect():
+        nonlocal client, own, cluster
         from dask.distributed import Client, LocalCluster
 
         if client is None:
@@ -616,133 +692,261 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
                                        processes=True, dashboard_address="127.0.0.1:0", host="127.0.0.1",
                                        silence_logs=logging.ERROR)
                 client = own = Client(cluster)
-        cache.mkdir(parents=True, exist_ok=True)  # only now: a sweep that cannot start writes nothing
-        try:
-            builds = _run_pending(client, grid, engine, code, todo, params, rows, cache, progress, window,
-                                  case_timeout, _Progress)
-        finally:
-            if own is not None:
-                own.close()
-            if cluster is not None:
-                cluster.close()
-    ordered = [rows[c.index] for c in cases]
-    path = _write(out, grid, cases, ordered)
-    return SweepResult(ordered, computed, cached, builds, path)
+        run.cache.mkdir(parents=True, exist_ok=True)  # only now: a sweep that cannot start writes nothing
+        return client
 
-
-def _run_pending(client, grid, engine, code, todo, params, rows, cache, progress, window, case_timeout,
-                 progress_bar) -> int:
-    """Run the cases ``todo`` (key -> indices) with at most ``window`` on the cluster; return the builds made."""
-    import queue
-
-    if window is None:
-        threads = sum((client.nthreads() or {}).values()) or 1
-        window = max(256, 64 * threads)
-    grid_dict = asdict(grid)
-    keys = list(todo)
-    # configurations still needed by a case not yet finished: a build's files are released with its last case
-    need: dict[str, int] = {}
-    conf_of: dict[str, str | None] = {}
-    for key in keys:
-        conf = None
-        if engine == "fmu":
-            try:
-                config, settings, _ = _split(params[key])
-                conf = configuration_key(config, settings, code)
-            except (ValueError, TypeError):
-                conf = None
-        conf_of[key] = conf
-        if conf is not None:
-            need[conf] = need.get(conf, 0) + 1
-    build_futures: dict[str, object] = {}
-    built = 0
-    pending: dict = {}  # future -> (case key, submitted at)
-    total = sum(len(v) for v in todo.values())
-    done_cases = 0
-    bar = progress_bar(total, "sweep") if progress else None
-    nxt = 0
-    completed: "queue.Queue" = queue.Queue()  # futures, put by their done callbacks (run by the client)
     try:
-        while nxt < len(keys) or pending:
-            while nxt < len(keys) and len(pending) < window:
-                key = keys[nxt]
-                nxt += 1
-                build = None
-                conf = conf_of[key]
-                if conf is not None:
-                    if conf not in build_futures:
-                        build_futures[conf] = client.submit(build_configuration, params[key], key=f"build-{conf}",
-                                                            pure=False)
-                        built += 1
-                    build = build_futures[conf]
-                f = client.submit(_worker_case, 0, params[key], grid_dict, engine, build, key=f"case-{key}",
-                                  pure=False)
-                pending[f] = (key, time.monotonic())
-                f.add_done_callback(completed.put)
-            finished = set()
-            try:
-                finished.add(completed.get(timeout=POLL_S))
-                while True:
-                    finished.add(completed.get_nowait())
-            except queue.Empty:
-                pass
-            finished &= pending.keys()
-            now = time.monotonic()
-            if not finished:  # a completion the client was not told of, or a case that hangs
-                finished = {f for f in pending if f.status in ("finished", "error", "cancelled")
-                            or now - pending[f][1] > case_timeout}
-            for f in finished:
-                key, t0 = pending.pop(f)
-                if f.status == "finished":
-                    _, row = f.result(timeout=POLL_S * 10)
-                elif f.status == "error":
-                    exc = f.exception(timeout=POLL_S * 10)
-                    row = {"status": f"error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"}
-                else:
-                    row = {"status": f"error: not finished within {case_timeout:g} s (or cancelled)"}
-                    f.cancel()
-                f.release()
-                for index in todo[key]:
-                    rows[index] = row
-                if not str(row.get("status", "")).startswith("error"):
-                    _cache_write(cache / f"{key}.json", row)
-                done_cases += len(todo[key])
-                conf = conf_of[key]
-                if conf is not None:
-                    need[conf] -= 1
-                    if need[conf] == 0:
-                        build_futures.pop(conf).release()
-                if bar is not None:
-                    bar.update(done_cases)
+        run.execute(connect)
     finally:
-        for f in pending:
+        if own is not None:
+            own.close()
+        if cluster is not None:
+            cluster.close()
+    path = _write(run.out, grid, run.rows)
+    return SweepResult(run.rows, run.computed, run.cached, run.built, path)
+
+
+class _Rows:
+    """The rows of a sweep in case order, compactly: each a tuple of :data:`COLUMNS` values (a column a row
+    lacks is a marker), read back as a dict; cases with identical parameters share one tuple. A sequence of
+    dicts to the caller (indexing, iteration, ``==`` with a list of dicts)."""
+
+    _NONE = object()  # a column the row does not have
+
+    def __init__(self, n: int):
+        self._rows: list = [None] * n
+
+    def pack(self, row: dict):
+        if not set(row) <= _COLUMN_SET:
+            return dict(row)  # not a row of this module's: kept as it is
+        status = row.get("status")
+        return tuple(sys.intern(status) if c == "status" and isinstance(status, str) and len(status) < 64
+                     else row.get(c, self._NONE) for c in COLUMNS)
+
+    def set(self, index: int, packed) -> None:
+        self._rows[index] = packed
+
+    def _dict(self, packed) -> dict:
+        if packed is None or isinstance(packed, dict):
+            return packed
+        return {c: v for c, v in zip(COLUMNS, packed) if v is not self._NONE}
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self._dict(p) for p in self._rows[i]]
+        return self._dict(self._rows[i])
+
+    def __iter__(self):
+        return (self._dict(p) for p in self._rows)
+
+    def __eq__(self, other):
+        try:
+            return len(self) == len(other) and all(a == b for a, b in zip(self, other))
+        except TypeError:
+            return NotImplemented
+
+    def __repr__(self) -> str:
+        return f"<{len(self)} sweep rows>"
+
+
+_COLUMN_SET = frozenset(COLUMNS)
+
+
+class _Run:
+    """One call of :func:`run_sweep`: the lazy walk of the grid, the window of submitted cases, the cache."""
+
+    SCAN_MAX = 2000  # cases looked up in the cache between two looks at the cluster
+
+    def __init__(self, grid: Grid, out: Path, engine: str, window: int | None, case_timeout: float, progress):
+        import uuid
+
+        self.grid, self.out, self.cache, self.engine = grid, out, out / "cache", engine
+        self.window, self.case_timeout = window, case_timeout
+        self.code = code_hash()
+        self.total = n_cases(grid)
+        self.rows = _Rows(self.total)
+        self.cached = self.computed = self.built = 0
+        self.bar = progress(self.total, "sweep") if progress else None
+        self.token = uuid.uuid4().hex[:8]  # Dask keys unique to this call (one client may run many sweeps)
+        # the constant part of every case key (:func:`case_key` gives the same keys)
+        self._key_head = {"engine": engine, "stop": grid.stop_time, "step": grid.step_size, "code": self.code}
+        # cases with identical parameters: only possible with explicit cases or a value listed twice; then the
+        # row of each key run by this call is kept by key (what the cache has, and error rows it has not)
+        lists = [*grid.beam.values(), *grid.controller.values()]
+        self.ran: dict | None = {} if grid.cases or any(
+            len({json.dumps(v, default=repr) for v in vs}) < len(vs) for vs in lists) else None
+
+    def key(self, params: dict) -> str:
+        text = json.dumps({"params": params, **self._key_head}, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+    def _progress(self) -> None:
+        if self.bar is not None:
+            self.bar.update(self.done)
+
+    def execute(self, connect) -> None:
+        """Walk the grid; ``connect()`` gives the client, called at the first case not in the cache."""
+        import queue
+
+        self.done = 0
+        cases = _submission_order(self.grid, self.engine == "fmu")
+        exhausted = False
+        client = None
+        conf_of = _Configurations(self.code) if self.engine == "fmu" else None
+        grid_dict = asdict(self.grid)
+        waiting: dict[str, list[int]] = {}  # key of a submitted case -> indices of the cases with its parameters
+        pending: dict = {}  # future -> (key, configuration key, submitted at)
+        builds: dict[str, list] = {}  # configuration -> [build future, submitted cases not finished]
+        idle: dict[str, object] = {}  # configurations no pending case needs: LRU, at most BUILDS_IDLE kept
+        completed: "queue.Queue" = queue.Queue()  # futures, put by their done callbacks (run by the client)
+        window = self.window
+        try:
+            while True:
+                scanned = 0
+                while not exhausted and (window is None or len(pending) < window) and \
+                        (not pending or scanned < self.SCAN_MAX):
+                    try:
+                        index, params = next(cases)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    scanned += 1
+                    key = self.key(params)
+                    if key in waiting:  # the same parameters as a submitted case
+                        waiting[key].append(index)
+                        self.computed += 1
+                        continue
+                    if self.ran is not None and key in self.ran:  # ... as a case this call ran
+                        self.rows.set(index, self.ran[key])
+                        self.computed += 1
+                        self.done += 1
+                        self._progress()
+                        continue
+                    row = _cache_read(self.cache / f"{key}.json")
+                    if row is not None:
+                        self.rows.set(index, self.rows.pack(row))
+                        self.cached += 1
+                        self.done += 1
+                        self._progress()
+                        continue
+                    if client is None:
+                        client = connect()
+                        if window is None:
+                            threads = sum((client.nthreads() or {}).values()) or 1
+                            window = max(256, 64 * threads)
+                    build = None
+                    conf = conf_of(params) if conf_of is not None else None
+                    if conf is not None:
+                        entry = builds.get(conf)
+                        if entry is None:
+                            fut = idle.pop(conf, None)
+                            if fut is None:
+                                fut = client.submit(build_configuration, params,
+                                                    key=f"build-{conf}-{self.token}-{self.built}", pure=False)
+                                self.built += 1
+                            entry = builds[conf] = [fut, 0]
+                        entry[1] += 1
+                        build = entry[0]
+                    f = client.submit(_worker_case, 0, params, grid_dict, self.engine, build,
+                                      key=f"case-{key}-{self.token}", pure=False)
+                    pending[f] = (key, conf, time.monotonic())
+                    waiting[key] = [index]
+                    self.computed += 1
+                    f.add_done_callback(completed.put)
+                if not pending:
+                    if exhausted:
+                        break
+                    continue
+                finished = set()
+                try:
+                    finished.add(completed.get(timeout=POLL_S if exhausted or len(pending) >= window else 0.0))
+                    while True:
+                        finished.add(completed.get_nowait())
+                except queue.Empty:
+                    pass
+                finished &= pending.keys()
+                now = time.monotonic()
+                if not finished and (exhausted or len(pending) >= window):
+                    # a completion the client was not told of, or a case that hangs
+                    finished = {f for f in pending if f.status in ("finished", "error", "cancelled")
+                                or now - pending[f][2] > self.case_timeout}
+                for f in finished:
+                    self._finish(f, pending.pop(f), waiting, builds, idle)
+        finally:
+            for f in pending:
+                f.cancel()
+            for fut in [*(e[0] for e in builds.values()), *idle.values()]:
+                fut.cancel()
+            if self.bar is not None:
+                self.bar.close()
+
+    def _finish(self, f, entry, waiting, builds, idle) -> None:
+        key, conf, _ = entry
+        row = None
+        try:
+            if f.status == "finished":
+                _, row = f.result(timeout=POLL_S * 10)
+            elif f.status == "error":
+                exc = f.exception(timeout=POLL_S * 10)
+                row = {"status": f"error: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"}
+        except Exception as exc:  # noqa: BLE001 - the result did not arrive in time: an error row
+            row = {"status": f"error: result not received ({type(exc).__name__})"}
+        if row is None:
+            row = {"status": f"error: not finished within {self.case_timeout:g} s (or cancelled)"}
             f.cancel()
-        for f in build_futures.values():
-            f.cancel()
-        if bar is not None:
-            bar.close()
-    return built
+        f.release()
+        if not str(row.get("status", "")).startswith("error"):
+            _cache_write(self.cache / f"{key}.json", row)
+        packed = self.rows.pack(row)
+        indices = waiting.pop(key)
+        for index in indices:
+            self.rows.set(index, packed)
+        if self.ran is not None:
+            self.ran[key] = packed
+        self.done += len(indices)
+        if conf is not None:
+            e = builds[conf]
+            e[1] -= 1
+            if e[1] == 0:  # no submitted case needs it: kept a while for the next (few builds are released)
+                del builds[conf]
+                idle[conf] = e[0]
+                while len(idle) > BUILDS_IDLE:
+                    idle.pop(next(iter(idle))).release()
+        self._progress()
 
 
-def _write(out: Path, grid: Grid, cases: list[Case], rows: list[dict]) -> Path:
-    import io
+#: Builds no submitted case needs that stay on the cluster for cases still to come (a configuration's cases
+#: are submitted one after the other: a build is released soon after its last case, at most this many kept).
+BUILDS_IDLE = 4
 
+
+def _write(out: Path, grid: Grid, rows) -> Path:
+    """``sweep.csv`` written as a stream (through a temporary file, replaced atomically), and
+    ``sweep.parquet`` with pyarrow."""
     names = grid.varied
     path = out / "sweep.csv"
-    buf = io.StringIO(newline="")
-    w = csv.writer(buf)
-    w.writerow([*names, *COLUMNS])
-    for case, row in zip(cases, rows):
-        w.writerow([case.params.get(n, "") for n in names] + ["" if row.get(c) is None else row.get(c)
-                                                               for c in COLUMNS])
     out.mkdir(parents=True, exist_ok=True)
-    _atomic_bytes(path, buf.getvalue().encode())
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    try:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow([*names, *COLUMNS])
+            for case, row in zip(iter_cases(grid), rows):
+                w.writerow([case.params.get(n, "") for n in names] + ["" if row.get(c) is None else row.get(c)
+                                                                       for c in COLUMNS])
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         return path
-    table = {n: [c.params.get(n) for c in cases] for n in names}
+    table = {n: [c.params.get(n) for c in iter_cases(grid)] for n in names}
     table.update({col: [row.get(col) for row in rows] for col in COLUMNS})
     sink = pa.BufferOutputStream()
     pq.write_table(pa.table(table), sink)
@@ -775,7 +979,6 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
     import numpy as np
 
     out = Path(out)
-    cases = expand(grid)
     figures = []
     if "piezo_start" in grid.varied:
         metrics = [("integral_w2", "∫w² dt [m²s]"), ("settling_time_s", "2 % settling [s]"),
@@ -783,7 +986,7 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         others = [n for n in grid.varied if n != "piezo_start"]
         fig, axes = plt.subplots(len(metrics), 1, figsize=(8, 2.4 * len(metrics)), sharex=True)
         groups: dict = {}
-        for case, row in zip(cases, rows):
+        for case, row in zip(iter_cases(grid), rows):
             if row.get("status") != "ok" or "piezo_start" not in case.params:
                 continue
             label = ", ".join(f"{n}={case.params[n]}" for n in others if n in case.params) or "all"
@@ -810,7 +1013,7 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         va, vb = (grid.beam | grid.controller)[a], (grid.beam | grid.controller)[b]
         first = {n: (grid.beam | grid.controller)[n][0] for n in grid.varied if n not in (a, b)}
         Z = np.full((len(vb), len(va)), np.nan)
-        for case, row in zip(cases, rows):
+        for case, row in zip(iter_cases(grid), rows):
             if all(case.params[n] == v for n, v in first.items()) and row.get("integral_w2") is not None:
                 Z[vb.index(case.params[b]), va.index(case.params[a])] = row["integral_w2"]
         fig, ax = plt.subplots(figsize=(6, 4.5))
