@@ -327,3 +327,165 @@ def test_ctrl_c_during_a_sweep_is_one_line_exit_130_and_no_partial_file(tmp_path
     cached = list((out / "cache").glob("*.json"))
     assert cached and all(json.loads(p.read_text())["status"] == "ok" for p in cached)
     assert len(cached) < 8
+
+
+# --- issue 20: the client holds nothing per case beyond its row ---------------------------------------------
+
+class _FakeFuture:
+    """A future of :class:`_FakeClient`: run at submission; its done callback fires unless ``lose``."""
+
+    def __init__(self, client, fn, args, key):
+        self.client, self.key, self.status, self._exc = client, key, "finished", None
+        try:
+            self._result = fn(*(a._result if isinstance(a, _FakeFuture) else a for a in args))
+        except Exception as exc:  # noqa: BLE001
+            self.status, self._exc = "error", exc
+
+    def add_done_callback(self, fn):
+        if not self.client.lose(self):
+            fn(self)
+
+    def result(self, timeout=None):
+        return self._result
+
+    def exception(self, timeout=None):
+        return self._exc
+
+    def release(self):
+        self.client.live.discard(self)
+
+    def cancel(self):
+        self.client.live.discard(self)
+
+
+class _FakeClient:
+    """What run_sweep asks of a distributed.Client, in this thread; counts the case futures alive at once."""
+
+    def __init__(self, lose=lambda f: False):
+        self.live, self.most, self.lose, self.submitted = set(), 0, lose, []
+
+    def nthreads(self):
+        return {"w": 1}
+
+    def submit(self, fn, *args, key, pure):
+        f = _FakeFuture(self, fn, args, key)
+        self.live.add(f)
+        self.submitted.append(key)
+        self.most = max(self.most, sum(k.startswith("case-") for k in (g.key for g in self.live)))
+        return f
+
+
+def _stub_case(index, params, grid_dict, engine, build):
+    return index, {"status": "ok", "f1_hz": float(params.get("rayleigh_beta", 0.0)), "retained_modes": str(build)}
+
+
+def _fake_sweep(monkeypatch, grid, tmp_path, client, **kw):
+    from smartbeam.tools import sweep
+
+    monkeypatch.setattr(sweep, "_worker_case", _stub_case)
+    monkeypatch.setattr(sweep, "build_configuration", lambda params: f"built {params.get('piezo_start')}")
+    return run_sweep(grid, tmp_path, client=client, **kw)
+
+
+BETAS = Grid(beam={"rayleigh_beta": [1e-4 * (1 + i / 100) for i in range(60)]}, controller={},
+             stop_time=1e-3, step_size=1e-3)
+
+
+def test_window_bounds_the_cases_on_the_cluster(monkeypatch, tmp_path):
+    client = _FakeClient()
+    res = _fake_sweep(monkeypatch, BETAS, tmp_path, client, engine="monolithic", window=4)
+    assert client.most == 4 and not client.live  # at most 4 at once, every one released
+    assert res.computed == 60 and [r["f1_hz"] for r in res.rows] == BETAS.beam["rayleigh_beta"]
+    assert len(list((tmp_path / "cache").glob("*.json"))) == 60
+
+
+def test_the_grid_is_walked_lazily(monkeypatch, tmp_path):
+    """No list of cases and no key of a case not yet reached: the first submission comes after the first key."""
+    from smartbeam.tools import sweep
+
+    def no_list(grid):
+        raise AssertionError("expand() called by run_sweep")
+
+    keys = []
+    real_key = sweep._Run.key
+    monkeypatch.setattr(sweep, "expand", no_list)
+    monkeypatch.setattr(sweep._Run, "key", lambda self, params: keys.append(1) or real_key(self, params))
+    client = _FakeClient()
+    first = []
+    submit = client.submit
+    client.submit = lambda *a, **kw: first.append(len(keys)) or submit(*a, **kw)
+    big = Grid(beam={"rayleigh_beta": [1e-4 * (1 + i / 1e4) for i in range(1000)]}, controller={},
+               stop_time=1e-3, step_size=1e-3)
+    res = _fake_sweep(monkeypatch, big, tmp_path, client, engine="monolithic", window=2)
+    assert first[0] == 1 and len(keys) == 1000 and res.computed == 1000
+
+
+def test_configurations_are_computed_at_submission_and_built_once(monkeypatch, tmp_path):
+    """FMU engine: a run-time parameter listed before a design setting; each configuration is worked out (its
+    design split) once, when its first case is submitted, built once, its cases submitted one after the other,
+    and the build released at the end."""
+    from smartbeam.tools import sweep
+
+    splits = []
+    real = sweep._split_design
+    monkeypatch.setattr(sweep, "_split_design", lambda p: splits.append(dict(p)) or real(p))
+    grid = Grid(beam={"piezo_start": [0.0, 0.075]},
+                controller={"control_law": ["lqg", "ppf", "pole_placement"], "voltage_limit": [50.0, 100.0]},
+                stop_time=1e-3, step_size=1e-3)
+    client = _FakeClient()
+    res = _fake_sweep(monkeypatch, grid, tmp_path, client, engine="fmu", window=2)
+    assert res.builds == 4 and len(splits) == 4 and not client.live
+    kinds = [k.split("-")[0] for k in client.submitted]
+    assert kinds == ["build", "case", "case", "case"] * 4  # a configuration's cases in a row
+    assert all(r["retained_modes"] == f"built {c.params['piezo_start']}" for c, r in zip(expand(grid), res.rows))
+
+
+def test_a_lost_completion_is_found_by_polling(monkeypatch, tmp_path):
+    """A done callback that never comes (as as_completed lost one after pythonfmu FMUs were loaded): the
+    sweep asks the pending futures their status within POLL_S and returns every row."""
+    from smartbeam.tools import sweep
+
+    monkeypatch.setattr(sweep, "POLL_S", 0.01)
+    client = _FakeClient(lose=lambda f: f.key.startswith("case-") and len(client.submitted) % 7 == 3)
+    res = _fake_sweep(monkeypatch, BETAS, tmp_path, client, engine="monolithic", window=5)
+    assert res.computed == 60 and all(r["status"] == "ok" for r in res.rows) and not client.live
+
+
+def test_duplicates_run_once_with_a_lazy_walk(monkeypatch, tmp_path):
+    """A value listed twice (the second case reached while the first is pending, or after it finished)."""
+    grid = Grid(beam={"rayleigh_beta": [1e-4, 2e-4, 1e-4, 3e-4, 1e-4]}, controller={}, stop_time=1e-3,
+                step_size=1e-3)
+    client = _FakeClient()
+    res = _fake_sweep(monkeypatch, grid, tmp_path / "a", client, engine="monolithic", window=1)
+    assert res.computed == 5 and res.cached == 0 and sum(k.startswith("case-") for k in client.submitted) == 3
+    assert [r["f1_hz"] for r in res.rows] == grid.beam["rayleigh_beta"]
+    again = _fake_sweep(monkeypatch, grid, tmp_path / "a", _FakeClient(), engine="monolithic")
+    assert again.cached == 5 and again.computed == 0 and again.rows == res.rows
+
+
+def test_client_memory_per_case_is_its_row(monkeypatch, tmp_path):
+    """tracemalloc: what sweep.py still holds at the end of a sweep twice as large is its extra rows (a tuple
+    each, ~200 B, and its slot in the list); a list of cases, keys or configurations would show as more."""
+    import gc
+    import tracemalloc
+
+    from smartbeam.tools import sweep
+
+    def held(n, where):
+        grid = Grid(beam={"rayleigh_beta": [1e-4 * (1 + i / 1e5) for i in range(n)]}, controller={},
+                    stop_time=1e-3, step_size=1e-3)
+        gc.collect()
+        tracemalloc.start()
+        try:
+            res = _fake_sweep(monkeypatch, grid, where, _FakeClient(), engine="monolithic", window=8)
+            gc.collect()
+            snap = tracemalloc.take_snapshot().filter_traces([tracemalloc.Filter(True, sweep.__file__)])
+            return sum(st.size for st in snap.statistics("filename")), res
+        finally:
+            tracemalloc.stop()
+
+    held(50, tmp_path / "warm")
+    small, _ = held(1500, tmp_path / "small")
+    large, res = held(3000, tmp_path / "large")
+    assert res.computed == 3000
+    assert 0 < (large - small) / 1500 < 400, (small, large)  # bytes per extra case

@@ -1013,9 +1013,10 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         va, vb = (grid.beam | grid.controller)[a], (grid.beam | grid.controller)[b]
         first = {n: (grid.beam | grid.controller)[n][0] for n in grid.varied if n not in (a, b)}
         Z = np.full((len(vb), len(va)), np.nan)
+        ia, ib = {v: i for i, v in reversed(list(enumerate(va)))}, {v: i for i, v in reversed(list(enumerate(vb)))}
         for case, row in zip(iter_cases(grid), rows):
             if all(case.params[n] == v for n, v in first.items()) and row.get("integral_w2") is not None:
-                Z[vb.index(case.params[b]), va.index(case.params[a])] = row["integral_w2"]
+                Z[ib[case.params[b]], ia[case.params[a]]] = row["integral_w2"]
         fig, ax = plt.subplots(figsize=(6, 4.5))
         im = ax.imshow(np.log10(Z), origin="lower", aspect="auto", cmap="viridis")
         ax.set_xticks(range(len(va)), [f"{v:g}" for v in va], fontsize=7)
