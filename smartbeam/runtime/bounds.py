@@ -14,9 +14,9 @@ N_ELEMENTS_MAX = 1000
 
 #: Largest mesh a controller build designs for. Every design is checked against the full plant's
 #: closed-loop eigenvalues (dense, O(n³) in the 4n states, about ten eigenproblems per build): measured
-#: with ``benchmarks/bench_build.py``, 256 elements build in under a minute and 512 in minutes on 2 cores;
-#: 1000 would take most of an hour. The beam FMU alone takes up to N_ELEMENTS_MAX.
-DESIGN_ELEMENTS_MAX = 512
+#: with ``benchmarks/bench_build.py``, 256 elements build in about a minute on 2 cores, and 512 had not
+#: finished after 20 minutes on a loaded machine (8x the work). The beam FMU alone takes up to N_ELEMENTS_MAX.
+DESIGN_ELEMENTS_MAX = 256
 
 #: (owner, field) -> (lowest, highest, reason) for every bounded number (closed intervals).
 BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {

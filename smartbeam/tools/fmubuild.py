@@ -87,7 +87,7 @@ def check_design_size(config: SmartBeamConfig) -> None:
     if n > DESIGN_ELEMENTS_MAX:
         raise ValueError(f"n_elements = {n} is invalid for a controller build: at most {DESIGN_ELEMENTS_MAX} "
                          f"(each design is checked against the full plant's closed-loop eigenvalues, O(n^3) in "
-                         f"its {4 * n} states: minutes at {DESIGN_ELEMENTS_MAX} elements, about an hour at 1000); "
+                         f"its {4 * n} states: about a minute at {DESIGN_ELEMENTS_MAX} elements, hours at 1000); "
                          f"the beam FMU itself takes n_elements up to 1000 at run time")
 
 
