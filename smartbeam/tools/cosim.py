@@ -397,37 +397,40 @@ class CoSimulation:
             rec_vrs = [plant.vr(r) for r in records]
             meas_vr, cmd_vr = plant.vr(w.plant_measurement), plant.vr(w.plant_command)
             dist_vr = plant.vr(w.plant_disturbance) if tip_force is not None else None
-            pf = plant.fmu
+            pf = _HotCalls(plant.fmu)
             if ctrl is not None:
-                cf = ctrl.fmu
-                c_meas_vr, c_cmd_vr = [ctrl.vr(w.controller_measurement)], [ctrl.vr(w.controller_command)]
+                cf = _HotCalls(ctrl.fmu)
+                c_meas = cf.setter([ctrl.vr(w.controller_measurement)])
+                c_cmd = cf.getter([ctrl.vr(w.controller_command)])
             bar = _Progress(n) if progress else None
-            get_plant = pf.getReal
             meas_idx = rec_vrs.index(meas_vr) if meas_vr in rec_vrs else None
             all_vrs = rec_vrs if meas_idx is not None else rec_vrs + [meas_vr]
             meas_idx = meas_idx if meas_idx is not None else len(rec_vrs)
+            get_plant = pf.getter(all_vrs)
+            set_plant = pf.setter([cmd_vr, dist_vr] if dist_vr is not None else [cmd_vr])
+            n_rec = len(records)
             data = np.empty((n + 1, len(cols)))
             for k in range(n + 1):
                 t = k * step_size
-                y = get_plant(all_vrs)
-                u = cf.getReal(c_cmd_vr)[0] if ctrl is not None else 0.0
+                y = get_plant()
+                u = c_cmd()[0] if ctrl is not None else 0.0
                 data[k, 0] = t
-                data[k, 1 : 1 + len(records)] = y[: len(records)]
+                data[k, 1 : 1 + n_rec] = y[:n_rec]
                 data[k, -1] = u
                 if k == n:
                     break
                 if ctrl is not None:
                     current = ctrl
-                    cf.setReal(c_meas_vr, [y[meas_idx]])
+                    c_meas(y[meas_idx])
                 current = plant
                 if dist_vr is not None:
-                    pf.setReal([cmd_vr, dist_vr], [u, float(tip_force(t))])
+                    set_plant(u, float(tip_force(t)))
                 else:
-                    pf.setReal([cmd_vr], [u])
-                pf.doStep(t, step_size)
+                    set_plant(u)
+                pf.do_step(t, step_size)
                 if ctrl is not None:
                     current = ctrl
-                    cf.doStep(t, step_size)
+                    cf.do_step(t, step_size)
                 if bar is not None:
                     bar.update(k + 1)
                 if interrupted:
@@ -440,6 +443,65 @@ class CoSimulation:
         except FMICallException as exc:
             raise CosimError(f"{current.path.name} ({current.name}): {exc} -- FMU log: "
                              f"{current.last_messages()}") from None
+
+
+class _HotCalls:
+    """The three calls of a co-simulation step (get/set Real, doStep) straight through the FMU's ctypes
+    functions, as FMPy loaded them, with FMPy's status rule (above fmi2Warning raises FMICallException).
+
+    FMPy's wrappers rebuild the value-reference arrays and go through its call logger on every call: about
+    two thirds of a step of our FMUs. The arrays are built once here; with an FMI call logger set, FMPy's
+    own wrappers are used (the log stays complete).
+    """
+
+    def __init__(self, fmu):
+        self.fmu = fmu
+        fns = getattr(fmu, "_functions", None) or {}
+        names = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
+        self.direct = getattr(fmu, "fmiCallLogger", None) is None and all(n in fns for n in names)
+        if self.direct:
+            self._get, self._set, self._do = (fns[n] for n in names)
+        self._c = fmu.component
+
+    def getter(self, vrs):
+        """``f() -> values`` (a ctypes array, indexable like a list) of the variables ``vrs``."""
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+        if not self.direct:
+            return lambda: self.fmu.getReal(vrs)
+        n = len(vrs)
+        vr, val, get, c = (fmi2ValueReference * n)(*vrs), (fmi2Real * n)(), self._get, self._c
+
+        def f():
+            status = get(c, vr, n, val)
+            if status > 1:
+                raise FMICallException(function="fmi2GetReal", status=status)
+            return val
+        return f
+
+    def setter(self, vrs):
+        """``f(*values)`` setting the variables ``vrs``."""
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+        if not self.direct:
+            return lambda *values: self.fmu.setReal(vrs, list(values))
+        n = len(vrs)
+        vr, val, put, c = (fmi2ValueReference * n)(*vrs), (fmi2Real * n)(), self._set, self._c
+
+        def f(*values):
+            val[:] = values
+            status = put(c, vr, n, val)
+            if status > 1:
+                raise FMICallException(function="fmi2SetReal", status=status)
+        return f
+
+    def do_step(self, t: float, h: float) -> None:
+        if not self.direct:
+            self.fmu.doStep(t, h)
+            return
+        status = self._do(self._c, t, h, 1)
+        if status > 1:
+            raise FMICallException(function="fmi2DoStep", status=status)
 
 
 @contextlib.contextmanager
