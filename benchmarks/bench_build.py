@@ -4,8 +4,8 @@ FMPy validation) for the reference beam, patch on element 2, at 4, 16, 64 and 25
     python benchmarks/bench_build.py [--elements 4 16 64 256] [--readme]
 
 Measured side by side in one process (after one warm-up build, so imports are not counted): the seconds of
-``build_fmus`` and, within it, of the designs (``build_records``), and each total's ratio to the 4-element
-build. ``--readme`` writes the table into README.md between its ``bench_build`` markers, stamped with the
+``build_fmus`` from cold design caches, of the designs alone (``build_records``, also cold: measured first),
+and each build's ratio to the 4-element build. ``--readme`` writes the table into README.md between its ``bench_build`` markers, stamped with the
 machine and the commit (the README's table is this script's output, never typed by hand).
 """
 from __future__ import annotations
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     base = next((t for n, _, t in rows if n == 4), rows[0][2])
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip() or "?"
-    lines = ["| elements | states | build [s] | of which designs [s] | build / 4-element build |",
+    lines = ["| elements | states | build [s] | designs alone, cold [s] | build / 4-element build |",
              "|---|---|---|---|---|"]
     lines += [f"| {n} | {4 * n} | {t:.2f} | {d:.2f} | {t / base:.2f} |" for n, d, t in rows]
     lines.append("")
