@@ -50,8 +50,9 @@ def run_tests(exe: str) -> str:
                        check=True)
         r = subprocess.run([str(venv / "bin" / "python"), "-m", "pytest", "-q", "-p", "no:cacheprovider"], cwd=clone,
                            capture_output=True, text=True)
-        last = (r.stdout.strip().splitlines() or ["(no output)"])[-1]
-        return f"exit {r.returncode}: {last}"
+        lines = r.stdout.strip().splitlines() or ["(no output)"]
+        failed = [ln for ln in lines if ln.startswith(("FAILED", "ERROR"))]
+        return f"exit {r.returncode}: {lines[-1]}" + "".join(f"\n    {ln}" for ln in failed)
 
 
 def main(argv=None):
