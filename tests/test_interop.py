@@ -305,7 +305,9 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
         for name, value in burst.items():
             inst.set(name, value)
         base = inst.get_real(outs)
-        assert model != "SmartBeam" or base == [0.0, 0.01, 0.0]  # zero velocity, the reference w0
+        # zero velocity, the reference w0 (as a number: its last bit depends on the numpy build,
+        # 0.009999999999999997 with numpy 2.5)
+        assert model != "SmartBeam" or (base[0] == base[2] == 0.0 and abs(base[1] - 0.01) <= 1e-12 * 0.01)
         assert model != "TipForce" or base[0] != 0.0
         seen, roundoff = {o: set() for o in outs}, 0.0
         for v in spec:
