@@ -442,7 +442,7 @@ def test_ctrl_c_during_report_is_one_line_exit_130_and_no_partial_file(fmus, tmp
     out = tmp_path / "results"
     proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "report", "--out", str(out), "--fmu-dir",
                              str(Path(fmus["SmartBeam"]).parent), "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and not list(out.glob("*.csv")) and proc.poll() is None:
         time.sleep(0.02)
@@ -459,3 +459,11 @@ def test_ctrl_c_during_report_is_one_line_exit_130_and_no_partial_file(fmus, tmp
     for p in csvs:
         r = read_results_csv(p)
         assert r.dtype.names[0] == "time" and len(r) > 1 and np.all(np.isfinite(r["time"]))
+
+
+def _default_sigint() -> None:
+    """In the child: Ctrl-C's default action, as in a terminal (a shell's background job, CI's for one, may
+    have started this process with SIGINT ignored, which a child inherits and Python then keeps)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

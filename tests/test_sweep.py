@@ -313,7 +313,7 @@ def test_ctrl_c_during_a_sweep_is_one_line_exit_130_and_no_partial_file(tmp_path
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "sweep", "--grid", str(grid), "--out",
                              str(out), "--engine", "monolithic", "--workers", "1"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline and not list((out / "cache").glob("*.json")) and proc.poll() is None:
         time.sleep(0.05)
@@ -489,3 +489,11 @@ def test_client_memory_per_case_is_its_row(monkeypatch, tmp_path):
     large, res = held(3000, tmp_path / "large")
     assert res.computed == 3000
     assert 0 < (large - small) / 1500 < 400, (small, large)  # bytes per extra case
+
+
+def _default_sigint() -> None:
+    """In the child: Ctrl-C's default action, as in a terminal (a shell's background job, CI's for one, may
+    have started this process with SIGINT ignored, which a child inherits and Python then keeps)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
