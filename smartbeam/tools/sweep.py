@@ -625,15 +625,11 @@ def _worker_case(index: int, params: dict, grid_dict: dict, engine: str, build: 
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
-    """Write ``path`` through a temporary name in its folder: a kill or Ctrl-C mid-write leaves the old file
-    (or none), never a half-written one."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    """Write ``path`` whole or not at all (:func:`.cosim.atomic_write`, the tools' one atomic writer)."""
+    from .cosim import atomic_write
+
+    with atomic_write(path, "wb") as f:
+        f.write(data)
 
 
 def _cache_write(path: Path, row: dict) -> None:
@@ -932,18 +928,14 @@ def _write(out: Path, grid: Grid, rows) -> Path:
     names = grid.varied
     path = out / "sweep.csv"
     out.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
-    try:
-        with open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow([*names, *COLUMNS])
-            for case, row in zip(iter_cases(grid), rows):
-                w.writerow([case.params.get(n, "") for n in names] + ["" if row.get(c) is None else row.get(c)
-                                                                       for c in COLUMNS])
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    from .cosim import atomic_write
+
+    with atomic_write(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow([*names, *COLUMNS])
+        for case, row in zip(iter_cases(grid), rows):
+            w.writerow([case.params.get(n, "") for n in names] + ["" if row.get(c) is None else row.get(c)
+                                                                   for c in COLUMNS])
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
