@@ -5,7 +5,7 @@
 """
 import sys
 
-from smartbeam.tools.cli import main
+from smartbeam.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["build", *sys.argv[1:]]))

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def measure(n: int) -> tuple[float, float]:
     from smartbeam.runtime.config import SmartBeamConfig, reference_config
-    from smartbeam.tools.fmubuild import build_fmus, build_records
+    from smartbeam.export.pythonfmus import build_fmus, build_records
 
     cfg = reference_config(2) if n == 4 else SmartBeamConfig.from_parameters({"n_elements": n}, reference_config(2))
     t0 = time.perf_counter()

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smartbeam.tools.cosim import CoSimulation, FMUInstance  # imports numpy/scipy/control before the FMUs
+from smartbeam.cosim.master import CoSimulation, FMUInstance  # imports numpy/scipy/control before the FMUs
 
 HERE = Path(__file__).resolve().parent
 
@@ -26,7 +26,7 @@ HERE = Path(__file__).resolve().parent
 # step are all in the timed part (the host's own imports are not: they are the host's business).
 COLD = """
 import sys, time
-from smartbeam.tools.cosim import CoSimulation
+from smartbeam.cosim.master import CoSimulation
 t0 = time.perf_counter()
 with CoSimulation(sys.argv[1], sys.argv[2]) as cs:
     cs.run(float(sys.argv[3]), 1e-3)
@@ -74,7 +74,7 @@ def main(argv=None):
           f"Python {platform.python_version()}; repeat {rep}; median (min–max)\n")
     from smartbeam.design.compensator import design_compensator, simulate
     from smartbeam.runtime.config import ControllerSettings, reference_config
-    from smartbeam.tools.fmubuild import build_fmus
+    from smartbeam.export.pythonfmus import build_fmus
     from smartbeam.design.reduction import balanced_truncation
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -33,8 +33,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     import fmpy
 
-    from smartbeam.tools.fmubuild import build_fmus
-    from smartbeam.tools.hostenv import libpython, site_packages
+    from smartbeam.export.pythonfmus import build_fmus
+    from smartbeam.cosim.hostenv import libpython, site_packages
 
     lib = libpython()
     if lib is None:

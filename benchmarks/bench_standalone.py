@@ -28,7 +28,7 @@ import time
 import zipfile
 from pathlib import Path
 
-from smartbeam.tools.cosim import CoSimulation  # imports numpy/scipy/control before the FMUs
+from smartbeam.cosim.master import CoSimulation  # imports numpy/scipy/control before the FMUs
 
 HERE = Path(__file__).resolve().parent
 CHOST = HERE.parent / "tests" / "chost" / "chost.c"
@@ -48,7 +48,7 @@ def extract(fmu: Path, where: Path) -> Path:
 
 def null_fmu(fmu: Path, tmp: Path) -> Path:
     """A copy of the standalone ``fmu`` whose library is the null model compiled against its own sources."""
-    from smartbeam.tools.standalone import compile_flags, find_compiler
+    from smartbeam.export.standalone import compile_flags, find_compiler
 
     d = extract(fmu, tmp / f"null_{fmu.stem}")
     (lib,) = (d / "binaries" / "linux64").glob("*.so")
@@ -75,7 +75,7 @@ def per_step(pair, stop, repeat):
 
 
 def c_step(fmu: Path, tmp: Path, steps: int, repeat: int):
-    from smartbeam.tools.standalone import find_compiler
+    from smartbeam.export.standalone import find_compiler
 
     d = extract(fmu, tmp / f"cstep_{fmu.parent.parent.name}")
     exe = tmp / f"bench_cstep_{fmu.parent.parent.name}"
@@ -92,8 +92,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="shorter runs (a smoke run)")
     args = ap.parse_args(argv)
     from smartbeam.runtime.config import SmartBeamConfig, reference_config
-    from smartbeam.tools.fmubuild import build_fmus
-    from smartbeam.tools.standalone import find_compiler
+    from smartbeam.export.pythonfmus import build_fmus
+    from smartbeam.export.standalone import find_compiler
 
     stop = 1.0 if args.quick else 10.0
     print(f"machine: {platform.processor() or platform.machine()}, {platform.system()} {platform.release()}, "

@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from smartbeam.tools.cosim import CoSimulation  # noqa: F401  (numpy, scipy, control before any FMU)
+from smartbeam.cosim.master import CoSimulation  # noqa: F401  (numpy, scipy, control before any FMU)
 
 
 def main(argv=None):
@@ -32,7 +32,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     from dask.distributed import Client, LocalCluster
 
-    from smartbeam.tools.sweep import Grid, expand, run_case, run_sweep
+    from smartbeam.studies.sweep import Grid, expand, run_case, run_sweep
 
     grid = Grid(beam={"piezo_start": [0.0, 0.075, 0.15]},
                 controller={"control_law": ["pole_placement", "lqg", "ppf"], "reduction_method": ["balanced", "modal"]},
@@ -80,7 +80,7 @@ def main(argv=None):
     per_case = med["fmu", 1] / n  # worker-seconds per case on one worker, builds included (cold workers)
     eff = med["fmu", 1] / med["fmu", 2] / 2
     hours = 100_000 * per_case / (64 * eff) / 3600
-    from smartbeam.tools.sweep import case_key, code_hash
+    from smartbeam.studies.sweep import case_key, code_hash
 
     t = time.perf_counter()
     code = code_hash()

@@ -85,7 +85,7 @@ def write_grid(path: Path, n_beta: int, n_alpha: int) -> int:
 
 
 def start(grid: Path, out: Path, workers: int, stdout=subprocess.DEVNULL):
-    cmd = [sys.executable, "-m", "smartbeam.tools.cli", "sweep", "--grid", str(grid), "--out", str(out),
+    cmd = [sys.executable, "-m", "smartbeam.cli", "sweep", "--grid", str(grid), "--out", str(out),
            "--engine", "monolithic", "--workers", str(workers), "--quiet"]
     return subprocess.Popen(cmd, stdout=stdout, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
@@ -207,12 +207,12 @@ def main(argv=None) -> int:
         ok &= s.peak <= rows_bound
 
         # 4. spot check against a fresh sweep of some of the cases
-        from smartbeam.tools.sweep import Grid, _Run, load_grid, run_sweep
+        from smartbeam.studies.sweep import Grid, _Run, load_grid, run_sweep
 
         g = load_grid(grid)
         run_keys = _Run(g, out, "monolithic", None, 1.0, None)
         rng = random.Random(20)
-        from smartbeam.tools.sweep import iter_cases
+        from smartbeam.studies.sweep import iter_cases
 
         before, after = [], []
         want = set(rng.sample(range(total), min(total, 40 * args.spot)))

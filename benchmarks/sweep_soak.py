@@ -5,8 +5,8 @@
 Dask's ``as_completed(..., with_results=True)`` has been seen to lose a completion once pythonfmu FMUs
 were loaded in the client's process; the sweep bounds every wait instead. This script:
 
-1. builds the pythonfmu FMUs (:func:`smartbeam.tools.fmubuild.build_fmus`, into a temporary folder) and
-   runs one FMPy co-simulation of them in this process (:class:`smartbeam.tools.cosim.CoSimulation`);
+1. builds the pythonfmu FMUs (:func:`smartbeam.export.pythonfmus.build_fmus`, into a temporary folder) and
+   runs one FMPy co-simulation of them in this process (:class:`smartbeam.cosim.master.CoSimulation`);
 2. against one local cluster (2 single-threaded workers on 127.0.0.1), ``--iterations`` times: a small
    FMU-engine sweep and the same grid with the monolithic engine, each into an empty folder (nothing
    cached), each ``run_sweep`` in a thread joined with ``--timeout``; checks each returns every row, all
@@ -44,7 +44,7 @@ def bounded(fn, timeout: float):
 
 
 def close(a: dict, b: dict, rtol: float = 1e-9) -> bool:
-    from smartbeam.tools.sweep import COLUMNS
+    from smartbeam.studies.sweep import COLUMNS
 
     for c in COLUMNS:
         x, y = a.get(c), b.get(c)
@@ -65,9 +65,9 @@ def main(argv=None) -> int:
 
     from dask.distributed import Client, LocalCluster
 
-    from smartbeam.tools.cosim import CoSimulation
-    from smartbeam.tools.fmubuild import build_fmus
-    from smartbeam.tools.sweep import Grid, n_cases, run_sweep
+    from smartbeam.cosim.master import CoSimulation
+    from smartbeam.export.pythonfmus import build_fmus
+    from smartbeam.studies.sweep import Grid, n_cases, run_sweep
 
     grid = Grid(beam={"piezo_start": [0.075]}, controller={"control_law": ["pole_placement", "lqg", "ppf"]},
                 stop_time=0.5)

@@ -5,7 +5,7 @@ from pathlib import Path
 def fmu_paths(fmu_dir=None):
     """SmartBeam.fmu and AvcController.fmu in ``fmu_dir`` (default build/fmus, built there if missing)."""
     from smartbeam.runtime.config import ControllerSettings
-    from smartbeam.tools.report import ensure_fmus
+    from smartbeam.studies.report import ensure_fmus
 
     return ensure_fmus(Path(fmu_dir or "build/fmus"), 2, ControllerSettings(), verbose=False)
 

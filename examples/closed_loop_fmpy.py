@@ -7,10 +7,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-import numpy as np  # noqa: E402  (numpy, scipy, control before the FMUs: smartbeam.tools.cosim imports them)
+import numpy as np  # noqa: E402  (numpy, scipy, control before the FMUs: smartbeam.cosim.master imports them)
 
 from smartbeam.design.analysis import settling_time  # noqa: E402
-from smartbeam.tools.cosim import CoSimulation  # noqa: E402
+from smartbeam.cosim.master import CoSimulation  # noqa: E402
 from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 

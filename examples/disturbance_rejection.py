@@ -9,7 +9,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import numpy as np  # noqa: E402
 
-from smartbeam.tools.cosim import CoSimulation  # noqa: E402
+from smartbeam.cosim.master import CoSimulation  # noqa: E402
 from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 PULSE = (0.5, 0.55, 0.05)  # start [s], end [s], force [N]

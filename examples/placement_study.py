@@ -2,7 +2,7 @@
 
     python examples/placement_study.py [--quick] [--engine monolithic|fmu]
 
-A sweep (smartbeam.tools.sweep, on a local Dask cluster) of the reference beam with the patch at every
+A sweep (smartbeam.studies.sweep, on a local Dask cluster) of the reference beam with the patch at every
 element node that leaves room for it, 7.5 cm and 15 cm long, on the 4- and the 16-element mesh, each
 controlled by pole placement (the study's law) designed on the balanced model (the study's method) and on
 the modal one. It prints, per mesh and length, where the patch works best (least ∫w² dt of the 1 cm
@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import numpy as np  # noqa: E402
 
-from smartbeam.tools.sweep import Grid, expand, run_sweep  # noqa: E402
+from smartbeam.studies.sweep import Grid, expand, run_sweep  # noqa: E402
 from _common import save  # noqa: E402
 
 BEAM_LENGTH = 0.3

@@ -11,8 +11,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import numpy as np  # noqa: E402
 
-from smartbeam.tools.cosim import CoSimulation  # noqa: E402  (imports numpy, scipy, control before the FMUs)
-from smartbeam.tools.engines import run_container, run_fmpy_ssp, run_libcosim  # noqa: E402
+from smartbeam.cosim.master import CoSimulation  # noqa: E402  (imports numpy, scipy, control before the FMUs)
+from smartbeam.cosim.engines import run_container, run_fmpy_ssp, run_libcosim  # noqa: E402
 from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 
@@ -22,7 +22,7 @@ def run(show_plot=False, fmu_dir=None, out_dir=None, stop_time=10.0, step=1e-3):
     ssp, container = d / "SmartBeamAVC.ssp", d / "SmartBeamAVC.fmu"
     if not ssp.is_file() or not container.is_file():
         from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
-        from smartbeam.tools.fmubuild import build_fmus
+        from smartbeam.export.pythonfmus import build_fmus
 
         built = build_fmus(d, SmartBeamConfig(), ControllerSettings(), verbose=False, container=True)
         ssp, container = built["ssp"], built["container"]

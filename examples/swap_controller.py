@@ -2,7 +2,7 @@
 
 The direct mode is a parameter of the same AvcController.fmu; any other
 controller FMU with an input for the sensor voltage and an output for the
-actuator voltage can be wired the same way (``Wiring`` in smartbeam.tools.cosim).
+actuator voltage can be wired the same way (``Wiring`` in smartbeam.cosim.master).
 
     python examples/swap_controller.py
 """
@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import numpy as np  # noqa: E402
 
 from smartbeam.design.analysis import integrated_squared  # noqa: E402
-from smartbeam.tools.cosim import CoSimulation  # noqa: E402
+from smartbeam.cosim.master import CoSimulation  # noqa: E402
 from _common import fmu_paths, save, tip_axes  # noqa: E402
 
 

@@ -10,8 +10,13 @@ Layout:
   an FMU bundles.
 * :mod:`smartbeam.design` -- host-side modelling and design (scipy,
   python-control): reduction, pole placement, the monolithic reference run.
-* :mod:`smartbeam.tools` -- building, co-simulating and checking the FMUs:
-  build, SSP, container, FMPy master, other engines, report, regression, CLI.
+* :mod:`smartbeam.export` -- building the FMUs: pythonfmu and standalone C
+  FMUs, build records, SSP, container.
+* :mod:`smartbeam.cosim` -- running them: the FMPy master, other engines.
+* :mod:`smartbeam.studies` -- the report, the regression, design sweeps.
+* :mod:`smartbeam.cli` -- the command line (argparse only).
+
+Each layer imports only from the layers listed before it.
 """
 from .runtime.config import PRESETS, ControllerSettings, SmartBeamConfig, reference_config
 

@@ -2,7 +2,7 @@
 
 The extension-heavy modules the tests use are imported before any FMU is
 loaded: a Python host that first imports one of them after instantiating a
-pythonfmu FMU can abort at interpreter exit (see smartbeam.tools.cosim).
+pythonfmu FMU can abort at interpreter exit (see smartbeam.cosim.master).
 """
 import sys
 from pathlib import Path
@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot  # noqa: E402,F401
 import pytest  # noqa: E402
 
-import smartbeam.tools.cosim  # noqa: E402,F401  (numpy, scipy, python-control, pythonfmu)
+import smartbeam.cosim.master  # noqa: E402,F401  (numpy, scipy, python-control, pythonfmu)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "fmu_src"))  # the slave templates, for the unit tier
@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT / "fmu_src"))  # the slave templates, for the unit t
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
     """Both FMUs of the reference case, built once into a temporary folder."""
-    from smartbeam.tools.fmubuild import build_fmus
+    from smartbeam.export.pythonfmus import build_fmus
 
     return build_fmus(tmp_path_factory.mktemp("fmus"), verbose=False)
 
@@ -30,7 +30,7 @@ def fmus(tmp_path_factory):
 @pytest.fixture(scope="session")
 def resources(tmp_path_factory):
     """Resources folders as the two FMUs carry them, for the slave classes run directly (unit tier)."""
-    from smartbeam.tools.fmubuild import build_records, write_build_record
+    from smartbeam.export.pythonfmus import build_records, write_build_record
 
     records = build_records()
     out = {}

@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 
-from smartbeam.tools.cosim import CoSimulation, CosimError, FMUInstance
+from smartbeam.cosim.master import CoSimulation, CosimError, FMUInstance
 
 STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal"}
 OUT = ["sensor_voltage", "tip_displacement", "tip_velocity"]

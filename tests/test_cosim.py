@@ -12,7 +12,7 @@ import pytest
 from smartbeam.design.analysis import settling_time
 from smartbeam.design.compensator import design_compensator, simulate
 from smartbeam.runtime.config import ControllerSettings, reference_config
-from smartbeam.tools.cosim import CoSimulation
+from smartbeam.cosim.master import CoSimulation
 from smartbeam.design.reduction import balanced_truncation
 from smartbeam.design.statespace import state_space
 from smartbeam.runtime.model import initial_state
@@ -59,7 +59,7 @@ def test_reused_instances_give_identical_runs(fmus):
 
 @pytest.fixture(scope="module")
 def report(fmus, tmp_path_factory):
-    from smartbeam.tools.report import run_report
+    from smartbeam.studies.report import run_report
 
     d = tmp_path_factory.mktemp("report")
     fmu_dir = d / "fmus"
@@ -88,7 +88,7 @@ def test_report_says_what_the_physics_says(report):
     import dataclasses
     import json
 
-    from smartbeam.tools.report import _conclusion
+    from smartbeam.studies.report import _conclusion
 
     s4 = report["summary"]["element4"]
     assert s4["balanced_ise"] > s4["open_loop_ise"]  # 4.8e-4 against 4.0e-4 m²s (10 s run)
@@ -109,8 +109,8 @@ def test_report_after_a_custom_build_uses_fmus_built_for_the_reference(fmus, rep
     (`ensure_fmus`, what `run_report` calls per case) builds FMUs for the reference case instead (their build
     records say what they are), and they give the report's own closed loop."""
     from smartbeam.runtime.config import ControllerSettings
-    from smartbeam.tools.fmufiles import read_build_info
-    from smartbeam.tools.report import ensure_fmus
+    from smartbeam.export.records import read_build_info
+    from smartbeam.studies.report import ensure_fmus
 
     cfg = tmp_path / "other.toml"
     cfg.write_text("[beam]\nrayleigh_beta = 2e-4\n[controller]\ntarget_damping_ratio = 0.05\n")
@@ -208,7 +208,7 @@ def test_report_summary_json_states_precision_and_meaning_of_every_key(report):
     import json
     import re
 
-    from smartbeam.tools.report import key_path
+    from smartbeam.studies.report import key_path
 
     data = json.loads((report["out"] / "summary.json").read_text())
     keys = data.pop("keys")
@@ -246,7 +246,7 @@ def test_report_summary_json_states_precision_and_meaning_of_every_key(report):
 def test_report_csv_headers_carry_units(report):
     """Every CSV names each column with its unit (from the FMUs' interface) and reads back as the run."""
     from smartbeam.runtime.interface import by_name
-    from smartbeam.tools.cosim import read_results_csv
+    from smartbeam.cosim.master import read_results_csv
 
     units = {"time": "s", **{n: v.unit for n, v in by_name("SmartBeam").items() if v.unit},
              "actuator_voltage": "V"}
@@ -274,7 +274,7 @@ def test_report_compares_every_law_on_both_patches(report):
 
 
 def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "smartbeam.tools.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "smartbeam.cli", *args], capture_output=True, text=True,
                           timeout=300, cwd=cwd)
 
 
@@ -361,7 +361,7 @@ def _mistake_argv(fmus, args, tmp_path):
 def test_cli_user_mistakes_are_one_line_and_exit_2(fmus, args, text, tmp_path, capsys):
     """In-process (`main(argv)` returns the exit code the console script exits with): what is printed and
     returned; the subprocess test below checks the real exit path once."""
-    from smartbeam.tools.cli import main
+    from smartbeam.cli import main
 
     argv, paths = _mistake_argv(fmus, args, tmp_path)
     try:
@@ -389,8 +389,8 @@ def test_cli_sweep_writes_rows_and_figures(tmp_path, capsys):
     """`smartbeam sweep` end to end (monolithic engine, one local worker): a row per case, the placement curve
     and the heatmap; the rows equal the library's run_case."""
     pytest.importorskip("dask.distributed")
-    from smartbeam.tools.cli import main
-    from smartbeam.tools.sweep import expand, load_grid, run_case
+    from smartbeam.cli import main
+    from smartbeam.studies.sweep import expand, load_grid, run_case
 
     grid = tmp_path / "grid.toml"
     grid.write_text("stop_time = 2.0\n[beam]\npiezo_start = [0.0, 0.075]\n[controller]\n"
@@ -437,10 +437,10 @@ def test_ctrl_c_during_report_is_one_line_exit_130_and_no_partial_file(fmus, tmp
     import signal
     import time
 
-    from smartbeam.tools.cosim import read_results_csv
+    from smartbeam.cosim.master import read_results_csv
 
     out = tmp_path / "results"
-    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "report", "--out", str(out), "--fmu-dir",
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "report", "--out", str(out), "--fmu-dir",
                              str(Path(fmus["SmartBeam"]).parent), "--quiet"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 300

@@ -11,9 +11,9 @@ from fmpy.fmi1 import FMICallException
 
 from smartbeam.design.analysis import dominant_frequency
 from smartbeam.runtime.config import reference_config
-from smartbeam.tools.cosim import FMUInstance
+from smartbeam.cosim.master import FMUInstance
 from smartbeam.runtime.fem import natural_frequencies
-from smartbeam.tools.fmubuild import validate
+from smartbeam.export.pythonfmus import validate
 from smartbeam.runtime.model import initial_state, modal_model
 from smartbeam.runtime.plant import DiscretePlant
 

@@ -15,9 +15,9 @@ import pytest
 from smartbeam.design.compensator import design_compensator, simulate
 from smartbeam.design.reduction import reduce_model
 from smartbeam.runtime.config import ControllerSettings, reference_config
-from smartbeam.tools.cosim import CoSimulation, FMUInstance
-from smartbeam.tools.fmubuild import build_fmus, read_build_info
-from smartbeam.tools.hostenv import libpython, python_home, site_packages
+from smartbeam.cosim.master import CoSimulation, FMUInstance
+from smartbeam.export.pythonfmus import build_fmus, read_build_info
+from smartbeam.cosim.hostenv import libpython, python_home, site_packages
 
 pytestmark = pytest.mark.integration
 CHOST = Path(__file__).resolve().parent / "chost" / "chost.c"
@@ -41,7 +41,7 @@ def printed_env() -> dict:
     """The variables `smartbeam host-env` prints, parsed from its `export` lines as a shell would."""
     if libpython() is None:
         pytest.skip("this Python has no shared libpython (a non-Python host cannot run pythonfmu FMUs)")
-    p = subprocess.run([sys.executable, "-c", "from smartbeam.tools.cli import main; raise SystemExit(main(['host-env']))"],
+    p = subprocess.run([sys.executable, "-c", "from smartbeam.cli import main; raise SystemExit(main(['host-env']))"],
                        capture_output=True, text=True, check=True, timeout=120)
     env = {}
     for line in p.stdout.splitlines():

@@ -1,8 +1,8 @@
 """Interoperability: SmartBeamAVC.ssp in libcosim and FMPy's simulate_ssp, the container FMU.
 
-Reference: our FMPy master (smartbeam.tools.cosim), which equals the monolithic
+Reference: our FMPy master (smartbeam.cosim.master), which equals the monolithic
 closed loop to round-off (test_cosim.py). Every engine here is a Jacobi-type
-fixed-step master like ours (see smartbeam.tools.engines), so the expected
+fixed-step master like ours (see smartbeam.cosim.engines), so the expected
 agreement is round-off, with the engines' bookkeeping differences (no t = 0
 row, the one-step label shift of simulate_ssp) accounted for exactly by
 comparing rows of equal time.
@@ -18,13 +18,13 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from smartbeam.tools.container import build_container_fmu
-from smartbeam.tools.cosim import CoSimulation
-from smartbeam.tools.engines import FIELDS, run_container, run_fmpy_ssp, run_libcosim
-from smartbeam.tools.fmufiles import rewrite_zip, validate
+from smartbeam.export.container import build_container_fmu
+from smartbeam.cosim.master import CoSimulation
+from smartbeam.cosim.engines import FIELDS, run_container, run_fmpy_ssp, run_libcosim
+from smartbeam.export.records import rewrite_zip, validate
 from smartbeam.runtime.source import burst
-from smartbeam.tools.cosim import CosimError
-from smartbeam.tools.ssp import NS, read_base_step, read_parameter_sets, validate_ssp
+from smartbeam.cosim.master import CosimError
+from smartbeam.export.ssp import NS, read_base_step, read_parameter_sets, validate_ssp
 
 pytestmark = pytest.mark.integration
 #: libcosimpy has no release for every Python the package supports (none for 3.10): skipped there.
@@ -171,8 +171,8 @@ def test_libcosim_survives_a_refused_ssp_parameter(fmus, tmp_path):
     rewrite_zip(bad, lambda name, data: re.sub(rb'(<ssv:Parameter name="n_elements">\s*<ssv:Integer value=)"4"',
                                                rb'\1"0"', data) if name == "SystemStructure.ssd" else data)
     assert re.search(rb'name="n_elements">\s*<ssv:Integer value="0"', zipfile.ZipFile(bad).read("SystemStructure.ssd"))
-    code = ("from smartbeam.tools.engines import run_libcosim\n"
-            "from smartbeam.tools.cosim import CosimError\n"
+    code = ("from smartbeam.cosim.engines import run_libcosim\n"
+            "from smartbeam.cosim.master import CosimError\n"
             "try:\n"
             f"    run_libcosim(0.01, 1e-3, ssp={str(bad)!r})\n"
             "except CosimError as exc:\n"
@@ -230,8 +230,8 @@ def test_ssp_copied_elsewhere_still_runs(fmus, tmp_path, master):
 
 @pytest.fixture(scope="module")
 def standalone_pair(tmp_path_factory):
-    from smartbeam.tools.fmubuild import build_records
-    from smartbeam.tools.standalone import build_standalone, find_compiler
+    from smartbeam.export.pythonfmus import build_records
+    from smartbeam.export.standalone import build_standalone, find_compiler
 
     if find_compiler() is None:
         pytest.skip("no C compiler to build the standalone FMUs")
@@ -259,7 +259,7 @@ def test_every_fmu_declares_its_initial_unknowns_dependencies(fmus, container, s
     depends on every known, inputs too, and importers report an algebraic loop), equal to the interface's
     (smartbeam.runtime.interface), and FMPy still finds no problem."""
     from smartbeam.runtime.interface import INTERFACES
-    from smartbeam.tools.container import CONTAINER_VARIABLES
+    from smartbeam.export.container import CONTAINER_VARIABLES
 
     def expected(model):
         return {v.name: list(v.initial_depends_on) for v in INTERFACES[model] if v.causality == "output"}
@@ -286,7 +286,7 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
     a burst: at its start time a sine burst is 0 whatever its amplitude."""
     from smartbeam.runtime.config import SmartBeamConfig, reference_config
     from smartbeam.runtime.interface import INTERFACES
-    from smartbeam.tools.cosim import FMUInstance
+    from smartbeam.cosim.master import FMUInstance
 
     spec = INTERFACES[model]
     outs = [v.name for v in spec if v.causality == "output"]

@@ -272,7 +272,7 @@ def test_gain_margin_is_where_the_beam_loop_loses_stability(law, element, method
 def test_fmu_closed_loop_equals_the_monolithic_simulation(fmus, law):
     """control_law chosen on the controller FMU at run time: the co-simulation equals the monolithic discrete
     closed loop with the same design to round-off (bound 1e-9 of range)."""
-    from smartbeam.tools.cosim import CoSimulation
+    from smartbeam.cosim.master import CoSimulation
 
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         r = cs.run(10.0, 1e-3, controller_parameters={"control_law": law})
@@ -286,14 +286,14 @@ def test_simulate_runs_lqg_through_the_fmus(fmus, tmp_path, capsys):
     """`smartbeam simulate --param control_law=lqg`: the FMUs of --fmu-dir, the law set on the controller FMU."""
     from pathlib import Path
 
-    from smartbeam.tools.cli import main
+    from smartbeam.cli import main
 
     out = tmp_path / "out"
     assert main(["simulate", "--param", "control_law=lqg", "--fmu-dir", str(Path(fmus["SmartBeam"]).parent),
                  "--out", str(out)]) == 0
     # named by the parameters set: the default run's closed_loop_element2.csv is not overwritten
     assert [p.name for p in out.glob("*.csv")] == ["closed_loop_element2__control_law=lqg.csv"]
-    from smartbeam.tools.cosim import read_results_csv
+    from smartbeam.cosim.master import read_results_csv
 
     r = read_results_csv(out / "closed_loop_element2__control_law=lqg.csv")
     ref = simulate(reference_config(2), _law("lqg", 2, "balanced"), stop_time=10.0)

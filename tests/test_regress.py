@@ -1,4 +1,4 @@
-"""Regression of FMU outputs against the committed references in smartbeam/tools/reference (written by `smartbeam regress --update`)."""
+"""Regression of FMU outputs against the committed references in smartbeam/studies/reference (written by `smartbeam regress --update`)."""
 import contextlib
 import io
 from types import SimpleNamespace
@@ -11,7 +11,7 @@ pytestmark = pytest.mark.integration
 def regress(fmu_dir, *extra):
     """`smartbeam regress --fmu-dir DIR ...` in this process (main() returns the console script's exit code;
     tests/test_cosim.py runs the command line once in a subprocess): its exit code, stdout and stderr."""
-    from smartbeam.tools.cli import main
+    from smartbeam.cli import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from smartbeam.runtime.interface import RESULT_COLUMNS
-from smartbeam.tools import cosim
-from smartbeam.tools.cosim import atomic_write, read_results_csv, write_results_csv
+from smartbeam.cosim import master as cosim
+from smartbeam.cosim.master import atomic_write, read_results_csv, write_results_csv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -78,7 +78,7 @@ def test_interrupted_figure_keeps_the_old_file(tmp_path, monkeypatch):
     import matplotlib.figure
     import matplotlib.pyplot as plt
 
-    from smartbeam.tools.report import _save
+    from smartbeam.studies.report import _save
 
     target = tmp_path / "laws.png"
     target.write_bytes(b"old png")
@@ -119,13 +119,13 @@ def test_results_csv_has_units_and_the_values_of_fmpy_write_csv(tmp_path):
 
 def test_committed_references_still_read():
     """The regression references (written without units) read with the same column names."""
-    ref = os.path.join(ROOT, "smartbeam", "tools", "reference", "closed_loop_element2.csv")
+    ref = os.path.join(ROOT, "smartbeam", "studies", "reference", "closed_loop_element2.csv")
     r = read_results_csv(ref)
     assert r.dtype.names == ("time", *RESULT_COLUMNS) and r["tip_displacement"][0] == pytest.approx(0.01)
 
 
 def test_rounding_rules():
-    from smartbeam.tools.report import key_path, round_to
+    from smartbeam.studies.report import key_path, round_to
 
     assert round_to(4.0920000000000005, "3 decimals") == 4.092 and repr(round_to(4.0920000000000005,
                                                                                   "3 decimals")) == "4.092"

@@ -56,7 +56,7 @@ MORE_TEXT = {  # further texts some cases must log
 
 @pytest.fixture(scope="module")
 def other_beam(tmp_path_factory):
-    from smartbeam.tools.fmubuild import build_fmus
+    from smartbeam.export.pythonfmus import build_fmus
 
     return build_fmus(tmp_path_factory.mktemp("other"), reference_config(4), verbose=False, ssp=False)["SmartBeam"]
 

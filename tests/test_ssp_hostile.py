@@ -12,10 +12,10 @@ import zipfile
 
 import pytest
 
-from smartbeam.tools.cosim import CosimError
-from smartbeam.tools.engines import run_fmpy_ssp, run_libcosim
-from smartbeam.tools.fmufiles import rewrite_zip
-from smartbeam.tools.ssp import validate_ssp
+from smartbeam.cosim.master import CosimError
+from smartbeam.cosim.engines import run_fmpy_ssp, run_libcosim
+from smartbeam.export.records import rewrite_zip
+from smartbeam.export.ssp import validate_ssp
 
 pytestmark = pytest.mark.integration
 H = 1e-3
@@ -196,7 +196,7 @@ def test_a_component_loaded_by_a_dotdot_name_is_refused(fmus, tmp_path):
 
 
 def test_safe_extract_writes_nothing_outside_its_folder(tmp_path):
-    from smartbeam.tools.archives import ArchiveError, safe_extract
+    from smartbeam.export.archives import ArchiveError, safe_extract
 
     for name in ("../evil", "/abs/evil", "a/../../evil"):
         z = tmp_path / "slip.zip"
@@ -233,7 +233,7 @@ def test_a_parameter_set_source_outside_the_archive_is_refused(fmus, tmp_path):
 @pytest.fixture(scope="module")
 def bomb(tmp_path_factory):
     """An honest zip bomb: 1.1 GiB of zeros in one member, about 5 MB on disk (2.5 s to write)."""
-    from smartbeam.tools.archives import MAX_TOTAL_SIZE
+    from smartbeam.export.archives import MAX_TOTAL_SIZE
 
     p = tmp_path_factory.mktemp("bomb") / "bomb.fmu"
     chunk = bytes(1 << 24)
@@ -249,7 +249,7 @@ def bomb(tmp_path_factory):
 
 
 def test_a_zip_bomb_is_refused_before_extraction(bomb, tmp_path):
-    from smartbeam.tools.archives import ArchiveError, check_archive, safe_extract
+    from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
 
     problems = check_archive(bomb, "FMU bomb.fmu")
     assert any("bytes uncompressed, more than the 1073741824 (1 GiB) allowed" in p for p in problems), problems
@@ -260,7 +260,7 @@ def test_a_zip_bomb_is_refused_before_extraction(bomb, tmp_path):
         safe_extract(bomb, dest)
     assert list(dest.iterdir()) == []
     with pytest.raises(CosimError, match="1 GiB"):  # our master loads no such FMU
-        from smartbeam.tools.cosim import FMUInstance
+        from smartbeam.cosim.master import FMUInstance
 
         FMUInstance(bomb, "bomb")
 
@@ -280,7 +280,7 @@ def test_an_ssp_holding_a_zip_bomb_fmu_is_refused(fmus, bomb, tmp_path):
      "1024 bytes uncompressed, more than the 1000"),
 ], ids=["members", "total-size"])
 def test_the_bounds_are_applied(tmp_path, monkeypatch, bound, value, make, expected):
-    from smartbeam.tools import archives
+    from smartbeam.export import archives
 
     p = tmp_path / "a.zip"
     with zipfile.ZipFile(p, "w", zipfile.ZIP_STORED) as z:
@@ -292,7 +292,7 @@ def test_the_bounds_are_applied(tmp_path, monkeypatch, bound, value, make, expec
 
 
 def test_a_small_member_may_compress_well_a_large_one_not(tmp_path):
-    from smartbeam.tools.archives import RATIO_FLOOR, check_archive
+    from smartbeam.export.archives import RATIO_FLOOR, check_archive
 
     p = tmp_path / "a.zip"
     with zipfile.ZipFile(p, "w", zipfile.ZIP_DEFLATED) as z:
@@ -316,7 +316,7 @@ def hostile_beam(fmus, tmp_path):
 
 
 def test_our_master_refuses_a_hostile_fmu(fmus, hostile_beam):
-    from smartbeam.tools.cosim import CoSimulation
+    from smartbeam.cosim.master import CoSimulation
 
     with pytest.raises(CosimError, match="member '/abs/evil' is an absolute path"):
         with CoSimulation(hostile_beam, fmus["AvcController"]) as cs:
@@ -324,8 +324,8 @@ def test_our_master_refuses_a_hostile_fmu(fmus, hostile_beam):
 
 
 def test_the_fmu_readers_refuse_a_hostile_fmu(hostile_beam):
-    from smartbeam.tools.fmufiles import read_build_info, validate
-    from smartbeam.tools.regress import classify_fmus
+    from smartbeam.export.records import read_build_info, validate
+    from smartbeam.studies.regress import classify_fmus
 
     for call in (read_build_info, lambda p: classify_fmus([p])):
         with pytest.raises(ValueError, match="member '/abs/evil' is an absolute path"):
@@ -334,7 +334,7 @@ def test_the_fmu_readers_refuse_a_hostile_fmu(hostile_beam):
 
 
 def test_cli_regress_with_a_hostile_fmu_is_a_clear_error(fmus, hostile_beam, capsys):
-    from smartbeam.tools.cli import main
+    from smartbeam.cli import main
 
     rc = main(["regress", "--fmu-dir", str(fmus["SmartBeam"].parent), str(hostile_beam)])
     err = capsys.readouterr().err
@@ -345,7 +345,7 @@ def test_cli_regress_with_a_hostile_fmu_is_a_clear_error(fmus, hostile_beam, cap
 
 def test_cli_simulate_does_not_use_a_hostile_fmu_dir(hostile_beam, tmp_path, capsys):
     """The hostile pair is not used (and says why); a pair built for the case runs instead."""
-    from smartbeam.tools.cli import main
+    from smartbeam.cli import main
 
     rc = main(["simulate", "--fmu-dir", str(hostile_beam.parent), "--stop-time", "0.01",
                "--out", str(tmp_path / "out")])

@@ -16,9 +16,9 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 
 from smartbeam.runtime.config import SmartBeamConfig, reference_config
-from smartbeam.tools.cosim import CoSimulation, FMUInstance
-from smartbeam.tools.fmubuild import build_fmus, build_records
-from smartbeam.tools.standalone import (C_SOURCES, MODEL_IDENTIFIERS, build_standalone, compile_flags,
+from smartbeam.cosim.master import CoSimulation, FMUInstance
+from smartbeam.export.pythonfmus import build_fmus, build_records
+from smartbeam.export.standalone import (C_SOURCES, MODEL_IDENTIFIERS, build_standalone, compile_flags,
                                         find_compiler)
 from test_hosts import build_chost, extract
 
@@ -57,7 +57,7 @@ def _runs(beam, ctrl, stop=10.0):
 
 def test_fmus_validate_and_need_no_python(standalone, tmp_path):
     """FMPy finds no problem; the library links libc and libm only, needs no Python symbol, exports fmi2* only."""
-    from smartbeam.tools.fmufiles import validate
+    from smartbeam.export.records import validate
 
     for model, fmu in standalone.items():
         assert validate(fmu) == []
@@ -353,7 +353,7 @@ def test_steps_beyond_the_largest_time_are_refused(standalone):
 
 def test_regress_passes_on_the_committed_references(fmus, standalone):
     """`smartbeam regress standalone/SmartBeam.fmu standalone/AvcController.fmu` (the element-2 cases they serve)."""
-    from smartbeam.tools.cli import main
+    from smartbeam.cli import main
 
     assert main(["regress", "--fmu-dir", str(Path(fmus["SmartBeam"]).parent),
                  str(standalone["SmartBeam"]), str(standalone["AvcController"])]) == 0
@@ -606,9 +606,9 @@ def test_container_of_the_standalone_fmus_is_the_two_fmu_run(standalone, tmp_pat
     """`smartbeam build --standalone --container` also writes standalone/SmartBeamAVC.fmu: FMPy's container of
     the C FMUs (no Python anywhere, so no pythonfmu exit path); it validates and its run is our master's with
     the same two FMUs, exactly (as tests/test_interop.py finds for the pythonfmu container)."""
-    from smartbeam.tools.container import build_container_fmu
-    from smartbeam.tools.engines import FIELDS, run_container
-    from smartbeam.tools.fmufiles import validate
+    from smartbeam.export.container import build_container_fmu
+    from smartbeam.cosim.engines import FIELDS, run_container
+    from smartbeam.export.records import validate
 
     fmu = build_container_fmu(tmp_path / "SmartBeamAVC.fmu", standalone["SmartBeam"], standalone["AvcController"],
                               1e-3)

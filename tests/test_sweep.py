@@ -13,8 +13,8 @@ import pytest
 
 distributed = pytest.importorskip("dask.distributed")
 
-from smartbeam.tools.standalone import find_compiler  # noqa: E402
-from smartbeam.tools.sweep import COLUMNS, Grid, expand, load_grid, run_case, run_sweep  # noqa: E402
+from smartbeam.export.standalone import find_compiler  # noqa: E402
+from smartbeam.studies.sweep import COLUMNS, Grid, expand, load_grid, run_case, run_sweep  # noqa: E402
 
 pytestmark = [pytest.mark.integration,
               pytest.mark.skipif(find_compiler() is None, reason="no C compiler for the standalone FMUs")]
@@ -65,7 +65,7 @@ def _same(a: dict, b: dict, rtol: float = 1e-9):
 def test_sweep_equals_the_cases_run_one_by_one(swept, tmp_path):
     """Each row equals the same case run on its own in this process, every one with a fresh build and a fresh
     CoSimulation; and the rows' numbers are those of that run."""
-    from smartbeam.tools import sweep
+    from smartbeam.studies import sweep
 
     assert swept.computed == 4 and swept.builds == 2 and swept.cached == 0
     for case, row in zip(expand(GRID), swept.rows):
@@ -165,7 +165,7 @@ def test_placement_measure_explains_what_balanced_truncation_keeps():
     the study's design drops); on element 2 mode 1 has the largest."""
     from smartbeam.design.reduction import DroppedModeWarning, reduce_model
     from smartbeam.runtime.config import reference_config
-    from smartbeam.tools.sweep import placement_measures
+    from smartbeam.studies.sweep import placement_measures
 
     for element, kept in ((4, (2, 3, 4)), (2, (1, 2, 3))):
         cfg = reference_config(element)
@@ -192,7 +192,7 @@ def test_resume_after_a_killed_sweep_repeats_no_finished_case(tmp_path):
                     "control_law = [\"pole_placement\", \"lqg\", \"ppf\"]\nvoltage_limit = [50.0, 100.0]\n")
     out = tmp_path / "out"
     cache = out / "cache"
-    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "sweep", "--grid", str(grid), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "sweep", "--grid", str(grid), "--out",
                              str(out), "--engine", "monolithic", "--workers", "1"],  # the progress bar on
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
@@ -219,7 +219,7 @@ def test_thread_cache_never_closes_an_instance_another_thread_runs(monkeypatch):
     the LRU spanned threads and evicted the oldest of any)."""
     import threading
 
-    from smartbeam.tools import sweep, cosim
+    from smartbeam.studies import sweep; from smartbeam.cosim import master as cosim
 
     events = []
 
@@ -264,7 +264,7 @@ def _cli(*args, timeout=300):
     import subprocess
     import sys
 
-    return subprocess.run([sys.executable, "-m", "smartbeam.tools.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "smartbeam.cli", *args], capture_output=True, text=True,
                           timeout=timeout)
 
 
@@ -311,7 +311,7 @@ def test_ctrl_c_during_a_sweep_is_one_line_exit_130_and_no_partial_file(tmp_path
     grid.write_text("stop_time = 20.0\n[beam]\npiezo_start = [0.0, 0.075, 0.15, 0.225]\n[controller]\n"
                     "control_law = [\"pole_placement\", \"lqg\"]\n")
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.tools.cli", "sweep", "--grid", str(grid), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "sweep", "--grid", str(grid), "--out",
                              str(out), "--engine", "monolithic", "--workers", "1"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 180
@@ -380,7 +380,7 @@ def _stub_case(index, params, grid_dict, engine, build):
 
 
 def _fake_sweep(monkeypatch, grid, tmp_path, client, **kw):
-    from smartbeam.tools import sweep
+    from smartbeam.studies import sweep
 
     monkeypatch.setattr(sweep, "_worker_case", _stub_case)
     monkeypatch.setattr(sweep, "build_configuration", lambda params: f"built {params.get('piezo_start')}")
@@ -401,7 +401,7 @@ def test_window_bounds_the_cases_on_the_cluster(monkeypatch, tmp_path):
 
 def test_the_grid_is_walked_lazily(monkeypatch, tmp_path):
     """No list of cases and no key of a case not yet reached: the first submission comes after the first key."""
-    from smartbeam.tools import sweep
+    from smartbeam.studies import sweep
 
     def no_list(grid):
         raise AssertionError("expand() called by run_sweep")
@@ -424,7 +424,7 @@ def test_configurations_are_computed_at_submission_and_built_once(monkeypatch, t
     """FMU engine: a run-time parameter listed before a design setting; each configuration is worked out (its
     design split) once, when its first case is submitted, built once, its cases submitted one after the other,
     and the build released at the end."""
-    from smartbeam.tools import sweep
+    from smartbeam.studies import sweep
 
     splits = []
     real = sweep._split_design
@@ -443,7 +443,7 @@ def test_configurations_are_computed_at_submission_and_built_once(monkeypatch, t
 def test_a_lost_completion_is_found_by_polling(monkeypatch, tmp_path):
     """A done callback that never comes (as as_completed lost one after pythonfmu FMUs were loaded): the
     sweep asks the pending futures their status within POLL_S and returns every row."""
-    from smartbeam.tools import sweep
+    from smartbeam.studies import sweep
 
     monkeypatch.setattr(sweep, "POLL_S", 0.01)
     client = _FakeClient(lose=lambda f: f.key.startswith("case-") and len(client.submitted) % 7 == 3)
@@ -469,7 +469,7 @@ def test_client_memory_per_case_is_its_row(monkeypatch, tmp_path):
     import gc
     import tracemalloc
 
-    from smartbeam.tools import sweep
+    from smartbeam.studies import sweep
 
     def held(n, where):
         grid = Grid(beam={"rayleigh_beta": [1e-4 * (1 + i / 1e5) for i in range(n)]}, controller={},

@@ -4,7 +4,7 @@ numpy and the standard library only (pythonfmu for the slave classes): no
 scipy, no python-control. scipy and python-control on an FMU's runtime path
 make non-Python FMI hosts crash at process exit. The build copies this
 package into each FMU under a name of its own (see
-:mod:`smartbeam.tools.fmubuild`); within it, imports are relative.
+:mod:`smartbeam.export.pythonfmus`); within it, imports are relative.
 
 * :mod:`.config`, :mod:`.bounds` -- validated configuration and its bounds
 * :mod:`.interface` -- the one description of both FMUs' variables

@@ -5,7 +5,7 @@ modal oscillators (the beam) and a discrete compensator (the controller).
 :func:`build_standalone` writes both as FMUs that need no Python at the
 importer: the modal data and the compensators' matrices, computed here from
 the Python model and the build's designs, become constants of a generated
-``model_data.h``; the hand-written C (``smartbeam/tools/csrc``) steps them
+``model_data.h``; the hand-written C (``smartbeam/export/csrc``) steps them
 exactly as the Python runtime does (closed-form ZOH per mode, the same
 sample handling). Each FMU carries its C sources under ``sources/``
 (declared in the model description) and a ``binaries/<platform>`` library
@@ -36,14 +36,14 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from .. import __version__
-from ..runtime.bounds import BOUNDS
-from ..runtime.config import SmartBeamConfig
-from ..runtime.controller import DIRECT_GAIN_MAX
-from ..runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, initial_dependencies
-from ..design.laws import DESIGNED_LAWS
-from ..runtime.laws import ObserverCompensator
-from ..runtime.model import initial_state, modal_model
+from smartbeam import __version__
+from smartbeam.runtime.bounds import BOUNDS
+from smartbeam.runtime.config import SmartBeamConfig
+from smartbeam.runtime.controller import DIRECT_GAIN_MAX
+from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, initial_dependencies
+from smartbeam.design.laws import DESIGNED_LAWS
+from smartbeam.runtime.laws import ObserverCompensator
+from smartbeam.runtime.model import initial_state, modal_model
 
 __all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODEL_IDENTIFIERS", "TUNABLE_BEAM",
            "compile_flags", "find_compiler", "C_SOURCES", "platform_binary"]
@@ -328,7 +328,7 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
 
 def csource_hash() -> str:
     """``csource-<hash>``: which hand-written C the standalone FMUs carry (part of their build records)."""
-    from .fmubuild import sources_digest
+    from smartbeam.export.pythonfmus import sources_digest
 
     return f"csource-{sources_digest(p for p in sorted(CSRC.glob('*')) if p.is_file()).hexdigest()[:12]}"
 
@@ -368,8 +368,8 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     RuntimeError
         If no C compiler is found, compiling fails, or validation reports a problem (``check``).
     """
-    from .fmubuild import _stamp
-    from .fmufiles import require_valid
+    from smartbeam.export.pythonfmus import _stamp
+    from smartbeam.export.records import require_valid
 
     out = Path(out_dir) / STANDALONE_DIR
     out.mkdir(parents=True, exist_ok=True)

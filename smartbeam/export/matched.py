@@ -13,9 +13,9 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
-from .. import __version__
-from ..runtime.config import ControllerSettings, SmartBeamConfig
-from .fmufiles import read_build_info
+from smartbeam import __version__
+from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
+from smartbeam.export.records import read_build_info
 
 __all__ = ["design_key", "fmus_match", "matched_fmus", "MATCHED_DIR"]
 
@@ -25,7 +25,7 @@ MATCHED_DIR = "matched"
 
 def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
     """A short key of what a pair of FMUs is built for (version, runtime, beam, design)."""
-    from .fmubuild import design_code_hash, runtime_hash
+    from smartbeam.export.pythonfmus import design_code_hash, runtime_hash
 
     text = json.dumps({"version": __version__, "runtime": runtime_hash(), "design": design_code_hash(),
                        "beam": config.to_parameters(), "settings": asdict(settings)}, sort_keys=True)
@@ -34,8 +34,8 @@ def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
 
 def fmus_match(folder: str | Path, config: SmartBeamConfig, settings: ControllerSettings) -> str | None:
     """None if ``folder`` holds a pair built for ``config`` and ``settings``; else why not."""
-    from .. import __version__
-    from .fmubuild import design_code_hash, runtime_hash
+    from smartbeam import __version__
+    from smartbeam.export.pythonfmus import design_code_hash, runtime_hash
 
     folder = Path(folder)
     beam, ctrl = folder / "SmartBeam.fmu", folder / "AvcController.fmu"
@@ -70,7 +70,7 @@ def matched_fmus(config: SmartBeamConfig, settings: ControllerSettings, folder: 
     no FMUs yet); otherwise the pair in ``folder/matched/<key>``, built there
     first if it is missing or stale.
     """
-    from .fmubuild import build_fmus
+    from smartbeam.export.pythonfmus import build_fmus
 
     import sys
 

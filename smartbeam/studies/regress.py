@@ -1,6 +1,6 @@
 """Regression of FMU outputs against committed reference results (``smartbeam regress``).
 
-References live in ``smartbeam/tools/reference/`` (package data): one CSV per run (every
+References live in ``smartbeam/studies/reference/`` (package data): one CSV per run (every
 ``DECIMATE``-th communication point of the run, where results are compared) and ``reference.json``
 saying which FMUs, parameters, step and tolerance produced them. Results are
 compared with FMPy's ``validate_signal`` (the FMI Cross-Check tolerance tube
@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..runtime.interface import RESULT_COLUMNS
+from smartbeam.runtime.interface import RESULT_COLUMNS
 
-from ..runtime.config import ControllerSettings, reference_config
-from .cosim import CoSimulation, atomic_write, read_results_csv, write_results_csv
+from smartbeam.runtime.config import ControllerSettings, reference_config
+from smartbeam.cosim.master import CoSimulation, atomic_write, read_results_csv, write_results_csv
 
 __all__ = ["CASES", "REFERENCE_DIR", "run_cases", "compare", "update"]
 
@@ -67,8 +67,8 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
     """
     from fmpy import read_model_description
 
-    from .archives import check_archive
-    from .fmufiles import read_build_info
+    from smartbeam.export.archives import check_archive
+    from smartbeam.export.records import read_build_info
 
     out: dict[int, dict[str, Path]] = {2: {}, 4: {}}
     for path in map(Path, paths or []):
@@ -118,7 +118,7 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
     """
     from dataclasses import replace
 
-    from .report import ensure_fmus
+    from smartbeam.studies.report import ensure_fmus
 
     given = classify_fmus(fmus) if fmus else None
     settings = replace(ControllerSettings(), **(design_overrides or {}))

@@ -43,8 +43,8 @@ import scipy.signal  # noqa: F401
 import control  # noqa: F401
 import pythonfmu  # noqa: F401
 
-from ..runtime.interface import INTERFACES, RESULT_COLUMNS
-from .archives import ArchiveError, check_archive, safe_extract
+from smartbeam.runtime.interface import INTERFACES, RESULT_COLUMNS
+from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
 
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
@@ -158,7 +158,7 @@ def read_fmu_description(path: str | Path):
     Raises
     ------
     CosimError
-        If ``path`` fails :func:`~smartbeam.tools.archives.check_archive` or holds no readable
+        If ``path`` fails :func:`~smartbeam.export.archives.check_archive` or holds no readable
         ``modelDescription.xml``.
     """
     path = Path(path)
@@ -274,7 +274,7 @@ def _items(md, v) -> dict[str, int]:
     """Item name -> value of a choice: an FMI Enumeration's items, or a smartbeam Integer choice's."""
     if v.declaredType is not None and getattr(v.declaredType, "items", None):
         return {i.name: int(i.value) for i in v.declaredType.items}
-    from ..runtime.interface import INTERFACES
+    from smartbeam.runtime.interface import INTERFACES
 
     spec = {x.name: x for x in INTERFACES.get(md.modelName, ())}.get(v.name)
     return {item: k for k, item in enumerate(spec.items, start=1)} if spec is not None and spec.items else {}

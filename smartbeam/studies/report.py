@@ -1,7 +1,7 @@
 """The reference-case report (``smartbeam report``): the study's figures, reproduced from the FMUs.
 
 Every time response in the report comes from the FMUs co-simulated by FMPy
-(:mod:`smartbeam.tools.cosim`); frequency responses come from the library's models.
+(:mod:`smartbeam.cosim.master`); frequency responses come from the library's models.
 """
 from __future__ import annotations
 
@@ -11,20 +11,20 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-# matplotlib (an extension-heavy import) before any FMU is loaded: see smartbeam.tools.cosim.
+# matplotlib (an extension-heavy import) before any FMU is loaded: see smartbeam.cosim.master.
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot  # noqa: E402,F401
 import numpy as np  # noqa: E402
 
-from ..design.analysis import integrated_squared, settling_time
-from ..design.compensator import closed_loop_poles, design_compensator
-from ..runtime.config import ControllerSettings, reference_config
-from .cosim import CoSimulation, atomic_write, write_results_csv
-from ..runtime.fem import natural_frequencies
-from ..design.reduction import DroppedModeWarning, reduce_model
-from ..design.statespace import state_space_matrices, zoh
+from smartbeam.design.analysis import integrated_squared, settling_time
+from smartbeam.design.compensator import closed_loop_poles, design_compensator
+from smartbeam.runtime.config import ControllerSettings, reference_config
+from smartbeam.cosim.master import CoSimulation, atomic_write, write_results_csv
+from smartbeam.runtime.fem import natural_frequencies
+from smartbeam.design.reduction import DroppedModeWarning, reduce_model
+from smartbeam.design.statespace import state_space_matrices, zoh
 
 __all__ = ["CaseResult", "LawResult", "run_report", "ensure_fmus"]
 
@@ -96,9 +96,9 @@ def ensure_fmus(fmu_dir: Path, element: int, settings: ControllerSettings, verbo
     """FMUs built for the reference beam with the patch on ``element`` and ``settings``.
 
     Those in ``fmu_dir`` if their build records say so, else a matching pair
-    (built once) in ``fmu_dir/matched/<key>`` (:func:`~smartbeam.tools.matched.matched_fmus`).
+    (built once) in ``fmu_dir/matched/<key>`` (:func:`~smartbeam.export.matched.matched_fmus`).
     """
-    from .matched import matched_fmus
+    from smartbeam.export.matched import matched_fmus
 
     return matched_fmus(reference_config(element), settings, fmu_dir, verbose=verbose)
 
@@ -132,7 +132,7 @@ def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: 
     fmus = ensure_fmus(fmu_dir, element, settings, verbose=progress)
     w0 = cfg.experiment.initial_tip_displacement
     retained, poles, maxpole, closed, t_closed, peak, ise_closed = {}, {}, {}, {}, {}, {}, {}
-    from ..design.reduction import full_modes
+    from smartbeam.design.reduction import full_modes
 
     omega, zeta = full_modes(cfg)
     decay = {}
@@ -169,9 +169,9 @@ def _case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: 
 def _laws(cfg, fmus, beam_params, settings, stop_time, files: _CsvFiles, progress) -> list[LawResult]:
     """Every control law the controller FMU carries, with both design models, through the FMUs; a design the
     build found unstable with the full plant is asked for too, and its refusal by the FMU is recorded."""
-    from ..runtime.laws import DirectFeedback
-    from .cosim import CosimError
-    from .fmufiles import read_build_info
+    from smartbeam.runtime.laws import DirectFeedback
+    from smartbeam.cosim.master import CosimError
+    from smartbeam.export.records import read_build_info
 
     build = read_build_info(fmus["AvcController"])
     designs, direct_gain = build["designs"], build["start_values"]["direct_gain"]
@@ -216,7 +216,7 @@ def _settles(t: float, stop: float) -> str:
 
 
 def _tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
-    from .text import table as _table
+    from smartbeam.studies.text import table as _table
 
     lines = ["Natural frequencies [Hz] (full model, 4 elements)"]
     lines.append(_table(["patch on", "f1", "f2", "f3"],
@@ -261,7 +261,7 @@ def _tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
 
 
 def _law_table(cases: list[CaseResult]) -> str:
-    from .text import table
+    from smartbeam.studies.text import table
 
     lines = ["Control laws compared (each co-simulated through the FMUs: AvcController.fmu's control_law and "
              "reduction_method; the largest closed-loop pole modulus is with the full plant, unsaturated):"]

@@ -5,7 +5,7 @@ import json
 import zipfile
 from pathlib import Path
 
-from .archives import ArchiveError, check_archive
+from smartbeam.export.archives import ArchiveError, check_archive
 
 __all__ = ["rewrite_zip", "validate", "require_valid", "read_build_info", "BUILD_MEMBER"]
 
@@ -59,7 +59,7 @@ def read_build_info(fmu: str | Path) -> dict:
     ------
     ValueError
         If ``fmu`` is not a smartbeam FMU of this generation (no ``resources/build.json``), or
-        fails :func:`~smartbeam.tools.archives.check_archive` (an FMU is an untrusted file).
+        fails :func:`~smartbeam.export.archives.check_archive` (an FMU is an untrusted file).
     """
     fmu = Path(fmu)
     if not fmu.exists():

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..runtime.config import ControllerSettings, SmartBeamConfig
+from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
 
 __all__ = ["load_config_file"]
 

@@ -6,7 +6,7 @@
 * :func:`run_container` -- ``fmpy.simulate_fmu`` on the container ``SmartBeamAVC.fmu``.
 
 Each returns a structured array with ``time`` and the fields of our master's
-result (:meth:`smartbeam.tools.cosim.CoSimulation.run`): ``tip_displacement``,
+result (:meth:`smartbeam.cosim.master.CoSimulation.run`): ``tip_displacement``,
 ``tip_velocity``, ``sensor_voltage``, ``actuator_voltage``, with the same
 meaning at the same ``time``, so results compare row by row.
 
@@ -37,12 +37,12 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-# Before any FMU is loaded (see smartbeam.tools.cosim).
-from .cosim import CoSimulation, CosimError  # (imports numpy, scipy, control, pythonfmu first)
+# Before any FMU is loaded (see smartbeam.cosim.master).
+from smartbeam.cosim.master import CoSimulation, CosimError  # (imports numpy, scipy, control, pythonfmu first)
 
 import numpy as np
 
-from ..runtime.interface import RESULT_COLUMNS
+from smartbeam.runtime.interface import RESULT_COLUMNS
 
 __all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "FIELDS"]
 
@@ -74,8 +74,8 @@ def _result(time: np.ndarray, columns: dict[str, np.ndarray]) -> np.ndarray:
 # --- libcosim -----------------------------------------------------------------
 
 def _checked_ssp(ssp: str | Path) -> Path:
-    """``ssp``, after :func:`~smartbeam.tools.ssp.validate_ssp` found nothing wrong with it."""
-    from .ssp import validate_ssp
+    """``ssp``, after :func:`~smartbeam.export.ssp.validate_ssp` found nothing wrong with it."""
+    from smartbeam.export.ssp import validate_ssp
 
     problems = validate_ssp(ssp)
     if problems:
@@ -89,7 +89,7 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
                  disturbance: dict | None = None) -> np.ndarray:
     """The closed loop in libcosim: from ``ssp`` or from the two FMUs wired here.
 
-    With ``ssp`` the archive is checked (:func:`~smartbeam.tools.ssp.validate_ssp`)
+    With ``ssp`` the archive is checked (:func:`~smartbeam.export.ssp.validate_ssp`)
     and loaded as it is, with its parameter sets and OSP fixed-step
     algorithm; ``step_size`` must equal its ``baseStepSize``; ``disturbance``
     sets parameters of its ``disturbance`` component (``amplitude``,
@@ -116,7 +116,7 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
     tmp = Path(tempfile.mkdtemp(prefix="smartbeam_libcosim_"))
     try:
         if ssp is not None:
-            from .ssp import read_base_step
+            from smartbeam.export.ssp import read_base_step
 
             if tip_force is not None:
                 raise ValueError("with ssp the disturbance is the SSP's own component: give its parameters as "
@@ -206,8 +206,8 @@ def _fmpy_parameter_set(sets: dict):
 
 def _check_zero_start(sets: dict, resources: Path, step_size: float) -> None:
     """Raise unless the FMUs' initial sensor voltage, command and force are 0 (where simulate_ssp starts them)."""
-    from ..runtime.source import burst
-    from .ssp import COMPONENTS
+    from smartbeam.runtime.source import burst
+    from smartbeam.export.ssp import COMPONENTS
 
     with CoSimulation(resources / COMPONENTS["beam"], resources / COMPONENTS["controller"]) as cs:
         r = cs.run(step_size, step_size, {k: v for k, (_, v) in sets["beam"].items()},
@@ -226,7 +226,7 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
 
     ``disturbance`` sets parameters of the SSP's ``disturbance`` component
     (``amplitude``, ``frequency``, ``start_time``, ``duration``). The archive is
-    checked first (:func:`~smartbeam.tools.ssp.validate_ssp`).
+    checked first (:func:`~smartbeam.export.ssp.validate_ssp`).
 
     Returns the result at ``t_1 .. t_n``.
 
@@ -234,14 +234,14 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
     ------
     CosimError
         If the archive is not the closed loop or not a safe, readable archive
-        (:func:`~smartbeam.tools.ssp.validate_ssp`), or the run's first step would
+        (:func:`~smartbeam.export.ssp.validate_ssp`), or the run's first step would
         not be exact: the FMUs' initial outputs are not the zeros
         ``simulate_ssp`` starts its connectors at.
     """
     from fmpy.ssp.simulation import simulate_ssp
 
-    from .archives import safe_extract
-    from .ssp import read_parameter_sets
+    from smartbeam.export.archives import safe_extract
+    from smartbeam.export.ssp import read_parameter_sets
 
     ssp = _checked_ssp(ssp)
     n = _steps(stop_time, step_size)
@@ -272,7 +272,7 @@ def run_container(fmu: str | Path, stop_time: float = 10.0, step_size: float = 1
     """
     from fmpy import simulate_fmu
 
-    from .archives import check_archive
+    from smartbeam.export.archives import check_archive
 
     problems = check_archive(fmu, f"FMU {fmu}", verify=True)  # FMPy extracts it: refuse an untrusted one first
     if problems:

@@ -147,8 +147,8 @@ _COMBINED = ("n_elements", "beam_length", "piezo_start", "piezo_length")
 
 def _checked_value(table: str, name: str, value, path):
     """``value`` of grid parameter ``name`` as the engines take it; ValueError naming it if it is invalid."""
-    from ..runtime.config import CONTROL_LAWS, REDUCTION_METHODS, ControllerSettings, SmartBeamConfig, reference_config
-    from ..runtime.interface import by_name
+    from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, ControllerSettings, SmartBeamConfig, reference_config
+    from smartbeam.runtime.interface import by_name
 
     where = f"grid {path}: {table}.{name} = {value!r}"
     if table == "beam":
@@ -184,14 +184,14 @@ def _checked_value(table: str, name: str, value, path):
             else:
                 SmartBeamConfig.from_parameters({name: value}, reference_config(2))
         elif name == "direct_gain":
-            from ..runtime.controller import DIRECT_GAIN_MAX
+            from smartbeam.runtime.controller import DIRECT_GAIN_MAX
 
             if abs(value) > DIRECT_GAIN_MAX:
                 raise ValueError(f"|direct_gain| must be at most {DIRECT_GAIN_MAX:g}")
         elif name != "enabled":
             replace(ControllerSettings(), **{name: value})
     except ValueError as exc:
-        from ..runtime.config import flat_names
+        from smartbeam.runtime.config import flat_names
 
         reason = flat_names(" ".join(str(exc).split())).replace("ControllerSettings.", "")
         raise ValueError(f"{where} is invalid: {reason}") from None
@@ -200,8 +200,8 @@ def _checked_value(table: str, name: str, value, path):
 
 @functools.lru_cache(maxsize=None)
 def _known_names() -> dict[str, list[str]]:
-    from ..runtime.config import ControllerSettings
-    from ..runtime.interface import variables
+    from smartbeam.runtime.config import ControllerSettings
+    from smartbeam.runtime.interface import variables
 
     beam = [v.name for v in variables("SmartBeam", "parameter")]
     ctrl = [f.name for f in fields(ControllerSettings)] + [n for n in RUNTIME_CONTROLLER
@@ -259,7 +259,7 @@ def _submission_order(grid: Grid, configuration_major: bool):
 
 def _split_design(params: dict):
     """``(config, settings)`` of a case: what its build depends on. Raises ValueError for an invalid one."""
-    from ..runtime.config import ControllerSettings, SmartBeamConfig, reference_config
+    from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, reference_config
 
     known = _known_names()
     beam = {k: v for k, v in params.items() if k in known["beam"]}
@@ -291,7 +291,7 @@ def _split(params: dict):
 @functools.lru_cache(maxsize=None)
 def _design_names() -> frozenset:
     """Controller parameters that are design settings (a build), not chosen at run time."""
-    from ..runtime.config import ControllerSettings
+    from smartbeam.runtime.config import ControllerSettings
 
     return frozenset(f.name for f in fields(ControllerSettings)) - set(RUNTIME_CONTROLLER)
 
@@ -339,16 +339,15 @@ def code_hash() -> str:
     import numpy
     import scipy
 
-    from .. import __version__
+    from smartbeam import __version__
 
-    from .fmubuild import sources_digest
+    from smartbeam.export.pythonfmus import sources_digest
 
     h = hashlib.sha256(json.dumps([__version__, control.__version__, numpy.__version__, scipy.__version__,
                                    fmpy.__version__]).encode())
     root = Path(__file__).resolve().parents[1]
-    for sub in ("runtime", "design", "tools", "tools/csrc"):
-        files = [f for f in sorted((root / sub).glob("*")) if f.is_file() and f.suffix in (".py", ".c", ".h")]
-        sources_digest(files, h, label=lambda f, sub=sub: f"{sub}/{f.name}")
+    files = sorted(f for f in root.rglob("*") if f.is_file() and f.suffix in (".py", ".c", ".h"))
+    sources_digest(files, h, label=lambda f: f.relative_to(root).as_posix())
     return h.hexdigest()[:16]
 
 
@@ -378,7 +377,7 @@ def placement_measures(config, n_modes: int = 3) -> dict:
     import numpy as np
     import scipy.linalg as sl
 
-    from ..runtime.model import modal_model
+    from smartbeam.runtime.model import modal_model
 
     mm = modal_model(config)
     n = mm.w2.shape[0]
@@ -400,7 +399,7 @@ def placement_measures(config, n_modes: int = 3) -> dict:
 def _metrics(config, r, w0: float) -> dict:
     import numpy as np
 
-    from ..design.analysis import integrated_squared, settling_time
+    from smartbeam.design.analysis import integrated_squared, settling_time
 
     ts = settling_time(r["time"], r["tip_displacement"], w0)
     return {"settling_time_s": ts if np.isfinite(ts) else None,
@@ -410,7 +409,7 @@ def _metrics(config, r, w0: float) -> dict:
 
 
 def _base_row(config) -> dict:
-    from ..runtime.fem import natural_frequencies
+    from smartbeam.runtime.fem import natural_frequencies
 
     f = natural_frequencies(config, 3)
     row = {"f1_hz": float(f[0]), "f2_hz": float(f[1]) if len(f) > 1 else None,
@@ -424,9 +423,9 @@ def _stability(config, settings, runtime, designs: dict | None):
     ``designs`` is given (compensator None), else designed here."""
     import numpy as np
 
-    from ..design.compensator import DirectFeedback, closed_loop_poles
-    from ..design.laws import design_law
-    from ..design.reduction import reduce_model
+    from smartbeam.design.compensator import DirectFeedback, closed_loop_poles
+    from smartbeam.design.laws import design_law
+    from smartbeam.design.reduction import reduce_model
 
     law, method = runtime["control_law"], runtime["reduction_method"]
     if law == "direct":
@@ -440,7 +439,7 @@ def _stability(config, settings, runtime, designs: dict | None):
         return " ".join(map(str, d["retained_modes"])), rec["stable"], rec["max_closed_loop_pole"], None
     import warnings
 
-    from ..design.reduction import DroppedModeWarning
+    from smartbeam.design.reduction import DroppedModeWarning
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DroppedModeWarning)
@@ -459,9 +458,9 @@ def _refused(runtime: dict, radius: float) -> str:
 
 def run_case_monolithic(params: dict, stop_time: float, step_size: float) -> dict:
     """One case with the monolithic engine (the design and the plant of the FMUs, in one process)."""
-    from ..design.compensator import DirectFeedback, simulate
+    from smartbeam.design.compensator import DirectFeedback, simulate
 
-    from .fmubuild import check_design_size
+    from smartbeam.export.pythonfmus import check_design_size
 
     config, settings, runtime = _split(params)
     try:
@@ -488,8 +487,8 @@ def run_case_monolithic(params: dict, stop_time: float, step_size: float) -> dic
 
 def build_configuration(params: dict) -> dict:
     """Build the standalone pair for a case's configuration; return the FMU files' bytes and the records."""
-    from .fmubuild import build_records
-    from .standalone import build_standalone
+    from smartbeam.export.pythonfmus import build_records
+    from smartbeam.export.standalone import build_standalone
 
     config, settings, _ = _split(params)
     try:
@@ -546,7 +545,7 @@ def _thread_cache() -> dict:
 
 def _simulation(build: dict):
     """This thread's CoSimulation of ``build`` (loaded once, reused with fmi2Reset across cases)."""
-    from .cosim import CoSimulation
+    from smartbeam.cosim.master import CoSimulation
 
     cache = _thread_cache()
     key = build["stamp"]
@@ -566,7 +565,7 @@ def _simulation(build: dict):
 
 def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) -> dict:
     """One case through the standalone FMUs of its configuration (instances reused across cases)."""
-    from .cosim import CosimError
+    from smartbeam.cosim.master import CosimError
 
     config, settings, runtime = _split(params)
     if "invalid" in build:
@@ -595,7 +594,7 @@ def run_case(case: Case, grid: Grid, engine: str = "fmu", build: dict | None = N
     try:
         _split(case.params)
     except (ValueError, TypeError) as exc:
-        from ..runtime.config import flat_names
+        from smartbeam.runtime.config import flat_names
 
         return {"status": "invalid: " + flat_names(" ".join(str(exc).split())).replace("ControllerSettings.", "")}
     if engine == "monolithic":
@@ -626,7 +625,7 @@ def _worker_case(index: int, params: dict, grid_dict: dict, engine: str, build: 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
     """Write ``path`` whole or not at all (:func:`.cosim.atomic_write`, the tools' one atomic writer)."""
-    from .cosim import atomic_write
+    from smartbeam.cosim.master import atomic_write
 
     with atomic_write(path, "wb") as f:
         f.write(data)
@@ -668,7 +667,7 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
     status, and a case running longer than ``case_timeout`` seconds becomes an ``error`` row. Cases with
     identical parameters run once. A sweep whose every case is cached starts no cluster.
     """
-    from .cosim import _Progress
+    from smartbeam.cosim.master import _Progress
 
     if engine not in ("fmu", "monolithic"):
         raise ValueError(f"engine = {engine!r} is invalid: must be fmu or monolithic")
@@ -928,7 +927,7 @@ def _write(out: Path, grid: Grid, rows) -> Path:
     names = grid.varied
     path = out / "sweep.csv"
     out.mkdir(parents=True, exist_ok=True)
-    from .cosim import atomic_write
+    from smartbeam.cosim.master import atomic_write
 
     with atomic_write(path, "w", newline="") as fh:
         w = csv.writer(fh)

@@ -49,7 +49,7 @@ _MODEL = {"beam": "SmartBeam", "controller": "AvcController"}
 
 
 def _container_variables() -> dict:
-    from ..runtime.interface import by_name
+    from smartbeam.runtime.interface import by_name
 
     out = {}
     for name, (comp, var) in _MAPPING.items():
@@ -86,7 +86,7 @@ def _unknowns(variables, Unknown):
     description) on the container's own knowns. A component's dependency that the container does not
     expose is one of its fixed parameters: a constant for the container's importer, left out. None of the
     components' outputs depends on an input, so none depends on one through a connection either."""
-    from ..runtime.interface import by_name
+    from smartbeam.runtime.interface import by_name
 
     own = {_MAPPING[v.name]: v for v in variables if v.name in _MAPPING}
     outputs, initial = [], []
@@ -125,7 +125,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     RuntimeError
         If ``fmpy validate`` reports a problem.
     ValueError
-        (:class:`~smartbeam.tools.archives.ArchiveError`) If an FMU to embed fails the archive checks.
+        (:class:`~smartbeam.export.archives.ArchiveError`) If an FMU to embed fails the archive checks.
     """
     from fmpy import read_model_description
     from fmpy.container_fmu.cli import create_container_fmu
@@ -133,9 +133,9 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     from fmpy.model_description import (BaseUnit, CoSimulation, DefaultExperiment, ModelDescription,
                                         ModelVariable, Unit, Unknown)
 
-    from ..runtime.interface import UNITS
-    from .archives import ArchiveError, check_archive
-    from .fmufiles import rewrite_zip, validate
+    from smartbeam.runtime.interface import UNITS
+    from smartbeam.export.archives import ArchiveError, check_archive
+    from smartbeam.export.records import rewrite_zip, validate
 
     out = Path(out)
     paths = {"beam": Path(beam_fmu), "controller": Path(controller_fmu)}

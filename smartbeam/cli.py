@@ -11,8 +11,8 @@ import argparse
 import sys
 import warnings
 
-from .. import __version__
-from .text import table as _table
+from smartbeam import __version__
+from smartbeam.studies.text import table as _table
 
 __all__ = ["main", "UserError"]
 
@@ -23,7 +23,7 @@ class UserError(Exception):
 
 def _user(what: str, exc: Exception) -> UserError:
     """A user error about ``what`` from a validation error (internal class names as the user's)."""
-    from ..runtime.config import flat_names
+    from smartbeam.runtime.config import flat_names
 
     text = flat_names(" ".join(str(exc).split())).replace("ControllerSettings.", "")
     return UserError(f"{what}: {text}" if what else text)
@@ -59,10 +59,10 @@ def _out_dir(path: str, flag: str = "--out"):
 def _cmd_info(args) -> int:
     import numpy as np
 
-    from ..design.compensator import closed_loop_poles, design_compensator
-    from ..runtime.config import ControllerSettings, reference_config
-    from ..runtime.fem import natural_frequencies
-    from ..design.reduction import full_modes, reduce_model
+    from smartbeam.design.compensator import closed_loop_poles, design_compensator
+    from smartbeam.runtime.config import ControllerSettings, reference_config
+    from smartbeam.runtime.fem import natural_frequencies
+    from smartbeam.design.reduction import full_modes, reduce_model
 
     settings = ControllerSettings()
     for element in args.element:
@@ -93,8 +93,8 @@ def _cmd_info(args) -> int:
 
 
 def _load_design(args):
-    from ..runtime.config import ControllerSettings, SmartBeamConfig
-    from .configfile import load_config_file
+    from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
+    from smartbeam.studies.configfile import load_config_file
 
     if getattr(args, "config", None):
         try:
@@ -109,7 +109,7 @@ def _cmd_sweep(args) -> int:
     from pathlib import Path
 
     try:
-        from .sweep import load_grid, run_sweep
+        from smartbeam.studies.sweep import load_grid, run_sweep
         import dask.distributed  # noqa: F401
     except ImportError:
         raise UserError("smartbeam sweep needs Dask: pip install -e \".[sweep]\"") from None
@@ -128,7 +128,7 @@ def _cmd_sweep(args) -> int:
         raise UserError(f"--workers {args.workers}: must be >= 1")
     if args.workers is not None and args.scheduler:
         raise UserError("--workers sizes a local cluster: with --scheduler the cluster has its own workers")
-    from .sweep import plot_sweep
+    from smartbeam.studies.sweep import plot_sweep
 
     try:
         res = run_sweep(grid, out, scheduler=args.scheduler, engine=args.engine, workers=args.workers,
@@ -146,7 +146,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_build(args) -> int:
-    from .fmubuild import build_fmus
+    from smartbeam.export.pythonfmus import build_fmus
 
     _out_dir(args.out)
     config, settings = _load_design(args)
@@ -162,8 +162,8 @@ def _cmd_build(args) -> int:
 def _check_design(config, settings, source) -> None:
     """The design settings' checks that need the beam (a reduction order beyond its states, ...), made before
     anything is built: a user error naming the setting, as the file or --param gave it."""
-    from ..design.reduction import _check_order
-    from .fmubuild import check_design_size
+    from smartbeam.design.reduction import _check_order
+    from smartbeam.export.pythonfmus import check_design_size
 
     try:
         check_design_size(config)
@@ -179,13 +179,13 @@ def _check_design(config, settings, source) -> None:
 
 
 def _cmd_report(args) -> int:
-    from .report import run_report
+    from smartbeam.studies.report import run_report
 
     _out_dir(args.out)
     _out_dir(args.fmu_dir, "--fmu-dir")
     if not (args.stop_time > 0 and args.stop_time <= 1e6):
         raise UserError(f"--stop-time {args.stop_time!r}: must be a number of seconds in (0, 1e6]")
-    from ..runtime.config import SmartBeamConfig
+    from smartbeam.runtime.config import SmartBeamConfig
 
     config, settings = _load_design(args)
     if config != SmartBeamConfig():
@@ -239,12 +239,12 @@ def _cmd_simulate(args) -> int:
 
     import numpy as np
 
-    from ..design.analysis import integrated_squared, settling_time
-    from ..runtime.config import ControllerSettings, SmartBeamConfig, reference_config
-    from ..runtime.interface import by_name
-    from .cosim import CoSimulation, CosimError, write_results_csv
-    from .matched import matched_fmus
-    from .report import _fmt_t
+    from smartbeam.design.analysis import integrated_squared, settling_time
+    from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, reference_config
+    from smartbeam.runtime.interface import by_name
+    from smartbeam.cosim.master import CoSimulation, CosimError, write_results_csv
+    from smartbeam.export.matched import matched_fmus
+    from smartbeam.studies.report import _fmt_t
 
     out = _out_dir(args.out)
     if args.fmu_dir:
@@ -256,7 +256,7 @@ def _cmd_simulate(args) -> int:
     n = round(args.stop_time / args.step)
     if abs(n * args.step - args.stop_time) > 1e-9 * args.stop_time:
         raise UserError(f"--stop-time {args.stop_time!r}: must be a whole number of --step {args.step!r} s")
-    from .sweep import MAX_SAMPLES
+    from smartbeam.studies.sweep import MAX_SAMPLES
 
     if n > MAX_SAMPLES:
         raise UserError(f"--stop-time {args.stop_time!r} with --step {args.step!r} is {n:.3g} steps: at most "
@@ -330,9 +330,9 @@ def _cmd_regress(args) -> int:
 
     from dataclasses import fields
 
-    from ..runtime.config import ControllerSettings
-    from ..runtime.interface import by_name
-    from .regress import RANGE_TOL, REFERENCE_DIR, SENSITIVITY_MARGIN, compare, run_cases, source_checkout, update
+    from smartbeam.runtime.config import ControllerSettings
+    from smartbeam.runtime.interface import by_name
+    from smartbeam.studies.regress import RANGE_TOL, REFERENCE_DIR, SENSITIVITY_MARGIN, compare, run_cases, source_checkout, update
 
     fmu_dir = Path(args.fmu_dir)
     beam_vars, design_names = by_name("SmartBeam"), {f.name for f in fields(ControllerSettings)}
@@ -350,7 +350,7 @@ def _cmd_regress(args) -> int:
             raise UserError(f"--param {name}: neither a beam parameter nor a controller design setting "
                             f"({', '.join(sorted(design_names))})")
     ref_dir = Path(args.reference_dir) if args.reference_dir else REFERENCE_DIR
-    from .cosim import CosimError
+    from smartbeam.cosim.master import CosimError
 
     if args.update and not args.reference_dir and source_checkout() is None:
         raise UserError("--update would rewrite the references inside the installed package: give "
@@ -360,7 +360,7 @@ def _cmd_regress(args) -> int:
     if args.update and (overrides or design):
         raise UserError("--update records the reference case: give no --param with it")
     _out_dir(args.fmu_dir, "--fmu-dir")
-    from .regress import classify_fmus
+    from smartbeam.studies.regress import classify_fmus
 
     try:
         classify_fmus(args.fmus)  # the user's FMU files: ours, and for a reference case?
@@ -403,7 +403,7 @@ def _cmd_regress(args) -> int:
 
 
 def _cmd_host_env(args) -> int:
-    from .hostenv import host_environment
+    from smartbeam.cosim.hostenv import host_environment
 
     for line in host_environment(shell=args.shell):
         print(line)

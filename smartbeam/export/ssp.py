@@ -68,7 +68,7 @@ def _source_problems(root, names: set[str]) -> list[str]:
     it: no URI (``file:``, ``http:``), no absolute path, no ``..``. The SSD is read as
     written, before FMPy resolves anything of it.
     """
-    from .archives import member_name_problem
+    from smartbeam.export.archives import member_name_problem
 
     problems = []
     for el in root.iter():
@@ -108,7 +108,7 @@ def _fmt(value: float) -> str:
 def _model_variables(fmu: Path):
     from fmpy import read_model_description
 
-    from .archives import ArchiveError, check_archive
+    from smartbeam.export.archives import ArchiveError, check_archive
 
     problems = check_archive(fmu, f"FMU {fmu}")
     if problems:
@@ -129,7 +129,7 @@ def _connectors(parent, variables, units: dict):
 
 
 def _parameter_binding(parent, variables, set_name: str, description: str):
-    from ..runtime.interface import UNITS
+    from smartbeam.runtime.interface import UNITS
 
     bindings = _sub(parent, "ssd", "ParameterBindings")
     binding = _sub(bindings, "ssd", "ParameterBinding")
@@ -156,7 +156,7 @@ def _parameter_binding(parent, variables, set_name: str, description: str):
 
 def system_structure(fmus: dict[str, Path], step_size: float, stop_time: float = 10.0) -> bytes:
     """The ``SystemStructure.ssd`` document (bytes, UTF-8) for the FMUs ``{component: path}``."""
-    from ..runtime.interface import UNITS
+    from smartbeam.runtime.interface import UNITS
 
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=SSP_NAME,
                       description="Smart cantilever beam (piezo sensor/actuator) with its active vibration "
@@ -233,7 +233,7 @@ def validate_ssp(path: str | Path) -> list[str]:
     """Problems of an SSP archive of the closed loop (empty list: none); never raises for a bad file.
 
     The archive is an untrusted file: it must pass
-    :func:`~smartbeam.tools.archives.check_archive` (a zip, within the size
+    :func:`~smartbeam.export.archives.check_archive` (a zip, within the size
     bounds, no member that could leave its folder, no corrupt member), hold
     ``SystemStructure.ssd`` as XML, and every ``source`` the SSD names must be
     a member of the archive (no URI, absolute path or ``..``); each component
@@ -252,7 +252,7 @@ def validate_ssp(path: str | Path) -> list[str]:
     from fmpy import read_model_description
     from fmpy.ssp.ssd import read_ssd
 
-    from .archives import ArchiveError, check_archive, safe_extract
+    from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
 
     path = Path(path)
     what = f"SSP {path.name}"
@@ -336,7 +336,7 @@ def validate_ssp(path: str | Path) -> list[str]:
 
 def _checked_ssd(path: str | Path):
     """The SSD of the SSP ``path`` as an XML element, after the archive checks; ValueError naming the problems."""
-    from .archives import check_archive
+    from smartbeam.export.archives import check_archive
 
     path = Path(path)
     what = f"SSP {path.name}"

@@ -25,11 +25,11 @@ from dataclasses import asdict
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from .. import __version__
-from ..runtime.config import ControllerSettings, SmartBeamConfig
-from ..runtime.interface import INTERFACES, UNITS, initial_dependencies
-from ..runtime.slave import BUILD_FILE
-from .fmufiles import read_build_info, require_valid, rewrite_zip, validate
+from smartbeam import __version__
+from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
+from smartbeam.runtime.interface import INTERFACES, UNITS, initial_dependencies
+from smartbeam.runtime.slave import BUILD_FILE
+from smartbeam.export.records import read_build_info, require_valid, rewrite_zip, validate
 
 __all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_hash",
            "write_build_record", "FMU_NAMES", "validate", "read_build_info"]
@@ -81,7 +81,7 @@ def _stamp(record: dict) -> str:
 def check_design_size(config: SmartBeamConfig) -> None:
     """ValueError if ``config``'s mesh is beyond what a controller build designs for
     (:data:`smartbeam.runtime.bounds.DESIGN_ELEMENTS_MAX`)."""
-    from ..runtime.bounds import DESIGN_ELEMENTS_MAX
+    from smartbeam.runtime.bounds import DESIGN_ELEMENTS_MAX
 
     n = config.mesh.n_elements
     if n > DESIGN_ELEMENTS_MAX:
@@ -97,9 +97,9 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
     pole modulus and whether it is stable (the FMU refuses an unstable one)."""
     import numpy as np
 
-    from ..design.compensator import closed_loop_poles
-    from ..design.laws import DESIGNED_LAWS, design_law
-    from ..design.reduction import DroppedModeWarning, reduce_model
+    from smartbeam.design.compensator import closed_loop_poles
+    from smartbeam.design.laws import DESIGNED_LAWS, design_law
+    from smartbeam.design.reduction import DroppedModeWarning, reduce_model
 
     check_design_size(config)
     designs = {}
@@ -127,7 +127,7 @@ def _direct_gain_interval(config: SmartBeamConfig, settings: ControllerSettings)
     """The direct law's stable gains ``[g_min, g_max]`` with the full plant (None: unbounded on that side)."""
     import math
 
-    from ..design.compensator import direct_gain_interval
+    from smartbeam.design.compensator import direct_gain_interval
 
     return [None if math.isinf(g) else g for g in direct_gain_interval(config, settings.sample_period,
                                                                        settings.voltage_limit)]
@@ -312,26 +312,26 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                 require_valid(fmu)
             built[model] = fmu
     if ssp:
-        from .ssp import write_ssp
+        from smartbeam.export.ssp import write_ssp
 
         if verbose:
             print("writing SmartBeamAVC.ssp ...", flush=True)
         built["ssp"] = write_ssp(out / "SmartBeamAVC.ssp", built["SmartBeam"], built["AvcController"],
                                  built[SOURCE_NAME], settings.sample_period)
     if container:
-        from .container import build_container_fmu
+        from smartbeam.export.container import build_container_fmu
 
         if verbose:
             print("building the container SmartBeamAVC.fmu ...", flush=True)
         built["container"] = build_container_fmu(out / "SmartBeamAVC.fmu", built["SmartBeam"],
                                                  built["AvcController"], settings.sample_period)
     if standalone:
-        from .standalone import build_standalone
+        from smartbeam.export.standalone import build_standalone
 
         for model, fmu in build_standalone(out, records, check=check, verbose=False).items():
             built[f"standalone/{model}"] = fmu
         if container:  # the closed loop with no Python at all (the pythonfmu container inherits their exit path)
-            from .container import build_container_fmu
+            from smartbeam.export.container import build_container_fmu
 
             if verbose:
                 print("building the container standalone/SmartBeamAVC.fmu ...", flush=True)
