@@ -233,6 +233,35 @@ def _typed(var, value: str):
         raise UserError(f"--param {var.name}={value}: {var.name} = {value!r} is not a valid {var.type}") from None
 
 
+def _split_assignments(items) -> tuple[dict, dict, dict]:
+    """``--param NAME=VALUE`` items, typed and sorted by the interface's one rule
+    (:func:`smartbeam.runtime.interface.split_parameters`) into beam, design and run-time parameters."""
+    from dataclasses import fields
+
+    from smartbeam.runtime.config import ControllerSettings
+    from smartbeam.runtime.interface import DESIGN_ONLY_SETTINGS, by_name, split_parameters
+
+    params = {**by_name("SmartBeam"), **by_name("AvcController")}
+    types = {f.name: f.type for f in fields(ControllerSettings)}
+    typed = {}
+    for name, value in _parse_assignments(items).items():
+        var = params.get(name)
+        if var is not None and var.causality == "parameter":
+            typed[name] = _typed(var, value)
+        elif name in DESIGN_ONLY_SETTINGS:
+            try:
+                typed[name] = int(value) if types[name] in (int, "int") else float(value)
+            except ValueError:
+                raise UserError(f"--param {name}={value}: {name} = {value!r} is not a valid "
+                                f"{'Integer' if types[name] in (int, 'int') else 'Real'}") from None
+        else:
+            typed[name] = value  # unknown: split_parameters names it and what is allowed
+    try:
+        return split_parameters(typed)
+    except ValueError as exc:
+        raise UserError(f"--param: {exc}") from None
+
+
 def _cmd_simulate(args) -> int:
     from dataclasses import replace
     from pathlib import Path
@@ -263,17 +292,7 @@ def _cmd_simulate(args) -> int:
                         f"{MAX_SAMPLES:.0e} (the result is held in memory and written as one CSV row per step)")
     element = int(args.case.replace("element", ""))
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else Path("build/fmus")
-    beam_vars, ctrl_vars = by_name("SmartBeam"), by_name("AvcController")
-    beam_p, design_p, ctrl_p = {}, {}, {}
-    for name, value in _parse_assignments(args.param).items():
-        if name in beam_vars and beam_vars[name].causality == "parameter":
-            beam_p[name] = _typed(beam_vars[name], value)
-        elif name in ctrl_vars and ctrl_vars[name].causality == "parameter":
-            v = _typed(ctrl_vars[name], value)
-            (design_p if ctrl_vars[name].structural else ctrl_p)[name] = v
-        else:
-            known = [v.name for v in (*beam_vars.values(), *ctrl_vars.values()) if v.causality == "parameter"]
-            raise UserError(f"unknown parameter {name!r}; known parameters: {', '.join(known)}")
+    beam_p, design_p, ctrl_p = _split_assignments(args.param)
     if args.open_loop and (design_p or ctrl_p):
         raise UserError(f"--open-loop runs no controller: {', '.join([*design_p, *ctrl_p])} would have no effect")
     try:
@@ -331,24 +350,16 @@ def _cmd_regress(args) -> int:
     from dataclasses import fields
 
     from smartbeam.runtime.config import ControllerSettings
-    from smartbeam.runtime.interface import by_name
     from smartbeam.studies.regress import RANGE_TOL, REFERENCE_DIR, SENSITIVITY_MARGIN, compare, run_cases, source_checkout, update
 
     fmu_dir = Path(args.fmu_dir)
-    beam_vars, design_names = by_name("SmartBeam"), {f.name for f in fields(ControllerSettings)}
-    overrides, design = {}, {}
-    for name, value in _parse_assignments(args.param).items():
-        if name in beam_vars and beam_vars[name].causality == "parameter":
-            overrides[name] = _typed(beam_vars[name], value)
-        elif name in design_names:
-            var = by_name("AvcController").get(name)
-            try:
-                design[name] = _typed(var, value) if var is not None else int(value)
-            except ValueError:
-                raise UserError(f"--param {name}={value}: not a valid value") from None
-        else:
-            raise UserError(f"--param {name}: neither a beam parameter nor a controller design setting "
-                            f"({', '.join(sorted(design_names))})")
+    overrides, design, runtime = _split_assignments(args.param)
+    settings_names = {f.name for f in fields(ControllerSettings)}
+    for name, value in runtime.items():  # the regression runs the FMUs from their start values: the settings'
+        if name not in settings_names:
+            raise UserError(f"--param {name}: the regression runs the controller from its build's start values; "
+                            f"{name} is not a design setting ({', '.join(sorted(settings_names))})")
+        design[name] = value
     ref_dir = Path(args.reference_dir) if args.reference_dir else REFERENCE_DIR
     from smartbeam.cosim.master import CosimError
 

@@ -42,7 +42,7 @@ from smartbeam.cosim.master import CoSimulation, CosimError  # (imports numpy, s
 
 import numpy as np
 
-from smartbeam.runtime.interface import RESULT_COLUMNS
+from smartbeam.runtime.interface import RESULT_COLUMNS, component_connections
 
 __all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "FIELDS"]
 
@@ -149,8 +149,7 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
                                  f"{', '.join(k for k in vr.get('disturbance', {}) if k != 'tip_force')}")
             ex.real_initial_value(index["disturbance"], vr["disturbance"][name], float(value))
         if ssp is None:
-            for a, av, b, bv in (("beam", "sensor_voltage", "controller", "sensor_voltage"),
-                                 ("controller", "actuator_voltage", "beam", "actuator_voltage")):
+            for a, av, b, bv in component_connections(feedback_only=True):
                 ex.connect_real_variables(index[a], vr[a][av], index[b], vr[b][bv])
         obs = CosimObserver.create_time_series()
         ex.add_observer(obs)

@@ -43,7 +43,7 @@ import scipy.signal  # noqa: F401
 import control  # noqa: F401
 import pythonfmu  # noqa: F401
 
-from smartbeam.runtime.interface import INTERFACES, RESULT_COLUMNS
+from smartbeam.runtime.interface import INTERFACES, LOOP, RESULT_COLUMNS
 from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
 
 from fmpy import read_model_description
@@ -284,11 +284,11 @@ def _items(md, v) -> dict[str, int]:
 class Wiring:
     """Variable names that connect plant and controller (defaults: our FMUs' names)."""
 
-    plant_measurement: str = "sensor_voltage"
-    plant_command: str = "actuator_voltage"
-    plant_disturbance: str | None = "tip_force"
-    controller_measurement: str = "sensor_voltage"
-    controller_command: str = "actuator_voltage"
+    plant_measurement: str = LOOP[0][1]
+    plant_command: str = LOOP[1][3]
+    plant_disturbance: str | None = LOOP[2][3]
+    controller_measurement: str = LOOP[0][3]
+    controller_command: str = LOOP[1][1]
     plant_records: tuple[str, ...] = tuple(c for c in RESULT_COLUMNS if c != "actuator_voltage")
 
 

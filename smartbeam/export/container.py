@@ -31,6 +31,8 @@ import tempfile
 import uuid
 from pathlib import Path
 
+from smartbeam.runtime.interface import COMPONENT_NAMES, component_connections
+
 __all__ = ["build_container_fmu", "CONTAINER_NAME", "CONTAINER_VARIABLES"]
 
 CONTAINER_NAME = "SmartBeamAVC"
@@ -45,7 +47,7 @@ _MAPPING = {
     "sensor_voltage": ("beam", "sensor_voltage"),
     "actuator_voltage": ("controller", "actuator_voltage"),
 }
-_MODEL = {"beam": "SmartBeam", "controller": "AvcController"}
+_MODEL = {c: m for m, c in COMPONENT_NAMES.items() if m != "TipForce"}
 
 
 def _container_variables() -> dict:
@@ -62,8 +64,7 @@ def _container_variables() -> dict:
 
 #: container variable -> (component, component variable, causality, variability, description)
 CONTAINER_VARIABLES = _container_variables()
-_CONNECTIONS = (("beam", "sensor_voltage", "controller", "sensor_voltage"),
-                ("controller", "actuator_voltage", "beam", "actuator_voltage"))
+_CONNECTIONS = component_connections(feedback_only=True)
 
 
 def _float64_view(variable):

@@ -23,11 +23,11 @@ import tempfile
 import warnings
 from dataclasses import asdict
 from pathlib import Path
-from xml.etree import ElementTree as ET
 
 from smartbeam import __version__
-from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
-from smartbeam.runtime.interface import INTERFACES, UNITS, initial_dependencies
+from smartbeam.runtime.config import REDUCTION_METHODS, ControllerSettings, SmartBeamConfig
+from smartbeam.runtime.interface import INTERFACES, start_values
+from smartbeam.export.modeldescription import model_description, pythonfmu_facts
 from smartbeam.runtime.slave import BUILD_FILE
 from smartbeam.export.records import read_build_info, require_valid, rewrite_zip, validate
 
@@ -103,7 +103,7 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
 
     check_design_size(config)
     designs = {}
-    for method in ("balanced", "modal"):
+    for method in REDUCTION_METHODS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DroppedModeWarning)  # recorded in the design instead
             red = reduce_model(config, settings.reduction_order, method)
@@ -146,18 +146,15 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     runtime = runtime_hash()
     step = settings.sample_period  # every FMU's default experiment steps at the controller's sample period
     beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
-            "start_values": config.to_parameters()}
+            "start_values": start_values("SmartBeam", config)}
     ctrl = {"model": "AvcController", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
-            "start_values": {"sample_period": settings.sample_period, "voltage_limit": settings.voltage_limit,
-                             "target_damping_ratio": settings.target_damping_ratio,
-                             "observer_speed": settings.observer_speed, "direct_gain": 1.0e7, "enabled": True,
-                             "control_law": settings.control_law, "reduction_method": settings.reduction_method},
+            "start_values": start_values("AvcController", settings),
             "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
             "design_code": design_code_hash(), "python_control": _control_version(),
             "designs": _controller_designs(config, settings),
             "direct_gain_interval": _direct_gain_interval(config, settings)}
     source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
-              "start_values": {"amplitude": 0.0, "frequency": 0.0, "start_time": 0.0, "duration": 1e9}}
+              "start_values": start_values("TipForce")}
     for rec in (beam, ctrl, source):
         rec["stamp"] = _stamp(rec)
     return {"SmartBeam": beam, "AvcController": ctrl, "TipForce": source}
@@ -200,49 +197,34 @@ def write_build_record(folder: str | Path, record: dict) -> Path:
     return path
 
 
-def complete_model_description(xml: bytes, model: str) -> bytes:
-    """Units, the choices' ranges, InitialUnknowns and output dependencies from the interface description."""
-    root = ET.fromstring(xml)
-    spec = {v.name: v for v in INTERFACES[model]}
-    variables = root.find("ModelVariables")
-    svs = variables.findall("ScalarVariable")
-    index = {sv.get("name"): i for i, sv in enumerate(svs, start=1)}
-    if set(index) != set(spec):
-        raise ValueError(f"{model}: the slave's variables {sorted(index)} are not the interface's {sorted(spec)}")
-    used_units = []
-    for sv in svs:
-        v = spec[sv.get("name")]
-        if sv.get("description") != v.description:
-            raise ValueError(f"{model}: variable {v.name}'s description differs from the interface")
-        if v.type == "Real":
-            sv.find("Real").set("unit", v.unit)
-            if v.unit not in used_units:
-                used_units.append(v.unit)
-        elif v.type == "Enumeration":  # an Integer choice (libcosim ignores FMI Enumerations)
-            el = sv.find("Integer")
-            el.set("min", "1")
-            el.set("max", str(len(v.items)))
-    children = list(root)
-    at = next(i for i, c in enumerate(children) if c.tag not in ("CoSimulation", "ModelExchange"))
-    ud = ET.Element("UnitDefinitions")
-    for name in used_units:
-        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-    root.insert(at, ud)
-    structure = root.find("ModelStructure")
-    outputs = structure.find("Outputs")
-    for unknown in outputs.findall("Unknown"):
-        v = spec[svs[int(unknown.get("index")) - 1].get("name")]
-        unknown.set("dependencies", " ".join(str(index[d]) for d in v.depends_on))  # "": no direct feedthrough
-    init = structure.find("InitialUnknowns")
-    if init is None:
-        init = ET.SubElement(structure, "InitialUnknowns")
-    for unknown in list(init):
-        init.remove(unknown)
-    for v in INTERFACES[model]:
-        if v.causality == "output":
-            ET.SubElement(init, "Unknown", index=str(index[v.name]), dependencies=initial_dependencies(v, index))
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+def complete_model_description(xml: bytes, model: str, record: dict) -> bytes:
+    """The model description of a pythonfmu FMU of ``model``, written by our one writer.
+
+    pythonfmu's own description (``xml``) is read only for what its binary and
+    slave fix -- the GUID, the capability flags, the log categories -- and
+    checked against the interface description: the same variables with the
+    same descriptions and value references. Everything else comes from the
+    interface (:func:`smartbeam.export.modeldescription.model_description`) and
+    the build ``record`` (start values, default step).
+
+    Raises
+    ------
+    ValueError
+        If pythonfmu's variables differ from the interface's.
+    """
+    facts = pythonfmu_facts(xml)
+    spec = INTERFACES[model]
+    refs = facts["value_references"]
+    if set(refs) != {v.name for v in spec}:
+        raise ValueError(f"{model}: the slave's variables {sorted(refs)} are not the interface's "
+                         f"{sorted(v.name for v in spec)}")
+    wrong = [v.name for vr, v in enumerate(spec) if refs[v.name] != vr]
+    if wrong:
+        raise ValueError(f"{model}: the slave registered {', '.join(wrong)} out of the interface's order")
+    return model_description(model, guid=facts["guid"], description=facts["description"],
+                             cosimulation=facts["cosimulation"], start_values=record["start_values"],
+                             default_step=record["default_step"], generation_tool=facts["generation_tool"],
+                             generation_date=facts["generation_date"], log_categories=facts["log_categories"])
 
 
 def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | None = None,
@@ -303,7 +285,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                 print(f"building {model}.fmu ...", flush=True)
             fmu = Path(FmuBuilder.build_FMU(src, dest=out / f"{model}.fmu", project_files=[pkg, resource],
                                             canGetAndSetFMUstate=True, canSerializeFMUstate=True))
-            rewrite_zip(fmu, lambda name, data, m=model: complete_model_description(data, m)
+            rewrite_zip(fmu, lambda name, data, m=model, r=record: complete_model_description(data, m, r)
                         if name == "modelDescription.xml" else data)
             _add_bytecode(fmu, [(src, f"resources/{src.name}")]
                           + [(p, f"resources/{runtime}/{p.name}") for p in sorted(pkg.glob("*.py"))]

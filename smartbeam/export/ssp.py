@@ -30,6 +30,8 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from smartbeam.runtime.interface import COMPONENT_NAMES, component_connections
+
 __all__ = ["write_ssp", "validate_ssp", "read_parameter_sets", "read_base_step",
            "SSP_NAME", "COMPONENTS", "CONNECTIONS", "LOOP", "NS"]
 
@@ -45,14 +47,11 @@ for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
 #: component name -> FMU file name inside resources/
-COMPONENTS = {"beam": "SmartBeam.fmu", "controller": "AvcController.fmu", "disturbance": "TipForce.fmu"}
+COMPONENTS = {component: f"{model}.fmu" for model, component in COMPONENT_NAMES.items()}
 #: The feedback loop: without both of these the system is not the closed loop.
-LOOP = (
-    ("beam", "sensor_voltage", "controller", "sensor_voltage"),
-    ("controller", "actuator_voltage", "beam", "actuator_voltage"),
-)
-#: (start component, start connector, end component, end connector)
-CONNECTIONS = LOOP + (("disturbance", "tip_force", "beam", "tip_force"),)
+LOOP = component_connections(feedback_only=True)
+#: (start component, start connector, end component, end connector): the interface's loop wiring
+CONNECTIONS = component_connections()
 
 
 #: The system structure every SSP holds at its root.

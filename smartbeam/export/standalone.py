@@ -32,15 +32,14 @@ import sys
 import uuid
 import zipfile
 from pathlib import Path
-from xml.etree import ElementTree as ET
 
 import numpy as np
 
 from smartbeam import __version__
-from smartbeam.runtime.bounds import BOUNDS
-from smartbeam.runtime.config import SmartBeamConfig
-from smartbeam.runtime.controller import DIRECT_GAIN_MAX
-from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, initial_dependencies
+from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, SmartBeamConfig
+from smartbeam.runtime.interface import INTERFACES
+from smartbeam.export.modeldescription import model_description as write_model_description
+from smartbeam.export.modeldescription import start_value
 from smartbeam.design.laws import DESIGNED_LAWS
 from smartbeam.runtime.laws import ObserverCompensator
 from smartbeam.runtime.model import initial_state, modal_model
@@ -61,10 +60,6 @@ _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: only the fmi2 functions exported.
 _FLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-pedantic"]
 
-# FMU parameter -> the key of its bounds (runtime.bounds)
-_BOUND_KEYS = {"rayleigh_alpha": ("Damping", "alpha"), "rayleigh_beta": ("Damping", "beta"),
-               "initial_tip_displacement": ("Experiment", "initial_tip_displacement"),
-               "voltage_limit": ("ControllerSettings", "voltage_limit")}
 
 
 def compile_flags() -> list[str]:
@@ -135,13 +130,6 @@ def _c_string(text: str) -> str:
     return '"' + "".join(out) + '"'
 
 
-def _start(var: Variable, start_values: dict):
-    value = start_values[var.name]
-    if var.type == "Enumeration":
-        return enumeration_value(var, value)
-    if var.type == "Boolean":
-        return 1 if value else 0
-    return value
 
 
 def _var_table(model: str, start_values: dict, structural: set[str]) -> str:
@@ -150,12 +138,10 @@ def _var_table(model: str, start_values: dict, structural: set[str]) -> str:
     for vr, var in enumerate(INTERFACES[model]):
         macros.append(f"#define VR_{var.name} {vr}")
         ftype = {"Real": "R", "Integer": "I", "Enumeration": "I", "Boolean": "B"}[var.type]
-        start = float(_start(var, start_values)) if var.causality == "parameter" else 0.0
+        start = float(start_value(var, start_values)) if var.causality == "parameter" else 0.0
         lo, hi, why = -np.inf, np.inf, ""
-        if var.name in _BOUND_KEYS:
-            lo, hi, why = BOUNDS[_BOUND_KEYS[var.name]]
-        elif var.name == "direct_gain":
-            lo, hi, why = -DIRECT_GAIN_MAX, DIRECT_GAIN_MAX, "beyond it any sensor noise saturates the command"
+        if var.bounds is not None and var.name not in structural:  # a structural value is checked for equality
+            lo, hi, why = var.bounds
         elif var.type == "Enumeration":
             lo, hi = 1, len(var.items)
         elif var.type == "Boolean":
@@ -217,7 +203,7 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
     structural = {v.name for v in INTERFACES[model] if v.structural}
     laws = DESIGNED_LAWS
     designs = [[(_design_arrays(record["designs"][m]["laws"][law]), record["designs"][m]["laws"][law])
-                for law in laws] for m in ("balanced", "modal")]
+                for law in laws] for m in REDUCTION_METHODS]
     rmax = max(d["r"] for row in designs for d, _ in row)
     body = [f"#define RMAX {rmax}\n#define NLAWS {len(laws)}\n\n"
             "typedef struct {\n    int r;\n    const double *W, *A_u, *F, *K, *XL_u, *XL_s, *XG_s;\n"
@@ -237,91 +223,47 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
                            f"{tag}_XG_s, {sups[0]}, {sups[1]}, {repr(d['kn'])}, {1 if rec['stable'] else 0}, "
                            f"{repr(float(rec['max_closed_loop_pole']))}}},")
         rows.append("    {\n" + "\n".join(entries) + "\n    },")
-    body.append("/* [reduction_method - 1][control_law - 1]: balanced, modal x " + ", ".join(laws) + " */\n"
-                "static const Design DESIGNS[2][NLAWS] = {\n" + "\n".join(rows) + "\n};\n")
+    if tuple(laws) != CONTROL_LAWS[:len(laws)]:
+        raise ValueError(f"the designed laws {laws} are not the first control_law choices {CONTROL_LAWS}")
+    body.append("/* the choices' item names, in the order of their values 1, 2, ... */\n"
+                f"static const char *const REDUCTION_METHOD_NAMES[{len(REDUCTION_METHODS)}] = "
+                f"{{{', '.join(_c_string(m) for m in REDUCTION_METHODS)}}};\n"
+                f"static const char *const CONTROL_LAW_NAMES[{len(CONTROL_LAWS)}] = "
+                f"{{{', '.join(_c_string(m) for m in CONTROL_LAWS)}}};\n\n")
+    body.append(f"/* [reduction_method - 1][control_law - 1]: {', '.join(REDUCTION_METHODS)} x {', '.join(laws)} */\n"
+                f"static const Design DESIGNS[{len(REDUCTION_METHODS)}][NLAWS] = {{\n" + "\n".join(rows) + "\n};\n")
     lo, hi = record["direct_gain_interval"]
     body.append("/* the direct law's stable gains with the full plant (open interval) */\n"
                 f"#define DIRECT_GAIN_MIN {'-HUGE_VAL' if lo is None else repr(float(lo))}\n"
                 f"#define DIRECT_GAIN_MAX {'HUGE_VAL' if hi is None else repr(float(hi))}\n\n")
-    dropped = [", ".join(str(m) for m in record["designs"][m]["dropped_low_modes"]) for m in ("balanced", "modal")]
+    dropped = [", ".join(str(m) for m in record["designs"][m]["dropped_low_modes"]) for m in REDUCTION_METHODS]
     body.append("/* per reduction_method: the modes below the highest kept that its design model drops */\n"
-                f"static const char *const DROPPED_LOW_MODES[2] = {{{_c_string(dropped[0])}, "
-                f"{_c_string(dropped[1])}}};\n")
+                f"static const char *const DROPPED_LOW_MODES[{len(dropped)}] = "
+                f"{{{', '.join(_c_string(d) for d in dropped)}}};\n")
     return head + _var_table(model, record["start_values"], structural) + "\n" + "".join(body)
 
 
 # --- model description ------------------------------------------------------------------------------
 
-def _fmt(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    return repr(float(v))
+_LOG_CATEGORIES = (("logStatusWarning", "a design that cannot damp every low mode (fmi2OK)"),
+                   ("logStatusError", "refused values and calls (fmi2Error)"),
+                   ("logStatusDiscard", "steps the model cannot take (fmi2Discard)"))
 
 
 def model_description(model: str, record: dict, guid: str, description: str) -> bytes:
-    spec = INTERFACES[model]
-    start_values = record["start_values"]
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0", "modelName": model, "guid": guid, "description": description,
-        "author": "smartbeam developers", "version": __version__,
-        "generationTool": f"smartbeam {__version__} (standalone C)", "variableNamingConvention": "structured",
-        "numberOfEventIndicators": "0"})
-    cs = ET.SubElement(root, "CoSimulation", {
+    """The standalone ``model``'s ``modelDescription.xml`` for its build ``record`` (by the one writer,
+    :func:`smartbeam.export.modeldescription.model_description`)."""
+    cosimulation = {
         "modelIdentifier": MODEL_IDENTIFIERS[model], "needsExecutionTool": "false",
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
-        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
-    files = ET.SubElement(cs, "SourceFiles")
-    ET.SubElement(files, "File", name=C_SOURCES[model])
-    used = []
-    for v in spec:
-        if v.unit and v.type == "Real" and v.unit not in used:
-            used.append(v.unit)
-    ud = ET.SubElement(root, "UnitDefinitions")
-    for name in used:
-        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, text in (("logStatusWarning", "a design that cannot damp every low mode (fmi2OK)"),
-                       ("logStatusError", "refused values and calls (fmi2Error)"),
-                       ("logStatusDiscard", "steps the model cannot take (fmi2Discard)")):
-        ET.SubElement(cats, "Category", name=name, description=text)
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0",
-                  stepSize=_fmt(record.get("default_step", 1e-3)))
-    mv = ET.SubElement(root, "ModelVariables")
-    for vr, v in enumerate(spec):
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
-                 "causality": v.causality, "variability": v.variability}
-        if v.initial:
-            attrs["initial"] = v.initial
-        sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        kind = {"Enumeration": "Integer"}.get(v.type, v.type)
-        el = ET.SubElement(sv, kind)
-        if v.causality == "parameter":
-            start = _start(v, start_values)
-            el.set("start", _fmt(bool(start) if v.type == "Boolean" else start))
-        elif v.causality == "input":
-            el.set("start", _fmt(0.0))
-        if v.type == "Real":
-            el.set("unit", v.unit)
-        if v.type == "Enumeration":
-            el.set("min", "1")
-            el.set("max", str(len(v.items)))
-    ms = ET.SubElement(root, "ModelStructure")
-    outs = ET.SubElement(ms, "Outputs")
-    index = {v.name: i for i, v in enumerate(spec, start=1)}
-    for v in spec:
-        if v.causality == "output":
-            ET.SubElement(outs, "Unknown", index=str(index[v.name]),
-                          dependencies=" ".join(str(index[d]) for d in v.depends_on))
-    init = ET.SubElement(ms, "InitialUnknowns")
-    for v in spec:
-        if v.causality == "output":
-            ET.SubElement(init, "Unknown", index=str(index[v.name]), dependencies=initial_dependencies(v, index))
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
+    return write_model_description(model, guid=guid, description=description, cosimulation=cosimulation,
+                                   start_values=record["start_values"],
+                                   default_step=record.get("default_step", 1e-3),
+                                   generation_tool=f"smartbeam {__version__} (standalone C)",
+                                   log_categories=_LOG_CATEGORIES, source_files=(C_SOURCES[model],))
 
 
 # --- build -----------------------------------------------------------------------------------------

@@ -5,7 +5,7 @@ without importing the beam's configuration classes.
 """
 from __future__ import annotations
 
-__all__ = ["BOUNDS", "N_ELEMENTS_MAX", "DESIGN_ELEMENTS_MAX"]
+__all__ = ["BOUNDS", "N_ELEMENTS_MAX", "DESIGN_ELEMENTS_MAX", "DIRECT_GAIN_MAX"]
 
 #: Largest mesh. Cost: the FMU assembles dense (2n)×(2n) matrices and solves a dense
 #: symmetric eigenproblem at initialisation: 1000 elements are 2000 DOFs, 32 MB per
@@ -18,8 +18,15 @@ N_ELEMENTS_MAX = 1000
 #: finished after 20 minutes on a loaded machine (8x the work). The beam FMU alone takes up to N_ELEMENTS_MAX.
 DESIGN_ELEMENTS_MAX = 256
 
+#: Largest gain ``|g|`` of the controller's direct output feedback mode: beyond it any sensor noise
+#: saturates the command (the run-time parameter ``direct_gain``, which no configuration carries).
+DIRECT_GAIN_MAX = 1e12
+
 #: (owner, field) -> (lowest, highest, reason) for every bounded number (closed intervals).
+#: The owner of a run-time FMU parameter that no configuration class carries is its FMU's name.
 BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {
+    ("Mesh", "n_elements"): (1, N_ELEMENTS_MAX, "cost: dense matrices of (2n)^2 values and an O(n^3) "
+                             "eigenproblem at set-up"),
     ("BeamProperties", "length"): (1e-4, 1e3, "a beam from 0.1 mm to 1 km"),
     ("BeamProperties", "width"): (1e-6, 10.0, "from 1 µm to 10 m"),
     ("BeamProperties", "thickness"): (1e-7, 1.0, "from 0.1 µm to 1 m"),
@@ -42,6 +49,8 @@ BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {
                                               "makes every simulated second cost millions of samples"),
     ("ControllerSettings", "voltage_limit"): (1e-6, 1e5, "from 1 µV to 100 kV"),
     ("ControllerSettings", "observer_speed"): (1.0, 1e3, "an observer faster than the regulator"),
+    ("AvcController", "direct_gain"): (-DIRECT_GAIN_MAX, DIRECT_GAIN_MAX,
+                                       "beyond it any sensor noise saturates the command"),
     ("ControllerSettings", "lqg_state_weight"): (1e-12, 1e12, "a weight of the modal energy"),
     ("ControllerSettings", "lqg_input_weight"): (1e-12, 1e12, "a weight of (u/V_max)^2"),
     ("ControllerSettings", "lqg_process_noise"): (1e-12, 1e3, "a fraction of the release's modal amplitude"),

@@ -37,17 +37,21 @@ __all__ = [
     "flat_names",
 ]
 
+from .bounds import BOUNDS, N_ELEMENTS_MAX  # re-exported
+from .interface import BEAM, CONFIG_CLASSES, CONTROLLER, choice_items, start_values
+
 #: Actuator load models (the reference study's force pair, or the pin-force moment pair).
-ACTUATOR_MODELS = ("force_pair", "moment_pair")
+ACTUATOR_MODELS = choice_items("SmartBeam", "actuator_model")
 #: Model-reduction methods of the controller design.
-REDUCTION_METHODS = ("balanced", "modal")
+REDUCTION_METHODS = choice_items("AvcController", "reduction_method")
 #: Control laws of the controller FMU (every build designs the first three; ``direct`` needs no design).
-CONTROL_LAWS = ("pole_placement", "lqg", "ppf", "direct")
+CONTROL_LAWS = choice_items("AvcController", "control_law")
 
 # Relative tolerance for "this coordinate falls on an element node".
 _NODE_TOL = 1e-9
 
-from .bounds import BOUNDS, N_ELEMENTS_MAX  # noqa: E402  (re-exported)
+#: The defaults of the configuration fields that FMU parameters carry, from the interface description.
+_D: dict[str, Any] = {v.field: v.default for v in (*BEAM, *CONTROLLER) if v.field}
 
 
 def _fmt_bounds(owner: str, name: str) -> str:
@@ -95,11 +99,11 @@ class BeamProperties:
         [kg/m³].
     """
 
-    length: float = 0.3
-    width: float = 0.03
-    thickness: float = 0.5e-3
-    youngs_modulus: float = 193.06e9
-    density: float = 8030.0
+    length: float = _D["beam.length"]
+    width: float = _D["beam.width"]
+    thickness: float = _D["beam.thickness"]
+    youngs_modulus: float = _D["beam.youngs_modulus"]
+    density: float = _D["beam.density"]
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -130,14 +134,14 @@ class PiezoPatch:
     reference study), ``signal_gain`` the sensor's conditioning gain ``G_c`` [-].
     """
 
-    start: float = 0.075
-    length: float = 0.075
-    thickness: float = 0.35e-3
-    youngs_modulus: float = 68e9
-    density: float = 7700.0
-    d31: float = 125e-12
-    e31: float = 10.5e-3
-    signal_gain: float = 100.0
+    start: float = _D["patch.start"]
+    length: float = _D["patch.length"]
+    thickness: float = _D["patch.thickness"]
+    youngs_modulus: float = _D["patch.youngs_modulus"]
+    density: float = _D["patch.density"]
+    d31: float = _D["patch.d31"]
+    e31: float = _D["patch.e31"]
+    signal_gain: float = _D["patch.signal_gain"]
 
     def __post_init__(self) -> None:
         _check_nonnegative("PiezoPatch", "start", self.start)
@@ -151,21 +155,21 @@ class PiezoPatch:
 class Mesh:
     """Uniform mesh of ``n_elements`` Hermite beam elements."""
 
-    n_elements: int = 4
+    n_elements: int = _D["mesh.n_elements"]
 
     def __post_init__(self) -> None:
         n = self.n_elements
-        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= N_ELEMENTS_MAX:
-            raise ValueError(f"Mesh.n_elements = {n!r} is invalid: must be an integer in [1, {N_ELEMENTS_MAX}] "
-                             f"(cost: dense matrices of (2n)^2 values and an O(n^3) eigenproblem at set-up)")
+        lo, hi, why = BOUNDS[("Mesh", "n_elements")]
+        if isinstance(n, bool) or not isinstance(n, int) or not lo <= n <= hi:
+            raise ValueError(f"Mesh.n_elements = {n!r} is invalid: must be an integer in [{lo}, {hi}] ({why})")
 
 
 @dataclass(frozen=True)
 class Damping:
     """Rayleigh damping ``C = alpha M + beta K`` (alpha [1/s], beta [s])."""
 
-    alpha: float = 1e-3
-    beta: float = 1e-4
+    alpha: float = _D["damping.alpha"]
+    beta: float = _D["damping.beta"]
 
     def __post_init__(self) -> None:
         _check_nonnegative("Damping", "alpha", self.alpha)
@@ -179,7 +183,7 @@ class Experiment:
     ``initial_tip_displacement`` [m]; ``stop_time`` [s] of the reference run.
     """
 
-    initial_tip_displacement: float = 0.01
+    initial_tip_displacement: float = _D["experiment.initial_tip_displacement"]
     stop_time: float = 10.0
 
     def __post_init__(self) -> None:
@@ -207,7 +211,7 @@ class SmartBeamConfig:
     mesh: Mesh = field(default_factory=Mesh)
     damping: Damping = field(default_factory=Damping)
     experiment: Experiment = field(default_factory=Experiment)
-    actuator_model: str = "force_pair"
+    actuator_model: str = _D["actuator_model"]
 
     def __post_init__(self) -> None:
         if self.actuator_model not in ACTUATOR_MODELS:
@@ -260,11 +264,7 @@ class SmartBeamConfig:
         """The configuration as the flat ``name: value`` set of the beam FMU's parameters."""
         if self.patch is None:
             raise ValueError("SmartBeamConfig.patch = None: a bare beam has no FMU parameter set")
-        out: dict[str, Any] = {}
-        for name, (group, attr) in _PARAMETER_MAP.items():
-            out[name] = getattr(getattr(self, group), attr)
-        out["actuator_model"] = self.actuator_model
-        return out
+        return start_values("SmartBeam", self)
 
     @classmethod
     def from_parameters(cls, params: Mapping[str, Any], base: "SmartBeamConfig | None" = None) -> "SmartBeamConfig":
@@ -303,8 +303,7 @@ class SmartBeamConfig:
         return replace(base, **kwargs)
 
 
-_CLASS_OF_GROUP = {"mesh": "Mesh", "beam": "BeamProperties", "patch": "PiezoPatch", "damping": "Damping",
-                   "experiment": "Experiment"}
+_CLASS_OF_GROUP = CONFIG_CLASSES
 
 
 def flat_names(message: str) -> str:
@@ -318,26 +317,9 @@ def flat_names(message: str) -> str:
                   lambda m: names[m.group(1)], message)
 
 
-#: FMU parameter name -> (config group, attribute).
+#: FMU parameter name -> (config group, attribute), from the interface description.
 _PARAMETER_MAP: dict[str, tuple[str, str]] = {
-    "n_elements": ("mesh", "n_elements"),
-    "beam_length": ("beam", "length"),
-    "beam_width": ("beam", "width"),
-    "beam_thickness": ("beam", "thickness"),
-    "beam_youngs_modulus": ("beam", "youngs_modulus"),
-    "beam_density": ("beam", "density"),
-    "piezo_start": ("patch", "start"),
-    "piezo_length": ("patch", "length"),
-    "piezo_thickness": ("patch", "thickness"),
-    "piezo_youngs_modulus": ("patch", "youngs_modulus"),
-    "piezo_density": ("patch", "density"),
-    "d31": ("patch", "d31"),
-    "e31": ("patch", "e31"),
-    "signal_gain": ("patch", "signal_gain"),
-    "rayleigh_alpha": ("damping", "alpha"),
-    "rayleigh_beta": ("damping", "beta"),
-    "initial_tip_displacement": ("experiment", "initial_tip_displacement"),
-}
+    v.name: (v.field.split(".")[0], v.field.split(".")[1]) for v in BEAM if v.field and "." in v.field}
 
 @dataclass(frozen=True)
 class ControllerSettings:
@@ -386,13 +368,13 @@ class ControllerSettings:
         a position signal, as a fraction of the lowest filter frequency.
     """
 
-    sample_period: float = 1e-3
-    target_damping_ratio: float = 0.1
-    observer_speed: float = 2.0
-    voltage_limit: float = 100.0
+    sample_period: float = _D["sample_period"]
+    target_damping_ratio: float = _D["target_damping_ratio"]
+    observer_speed: float = _D["observer_speed"]
+    voltage_limit: float = _D["voltage_limit"]
     reduction_order: int = 6
-    reduction_method: str = "balanced"
-    control_law: str = "pole_placement"
+    reduction_method: str = _D["reduction_method"]
+    control_law: str = _D["control_law"]
     lqg_state_weight: float = 10.0
     lqg_input_weight: float = 1.0
     lqg_process_noise: float = 1e-3

@@ -38,14 +38,11 @@ import math
 
 import numpy as np
 
-from .bounds import BOUNDS
+from .bounds import DIRECT_GAIN_MAX
 from .laws import DirectFeedback, ObserverCompensator, saturate
 from .slave import STEP_MAX, TIME_RTOL, SafeSlave
 
 __all__ = ["ControllerSlave", "DIRECT_GAIN_MAX"]
-
-#: |direct_gain| bound [V/V]: beyond it any sensor noise saturates the command.
-DIRECT_GAIN_MAX = 1e12
 
 
 def _dropped_warning(law: str, method: str, dropped) -> str:
@@ -81,7 +78,7 @@ class ControllerSlave(SafeSlave):
                     f"{name} = {build.get(name)!r} and is fixed (rebuild with `smartbeam build --config FILE` "
                     f"and `{name} = {value!r}` under [controller] for another design)")
         elif name == "voltage_limit":
-            lo, hi, why = BOUNDS[("ControllerSettings", "voltage_limit")]
+            lo, hi, why = var.bounds
             if not (math.isfinite(value) and lo <= value <= hi):
                 raise ValueError(f"parameter voltage_limit = {value!r} is invalid: must lie in [{lo:g}, {hi:g}] V "
                                  f"({why})")

@@ -1,22 +1,35 @@
-"""The one description of both FMUs' interfaces (standard library only).
+"""The one description of both FMUs' interfaces and their rules (standard library only).
 
 Every variable of ``SmartBeam.fmu``, ``AvcController.fmu`` and the
 disturbance source ``TipForce.fmu`` (a component of the SSP) is described
-once here: name, type, causality, variability, unit, description, and for
-choices the item names. The slaves register their variables from it; the
-build derives the model description's units, enumeration types,
-``InitialUnknowns`` and output dependencies from it; the SSP connectors, the
-container's mapping and the result columns come from it too.
-
-Start values of parameters are not here: they are the build's (each FMU
-carries them in ``resources/build.json``).
+once here: name, type, causality, variability, unit, description, for
+choices the item names, and for parameters the library configuration field
+it maps to, its default and its bounds (from :data:`~.bounds.BOUNDS`). Everything else is
+derived from this table: the slaves register their variables from it; both
+kinds of model description, the standalone C's variable tables, the SSP
+connectors, the container's mapping and the result columns come from it;
+the configuration's choice tuples, its FMU-name map and its defaults too
+(:mod:`.config`); and :func:`split_parameters` sorts a flat parameter set
+into the beam, the controller's design and the running controller for the
+command line and the sweeps alike. :data:`LOOP` is the closed loop's wiring.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
-__all__ = ["Variable", "BEAM", "CONTROLLER", "SOURCE", "INTERFACES", "UNITS", "RESULT_COLUMNS", "variables",
-           "by_name", "enumeration_value", "enumeration_name", "initial_dependencies"]
+from .bounds import BOUNDS
+
+__all__ = ["Variable", "BEAM", "CONTROLLER", "SOURCE", "INTERFACES", "UNITS", "RESULT_COLUMNS", "LOOP",
+           "CONFIG_CLASSES", "COMPONENT_NAMES", "DESIGN_ONLY_SETTINGS", "component_connections", "variables", "by_name", "choice_items", "enumeration_value",
+           "enumeration_name", "initial_dependencies", "start_values", "split_parameters"]
+
+#: The library's configuration classes by the first part of a :attr:`Variable.field`: the beam's
+#: fields are paths in ``SmartBeamConfig`` (``"patch.start"``), the controller's fields of
+#: ``ControllerSettings`` (``"sample_period"``).
+CONFIG_CLASSES = {"beam": "BeamProperties", "patch": "PiezoPatch", "mesh": "Mesh", "damping": "Damping",
+                  "experiment": "Experiment"}
 
 
 @dataclass(frozen=True)
@@ -35,6 +48,15 @@ class Variable:
     initial = "exact": here the parameters) that its value there depends on
     (its ``InitialUnknowns`` dependencies; without the attribute an importer
     must assume every known, inputs too, and reports an algebraic loop).
+
+    For parameters: ``field`` is the library configuration field the
+    parameter maps to (a path in ``SmartBeamConfig`` for the beam, a field of
+    ``ControllerSettings`` for the controller; None: a run-time parameter of
+    the FMU alone), ``default`` its default (the configuration's default, or
+    the FMU's start value when no configuration carries it), ``bounds`` the
+    closed interval ``(lowest, highest, reason)`` its values must lie in (None:
+    any finite value, or the choices), and ``design`` whether the controller's
+    designs depend on it (a new value is a new build).
     """
 
     name: str
@@ -47,36 +69,69 @@ class Variable:
     structural: bool = False
     depends_on: tuple[str, ...] = ()
     initial_depends_on: tuple[str, ...] = ()
+    field: str | None = None
+    default: Any = None
+    bounds: tuple[float, float, str] | None = None
+    design: bool = False
 
     @property
     def initial(self) -> str | None:
+        """The FMI ``initial`` attribute: ``exact`` for parameters, ``calculated`` for outputs, else None."""
         return {"parameter": "exact", "output": "calculated"}.get(self.causality)
 
 
-def _p(name, description, unit=None, type="Real", variability="fixed", **kw):
-    return Variable(name, type, "parameter", variability, description, unit, **kw)
+def _bounds_key(owner: str, field: str | None, name: str) -> tuple[str, str]:
+    if field is None:
+        return owner, name
+    if owner == "SmartBeam":
+        group, _, attr = field.rpartition(".")
+        return CONFIG_CLASSES.get(group, "SmartBeamConfig"), attr
+    return "ControllerSettings", field
+
+
+def _p(owner, name, description, unit=None, type="Real", variability="fixed", field=None, default=None, **kw):
+    return Variable(name, type, "parameter", variability, description, unit, field=field, default=default,
+                    bounds=BOUNDS.get(_bounds_key(owner, field, name)), **kw)
+
+
+def _b(*args, **kw):
+    return _p("SmartBeam", *args, **kw)
+
+
+def _c(*args, **kw):
+    return _p("AvcController", *args, **kw)
+
+
+def _s(*args, **kw):
+    return _p("TipForce", *args, **kw)
 
 
 BEAM: tuple[Variable, ...] = (
-    _p("n_elements", "number of equal beam finite elements (1..1000)", "1", type="Integer"),
-    _p("beam_length", "beam length L", "m"),
-    _p("beam_width", "width b of beam and patches", "m"),
-    _p("beam_thickness", "beam thickness t_b", "m"),
-    _p("beam_youngs_modulus", "beam Young's modulus E_b", "Pa"),
-    _p("beam_density", "beam density rho_b", "kg/m3"),
-    _p("piezo_start", "patch start x_s from the clamp (must fall on an element node)", "m"),
-    _p("piezo_length", "patch length l_p (at least one element; its end must fall on an element node)", "m"),
-    _p("piezo_thickness", "thickness t_p of each piezo layer", "m"),
-    _p("piezo_youngs_modulus", "piezo Young's modulus E_p", "Pa"),
-    _p("piezo_density", "piezo density rho_p", "kg/m3"),
-    _p("d31", "piezoelectric strain constant d31", "m/V"),
-    _p("e31", "piezoelectric stress constant e31 (as given by the reference study)", "1"),
-    _p("signal_gain", "sensor signal-conditioning gain G_c", "1"),
-    _p("rayleigh_alpha", "Rayleigh damping alpha (C = alpha M + beta K)", "1/s"),
-    _p("rayleigh_beta", "Rayleigh damping beta (C = alpha M + beta K)", "s"),
-    _p("initial_tip_displacement", "initial tip displacement w0 (static tip-load shape, zero velocity)", "m"),
-    _p("actuator_model", "actuator load model: 1 = force_pair (reference study), 2 = moment_pair (pin force)",
-       type="Enumeration", items=("force_pair", "moment_pair")),
+    _b("n_elements", "number of equal beam finite elements (1..1000)", "1", type="Integer", field="mesh.n_elements",
+       default=4),
+    _b("beam_length", "beam length L", "m", field="beam.length", default=0.3),
+    _b("beam_width", "width b of beam and patches", "m", field="beam.width", default=0.03),
+    _b("beam_thickness", "beam thickness t_b", "m", field="beam.thickness", default=0.5e-3),
+    _b("beam_youngs_modulus", "beam Young's modulus E_b", "Pa", field="beam.youngs_modulus", default=193.06e9),
+    _b("beam_density", "beam density rho_b", "kg/m3", field="beam.density", default=8030.0),
+    _b("piezo_start", "patch start x_s from the clamp (must fall on an element node)", "m", field="patch.start",
+       default=0.075),
+    _b("piezo_length", "patch length l_p (at least one element; its end must fall on an element node)", "m",
+       field="patch.length", default=0.075),
+    _b("piezo_thickness", "thickness t_p of each piezo layer", "m", field="patch.thickness", default=0.35e-3),
+    _b("piezo_youngs_modulus", "piezo Young's modulus E_p", "Pa", field="patch.youngs_modulus", default=68e9),
+    _b("piezo_density", "piezo density rho_p", "kg/m3", field="patch.density", default=7700.0),
+    _b("d31", "piezoelectric strain constant d31", "m/V", field="patch.d31", default=125e-12),
+    _b("e31", "piezoelectric stress constant e31 (as given by the reference study)", "1", field="patch.e31",
+       default=10.5e-3),
+    _b("signal_gain", "sensor signal-conditioning gain G_c", "1", field="patch.signal_gain", default=100.0),
+    _b("rayleigh_alpha", "Rayleigh damping alpha (C = alpha M + beta K)", "1/s", field="damping.alpha",
+       default=1e-3),
+    _b("rayleigh_beta", "Rayleigh damping beta (C = alpha M + beta K)", "s", field="damping.beta", default=1e-4),
+    _b("initial_tip_displacement", "initial tip displacement w0 (static tip-load shape, zero velocity)", "m",
+       field="experiment.initial_tip_displacement", default=0.01),
+    _b("actuator_model", "actuator load model: 1 = force_pair (reference study), 2 = moment_pair (pin force)",
+       type="Enumeration", items=("force_pair", "moment_pair"), field="actuator_model", default="force_pair"),
     Variable("actuator_voltage", "Real", "input", "continuous", "voltage applied to the actuator layer", "V"),
     Variable("tip_force", "Real", "input", "continuous", "transverse force at the free end", "N"),
     # At initialisation the beam rests in its static tip-load shape scaled to w0, with zero velocity
@@ -90,32 +145,35 @@ BEAM: tuple[Variable, ...] = (
 )
 
 CONTROLLER: tuple[Variable, ...] = (
-    _p("sample_period", "controller sample period T_s (fixed by the build: the design is made for it)", "s",
-       structural=True),
-    _p("voltage_limit", "actuator saturation V_max (|actuator_voltage| <= V_max)", "V", variability="tunable"),
-    _p("target_damping_ratio", "closed-loop damping ratio of every retained mode (fixed by the build)", "1",
-       structural=True),
-    _p("observer_speed", "observer decay rate / regulator decay rate at the same frequencies (fixed by the build)",
-       "1", structural=True),
-    _p("direct_gain", "gain g of the direct output feedback mode: u[k+1] = sat(-g V_s[k])", "1",
-       variability="tunable"),
-    _p("enabled", "controller on (true) or off (false: actuator_voltage = 0)", type="Boolean",
-       variability="tunable"),
-    _p("control_law", "control law: 1 = pole_placement (+ observer, the study's), 2 = lqg (LQR + Kalman predictor), "
+    _c("sample_period", "controller sample period T_s (fixed by the build: the design is made for it)", "s",
+       structural=True, design=True, field="sample_period", default=1e-3),
+    _c("voltage_limit", "actuator saturation V_max (|actuator_voltage| <= V_max)", "V", variability="tunable",
+       design=True, field="voltage_limit", default=100.0),
+    _c("target_damping_ratio", "closed-loop damping ratio of every retained mode (fixed by the build)", "1",
+       structural=True, design=True, field="target_damping_ratio", default=0.1),
+    _c("observer_speed", "observer decay rate / regulator decay rate at the same frequencies (fixed by the build)",
+       "1", structural=True, design=True, field="observer_speed", default=2.0),
+    _c("direct_gain", "gain g of the direct output feedback mode: u[k+1] = sat(-g V_s[k])", "1",
+       variability="tunable", default=1.0e7),
+    _c("enabled", "controller on (true) or off (false: actuator_voltage = 0)", type="Boolean",
+       variability="tunable", default=True),
+    _c("control_law", "control law: 1 = pole_placement (+ observer, the study's), 2 = lqg (LQR + Kalman predictor), "
        "3 = ppf (positive position feedback), 4 = direct (u[k+1] = sat(-g V_s[k]))",
-       type="Enumeration", items=("pole_placement", "lqg", "ppf", "direct")),
-    _p("reduction_method", "design model: 1 = balanced (the study's method), 2 = modal truncation",
-       type="Enumeration", items=("balanced", "modal")),
+       type="Enumeration", items=("pole_placement", "lqg", "ppf", "direct"), field="control_law",
+       default="pole_placement"),
+    _c("reduction_method", "design model: 1 = balanced (the study's method), 2 = modal truncation",
+       type="Enumeration", items=("balanced", "modal"), field="reduction_method", default="balanced"),
     Variable("sensor_voltage", "Real", "input", "continuous", "measured sensor voltage V_s", "V"),
     # every law starts from a zero command
     Variable("actuator_voltage", "Real", "output", "discrete", "actuator command, held between samples", "V"),
 )
 
 SOURCE: tuple[Variable, ...] = (
-    _p("amplitude", "force amplitude A (0: no disturbance)", "N"),
-    _p("frequency", "burst frequency f (0: a constant force A over the burst)", "Hz"),
-    _p("start_time", "burst start t0", "s"),
-    _p("duration", "burst duration d: tip_force = A sin(2 pi f (t - t0)) for t0 <= t < t0 + d, else 0", "s"),
+    _s("amplitude", "force amplitude A (0: no disturbance)", "N", default=0.0),
+    _s("frequency", "burst frequency f (0: a constant force A over the burst)", "Hz", default=0.0),
+    _s("start_time", "burst start t0", "s", default=0.0),
+    _s("duration", "burst duration d: tip_force = A sin(2 pi f (t - t0)) for t0 <= t < t0 + d, else 0", "s",
+       default=1e9),
     Variable("tip_force", "Real", "output", "discrete",
              "disturbance force at the communication points, to be held over each step", "N",
              initial_depends_on=("amplitude", "frequency", "start_time", "duration")),  # and the start time
@@ -141,6 +199,41 @@ UNITS = {
 #: Columns of every closed-loop result (after ``time``): the beam's outputs, then the command.
 RESULT_COLUMNS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
 
+#: The closed loop's wiring, ``(from FMU, its output, to FMU, its input)``: the beam's measurement to the
+#: controller, its command back, and the disturbance source's force to the beam's tip. The FMPy master, the
+#: SSP, the container and the other engines all wire the loop from this.
+LOOP: tuple[tuple[str, str, str, str], ...] = (
+    ("SmartBeam", "sensor_voltage", "AvcController", "sensor_voltage"),
+    ("AvcController", "actuator_voltage", "SmartBeam", "actuator_voltage"),
+    ("TipForce", "tip_force", "SmartBeam", "tip_force"),
+)
+
+#: The name of each FMU as a component of the closed loop (in the SSP, the container and libcosim).
+COMPONENT_NAMES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "disturbance"}
+
+
+def component_connections(feedback_only: bool = False) -> tuple[tuple[str, str, str, str], ...]:
+    """:data:`LOOP` with component names (:data:`COMPONENT_NAMES`): ``(from, output, to, input)``.
+
+    Parameters
+    ----------
+    feedback_only : bool
+        Only the feedback loop between beam and controller (without the disturbance source).
+
+    Returns
+    -------
+    tuple of (str, str, str, str)
+        The connections in :data:`LOOP`'s order.
+    """
+    return tuple((COMPONENT_NAMES[a], av, COMPONENT_NAMES[b], bv) for a, av, b, bv in LOOP
+                 if not (feedback_only and "TipForce" in (a, b)))
+
+
+#: ``ControllerSettings`` fields that are design settings only (no FMU variable carries them): each value is a
+#: build. Kept in step with ``ControllerSettings`` by a test.
+DESIGN_ONLY_SETTINGS = ("reduction_order", "lqg_state_weight", "lqg_input_weight", "lqg_process_noise",
+                        "lqg_sensor_noise", "ppf_damping", "ppf_gain_fraction", "ppf_washout")
+
 
 def variables(model: str, causality: str | None = None) -> tuple[Variable, ...]:
     """The variables of ``model`` (``SmartBeam``, ``AvcController``, ``TipForce``), optionally of one causality."""
@@ -148,7 +241,16 @@ def variables(model: str, causality: str | None = None) -> tuple[Variable, ...]:
 
 
 def by_name(model: str) -> dict[str, Variable]:
+    """The variables of ``model`` by name."""
     return {v.name: v for v in INTERFACES[model]}
+
+
+def choice_items(model: str, name: str) -> tuple[str, ...]:
+    """The item names of the choice (Enumeration) ``name`` of ``model``, in the order of their values 1, 2, …"""
+    items = by_name(model)[name].items
+    if items is None:
+        raise ValueError(f"{model}.{name} is not a choice")
+    return items
 
 
 def enumeration_value(var: Variable, item: str) -> int:
@@ -157,6 +259,7 @@ def enumeration_value(var: Variable, item: str) -> int:
 
 
 def enumeration_name(var: Variable, value: int) -> str:
+    """The item name of the Integer value (1-based) ``value`` of an Enumeration."""
     return var.items[int(value) - 1]
 
 
@@ -164,3 +267,75 @@ def initial_dependencies(var: Variable, index: dict[str, int]) -> str:
     """``var``'s InitialUnknowns ``dependencies`` attribute: the model-description indices (``index``: name ->
     index) of its :attr:`Variable.initial_depends_on`, ascending; "" (none of the knowns) if there are none."""
     return " ".join(str(i) for i in sorted(index[d] for d in var.initial_depends_on))
+
+
+def _attribute(obj: Any, path: str) -> Any:
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def start_values(model: str, source: Any = None) -> dict[str, Any]:
+    """The parameter start values of ``model``'s FMU.
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    source : object, optional
+        The configuration the FMU is built for (a ``SmartBeamConfig`` for the
+        beam, ``ControllerSettings`` for the controller): each parameter with
+        a :attr:`Variable.field` takes its value there, the others their
+        :attr:`Variable.default`. None: every parameter its default.
+
+    Returns
+    -------
+    dict
+        ``{name: value}`` in interface order (choices by item name).
+    """
+    return {v.name: (_attribute(source, v.field) if source is not None and v.field else v.default)
+            for v in INTERFACES[model] if v.causality == "parameter"}
+
+
+def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """Sort flat parameters into the beam's, the controller's design and the running controller's.
+
+    The one rule the command line and the sweeps follow: a beam FMU parameter goes to the beam; a controller
+    parameter whose value the designs depend on (:attr:`Variable.design`), and every design-only setting
+    (:data:`DESIGN_ONLY_SETTINGS`), to the design (a new value is a new build); the other controller parameters
+    (``control_law``, ``reduction_method``, ``direct_gain``, ``enabled``) to the running controller, which
+    takes them without a rebuild.
+
+    Parameters
+    ----------
+    flat : mapping
+        ``{name: value}`` with FMU parameter names (and design-only setting names).
+
+    Returns
+    -------
+    beam, design, runtime : dict
+        The three parts, each in the order given.
+
+    Raises
+    ------
+    ValueError
+        For a name that is none of these, listing the names allowed.
+    """
+    beam_names = {v.name for v in variables("SmartBeam", "parameter")}
+    ctrl = {v.name: v for v in variables("AvcController", "parameter")}
+    beam: dict[str, Any] = {}
+    design: dict[str, Any] = {}
+    runtime: dict[str, Any] = {}
+    for name, value in flat.items():
+        if name in beam_names:
+            beam[name] = value
+        elif name in DESIGN_ONLY_SETTINGS or (name in ctrl and ctrl[name].design):
+            design[name] = value
+        elif name in ctrl:
+            runtime[name] = value
+        else:
+            allowed = [*beam_names, *ctrl, *DESIGN_ONLY_SETTINGS]
+            raise ValueError(f"unknown parameter {name!r}: allowed are the beam's "
+                             f"({', '.join(v for v in allowed if v in beam_names)}), the controller's "
+                             f"({', '.join(ctrl)}) and the design settings ({', '.join(DESIGN_ONLY_SETTINGS)})")
+    return beam, design, runtime

@@ -107,8 +107,7 @@ static int model_initialize(Instance *in, char *msg, size_t n) {
     ModelState *m = &st->m;
     double T = st->v[VR_sample_period], e = st->time / T;
     double x0[RMAX];
-    static const char *const methods[2] = {"balanced", "modal"};
-    static const char *const kinds[3] = {"pole_placement", "lqg", "ppf"};
+    const char *const *methods = REDUCTION_METHOD_NAMES, *const *kinds = CONTROL_LAW_NAMES;
     int method = st->v[VR_reduction_method] == 2.0 ? 1 : 0, kind = (int)st->v[VR_control_law] - 1;
     if (is_direct(st) && check_direct_gain(st->v[VR_direct_gain], msg, n)) return 1;
     if (!is_direct(st) && !DESIGNS[method][kind].stable) {

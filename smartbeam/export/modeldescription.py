@@ -1,0 +1,156 @@
+"""The one writer of our FMI 2.0 model descriptions, for every kind of FMU.
+
+Both the pythonfmu FMUs and the standalone C FMUs get their
+``modelDescription.xml`` from :func:`model_description`, written from the
+interface description (:mod:`smartbeam.runtime.interface`): variables in
+interface order (value reference = position), their causality, variability,
+units and unit definitions, the choices' ranges, the parameters' bounds as
+``min``/``max``, start values, output dependencies and ``InitialUnknowns``.
+What differs between the kinds -- the model identifier, the GUID, the
+capability flags, the log categories and the source files -- is passed in.
+For a pythonfmu FMU these come from the description pythonfmu wrote
+(:func:`pythonfmu_facts`), which is otherwise replaced.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+from xml.etree import ElementTree as ET
+
+from smartbeam import __version__
+from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, initial_dependencies
+
+__all__ = ["model_description", "pythonfmu_facts", "format_value", "start_value"]
+
+
+def format_value(value: Any) -> str:
+    """A start value as FMI 2.0 XML writes it (``true``/``false``, integers, shortest round-trip reals)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    return repr(float(value))
+
+
+def start_value(var: Variable, start_values: Mapping[str, Any]) -> Any:
+    """``var``'s start value as the FMU declares it: a choice by its Integer value, a Boolean as a bool."""
+    value = start_values[var.name]
+    if var.type == "Enumeration":
+        return enumeration_value(var, value)
+    if var.type == "Boolean":
+        return bool(value)
+    return value
+
+
+def pythonfmu_facts(xml: bytes) -> dict[str, Any]:
+    """What pythonfmu's own description says about its binary and slave, for :func:`model_description`.
+
+    Returns
+    -------
+    dict
+        ``guid``, ``generation_tool``, ``generation_date``, ``description``, ``cosimulation`` (the
+        ``CoSimulation`` element's attributes), ``log_categories`` (``(name, description)`` pairs) and
+        ``value_references`` (``{name: value reference}``).
+    """
+    root = ET.fromstring(xml)
+    cs = root.find("CoSimulation")
+    if cs is None:
+        raise ValueError("pythonfmu's model description has no CoSimulation element")
+    cats = root.find("LogCategories")
+    return {
+        "guid": root.get("guid"), "generation_tool": root.get("generationTool"),
+        "generation_date": root.get("generationDateAndTime"), "description": root.get("description"),
+        "cosimulation": dict(cs.attrib),
+        "log_categories": [(c.get("name"), c.get("description", "")) for c in (cats if cats is not None else [])],
+        "value_references": {sv.get("name"): int(sv.get("valueReference"))
+                             for sv in root.find("ModelVariables").findall("ScalarVariable")},
+    }
+
+
+def model_description(model: str, *, guid: str, description: str, cosimulation: Mapping[str, str],
+                      start_values: Mapping[str, Any], default_step: float, generation_tool: str,
+                      log_categories: Sequence[tuple[str, str]], generation_date: str | None = None,
+                      source_files: Sequence[str] = ()) -> bytes:
+    """The ``modelDescription.xml`` of ``model``'s FMU (FMI 2.0 Co-Simulation).
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``: the interface description it is written from.
+    guid, description, generation_tool : str
+        The root element's attributes.
+    cosimulation : mapping
+        The ``CoSimulation`` element's attributes (``modelIdentifier`` and the capability flags).
+    start_values : mapping
+        Every parameter's start value by name (choices by item name).
+    default_step : float
+        The default experiment's step size [s] (0 to 10 s).
+    log_categories : sequence of (str, str)
+        ``(name, description)`` of each log category.
+    generation_date : str, optional
+        ``generationDateAndTime``.
+    source_files : sequence of str
+        The C sources listed under ``SourceFiles`` (none for a binary-only FMU).
+
+    Returns
+    -------
+    bytes
+        The UTF-8 XML document.
+    """
+    spec = INTERFACES[model]
+    attrs = {"fmiVersion": "2.0", "modelName": model, "guid": guid, "description": description,
+             "author": "smartbeam developers", "version": __version__, "generationTool": generation_tool}
+    if generation_date:
+        attrs["generationDateAndTime"] = generation_date
+    attrs.update(variableNamingConvention="structured", numberOfEventIndicators="0")
+    root = ET.Element("fmiModelDescription", attrs)
+    cs = ET.SubElement(root, "CoSimulation", dict(cosimulation))
+    if source_files:
+        files = ET.SubElement(cs, "SourceFiles")
+        for name in source_files:
+            ET.SubElement(files, "File", name=name)
+    used: list[str] = []
+    for v in spec:
+        if v.unit and v.type == "Real" and v.unit not in used:
+            used.append(v.unit)
+    ud = ET.SubElement(root, "UnitDefinitions")
+    for name in used:
+        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    cats = ET.SubElement(root, "LogCategories")
+    for name, text in log_categories:
+        ET.SubElement(cats, "Category", name=name, description=text)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0", stepSize=format_value(default_step))
+    mv = ET.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(spec):
+        sv_attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                    "causality": v.causality, "variability": v.variability}
+        if v.initial:
+            sv_attrs["initial"] = v.initial
+        sv = ET.SubElement(mv, "ScalarVariable", sv_attrs)
+        el = ET.SubElement(sv, {"Enumeration": "Integer"}.get(v.type, v.type))
+        if v.causality == "parameter":
+            el.set("start", format_value(start_value(v, start_values)))
+        elif v.causality == "input":
+            el.set("start", format_value(0.0))
+        if v.type == "Real":
+            el.set("unit", v.unit or "1")
+        if v.type == "Enumeration":  # an Integer choice (libcosim ignores FMI Enumerations)
+            el.set("min", "1")
+            el.set("max", str(len(v.items or ())))
+        elif v.bounds is not None and v.type in ("Real", "Integer"):
+            lo, hi, _ = v.bounds
+            el.set("min", format_value(int(lo) if v.type == "Integer" else float(lo)))
+            el.set("max", format_value(int(hi) if v.type == "Integer" else float(hi)))
+    ms = ET.SubElement(root, "ModelStructure")
+    outs = ET.SubElement(ms, "Outputs")
+    index = {v.name: i for i, v in enumerate(spec, start=1)}
+    for v in spec:
+        if v.causality == "output":  # dependencies "": no direct feedthrough
+            ET.SubElement(outs, "Unknown", index=str(index[v.name]),
+                          dependencies=" ".join(str(index[d]) for d in v.depends_on))
+    init = ET.SubElement(ms, "InitialUnknowns")
+    for v in spec:
+        if v.causality == "output":
+            ET.SubElement(init, "Unknown", index=str(index[v.name]), dependencies=initial_dependencies(v, index))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
