@@ -29,7 +29,7 @@ from smartbeam.runtime.config import REDUCTION_METHODS, ControllerSettings, Smar
 from smartbeam.runtime.interface import INTERFACES, start_values
 from smartbeam.export.modeldescription import model_description, pythonfmu_facts
 from smartbeam.runtime.slave import BUILD_FILE
-from smartbeam.export.records import read_build_info, require_valid, rewrite_zip, validate
+from smartbeam.export.records import read_build_info, record_stamp, sources_digest, require_valid, rewrite_zip, validate
 
 __all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_hash",
            "write_build_record", "FMU_NAMES", "validate", "read_build_info"]
@@ -47,15 +47,6 @@ def _runtime_sources() -> list[Path]:
     return sorted(p for p in _RUNTIME_DIR.glob("*.py"))
 
 
-def sources_digest(files, h=None, label=lambda p: p.name):
-    """``h`` (default a new sha256) updated with each file's ``label`` and bytes, in the order given."""
-    h = hashlib.sha256() if h is None else h
-    for p in files:
-        h.update(label(p).encode())
-        h.update(p.read_bytes())
-    return h
-
-
 def design_code_hash() -> str:
     """A hash of the design code (smartbeam/design) that made a controller's design."""
     return f"design-{sources_digest(sorted((_RUNTIME_DIR.parent / 'design').glob('*.py'))).hexdigest()[:12]}"
@@ -71,11 +62,6 @@ def _slave_dir() -> Path:
     import smartbeam.fmu_src as fmu_src  # noqa: PLC0415
 
     return Path(fmu_src.__path__[0])
-
-
-def _stamp(record: dict) -> str:
-    text = json.dumps(record, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 def check_design_size(config: SmartBeamConfig) -> None:
@@ -156,7 +142,7 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
               "start_values": start_values("TipForce")}
     for rec in (beam, ctrl, source):
-        rec["stamp"] = _stamp(rec)
+        rec["stamp"] = record_stamp(rec)
     return {"SmartBeam": beam, "AvcController": ctrl, "TipForce": source}
 
 

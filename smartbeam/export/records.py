@@ -1,13 +1,14 @@
 """Reading and rewriting FMU archives: FMPy validation, zip rewriting, build records."""
 from __future__ import annotations
 
+import hashlib
 import json
 import zipfile
 from pathlib import Path
 
 from smartbeam.export.archives import ArchiveError, check_archive
 
-__all__ = ["rewrite_zip", "validate", "require_valid", "read_build_info", "BUILD_MEMBER"]
+__all__ = ["rewrite_zip", "validate", "require_valid", "read_build_info", "record_stamp", "sources_digest", "BUILD_MEMBER"]
 
 BUILD_MEMBER = "resources/build.json"
 
@@ -74,3 +75,30 @@ def read_build_info(fmu: str | Path) -> dict:
         raise ValueError(f"FMU {fmu}: no such file") from None
     except (KeyError, zipfile.BadZipFile, EOFError, ValueError) as exc:  # ValueError: not JSON
         raise ValueError(f"FMU {fmu}: not a smartbeam FMU with a build record ({exc})") from None
+
+
+def record_stamp(record: dict) -> str:
+    """The stamp of a build record: 16 hex digits of the SHA-256 of its canonical JSON.
+
+    Parameters
+    ----------
+    record : dict
+        A build record without its ``stamp``.
+
+    Returns
+    -------
+    str
+        The stamp; it names the FMU's runtime package and its slave script, so that differently built FMUs
+        loaded into one process each run their own code.
+    """
+    text = json.dumps(record, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def sources_digest(files, h=None, label=lambda p: p.name):
+    """``h`` (default a new sha256) updated with each file's ``label`` and bytes, in the order given."""
+    h = hashlib.sha256() if h is None else h
+    for p in files:
+        h.update(label(p).encode())
+        h.update(p.read_bytes())
+    return h

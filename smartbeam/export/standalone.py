@@ -40,6 +40,7 @@ from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, SmartBeamC
 from smartbeam.runtime.interface import INTERFACES
 from smartbeam.export.modeldescription import model_description as write_model_description
 from smartbeam.export.modeldescription import start_value
+from smartbeam.export.records import record_stamp, require_valid, sources_digest
 from smartbeam.design.laws import DESIGNED_LAWS
 from smartbeam.runtime.laws import ObserverCompensator
 from smartbeam.runtime.model import initial_state, modal_model
@@ -177,11 +178,11 @@ def _design_arrays(design: dict) -> dict:  # design: one law's record (its "comp
     """A compensator's fused update and its regimes' data (see controller.c)."""
     comp = ObserverCompensator.from_design(design["compensator"])
     r = comp.Phi.shape[0]
-    regimes = comp._regimes()
+    regimes = comp.regimes()
     (A_u, sup_u), (F, sup_s) = regimes["u"], regimes["s"]
     eye = np.eye(r)
     L, G = comp.L[:, 0], comp.Gamma[:, 0]
-    return {"r": r, "W": comp._W[: r + 1], "A_u": A_u, "F": F, "K": comp.K[0],
+    return {"r": r, "W": comp.W[: r + 1], "A_u": A_u, "F": F, "K": comp.K[0],
             "XL_u": np.linalg.solve(eye - A_u, L), "XL_s": np.linalg.solve(eye - F, L),
             "XG_s": np.linalg.solve(eye - F, G), "sup_u": sup_u, "sup_s": sup_s,
             "kn": float(np.linalg.norm(comp.K[0]))}
@@ -270,7 +271,6 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
 
 def csource_hash() -> str:
     """``csource-<hash>``: which hand-written C the standalone FMUs carry (part of their build records)."""
-    from smartbeam.export.pythonfmus import sources_digest
 
     return f"csource-{sources_digest(p for p in sorted(CSRC.glob('*')) if p.is_file()).hexdigest()[:12]}"
 
@@ -300,7 +300,7 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
                      cc: str | list[str] | None = None) -> dict[str, Path]:
     """Write ``out_dir/standalone/SmartBeam.fmu`` and ``AvcController.fmu`` for the build ``records``.
 
-    ``records``: the build records of the Python FMUs (:func:`~.fmubuild.build_records`); each
+    ``records``: the build records of the Python FMUs (:func:`~smartbeam.export.pythonfmus.build_records`); each
     standalone FMU carries its own (with ``"kind": "standalone"``, the C sources' hash and a stamp
     of its own) in ``resources/build.json``. A win64 library is added when the MinGW cross
     compiler ``x86_64-w64-mingw32-gcc`` is installed.
@@ -310,8 +310,6 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     RuntimeError
         If no C compiler is found, compiling fails, or validation reports a problem (``check``).
     """
-    from smartbeam.export.pythonfmus import _stamp
-    from smartbeam.export.records import require_valid
 
     out = Path(out_dir) / STANDALONE_DIR
     out.mkdir(parents=True, exist_ok=True)
@@ -326,7 +324,7 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
         rec = {k: v for k, v in records[model].items() if k != "stamp"}
         rec.update(kind="standalone", csource=csource_hash(), python_stamp=records[model]["stamp"],
                    model_identifier=MODEL_IDENTIFIERS[model])
-        rec["stamp"] = stamp = _stamp(rec)
+        rec["stamp"] = stamp = record_stamp(rec)
         guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"smartbeam:{model}:{stamp}")) + "}"
         with tempfile.TemporaryDirectory(prefix="smartbeam_c_") as tmp:
             root = Path(tmp)

@@ -94,12 +94,12 @@ class ControllerSlave(SafeSlave):
         self._enabled = bool(p.get("enabled", True))
         if law is not None:  # tunable parameters act at once: a lower limit clips the held commands too
             lim = law.voltage_limit = p["voltage_limit"]
-            law._u = saturate(law._u, lim)
+            law.u = saturate(law.u, lim)
             self._last_u = saturate(self._last_u, lim)
             if isinstance(law, DirectFeedback):
                 law.gain = p["direct_gain"]
             if self._mode == "step":  # the command now held: the next sample's at a sample instant
-                self._values["actuator_voltage"] = self._command(law._u if self._on_grid else self._last_u)
+                self._values["actuator_voltage"] = self._command(law.u if self._on_grid else self._last_u)
         if self._mode == "initialization":
             self._values["actuator_voltage"] = 0.0  # both laws start from a zero command
 
@@ -169,7 +169,7 @@ class ControllerSlave(SafeSlave):
                 if -tol <= current_time - t <= tol and -STEP_MAX <= t + step_size <= STEP_MAX:
                     law, v = self._law, self._values
                     self._last_u = law.step(v["sensor_voltage"])  # raises before any change
-                    v["actuator_voltage"] = law._u if self._enabled else 0.0  # _command, inlined (hot path)
+                    v["actuator_voltage"] = law.u if self._enabled else 0.0  # _command, inlined (hot path)
                     self._time = current_time + step_size
                     return True
             return self._step(current_time, step_size)

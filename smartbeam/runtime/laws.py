@@ -35,6 +35,11 @@ class ObserverCompensator:
     ``K`` (1×r) and ``L`` (r×1) the gains, ``regulator_poles`` and
     ``observer_poles`` the placed z-plane poles; ``x_hat0`` an initial observer
     state (default zero); :attr:`x_hat` is the running state.
+
+    After construction, ``u`` is the command of the current sample (the
+    attribute the FMU slaves' hot path reads) and ``W`` the fused update
+    ``[[F, Γ, L], [−K F, −K Γ, −K L], 0]`` with ``F = Φ − L C`` of one sample
+    (the matrix the standalone C FMU carries).
     """
 
     Phi: np.ndarray
@@ -56,7 +61,7 @@ class ObserverCompensator:
         top = np.hstack([F, self.Gamma[:, :1], self.L[:, :1]])
         r = self.Phi.shape[0]
         # one zero row more, so that the product fills a whole buffer (no slicing on the hot path)
-        self._W = np.vstack([top, -self.K[:1] @ top, np.zeros((1, r + 2))])
+        self.W = np.vstack([top, -self.K[:1] @ top, np.zeros((1, r + 2))])
         self._r = r
         # two buffers [x̂; u; y]: a sample maps one into the other's [x̂⁺; v⁺] and swaps them
         self._bufs = (np.zeros(r + 2), np.zeros(r + 2))
@@ -108,14 +113,14 @@ class ObserverCompensator:
         in the last bit.
         """
         self._z[: self._r] = np.asarray(x_hat, dtype=float)
-        self._u = saturate(float(self._Kv @ self.x_hat), self.voltage_limit) if u is None else float(u)
+        self.u = saturate(float(self._Kv @ self.x_hat), self.voltage_limit) if u is None else float(u)
 
     def reset(self) -> None:
         self.set_state(np.zeros(self._r))
 
     def output(self) -> float:
         """The saturated command ``u_k`` for the current state [V]."""
-        return self._u
+        return self.u
 
     def step(self, y: float) -> float:
         """Advance one sample with measurement ``y_k`` [V]; return the applied ``u_k`` [V].
@@ -125,19 +130,19 @@ class ObserverCompensator:
         FloatingPointError
             If the update would make the observer state non-finite (the state is then unchanged).
         """
-        u, r, cur = self._u, self._r, self._cur
+        u, r, cur = self.u, self._r, self._cur
         z = self._z
         z[r] = u  # (numpy scalar access: see DiscretePlant.step on memoryviews)
         z[r + 1] = y
         w = self._bufs[1 - cur]
-        np.dot(self._W, z, out=w)
+        np.dot(self.W, z, out=w)
         v = w.item(r)
         if v - v != 0.0:  # inf or nan: refuse before the state is touched
             raise FloatingPointError(f"the observer state would become non-finite (command {v!r})")
         self._cur = 1 - cur
         self._z = w
         lim = self.voltage_limit
-        self._u = lim if v > lim else (-lim if v < -lim else v)
+        self.u = lim if v > lim else (-lim if v < -lim else v)
         return u
 
 
@@ -149,7 +154,7 @@ class ObserverCompensator:
     #: Most samples stepped one by one before a regime is certain (then the run is refused).
     TRANSIENT_MAX = 1_000_000
 
-    def _regimes(self):
+    def regimes(self):
         """Per regime (unsaturated, saturated at ±V_max): ``A`` of ``x⁺ = A x + c`` and ``sup_j ‖Aʲ‖``."""
         cache = getattr(self, "_regime_cache", None)
         if cache is not None:
@@ -198,11 +203,11 @@ class ObserverCompensator:
             If the state would become non-finite, or no regime is certain within
             :attr:`TRANSIENT_MAX` samples (the state is then unchanged).
         """
-        saved = (self._z[: self._r].copy(), self._u)
+        saved = (self._z[: self._r].copy(), self.u)
         try:
             if m > self.SEQUENTIAL_MAX:
                 return self._run_long(float(y), m)
-            u = self._u
+            u = self.u
             for _ in range(m):
                 u = self.step(y)
             return u
@@ -211,7 +216,7 @@ class ObserverCompensator:
             raise
 
     def _run_long(self, y: float, m: int) -> float:
-        regimes = self._regimes()
+        regimes = self.regimes()
         r, lim = self._r, self.voltage_limit
         Kr = self.K[0]
         kn = float(np.linalg.norm(Kr))
@@ -222,7 +227,7 @@ class ObserverCompensator:
             A, sup = regimes[key]
             xs = np.linalg.solve(eye - A, c)
             pieces.append((sign, A, sup, xs, float(-(Kr @ xs))))
-        done, u_last = 0, self._u
+        done, u_last = 0, self.u
         while done < m:
             if done % 64:  # the certificate costs a few norms: tried every 64 samples
                 u_last = self.step(y)
@@ -244,7 +249,7 @@ class ObserverCompensator:
                     if rest > 1:
                         u_last = saturate(float(-(Kr @ x_prev)), lim)
                     else:
-                        u_last = self._u
+                        u_last = self.u
                     self.set_state(x_end)
                     return u_last
             if done >= self.TRANSIENT_MAX:
@@ -264,29 +269,30 @@ class DirectFeedback:
 
     def __init__(self, gain: float, sample_period: float, voltage_limit: float, u_next: float = 0.0):
         self.gain, self.sample_period, self.voltage_limit = gain, sample_period, voltage_limit
-        self._u = float(u_next)  # the command of the current sample (the name the slaves' hot path reads)
+        #: the command of the current sample (the attribute the slaves' hot path reads)
+        self.u = float(u_next)
 
     @property
     def u_next(self) -> float:
-        return self._u
+        return self.u
 
     @u_next.setter
     def u_next(self, value: float) -> None:
-        self._u = float(value)
+        self.u = float(value)
 
     def reset(self) -> None:
-        self._u = 0.0
+        self.u = 0.0
 
     def output(self) -> float:
-        return self._u
+        return self.u
 
     def step(self, y: float) -> float:
-        u = self._u
-        self._u = saturate(-self.gain * y, self.voltage_limit)
+        u = self.u
+        self.u = saturate(-self.gain * y, self.voltage_limit)
         return u
 
     def run(self, y: float, m: int) -> float:
         """``m`` samples with ``y`` held, in O(1): every command after the first is ``sat(−g y)``."""
-        u = self._u if m == 1 else saturate(-self.gain * y, self.voltage_limit)
-        self._u = saturate(-self.gain * y, self.voltage_limit)
+        u = self.u if m == 1 else saturate(-self.gain * y, self.voltage_limit)
+        self.u = saturate(-self.gain * y, self.voltage_limit)
         return u
