@@ -5,8 +5,9 @@ FMPy validation) for the reference beam, patch on element 2, at 4, 16, 64 and 25
 
 Measured side by side in one process (after one warm-up build, so imports are not counted): the seconds of
 ``build_fmus`` from cold design caches, of the designs alone (``build_records``, also cold: measured first),
-and each build's ratio to the 4-element build. ``--readme`` writes the table into README.md between its ``bench_build`` markers, stamped with the
-machine and the commit (the README's table is this script's output, never typed by hand).
+and each build's ratio to the 4-element build. ``--readme`` writes the table into README.md between its
+``bench_build`` markers, stamped with the machine and the commit (the README's table is this script's
+output, never typed by hand).
 """
 from __future__ import annotations
 

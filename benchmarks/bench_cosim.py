@@ -146,7 +146,8 @@ def main(argv=None):
         states = np.array([r[1] for r in rows], float)
         steps = np.array([r[3] for r in rows])
         inits = np.array([r[2] for r in rows])
-        print(f"   fitted growth exponents (log-log, all sizes): step ∝ states^{np.polyfit(np.log(states), np.log(steps), 1)[0]:.2f}, "
+        print(f"   fitted growth exponents (log-log, all sizes): "
+              f"step ∝ states^{np.polyfit(np.log(states), np.log(steps), 1)[0]:.2f}, "
               f"init ∝ states^{np.polyfit(np.log(states), np.log(inits), 1)[0]:.2f}")
         print(f"   step cost ratio largest / smallest mesh: {steps[-1] / steps[0]:.1f}   (target ≤ 5 at 256 vs 4)\n")
 
@@ -185,7 +186,8 @@ def main(argv=None):
         t_fresh = timed(fresh, max(1, rep // 2))
         print(f"   sweep of {n_runs} closed-loop runs of {sweep_stop:g} s, per run: reuse (fmi2Reset) "
               f"{fmt(t_reuse, 1e3 / n_runs, 'ms')}, re-instantiate {fmt(t_fresh, 1e3 / n_runs, 'ms')}")
-        print(f"   ratio reuse / re-instantiate: {statistics.median(t_reuse) / statistics.median(t_fresh):.2f}   (target ≤ 0.3)")
+        print(f"   ratio reuse / re-instantiate: {statistics.median(t_reuse) / statistics.median(t_fresh):.2f}"
+              "   (target ≤ 0.3)")
 
 
 if __name__ == "__main__":

@@ -48,7 +48,8 @@ def main(argv=None):
                     # a new cluster for every run (cold workers: no FMUs loaded), started before the clock
                     t0 = time.perf_counter()
                     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                      dashboard_address="127.0.0.1:0", host="127.0.0.1") as cluster, Client(cluster) as client:
+                                      dashboard_address="127.0.0.1:0", host="127.0.0.1") as cluster, \
+                            Client(cluster) as client:
                         client.wait_for_workers(workers)
                         startup.setdefault(workers, []).append(time.perf_counter() - t0)
                         out = tmp / f"{engine}-{workers}-{k}"

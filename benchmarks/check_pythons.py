@@ -83,7 +83,8 @@ def main(argv=None):
         devs = [float(m) for m in re.findall(r"\s(\d\.\d\de[-+]\d\d)\s+\S+\s+(?:pass|FAIL)", r.stdout)]
         sens = re.search(r"at most (\S+) of range", r.stdout)
         rows.append((versions, f"{max(devs):.1e}" if devs else "-", sens.group(1) if sens else "-",
-                     "pass" if r.returncode == 0 else f"FAIL ({r.returncode}) " + (r.stderr.strip().splitlines() or [""])[-1]))
+                     "pass" if r.returncode == 0
+                     else f"FAIL ({r.returncode}) " + (r.stderr.strip().splitlines() or [""])[-1]))
         print(f"{versions}: {rows[-1][1:]}", flush=True)
         if args.tests:
             print(f"{versions}: tests: {run_tests(exe)}", flush=True)

@@ -88,12 +88,12 @@ def main(argv=None) -> int:
             line = []
             for engine in ("fmu", "monolithic"):
                 t0 = time.perf_counter()
-                res, err = bounded(lambda: run_sweep(grid, tmp / f"{label}-{k}-{engine}", engine=engine, **kw),
-                                   args.timeout)
+                res, err = bounded(lambda engine=engine: run_sweep(grid, tmp / f"{label}-{k}-{engine}", engine=engine,
+                                                                   **kw), args.timeout)
                 dt = time.perf_counter() - t0
                 if err is not None:
                     failures += 1
-                    line.append(f"{engine} FAIL ({'hung > %g s' % args.timeout if err == 'hang' else repr(err)}, "
+                    line.append(f"{engine} FAIL ({f'hung > {args.timeout:g} s' if err == 'hang' else repr(err)}, "
                                 f"{dt:.1f} s)")
                     continue
                 rows = list(res.rows)

@@ -54,8 +54,8 @@ def conclusions(grid, rows):
         if row.get("status") == "ok":
             table.setdefault((p["n_elements"], p["piezo_length"], p["reduction_method"]), []).append((p, row))
         else:
-            refused.append(f"{p['n_elements']} elements, {100 * p['piezo_length']:g} cm at x_s = {p['piezo_start']:.4f} "
-                           f"m, {p['reduction_method']}: {row.get('status')}")
+            refused.append(f"{p['n_elements']} elements, {100 * p['piezo_length']:g} cm "
+                           f"at x_s = {p['piezo_start']:.4f} m, {p['reduction_method']}: {row.get('status')}")
     for (n, length, method), items in sorted(table.items()):
         items.sort(key=lambda pr: pr[0]["piezo_start"])
         ise = np.array([r["integral_w2"] for _, r in items])
@@ -67,7 +67,8 @@ def conclusions(grid, rows):
         lines.append(f"{n:2d} elements, patch {100 * length:4.1f} cm, {method:8s} design: best at x_s = "
                      f"{best[0]['piezo_start']:.4f} m (∫w² {best[1]['integral_w2']:.3g} m²s, settling "
                      + (f"{ts:.2f} s" if ts is not None else "not within 10 s")
-                     + f"), worst at {worst[0]['piezo_start']:.4f} m ({worst[1]['integral_w2'] / best[1]['integral_w2']:.1f}"
+                     + f"), worst at {worst[0]['piezo_start']:.4f} m "
+                     f"({worst[1]['integral_w2'] / best[1]['integral_w2']:.1f}"
                      f"x the best)" + (f"; rank correlation of ∫w² with the mode-1 Hankel s.v. {rho:+.2f} over "
                                        f"{len(items)} positions" if np.isfinite(rho) else ""))
     study = {p["piezo_start"]: r for (n, length, method), items in table.items() if (n, length, method) ==

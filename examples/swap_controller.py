@@ -26,7 +26,8 @@ def run(show_plot=False, fmu_dir=None, out_dir=None, gain=1e7):
         results["direct"] = cs.run(10.0, 1e-3, controller_parameters={"control_law": "direct", "direct_gain": gain})
         results["off"] = cs.run(10.0, 1e-3, controller_parameters={"enabled": False})
     for name, r in results.items():
-        print(f"{name:>8}: integral of w_tip^2 over 10 s = {integrated_squared(r['time'], r['tip_displacement']):.3e} m^2 s,"
+        print(f"{name:>8}: integral of w_tip^2 over 10 s = "
+              f"{integrated_squared(r['time'], r['tip_displacement']):.3e} m^2 s,"
               f" peak |u| = {np.abs(r['actuator_voltage']).max():.1f} V")
     if show_plot:
         fig, ax = tip_axes()

@@ -13,7 +13,7 @@ from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, refere
 from smartbeam.runtime.fem import assemble, natural_frequencies, static_deflection
 from smartbeam.design.reduction import DroppedModeWarning, balanced_truncation, modal_truncation
 from smartbeam.runtime.config import Mesh
-from smartbeam.design.statespace import StateSpaceMatrices, state_space, state_space_matrices, zoh
+from smartbeam.design.statespace import state_space, state_space_matrices, zoh
 from smartbeam.runtime.model import initial_state, modal_model
 from smartbeam.runtime.plant import DiscretePlant
 from smartbeam.design.analysis import settling_time
@@ -194,7 +194,8 @@ def test_moment_pair_balanced_drops_low_mode_and_modal_keeps_them():
     assert 1 in red.dropped_low_modes
     modal = modal_truncation(cfg, 6)
     assert modal.retained_modes == (1, 2, 3)
-    np.testing.assert_allclose([m.reduced_frequency_hz for m in modal.retained], natural_frequencies(cfg, 3), rtol=1e-12)
+    np.testing.assert_allclose([m.reduced_frequency_hz for m in modal.retained], natural_frequencies(cfg, 3),
+                               rtol=1e-12)
 
 
 def test_balanced_truncation_error_bound():
@@ -295,9 +296,10 @@ def test_from_parameters_rejects_unknown_name():
 def test_balanced_truncation_equals_python_controls_on_the_same_realisation(n_elements, element, actuator):
     """The square-root balancing on the modal Gramians (O(n²)) against python-control's balanced_reduction
     and hankel_singular_values (SLICOT ab09ad and sb03md, O(n³)) on the same modal realisation: Hankel
-    singular values kept to 1e-10 relative (the round-off tail, below 1e-8 of the largest, to that), the reduced transfer function to 1e-8 of its peak. (On the
-    physical realisation SLICOT's Gramians lose 1e-6 at 4 elements and 2e-4 at 16: its A is badly scaled;
-    the modal realisation's transfer function equals the physical one to 1e-9, checked here too.)"""
+    singular values kept to 1e-10 relative (the round-off tail, below 1e-8 of the largest, to that), the
+    reduced transfer function to 1e-8 of its peak. (On the physical realisation SLICOT's Gramians lose 1e-6
+    at 4 elements and 2e-4 at 16: its A is badly scaled; the modal realisation's transfer function equals the
+    physical one to 1e-9, checked here too.)"""
     import scipy.linalg as sl
 
     from smartbeam.design import reduction as R

@@ -9,7 +9,6 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from smartbeam.design.analysis import settling_time
 from smartbeam.design.compensator import design_compensator, simulate
 from smartbeam.runtime.config import ControllerSettings, reference_config
 from smartbeam.cosim.master import CoSimulation
@@ -324,10 +323,12 @@ CLI_MISTAKES = [
     (["build", "--config", "{order100}"], "reduction_order = 100 is invalid for this beam"),
     (["build", "--config", "{huge}"], "n_elements = 1000 is invalid for a controller build: at most"),
     (["simulate", "--param", "n_elements=1000"], "n_elements = 1000 is invalid for a controller build"),
-    (["simulate", "--param", "rayleigh_beta=1e-4", "--param", "rayleigh_beta=2e-4"], "--param rayleigh_beta is given twice"),
+    (["simulate", "--param", "rayleigh_beta=1e-4", "--param", "rayleigh_beta=2e-4"],
+     "--param rayleigh_beta is given twice"),
     (["simulate", "--stop-time", "1e6", "--step", "1e-9"], "at most 1e+07"),
     (["simulate", "--out", "/proc/smartbeam/out"], "--out /proc/smartbeam/out: cannot create it"),
-    (["sweep", "--grid", "{misspelt}", "--out", "{dir}/out"], "control_law = 'pole_placment' is invalid: must be one of"),
+    (["sweep", "--grid", "{misspelt}", "--out", "{dir}/out"],
+     "control_law = 'pole_placment' is invalid: must be one of"),
     (["sweep", "--grid", "{floatint}", "--out", "{dir}/out"], "n_elements = 4.0 is invalid: must be an integer"),
     (["sweep", "--grid", "{longrun}", "--out", "{dir}/out"], "steps: a case may have 1 to 1e+07"),
 ]

@@ -135,10 +135,11 @@ def test_two_beam_instances_keep_their_own_parameters(fmus):
             a.fmu.doStep(k * 1e-3, 1e-3)
             b.fmu.doStep(k * 1e-3, 1e-3)
         wa, wb = a.get_real(["tip_displacement"])[0], b.get_real(["tip_displacement"])[0]
-        for inst, cfg in ((a, reference_config(2)), (b, reference_config(2, beam_thickness=1e-3, initial_tip_displacement=0.02))):
+        for inst, cfg in ((a, reference_config(2)),
+                          (b, reference_config(2, beam_thickness=1e-3, initial_tip_displacement=0.02))):
             m = modal_model(cfg)
             ref = DiscretePlant(m, initial_state(m.model))
-            for k in range(100):
+            for _ in range(100):
                 y = ref.step(1e-3, 0.0, 0.0)
             np.testing.assert_allclose(inst.get_real(["tip_displacement"])[0], y[1], rtol=1e-12)
         assert wa != wb
@@ -242,7 +243,8 @@ def test_beam_fmu_runs_where_smartbeam_is_not_installed(fmus, tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["PYTHONPATH"] = os.pathsep.join(paths)
     # -S: no site processing, so the editable install's path hook for smartbeam is not active.
-    proc = subprocess.run([sys.executable, "-S", str(script)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-S", str(script)], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     # the initial shape is scaled to initial_tip_displacement = 0.01 m (its start value); compared as a number:
     # its last bits depend on the numpy build (0.009999999999999997 with numpy 2.5)

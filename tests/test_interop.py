@@ -293,7 +293,8 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
     declared = {v.name: set(v.initial_depends_on) for v in spec if v.causality == "output"}
     # a valid change of each known that is not a plain 1 % (patch ends on element nodes; a burst of 0.05 N at
     # 4.738 Hz from 0 s for 2 s set first, then each of its parameters changed so that it shows at 0.01 s)
-    change = {"n_elements": 8, "beam_length": 0.15, "piezo_start": 0.15, "piezo_length": 0.15, "actuator_model": "moment_pair",
+    change = {"n_elements": 8, "beam_length": 0.15, "piezo_start": 0.15, "piezo_length": 0.15,
+              "actuator_model": "moment_pair",
               "control_law": "lqg", "reduction_method": "modal", "enabled": False,
               "amplitude": 0.06, "frequency": 5.0, "start_time": 0.002, "duration": 0.005}
     burst = {"amplitude": 0.05, "frequency": 4.738, "duration": 2.0} if model == "TipForce" else {}

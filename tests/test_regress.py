@@ -1,4 +1,5 @@
-"""Regression of FMU outputs against the committed references in smartbeam/studies/reference (written by `smartbeam regress --update`)."""
+"""Regression of FMU outputs against the committed references in smartbeam/studies/reference
+(written by `smartbeam regress --update`)."""
 import contextlib
 import io
 from types import SimpleNamespace
@@ -37,7 +38,8 @@ def test_regress_passes_on_committed_references(fmu_dir):
 
 
 def test_regress_fails_and_names_signal_when_damping_doubles(fmu_dir):
-    r = regress(fmu_dir, "--param", "rayleigh_beta=2e-4")  # the reference case's 1e-4 s (runtime.config.Damping), doubled
+    # the reference case's 1e-4 s (runtime.config.Damping), doubled
+    r = regress(fmu_dir, "--param", "rayleigh_beta=2e-4")
     assert r.returncode == 1
     assert "REGRESSION" in r.stderr and "open_loop_element2.tip_displacement" in r.stderr
 

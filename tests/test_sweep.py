@@ -219,7 +219,8 @@ def test_thread_cache_never_closes_an_instance_another_thread_runs(monkeypatch):
     the LRU spanned threads and evicted the oldest of any)."""
     import threading
 
-    from smartbeam.studies import sweep; from smartbeam.cosim import master as cosim
+    from smartbeam.cosim import master as cosim
+    from smartbeam.studies import sweep
 
     events = []
 

@@ -63,7 +63,8 @@ def host_environment(shell: str = "sh") -> list[str]:
     lib = libpython()
     pp = os.pathsep.join(site_packages())
     home = python_home()
-    lines = [f"# for pythonfmu FMUs (SmartBeam.fmu, AvcController.fmu) with {sys.executable} (Python {sys.version.split()[0]})"]
+    lines = [f"# for pythonfmu FMUs (SmartBeam.fmu, AvcController.fmu) with {sys.executable} "
+             f"(Python {sys.version.split()[0]})"]
     if shell == "powershell":
         lines.append(f'$env:PYTHONHOME = "{home}"')
         lines.append(f'$env:PYTHONPATH = "{pp}"')

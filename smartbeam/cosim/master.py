@@ -52,8 +52,8 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.util import write_csv
 
-__all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir", "write_csv", "atomic_write",
-           "column_unit", "write_results_csv", "read_results_csv"]
+__all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir",
+           "write_csv", "atomic_write", "column_unit", "write_results_csv", "read_results_csv"]
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -82,7 +82,8 @@ def atomic_write(path, mode: str = "w", **open_kw):
 
 
 def column_unit(name: str) -> str | None:
-    """The unit of a result column: ``s`` for ``time``, else the FMU variable's unit (``smartbeam.runtime.interface``)."""
+    """The unit of a result column: ``s`` for ``time``, else the FMU variable's unit
+    (``smartbeam.runtime.interface``)."""
     if name == "time":
         return "s"
     for variables in INTERFACES.values():
@@ -126,7 +127,7 @@ def default_fmu_dir() -> Path:
     return Path("build") / "fmus"
 
 
-_LIVE: "weakref.WeakValueDictionary[str, FMUInstance]" = weakref.WeakValueDictionary()
+_LIVE: weakref.WeakValueDictionary[str, FMUInstance] = weakref.WeakValueDictionary()
 _instance_counter = 0
 _CALLBACKS = None
 

@@ -139,7 +139,6 @@ def _nyquist_crossings(plant) -> np.ndarray:
     """
     from scipy.optimize import brentq
 
-    T = plant.sample_period
     blocks = np.array([[plant.Eq[0], plant.Ev[0]], [plant.Eq[1], plant.Ev[1]]]).transpose(2, 0, 1)  # (N, 2, 2)
     lam = np.linalg.eigvals(blocks)  # each mode's two z-plane poles
     theta_d = np.abs(np.angle(lam)).ravel()

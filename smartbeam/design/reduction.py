@@ -316,5 +316,6 @@ def reduce_model(config: SmartBeamConfig, order: int = 6, method: str = "balance
 
 
 def _check_order(order, n_states: int) -> None:
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 2 or order % 2 or order > n_states:
+    if (isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 2 or order % 2
+            or order > n_states):
         raise ValueError(f"order = {order!r} is invalid: must be an even integer in [2, {n_states}]")

@@ -22,7 +22,6 @@ archive names inside itself (an SSP component's ``source``).
 """
 from __future__ import annotations
 
-import re
 import shutil
 import stat
 import zipfile

@@ -90,7 +90,7 @@ def _unknowns(variables, Unknown):
 
     own = {_MAPPING[v.name]: v for v in variables if v.name in _MAPPING}
     outputs, initial = [], []
-    for name, (comp, var) in _MAPPING.items():
+    for comp, var in _MAPPING.values():
         spec = by_name(_MODEL[comp])[var]
         if spec.causality != "output":
             continue

@@ -86,7 +86,7 @@ class ObserverCompensator:
                 "regulator_poles": poles(self.regulator_poles), "observer_poles": poles(self.observer_poles)}
 
     @classmethod
-    def from_design(cls, design: dict, voltage_limit: float | None = None) -> "ObserverCompensator":
+    def from_design(cls, design: dict, voltage_limit: float | None = None) -> ObserverCompensator:
         """Rebuild from :meth:`to_design` (optionally with another saturation limit)."""
         def arr(name):
             return np.array(design[name], dtype=float)

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import SmartBeamConfig
 from .fem import FEModel, assemble, generalized_eigh, initial_displacement
 
 __all__ = [
