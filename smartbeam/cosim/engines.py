@@ -177,6 +177,7 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
                 raise CosimError(f"libcosim returned {len(values)} samples of {f}, expected {n}")
             cols[f] = np.asarray(values, dtype=float)
             time = np.asarray(t_ns, dtype=np.int64) / _NS_PER_S
+        assert time is not None  # FIELDS is not empty
         return _result(time, cols)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -30,7 +30,7 @@ import tempfile
 import sys
 import time
 import weakref
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
@@ -101,6 +101,8 @@ def write_results_csv(path, result: np.ndarray) -> Path:
     tools; :func:`read_results_csv` reads its files and the unit-less ones of ``fmpy.util.write_csv``.
     """
     names = result.dtype.names
+    if names is None:
+        raise TypeError(f"{path}: a result is a structured array, not one of {result.dtype}")
     header = ",".join('"' + (f"{n} [{column_unit(n)}]" if column_unit(n) else n) + '"' for n in names)
     with atomic_write(path, "w", newline="\n") as f:
         f.write(header + "\n")
@@ -223,7 +225,9 @@ class FMUInstance:
 
     def set(self, name: str, value) -> None:
         """Set a variable of any type by name (the value is converted to the variable's type)."""
-        v = self.variables.get(name) or self.vr(name)
+        if name not in self.variables:
+            self.vr(name)  # raises CosimError, naming the variables
+        v = self.variables[name]
         vr = [v.valueReference]
         try:
             if v.type == "Real":
@@ -310,8 +314,8 @@ class CoSimulation:
     def __init__(self, plant_fmu=None, controller_fmu=None, wiring: Wiring = Wiring()):
         d = default_fmu_dir()
         self.wiring = wiring
-        self.plant = FMUInstance(plant_fmu or d / "SmartBeam.fmu", "plant")
-        self.controller = None
+        self.plant: FMUInstance | None = FMUInstance(plant_fmu or d / "SmartBeam.fmu", "plant")
+        self.controller: FMUInstance | None = None
         try:
             if controller_fmu is not False:
                 self.controller = FMUInstance(controller_fmu or d / "AvcController.fmu", "controller")
@@ -506,7 +510,7 @@ class _HotCalls:
 
 
 @contextlib.contextmanager
-def deferred_interrupt():
+def deferred_interrupt() -> Iterator[list]:
     """Hold Ctrl-C (SIGINT) while FMUs step: raised as KeyboardInterrupt between two steps, never inside an FMU.
 
     A pythonfmu FMU runs its slave in this interpreter: Python's own SIGINT handler would raise the

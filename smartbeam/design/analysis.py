@@ -5,7 +5,7 @@ import numpy as np
 
 __all__ = ["settling_time", "integrated_squared", "dominant_frequency", "loop_response", "loop_margins"]
 
-_trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy >= 2 / numpy 1.x
+_trapezoid = np.trapezoid  # numpy >= 2 (pyproject.toml); np.trapz is gone from numpy 2.4
 
 
 def settling_time(time: np.ndarray, signal: np.ndarray, reference: float, band: float = 0.02) -> float:

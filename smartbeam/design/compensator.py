@@ -98,6 +98,7 @@ def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator 
     has the held command as its one state.
     """
     c = compensator
+    key: tuple
     if isinstance(c, DirectFeedback):
         key = (config, c.sample_period, "direct", float(c.gain))
     else:

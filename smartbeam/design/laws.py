@@ -216,8 +216,7 @@ def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSetting
         N = A.shape[0]
         # x⁺ = Φ x + Γ_y y, u = Kc x: the observer form with Γ = 0, C = 0, L = Γ_y, K = −Kc
         comp = ObserverCompensator(Phi, np.zeros((N, 1)), np.zeros((1, N)), -Kc, Gam, T, settings.voltage_limit,
-                                   np.linalg.eigvals(Phi), np.zeros(0, dtype=complex))
-        comp.gain_fraction = gamma
+                                   np.linalg.eigvals(Phi), np.zeros(0, dtype=complex), gain_fraction=gamma)
         if not back_off or np.abs(closed_loop_poles(config, comp)).max() < 1 or k == PPF_BACK_OFF_MAX:
             return comp
         gamma *= 0.5

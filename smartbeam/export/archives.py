@@ -90,8 +90,8 @@ def check_archive(path: str | Path, what: str | None = None, verify: bool = Fals
         with zipfile.ZipFile(path) as zf:
             infos = zf.infolist()
     except Exception as exc:  # noqa: BLE001 - BadZipFile, EOFError, struct.error, OSError ... on a hostile file
-        why = " ".join(str(exc).split()) or type(exc).__name__
-        return [f"{what}: not a zip archive, or a truncated one ({why})"]
+        detail = " ".join(str(exc).split()) or type(exc).__name__
+        return [f"{what}: not a zip archive, or a truncated one ({detail})"]
     if len(infos) > MAX_MEMBERS:
         return [f"{what}: {len(infos)} members, more than the {MAX_MEMBERS} allowed"]
     problems, seen = [], set()

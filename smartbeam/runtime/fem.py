@@ -123,6 +123,7 @@ def _element_properties(config: SmartBeamConfig):
     nodes = config.patch_nodes
     if nodes is not None:
         p = config.patch
+        assert p is not None  # patch_nodes is None without a patch
         tb, tp, b = beam.thickness, p.thickness, beam.width
         I_p = b * tp**3 / 12.0 + b * tp * ((tp + tb) / 2.0) ** 2
         is_piezo[nodes[0] : nodes[1]] = True

@@ -34,7 +34,10 @@ class ObserverCompensator:
     Attributes ``Phi``, ``Gamma``, ``C`` are the discretised reduced model,
     ``K`` (1×r) and ``L`` (r×1) the gains, ``regulator_poles`` and
     ``observer_poles`` the placed z-plane poles; ``x_hat0`` an initial observer
-    state (default zero); :attr:`x_hat` is the running state.
+    state (default zero); :attr:`x_hat` is the running state. ``gain_fraction``
+    is the PPF ``γ`` its design settled on (:func:`smartbeam.design.laws.design_ppf`;
+    ``None`` for the other laws): a record of the design, not used to run it and
+    not part of :meth:`to_design`.
     """
 
     Phi: np.ndarray
@@ -46,7 +49,8 @@ class ObserverCompensator:
     voltage_limit: float
     regulator_poles: np.ndarray
     observer_poles: np.ndarray
-    x_hat0: np.ndarray = field(default=None)
+    x_hat0: np.ndarray | None = field(default=None)
+    gain_fraction: float | None = None
 
     def __post_init__(self) -> None:
         # Hot path, one mat-vec per sample: with z = [x̂; u; y],

@@ -50,6 +50,7 @@ def sensor_actuator_vectors(model: FEModel):
         return p, h
     i, j = nodes
     patch, beam = cfg.patch, cfg.beam
+    assert patch is not None  # patch_nodes is None without a patch
     z_s = beam.thickness / 2 + patch.thickness
     z_a = (beam.thickness + patch.thickness) / 2
     sensor_gain = patch.signal_gain * patch.e31 * z_s * beam.width

@@ -8,6 +8,7 @@ over it, whatever the step size.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -66,8 +67,8 @@ class DiscretePlant:
         self.C = modal.C
         self._dense = n <= self.DENSE_MAX
         self._cache: dict[float, object] = {}
-        self._h = None
-        self._step_data = None
+        self._h: float | None = None
+        self._step_data: Any = None  # dense: one matrix; modal: modal_zoh's tuple
         # Two buffers [state; actuator_voltage; tip_force; spare]: a dense step maps one into the other's
         # [state⁺; y⁺] and swaps them (no copy, and a refused step leaves the state where it was).
         self._bufs = (np.zeros(n + 3), np.zeros(n + 3))
