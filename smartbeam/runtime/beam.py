@@ -21,6 +21,13 @@ _OUTPUTS = ("sensor_voltage", "tip_displacement", "tip_velocity")  # the plant's
 
 
 class BeamSlave(SafeSlave):
+    """The slave of ``SmartBeam.fmu`` (see the module docstring).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to pythonfmu's ``Fmi2Slave`` (``instance_name``, ``resources``, ...).
+    """
     MODEL = "SmartBeam"
     description = "Smart flexible cantilever beam with piezoelectric sensor/actuator pair (Euler-Bernoulli FEM)"
 

@@ -56,6 +56,13 @@ def _dropped_warning(law: str, method: str, dropped) -> str:
 
 
 class ControllerSlave(SafeSlave):
+    """The slave of ``AvcController.fmu`` (see the module docstring).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to pythonfmu's ``Fmi2Slave`` (``instance_name``, ``resources``, ...).
+    """
     MODEL = "AvcController"
     description = ("Vibration controller of the smart beam: pole placement with an observer, LQG, PPF or direct "
                    "feedback (discrete time, saturated)")

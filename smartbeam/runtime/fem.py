@@ -73,6 +73,13 @@ def element_matrices(length: float, bending_stiffness: np.ndarray, mass_per_leng
 class FEModel:
     """Assembled, clamped finite-element model.
 
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The configuration the model was assembled from.
+    M, K, C, M_free, x_nodes, is_piezo : ndarray
+        As the attributes.
+
     Attributes
     ----------
     M, K, C : ndarray, shape (n_dof, n_dof)
@@ -105,12 +112,32 @@ class FEModel:
 
     @staticmethod
     def w_dof(node: int) -> int | None:
-        """Free-DOF index of node ``node``'s displacement (None at the clamp)."""
+        """Free-DOF index of node ``node``'s displacement (None at the clamp).
+
+        Parameters
+        ----------
+        node : int
+            Node index, 0 at the clamp.
+
+        Returns
+        -------
+        int or None
+        """
         return None if node == 0 else 2 * node - 2
 
     @staticmethod
     def theta_dof(node: int) -> int | None:
-        """Free-DOF index of node ``node``'s rotation (None at the clamp)."""
+        """Free-DOF index of node ``node``'s rotation (None at the clamp).
+
+        Parameters
+        ----------
+        node : int
+            Node index, 0 at the clamp.
+
+        Returns
+        -------
+        int or None
+        """
         return None if node == 0 else 2 * node - 1
 
 
@@ -133,7 +160,16 @@ def _element_properties(config: SmartBeamConfig):
 
 
 def assemble(config: SmartBeamConfig) -> FEModel:
-    """Assemble ``M``, ``K``, ``C`` of the clamped beam (vectorised, no per-element loop)."""
+    """Assemble ``M``, ``K``, ``C`` of the clamped beam (vectorised, no per-element loop).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+
+    Returns
+    -------
+    FEModel
+    """
     n = config.mesh.n_elements
     EI, rhoA, is_piezo = _element_properties(config)
     Ke, Me = element_matrices(config.element_length, EI, rhoA)
@@ -162,6 +198,22 @@ def generalized_eigh(K: np.ndarray, M: np.ndarray, eigvals_only: bool = False):
     errors of the lowest ones grow with the mesh (against a 40-digit solve:
     3e-13 for the first at 4 elements, 1e-10 at 16, 1e-8 at 64), below the
     discretisation error of the mesh itself.
+
+    Parameters
+    ----------
+    K : ndarray, shape (n, n)
+        Symmetric matrix.
+    M : ndarray, shape (n, n)
+        Symmetric positive definite matrix.
+    eigvals_only : bool, optional
+        Return the eigenvalues only.
+
+    Returns
+    -------
+    lam : ndarray, shape (n,)
+        Eigenvalues, ascending.
+    Phi : ndarray, shape (n, n)
+        The M-normalised eigenvectors as columns (not returned with ``eigvals_only``).
     """
     L = np.linalg.cholesky(M)
     Y = np.linalg.solve(L, K)            # L⁻¹ K
@@ -176,6 +228,10 @@ def generalized_eigh(K: np.ndarray, M: np.ndarray, eigvals_only: bool = False):
 def modes(model: FEModel):
     """Undamped modes: angular frequencies [rad/s] ascending and mass-normalised shapes.
 
+    Parameters
+    ----------
+    model : FEModel
+
     Returns
     -------
     omega : ndarray, shape (n_dof,)
@@ -187,7 +243,20 @@ def modes(model: FEModel):
 
 
 def natural_frequencies(config_or_model, count: int | None = None) -> np.ndarray:
-    """Natural frequencies [Hz], ascending (the first ``count`` if given)."""
+    """Natural frequencies [Hz], ascending (the first ``count`` if given).
+
+    Parameters
+    ----------
+    config_or_model : SmartBeamConfig or FEModel
+        A configuration is assembled first (:func:`assemble`).
+    count : int, optional
+        How many of the lowest to return (default all).
+
+    Returns
+    -------
+    ndarray
+        Frequencies [Hz], ascending.
+    """
     model = config_or_model if isinstance(config_or_model, FEModel) else assemble(config_or_model)
     lam = generalized_eigh(model.K, model.M, eigvals_only=True)
     f = np.sqrt(np.clip(lam, 0.0, None)) / (2 * np.pi)
@@ -195,7 +264,19 @@ def natural_frequencies(config_or_model, count: int | None = None) -> np.ndarray
 
 
 def static_deflection(model: FEModel, tip_force: float = 1.0) -> np.ndarray:
-    """Static DOF vector ``q = K⁻¹ e_tip P`` under a tip force ``P`` [N]."""
+    """Static DOF vector ``q = K⁻¹ e_tip P`` under a tip force ``P`` [N].
+
+    Parameters
+    ----------
+    model : FEModel
+    tip_force : float, optional
+        The tip force ``P`` [N] (default 1).
+
+    Returns
+    -------
+    ndarray, shape (n_dof,)
+        The static DOF vector ``q``.
+    """
     f = np.zeros(model.n_dof)
     f[model.tip_dof] = tip_force
     L = np.linalg.cholesky(model.K)
@@ -203,6 +284,16 @@ def static_deflection(model: FEModel, tip_force: float = 1.0) -> np.ndarray:
 
 
 def initial_displacement(model: FEModel) -> np.ndarray:
-    """Reference initial DOFs: the static tip-load shape scaled to ``w_tip(0) = w0``."""
+    """Reference initial DOFs: the static tip-load shape scaled to ``w_tip(0) = w0``.
+
+    Parameters
+    ----------
+    model : FEModel
+        Its configuration's experiment gives ``w0``.
+
+    Returns
+    -------
+    ndarray, shape (n_dof,)
+    """
     q = static_deflection(model, 1.0)
     return q * (model.config.experiment.initial_tip_displacement / q[model.tip_dof])

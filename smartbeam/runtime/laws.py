@@ -15,7 +15,19 @@ __all__ = ["saturate", "ObserverCompensator", "DirectFeedback"]
 
 
 def saturate(v: float, limit: float) -> float:
-    """``v`` clipped to ``[−limit, limit]``; a NaN maps to 0 (any input gives a finite command)."""
+    """``v`` clipped to ``[−limit, limit]``; a NaN maps to 0 (any input gives a finite command).
+
+    Parameters
+    ----------
+    v : float
+        The command before saturation.
+    limit : float
+        The saturation limit (non-negative).
+
+    Returns
+    -------
+    float
+    """
     if v > limit:
         return limit
     if v < -limit:
@@ -38,6 +50,25 @@ class ObserverCompensator:
     is the PPF ``γ`` its design settled on (:func:`smartbeam.design.laws.design_ppf`;
     ``None`` for the other laws): a record of the design, not used to run it and
     not part of :meth:`to_design`.
+
+    Parameters
+    ----------
+    Phi, Gamma, C : ndarray
+        The discretised reduced model (r×r, r×1, 1×r).
+    K : ndarray, shape (1, r)
+        The regulator gain.
+    L : ndarray, shape (r, 1)
+        The observer gain.
+    sample_period : float
+        [s].
+    voltage_limit : float
+        The saturation limit ``V_max`` [V].
+    regulator_poles, observer_poles : ndarray of complex
+        The placed z-plane poles (a record of the design).
+    x_hat0 : ndarray, optional
+        The initial observer state (default zero).
+    gain_fraction : float, optional
+        The PPF ``γ`` of the design (None for the other laws).
     """
 
     Phi: np.ndarray
@@ -77,7 +108,14 @@ class ObserverCompensator:
     # --- design as plain data (the FMU's resource) ---------------------------
 
     def to_design(self) -> dict:
-        """The design as JSON-ready numbers (complex poles as ``[re, im]`` pairs)."""
+        """The design as JSON-ready numbers (complex poles as ``[re, im]`` pairs).
+
+        Returns
+        -------
+        dict
+            ``Phi``, ``Gamma``, ``C``, ``K``, ``L`` (nested lists), ``sample_period``, ``voltage_limit`` and
+            the two pole lists.
+        """
         def mat(a):
             return np.asarray(a, dtype=float).tolist()
 
@@ -91,7 +129,19 @@ class ObserverCompensator:
 
     @classmethod
     def from_design(cls, design: dict, voltage_limit: float | None = None) -> ObserverCompensator:
-        """Rebuild from :meth:`to_design` (optionally with another saturation limit)."""
+        """Rebuild from :meth:`to_design` (optionally with another saturation limit).
+
+        Parameters
+        ----------
+        design : dict
+            As :meth:`to_design` makes it.
+        voltage_limit : float, optional
+            The saturation limit instead of the design's.
+
+        Returns
+        -------
+        ObserverCompensator
+        """
         def arr(name):
             return np.array(design[name], dtype=float)
 
@@ -110,19 +160,42 @@ class ObserverCompensator:
         Pass the ``u`` saved with ``x̂`` to restore a run exactly: the running
         command comes from the fused update and may differ from ``sat(−K x̂)``
         in the last bit.
+
+        Parameters
+        ----------
+        x_hat : array_like, shape (r,)
+            The observer state.
+        u : float, optional
+            The command saved with ``x_hat`` [V].
         """
         self._z[: self._r] = np.asarray(x_hat, dtype=float)
         self._u = saturate(float(self._Kv @ self.x_hat), self.voltage_limit) if u is None else float(u)
 
     def reset(self) -> None:
+        """Set the observer state to zero (and the command to ``sat(0) = 0``)."""
         self.set_state(np.zeros(self._r))
 
     def output(self) -> float:
-        """The saturated command ``u_k`` for the current state [V]."""
+        """The saturated command ``u_k`` for the current state [V].
+
+        Returns
+        -------
+        float
+        """
         return self._u
 
     def step(self, y: float) -> float:
         """Advance one sample with measurement ``y_k`` [V]; return the applied ``u_k`` [V].
+
+        Parameters
+        ----------
+        y : float
+            The measurement ``y_k`` [V].
+
+        Returns
+        -------
+        float
+            The command ``u_k`` applied over this sample [V].
 
         Raises
         ------
@@ -196,6 +269,18 @@ class ObserverCompensator:
         squaring). A step of any length costs its transient, not its number of
         samples; the jump agrees with sample-by-sample stepping to round-off.
 
+        Parameters
+        ----------
+        y : float
+            The held measurement [V].
+        m : int
+            The number of samples (at least 1).
+
+        Returns
+        -------
+        float
+            The command of the last sample [V].
+
         Raises
         ------
         FloatingPointError
@@ -264,6 +349,17 @@ class DirectFeedback:
 
     The delay keeps the loop free of algebraic coupling, as for the observer
     compensator. ``gain`` ``g`` [V/V].
+
+    Parameters
+    ----------
+    gain : float
+        ``g`` [V/V].
+    sample_period : float
+        [s].
+    voltage_limit : float
+        The saturation limit [V].
+    u_next : float, optional
+        The command of the current sample [V] (default 0).
     """
 
     def __init__(self, gain: float, sample_period: float, voltage_limit: float, u_next: float = 0.0):
@@ -279,18 +375,50 @@ class DirectFeedback:
         self._u = float(value)
 
     def reset(self) -> None:
+        """Set the command of the current sample to 0."""
         self._u = 0.0
 
     def output(self) -> float:
+        """The command of the current sample [V].
+
+        Returns
+        -------
+        float
+        """
         return self._u
 
     def step(self, y: float) -> float:
+        """Advance one sample with measurement ``y_k`` [V]; return the command of this sample [V].
+
+        Parameters
+        ----------
+        y : float
+            The measurement ``y_k`` [V].
+
+        Returns
+        -------
+        float
+            The command ``u_k``, computed from ``y_{k-1}``.
+        """
         u = self._u
         self._u = saturate(-self.gain * y, self.voltage_limit)
         return u
 
     def run(self, y: float, m: int) -> float:
-        """``m`` samples with ``y`` held, in O(1): every command after the first is ``sat(−g y)``."""
+        """``m`` samples with ``y`` held, in O(1): every command after the first is ``sat(−g y)``.
+
+        Parameters
+        ----------
+        y : float
+            The held measurement [V].
+        m : int
+            The number of samples (at least 1).
+
+        Returns
+        -------
+        float
+            The command of the last sample [V].
+        """
         u = self._u if m == 1 else saturate(-self.gain * y, self.voltage_limit)
         self._u = saturate(-self.gain * y, self.voltage_limit)
         return u

@@ -41,6 +41,14 @@ def sensor_actuator_vectors(model: FEModel):
     loads ``∓E_p d31 b z̄`` (``z̄ = (t_b + t_p)/2``) on ``w_i, w_j``
     (``force_pair``) or on ``θ_i, θ_j`` (``moment_pair``). Both vectors are
     zero for a bare beam; a patch end at the clamp contributes nothing.
+
+    Parameters
+    ----------
+    model : FEModel
+
+    Returns
+    -------
+    p, h : ndarray, shape (n_dof,)
     """
     cfg = model.config
     p = np.zeros(model.n_dof)
@@ -107,19 +115,46 @@ class ModalModel:
         return 2 * self.w2.shape[0]
 
     def to_modal(self, x: np.ndarray) -> np.ndarray:
-        """Physical ``[q; q̇]`` → modal ``[η; η̇]`` (``Φ⁻¹ = Φᵀ M``)."""
+        """Physical ``[q; q̇]`` → modal ``[η; η̇]`` (``Φ⁻¹ = Φᵀ M``).
+
+        Parameters
+        ----------
+        x : ndarray, shape (2 n_dof,)
+
+        Returns
+        -------
+        ndarray, shape (2 n_dof,)
+        """
         n = self.w2.shape[0]
         PtM = self.Phi.T @ self.model.M
         return np.concatenate([PtM @ x[:n], PtM @ x[n:]])
 
     def to_physical(self, s: np.ndarray) -> np.ndarray:
-        """Modal ``[η; η̇]`` → physical ``[q; q̇]``."""
+        """Modal ``[η; η̇]`` → physical ``[q; q̇]``.
+
+        Parameters
+        ----------
+        s : ndarray, shape (2 n_dof,)
+
+        Returns
+        -------
+        ndarray, shape (2 n_dof,)
+        """
         n = self.w2.shape[0]
         return np.concatenate([self.Phi @ s[:n], self.Phi @ s[n:]])
 
 
 def modal_model(config_or_model) -> ModalModel:
-    """The modal form of the plant (see :class:`ModalModel`)."""
+    """The modal form of the plant (see :class:`ModalModel`).
+
+    Parameters
+    ----------
+    config_or_model : SmartBeamConfig or FEModel
+
+    Returns
+    -------
+    ModalModel
+    """
     model = _model(config_or_model)
     w2, Phi = generalized_eigh(model.K, model.M)
     d = model.config.damping
@@ -135,7 +170,17 @@ def modal_model(config_or_model) -> ModalModel:
 
 
 def initial_state(config_or_model) -> np.ndarray:
-    """Reference initial state ``[q0; 0]`` (static tip-load shape, ``w_tip = w0``)."""
+    """Reference initial state ``[q0; 0]`` (static tip-load shape, ``w_tip = w0``).
+
+    Parameters
+    ----------
+    config_or_model : SmartBeamConfig, FEModel or ModalModel
+
+    Returns
+    -------
+    ndarray, shape (2 n_dof,)
+        The physical state ``[q; q̇]``.
+    """
     model = getattr(config_or_model, "model", None)
     model = model if isinstance(model, FEModel) else _model(config_or_model)
     return np.concatenate([initial_displacement(model), np.zeros(model.n_dof)])

@@ -26,6 +26,18 @@ def load_error(b: np.ndarray, actuator_voltage: float, tip_force: float) -> str 
     The rule of both kinds of FMU (the standalone beam.c checks the same loads, in the same
     arithmetic, with the same message): a step is refused when it would form a non-finite
     number from its inputs, whatever the step size.
+
+    Parameters
+    ----------
+    b : ndarray, shape (n_modes, 2)
+        The modal input matrix (columns: actuator voltage, tip force).
+    actuator_voltage, tip_force : float
+        The held inputs.
+
+    Returns
+    -------
+    str or None
+        The message of the refusal, naming the input and the mode.
     """
     with np.errstate(over="ignore", invalid="ignore"):
         pa, pt = b[:, 0] * actuator_voltage, b[:, 1] * tip_force
@@ -55,6 +67,12 @@ class DiscretePlant:
 
     :attr:`x` is the physical state ``[q; q̇]``, :attr:`state` the modal one
     (what an FMU saves).
+
+    Parameters
+    ----------
+    modal : ModalModel
+    x0 : ndarray, optional
+        The initial physical state ``[q; q̇]`` (default zero).
     """
 
     DENSE_MAX = 64
@@ -110,7 +128,19 @@ class DiscretePlant:
     # --- discretisation ----------------------------------------------------
 
     def discretisation(self, h: float):
-        """``(Φ, Γ)`` of the modal state for step ``h`` [s], as dense matrices (not cached)."""
+        """``(Φ, Γ)`` of the modal state for step ``h`` [s], as dense matrices (not cached).
+
+        Parameters
+        ----------
+        h : float
+            The step [s].
+
+        Returns
+        -------
+        Phi : ndarray, shape (n_states, n_states)
+        Gamma : ndarray, shape (n_states, 2)
+            For the inputs ``[actuator_voltage, tip_force]``.
+        """
         m = self.modal
         Eq, Ev, Gam = modal_zoh(m.w2, m.c, m.b, h)
         n = Eq.shape[1]
@@ -138,11 +168,30 @@ class DiscretePlant:
     # --- stepping ----------------------------------------------------------
 
     def output(self) -> np.ndarray:
-        """``[sensor_voltage, tip_displacement, tip_velocity]`` at the current state."""
+        """``[sensor_voltage, tip_displacement, tip_velocity]`` at the current state.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+        """
         return self.C @ self.state
 
     def step(self, h: float, actuator_voltage: float, tip_force: float) -> list:
         """Advance by ``h`` with the inputs held; return the new outputs as a list of floats.
+
+        Parameters
+        ----------
+        h : float
+            The step [s].
+        actuator_voltage : float
+            [V], held over the step.
+        tip_force : float
+            [N], held over the step.
+
+        Returns
+        -------
+        list of float
+            ``[sensor_voltage, tip_displacement, tip_velocity]`` at the end of the step.
 
         Raises
         ------

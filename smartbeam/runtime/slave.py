@@ -82,7 +82,22 @@ def time_tolerance(t: float, h: float) -> float:
 
 
 def step_error(current_time: float, step_size: float, model_time: float) -> str | None:
-    """Why a ``doStep(current_time, step_size)`` is invalid, or None if it is valid."""
+    """Why a ``doStep(current_time, step_size)`` is invalid, or None if it is valid.
+
+    Parameters
+    ----------
+    current_time : float
+        ``currentCommunicationPoint`` [s].
+    step_size : float
+        ``communicationStepSize`` [s].
+    model_time : float
+        The FMU's current time [s].
+
+    Returns
+    -------
+    str or None
+        The message of the refusal.
+    """
     if not (isinstance(step_size, float) and math.isfinite(step_size) and 0 < step_size <= STEP_MAX):
         return f"communicationStepSize = {step_size!r} s is invalid: must be a finite number in (0, {STEP_MAX:g}]"
     if abs(model_time + step_size) > STEP_MAX:
@@ -96,6 +111,17 @@ def step_error(current_time: float, step_size: float, model_time: float) -> str 
 
 def read_build(resources: str | None, model: str) -> dict:
     """The build record of an FMU (``resources/build.json``).
+
+    Parameters
+    ----------
+    resources : str or None
+        The FMU's resources folder (pythonfmu's ``resources``).
+    model : str
+        The model the record must be of (``SmartBeam``, ``AvcController``, ``TipForce``).
+
+    Returns
+    -------
+    dict
 
     Raises
     ------
@@ -124,6 +150,11 @@ class SafeSlave(Fmi2Slave):
     Subclasses set :attr:`MODEL`, implement :meth:`_apply_parameter`,
     :meth:`_initialize`, :meth:`do_step` (catching everything), :meth:`_save`, :meth:`_restore`, and
     keep their inputs and outputs in ``self._values`` (name -> value).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to pythonfmu's ``Fmi2Slave`` (``instance_name``, ``resources``, ...).
     """
 
     MODEL = ""
@@ -303,6 +334,15 @@ class SafeSlave(Fmi2Slave):
     # --- the callbacks pythonfmu calls (none may raise) ----------------------
 
     def set_real(self, vrs, values):
+        """fmi2SetReal: set Real variables (inputs, parameters); a refused value is logged, never fatal.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list of float
+            One value per reference.
+        """
         # Hot path: finite Real inputs in any mode but terminated; anything else goes the careful way.
         try:
             if self._mode == "terminated":
@@ -319,6 +359,17 @@ class SafeSlave(Fmi2Slave):
             self._safe_set(vrs, values, "Real")
 
     def get_real(self, vrs):
+        """fmi2GetReal: the values of Real variables (NaN, logged, for an unknown reference).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+
+        Returns
+        -------
+        list of float
+        """
         if self._mode == "step":  # hot path: inputs and outputs straight from their store
             try:
                 v, names = self._values, self._value_vr
@@ -332,15 +383,55 @@ class SafeSlave(Fmi2Slave):
             return self._safe_get(vrs, "Real", float("nan"))
 
     def set_integer(self, vrs, values):
+        """fmi2SetInteger: set Integer and Enumeration variables (refusals logged, never fatal).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list of int
+            One value per reference.
+        """
         self._safe_set(vrs, values, "Integer")
 
     def get_integer(self, vrs):
+        """fmi2GetInteger: the values of Integer and Enumeration variables (0, logged, if unknown).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+
+        Returns
+        -------
+        list of int
+        """
         return self._safe_get(vrs, "Integer", 0)
 
     def set_boolean(self, vrs, values):
+        """fmi2SetBoolean: set Boolean variables (refusals logged, never fatal).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list of bool
+            One value per reference.
+        """
         self._safe_set(vrs, values, "Boolean")
 
     def get_boolean(self, vrs):
+        """fmi2GetBoolean: the values of Boolean variables (False, logged, if unknown).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+
+        Returns
+        -------
+        list of bool
+        """
         return self._safe_get(vrs, "Boolean", False)
 
     def __init_subclass__(cls, **kwargs):
@@ -359,6 +450,13 @@ class SafeSlave(Fmi2Slave):
         first miss: hence :meth:`__init_subclass__`); on return, pythonfmu would turn the pending error
         into fmi2Fatal (whose path corrupts the host: the second such call crashed it). So the first
         thing here clears it, and a NULL item is never touched (``values[i]`` on it would crash).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+        values : list of str
+            One value per reference (an item may be NULL: see above).
         """
         if _clear is not None:
             _clear()  # before anything else: the decode error pythonfmu left pending (a no-op otherwise)
@@ -377,11 +475,32 @@ class SafeSlave(Fmi2Slave):
                         "variables")
 
     def get_string(self, vrs):
+        """fmi2GetString: this FMU has no String variables; each reference is logged as an error.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references.
+
+        Returns
+        -------
+        list of str
+            An empty string per reference.
+        """
         for vr in vrs:
             self._error(f"getString: value reference {vr} is not a String variable (this FMU has none)")
         return ["" for _ in vrs]
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        """fmi2SetupExperiment: the start time (refused, logged, after initialization or if invalid).
+
+        Parameters
+        ----------
+        start_time : float
+            [s]: finite, within the largest time the FMU steps to.
+        stop_time, tolerance : float, optional
+            Not used.
+        """
         try:
             if self._mode != "instantiated":
                 self._refuse("setup", f"fmi2SetupExperiment refused in {self._mode} mode")
@@ -396,6 +515,7 @@ class SafeSlave(Fmi2Slave):
             self._refuse("setup", f"fmi2SetupExperiment failed: {exc!r}")
 
     def enter_initialization_mode(self):
+        """fmi2EnterInitializationMode: applies the parameters (once after fmi2Instantiate or fmi2Reset)."""
         try:
             if self._mode != "instantiated":
                 self._refuse("sequence", f"fmi2EnterInitializationMode refused in {self._mode} mode (it is "
@@ -408,6 +528,9 @@ class SafeSlave(Fmi2Slave):
             self._refuse("initialization", f"fmi2EnterInitializationMode failed: {exc!r}")
 
     def exit_initialization_mode(self):
+        """fmi2ExitInitializationMode: initializes the model; a failure is refused, and every doStep
+        refuses until fmi2Reset.
+        """
         try:
             if self._mode != "initialization":
                 self._refuse("sequence", f"fmi2ExitInitializationMode refused in {self._mode} mode (call "
@@ -440,6 +563,7 @@ class SafeSlave(Fmi2Slave):
         return step_error(current_time, step_size, self._time)
 
     def terminate(self):
+        """fmi2Terminate: no more steps until fmi2Reset."""
         self._mode = "terminated"
 
     # --- FMU state ---------------------------------------------------------
@@ -546,7 +670,21 @@ class SafeSlave(Fmi2Slave):
         raise NotImplementedError
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        """The step (subclasses: catch everything, answer with :meth:`_step_failed`)."""
+        """The step (subclasses: catch everything, answer with :meth:`_step_failed`).
+
+        Parameters
+        ----------
+        current_time : float
+            ``currentCommunicationPoint`` [s]: the FMU's current time.
+        step_size : float
+            ``communicationStepSize`` [s].
+
+        Returns
+        -------
+        bool
+            True if the step was made (fmi2OK), False if it was refused (fmi2Discard; the state is kept and
+            the reason logged).
+        """
         raise NotImplementedError
 
     def _save(self) -> dict:

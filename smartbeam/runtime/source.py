@@ -23,7 +23,24 @@ _LIMITS = {"amplitude": (-1e6, 1e6, "N"), "frequency": (0.0, 1e6, "Hz"), "start_
 
 
 def burst(amplitude: float, frequency: float = 0.0, start_time: float = 0.0, duration: float = 1e9):
-    """The source's signal as a function of time (the same arithmetic as the FMU)."""
+    """The source's signal as a function of time (the same arithmetic as the FMU).
+
+    Parameters
+    ----------
+    amplitude : float
+        [N].
+    frequency : float, optional
+        [Hz]; 0 (the default) gives a constant force.
+    start_time : float, optional
+        [s].
+    duration : float, optional
+        [s]: the force is zero outside ``[start_time, start_time + duration)``.
+
+    Returns
+    -------
+    callable
+        ``f(t: float) -> float``, the force [N] at time ``t`` [s].
+    """
     def f(t: float) -> float:
         if not start_time <= t < start_time + duration:
             return 0.0
@@ -34,6 +51,13 @@ def burst(amplitude: float, frequency: float = 0.0, start_time: float = 0.0, dur
 
 
 class SourceSlave(SafeSlave):
+    """The slave of ``TipForce.fmu`` (see the module docstring).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to pythonfmu's ``Fmi2Slave`` (``instance_name``, ``resources``, ...).
+    """
     MODEL = "TipForce"
     description = "Tip-force disturbance: a sine burst or a constant force over a time window"
 
