@@ -12,6 +12,22 @@ def settling_time(time: np.ndarray, signal: np.ndarray, reference: float, band: 
     """First time after which ``|signal|`` stays within ``band · |reference|`` [s].
 
     Returns ``inf`` if the signal is still outside the band at the last sample.
+
+    Parameters
+    ----------
+    time : ndarray
+        Sample times [s], ascending.
+    signal : ndarray
+        The signal at ``time``.
+    reference : float
+        The value the band is relative to (such as the initial displacement).
+    band : float, optional
+        The band's half-width relative to ``|reference|`` (default 2 %).
+
+    Returns
+    -------
+    float
+        [s]; ``time[0]`` if the signal is always within the band.
     """
     outside = np.flatnonzero(np.abs(signal) > band * abs(reference))
     if outside.size == 0:
@@ -21,13 +37,44 @@ def settling_time(time: np.ndarray, signal: np.ndarray, reference: float, band: 
 
 
 def integrated_squared(time: np.ndarray, signal: np.ndarray) -> float:
-    """``∫ signal² dt`` by the trapezoidal rule."""
+    """``∫ signal² dt`` by the trapezoidal rule.
+
+    Parameters
+    ----------
+    time : ndarray
+        Sample times [s].
+    signal : ndarray
+        The signal at ``time``.
+
+    Returns
+    -------
+    float
+        [signal unit² · s].
+    """
     return float(_trapezoid(np.asarray(signal) ** 2, time))
 
 
 def dominant_frequency(time: np.ndarray, signal: np.ndarray) -> float:
     """Frequency [Hz] of the dominant oscillation, from the mean period between
-    upward zero crossings (linear interpolation between samples)."""
+    upward zero crossings (linear interpolation between samples).
+
+    Parameters
+    ----------
+    time : ndarray
+        Sample times [s].
+    signal : ndarray
+        The signal at ``time``.
+
+    Returns
+    -------
+    float
+        [Hz].
+
+    Raises
+    ------
+    ValueError
+        If the signal (less its mean) has fewer than two upward zero crossings.
+    """
     s = np.asarray(signal) - np.mean(signal)
     k = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
     if k.size < 2:
@@ -41,6 +88,20 @@ def loop_response(L, n_grid: int = 20000):
 
     Evaluated exactly through the eigendecomposition of the loop's ``A`` (``L(z) = C V (z − Λ)⁻¹ V⁻¹ B``):
     the lightly damped modes have resonances a few mHz wide, which a plain grid would miss.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        The discrete-time SISO loop (``L.dt`` its sample period).
+    n_grid : int, optional
+        The number of points of the logarithmic base grid.
+
+    Returns
+    -------
+    w : ndarray
+        Angular frequencies [rad/s], ascending.
+    resp : ndarray of complex
+        ``L(e^{jωT})`` at ``w``.
     """
     T = L.dt
     lam, V = np.linalg.eig(L.A)
@@ -70,6 +131,16 @@ def loop_margins(L):
     margin of at least ``2 asin(s_m/2)``). From :func:`loop_response`, crossings not interpolated (about 1°
     and 1 % in these loops). (python-control's ``stability_margins`` gave signed phase margins and an
     infinite ``s_m`` on the lightly damped beam loops.)
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        The discrete-time SISO loop.
+
+    Returns
+    -------
+    gm, gm_down, pm, sm : float
+        Gain margin, downward gain margin, phase margin [deg] and modulus margin.
     """
     _, resp = loop_response(L)
     mag, ang = np.abs(resp), np.angle(resp)

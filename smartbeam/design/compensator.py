@@ -40,6 +40,18 @@ def design_poles(A_r: np.ndarray, settings: ControllerSettings):
     (Scaling the whole pole radially instead also raises the observer's
     frequencies, and with them the spillover into the unmodelled modes: for
     the reference case that destabilised mode 4.)
+
+    Parameters
+    ----------
+    A_r : ndarray
+        The continuous-time reduced model's ``A``.
+    settings : ControllerSettings
+        The controller's settings.
+
+    Returns
+    -------
+    regulator, observer : ndarray of complex
+        One pole per eigenvalue of ``A_r``, in its order.
     """
     lam = np.linalg.eigvals(A_r)
     zeta_r = settings.target_damping_ratio
@@ -96,6 +108,17 @@ def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator 
     The plant is :func:`~.statespace.sampled_plant` (computed once per configuration and sample period, in
     modal coordinates; the poles do not depend on the coordinates). Direct feedback ``u[k+1] = −g y[k]``
     has the held command as its one state.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    compensator : ObserverCompensator or DirectFeedback
+
+    Returns
+    -------
+    ndarray of complex
+        Ascending modulus; the loop is stable if all are inside the unit circle.
     """
     c = compensator
     key: tuple
@@ -181,6 +204,22 @@ def direct_gain_interval(config: SmartBeamConfig, sample_period: float, voltage_
     Each end is then checked with the closed-loop eigenvalues (stable at ``(1 − rtol)`` times it: no crossing
     nearer to 0 was missed); should the check fail, that side is found by scanning decades and
     bisecting the eigenvalue test to ``rtol`` instead.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    sample_period : float
+        [s].
+    voltage_limit : float, optional
+        [V], for the stability check's loop (the interval is of the unsaturated loop).
+    rtol : float, optional
+        The relative accuracy of each end.
+
+    Returns
+    -------
+    g_min, g_max : float
+        [V/V]; ``g_min < 0 < g_max``.
     """
     plant = sampled_plant(config, sample_period)
     crossings = _nyquist_crossings(plant)
@@ -235,6 +274,10 @@ def simulate(
 
     Parameters
     ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    compensator : ObserverCompensator, DirectFeedback or None
+        The controller (None: open loop).
     stop_time : float, optional
         [s]; default the configuration's experiment stop time.
     step_size : float
@@ -247,6 +290,11 @@ def simulate(
     Returns
     -------
     numpy structured array with fields ``time`` and :data:`RESULT_COLUMNS`.
+
+    Raises
+    ------
+    ValueError
+        If ``step_size`` is not the compensator's sample period.
     """
     stop_time = config.experiment.stop_time if stop_time is None else stop_time
     if compensator is not None and not np.isclose(step_size, compensator.sample_period, rtol=1e-12, atol=0):

@@ -58,6 +58,18 @@ def energy_coordinates(A_r, B_r, config: SmartBeamConfig) -> np.ndarray:
     gets the input gain of the full model's mass-normalised mode of nearest
     frequency. For a modal reduction ``ξ`` is that mode's ``η`` exactly.
 
+    Parameters
+    ----------
+    A_r, B_r : array_like
+        The continuous-time reduced model (``B_r`` one column).
+    config : SmartBeamConfig
+        The plant's configuration.
+
+    Returns
+    -------
+    ndarray, shape (r, r)
+        ``S``, invertible.
+
     Raises
     ------
     ValueError
@@ -88,7 +100,17 @@ def energy_coordinates(A_r, B_r, config: SmartBeamConfig) -> np.ndarray:
 
 
 def reference_energy(config: SmartBeamConfig) -> float:
-    """``E0``: the modal energy ``½ Σ ωᵢ² ηᵢ²`` of the reference release (at rest, ``w_tip = w0``)."""
+    """``E0``: the modal energy ``½ Σ ωᵢ² ηᵢ²`` of the reference release (at rest, ``w_tip = w0``).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+
+    Returns
+    -------
+    float
+    """
     mm = full_modal_model(config)
     n = mm.w2.shape[0]
     eta = mm.to_modal(initial_state(mm.model))[:n]
@@ -104,7 +126,21 @@ def _peak_sensor_voltage(config: SmartBeamConfig, settings: ControllerSettings) 
 
 
 def design_lqg(A_r, B_r, C_r, config: SmartBeamConfig, settings: ControllerSettings) -> ObserverCompensator:
-    """The discrete LQG compensator on the reduced model (see the module docstring)."""
+    """The discrete LQG compensator on the reduced model (see the module docstring).
+
+    Parameters
+    ----------
+    A_r, B_r, C_r : array_like
+        The continuous-time reduced model.
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings.
+
+    Returns
+    -------
+    ObserverCompensator
+    """
     A = np.asarray(A_r, dtype=float)
     B = np.asarray(B_r, dtype=float).reshape(-1, 1)
     C = np.asarray(C_r, dtype=float).reshape(1, -1)
@@ -132,6 +168,20 @@ def lqg_gains(Phi, Gam, C, Q, R, W, V):
 
     scipy's Riccati solvers are used: SLICOT's (slycot) refused the reduced beam models'
     lightly damped poles ("roundoff changed values of some complex eigenvalues").
+
+    Parameters
+    ----------
+    Phi, Gam, C : ndarray
+        The discrete-time model (``Gam`` one column, ``C`` one row).
+    Q, R : ndarray
+        The LQR weights of the state and the input.
+    W, V : ndarray
+        The covariances of the process noise (on every state) and of the sensor noise.
+
+    Returns
+    -------
+    K : ndarray, shape (1, n)
+    L : ndarray, shape (n, 1)
     """
     import control
 
@@ -147,6 +197,20 @@ def ppf_gain_bound(config: SmartBeamConfig) -> float:
     ``pᵀq``. With a collocated pair (``h ∝ p``, the ``moment_pair`` actuator) the closed loop of
     the position PPF is stable for every total gain below ``1/P0`` and unstable above it
     (Fanson & Caughey 1990): the static stiffness ``K − h g pᵀ`` must stay positive definite.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        If ``P0 = 0`` (the patch neither senses nor actuates statically).
     """
     model = assemble(config)
     p, h = sensor_actuator_vectors(model)
@@ -163,6 +227,23 @@ def ppf_continuous(frequencies, config: SmartBeamConfig, settings: ControllerSet
     ``washout=True``: ``x = [z, ξ₁, ξ̇₁, …]`` fed with the strain-rate sensor (``ż = y − ε z``);
     ``False``: ``x = [ξ₁, ξ̇₁, …]`` fed with a position signal ``y`` directly (the textbook form).
     ``gain_fraction``: ``γ`` instead of ``settings.ppf_gain_fraction`` (any value, to probe the bound).
+
+    Parameters
+    ----------
+    frequencies : array_like
+        The filters' angular frequencies [rad/s].
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings.
+    washout : bool, optional
+        The strain-rate form with its washout state (default) or the position form.
+    gain_fraction : float, optional
+        ``γ`` instead of ``settings.ppf_gain_fraction``.
+
+    Returns
+    -------
+    A, B, Kc : ndarray
     """
     w = np.asarray(frequencies, dtype=float)
     n = w.shape[0]
@@ -205,6 +286,22 @@ def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSetting
     times) until the loop with the full plant of ``config`` is stable; the result carries the ``γ`` used as
     ``gain_fraction`` (if no ``γ`` is stable, the last one: the build records it as unstable and the FMU
     refuses it).
+
+    Parameters
+    ----------
+    frequencies : array_like
+        The modes' angular frequencies [rad/s], one filter each.
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings.
+    back_off : bool, optional
+        Halve ``γ`` until the loop is stable (see above).
+
+    Returns
+    -------
+    ObserverCompensator
+        With ``gain_fraction`` the ``γ`` used.
     """
     from .compensator import closed_loop_poles
 
@@ -226,7 +323,28 @@ def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSetting
 def design_law(law: str, config: SmartBeamConfig, settings: ControllerSettings, reduced=None) -> ObserverCompensator:
     """The compensator of a designed ``law`` (:data:`DESIGNED_LAWS`) for ``config``: on ``reduced`` (a
     :class:`~.reduction.ReducedModel`), by default the reduction ``settings.reduction_method`` of order
-    ``settings.reduction_order``. What the controller FMU's build makes for each law and method."""
+    ``settings.reduction_order``. What the controller FMU's build makes for each law and method.
+
+    Parameters
+    ----------
+    law : str
+        One of :data:`DESIGNED_LAWS`.
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings.
+    reduced : ReducedModel, optional
+        The design model (default: reduced as ``settings`` says).
+
+    Returns
+    -------
+    ObserverCompensator
+
+    Raises
+    ------
+    ValueError
+        If ``law`` is not a designed law.
+    """
     import warnings
 
     from .compensator import design_compensator

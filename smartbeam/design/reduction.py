@@ -48,7 +48,21 @@ class DroppedModeWarning(UserWarning):
 
 @dataclass(frozen=True)
 class RetainedMode:
-    """A full-model mode as retained by a reduced model."""
+    """A full-model mode as retained by a reduced model.
+
+    Parameters
+    ----------
+    mode : int
+        1-based index of the full-model mode.
+    full_frequency_hz : float
+        Its natural frequency in the full model [Hz].
+    reduced_frequency_hz : float
+        The natural frequency of the reduced model's pole pair matched to it [Hz].
+    damping_ratio : float
+        Of the reduced model's pole pair.
+    relative_frequency_error : float
+        ``reduced / full − 1``.
+    """
 
     mode: int  # 1-based index of the full-model mode
     full_frequency_hz: float
@@ -94,12 +108,23 @@ class ReducedModel:
         return tuple(m.mode for m in self.retained)
 
     def as_statespace(self):
+        """The reduced model as a ``control.StateSpace`` (input ``actuator_voltage``, output ``sensor_voltage``).
+
+        Returns
+        -------
+        control.StateSpace
+        """
         import control
 
         return control.ss(self.A, self.B, self.C, self.D, inputs=["actuator_voltage"], outputs=["sensor_voltage"])
 
     def to_dict(self) -> dict:
-        """JSON-ready description (the controller FMU's resource)."""
+        """JSON-ready description (the controller FMU's resource).
+
+        Returns
+        -------
+        dict
+        """
         return {
             "method": self.method,
             "A": self.A.tolist(),
@@ -113,7 +138,18 @@ class ReducedModel:
 
 
 def full_modes(config: SmartBeamConfig):
-    """Full-model modes: natural frequencies [rad/s] and Rayleigh damping ratios."""
+    """Full-model modes: natural frequencies [rad/s] and Rayleigh damping ratios.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+
+    Returns
+    -------
+    omega, zeta : ndarray
+        Ascending frequency.
+    """
     omega = np.sqrt(np.clip(full_modal_model(config).w2, 0.0, None))
     d = config.damping
     zeta = d.alpha / (2 * omega) + d.beta * omega / 2
@@ -235,7 +271,17 @@ def _balanced(config: SmartBeamConfig):
 
 def hankel_singular_values(config: SmartBeamConfig) -> np.ndarray:
     """The Hankel singular values of the actuator → sensor channel, descending (see
-    :func:`balanced_truncation`)."""
+    :func:`balanced_truncation`).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+
+    Returns
+    -------
+    ndarray
+    """
     return np.array(_balanced(config)[6])
 
 
@@ -249,6 +295,17 @@ def balanced_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel
     Cholesky factors ``Lc``, ``Lo``, the SVD ``Loᵀ Lc = Z Σ Yᵀ`` and the projection
     ``T_r = Lc Y_r Σ_r^{-1/2}``, ``T_l = Σ_r^{-1/2} Z_rᵀ Loᵀ``. The reduced model is the balanced
     realisation ab09ad returns, up to the sign of each state (tested against python-control).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    order : int, optional
+        The number of states.
+
+    Returns
+    -------
+    ReducedModel
 
     Raises
     ------
@@ -283,6 +340,22 @@ def modal_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
 
     With Rayleigh damping the modes decouple: ``η̈ + 2ζω η̇ + ω² η = Φᵀ h V_a``
     and ``V_s = pᵀ Φ η̇``; the state is ``[η; η̇]`` of the kept modes.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    order : int, optional
+        The number of states: even, in ``[2, n_states]``.
+
+    Returns
+    -------
+    ReducedModel
+
+    Raises
+    ------
+    ValueError
+        If ``order`` is invalid.
     """
     model = assemble(config)
     _check_order(order, 2 * model.n_dof)
@@ -307,7 +380,26 @@ def modal_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
 
 
 def reduce_model(config: SmartBeamConfig, order: int = 6, method: str = "balanced") -> ReducedModel:
-    """Reduce with ``method`` in :data:`~smartbeam.runtime.config.REDUCTION_METHODS`."""
+    """Reduce with ``method`` in :data:`~smartbeam.runtime.config.REDUCTION_METHODS`.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    order : int, optional
+        The number of states: even, in ``[2, n_states]``.
+    method : str, optional
+        ``balanced`` (default) or ``modal``.
+
+    Returns
+    -------
+    ReducedModel
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown, or as the method raises.
+    """
     if method == "balanced":
         return balanced_truncation(config, order)
     if method == "modal":

@@ -32,6 +32,13 @@ class StateSpaceMatrices:
     """``ẋ = A x + B u``, ``y = C x + D u`` with ``x = [q; q̇]``.
 
     Inputs :data:`INPUTS`, outputs :data:`OUTPUTS`.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        The matrices.
+    model : FEModel
+        The finite-element model they come from.
     """
 
     A: np.ndarray
@@ -46,7 +53,16 @@ class StateSpaceMatrices:
 
 
 def state_space_matrices(config_or_model) -> StateSpaceMatrices:
-    """The continuous-time state space (Cholesky solves with ``M``, no explicit inverse)."""
+    """The continuous-time state space (Cholesky solves with ``M``, no explicit inverse).
+
+    Parameters
+    ----------
+    config_or_model : SmartBeamConfig or FEModel
+
+    Returns
+    -------
+    StateSpaceMatrices
+    """
     model = config_or_model if isinstance(config_or_model, FEModel) else assemble(config_or_model)
     n = model.n_dof
     p, h = sensor_actuator_vectors(model)
@@ -70,7 +86,16 @@ def state_space_matrices(config_or_model) -> StateSpaceMatrices:
 
 
 def state_space(config_or_model):
-    """The full model as a ``control.StateSpace`` with named inputs, outputs and states."""
+    """The full model as a ``control.StateSpace`` with named inputs, outputs and states.
+
+    Parameters
+    ----------
+    config_or_model : SmartBeamConfig, FEModel or StateSpaceMatrices
+
+    Returns
+    -------
+    control.StateSpace
+    """
     import control
 
     m = config_or_model if isinstance(config_or_model, StateSpaceMatrices) else state_space_matrices(config_or_model)
@@ -84,6 +109,18 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float):
 
     One matrix exponential of the augmented matrix ``[[A, B], [0, 0]] dt``
     (Van Loan), with scipy's Padé/scaling-squaring ``expm``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    dt : float
+        The sample period [s].
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+    Gamma : ndarray, shape (n, m)
     """
     n, m = B.shape
     aug = np.zeros((n + m, n + m))
@@ -118,6 +155,18 @@ class SampledPlant:
     is block-diagonal up to the ordering of the states, so the frequency response costs O(n) per point.
     Every stability check, gain interval and margin of a build uses this one object
     (:func:`sampled_plant`).
+
+    Parameters
+    ----------
+    sample_period : float
+        [s].
+    Phi : ndarray, shape (2N, 2N)
+    Gamma : ndarray, shape (2N, 1)
+        Of the actuator voltage.
+    C : ndarray, shape (1, 2N)
+        Of the sensor voltage.
+    Eq, Ev : ndarray, shape (2, N)
+        Each mode's columns of ``Phi`` acting on ``η`` and on ``η̇``.
     """
 
     sample_period: float
@@ -128,7 +177,18 @@ class SampledPlant:
     Ev: np.ndarray  # (2, N): ... on η̇
 
     def frequency_response(self, theta) -> np.ndarray:
-        """``C (e^{jθ} I − Φ)⁻¹ Γ`` at the normalised frequencies ``theta = ω T`` [rad] (mode by mode)."""
+        """``C (e^{jθ} I − Φ)⁻¹ Γ`` at the normalised frequencies ``theta = ω T`` [rad] (mode by mode).
+
+        Parameters
+        ----------
+        theta : array_like
+            ``ω T`` [rad].
+
+        Returns
+        -------
+        ndarray of complex
+            Of the shape of ``theta``.
+        """
         theta = np.asarray(theta, dtype=float)
         n = self.Eq.shape[1]
         a, c, b, d = self.Eq[0], self.Eq[1], self.Ev[0], self.Ev[1]  # Φ_i = [[a, b], [c, d]]
