@@ -99,6 +99,33 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
     override manipulator.
 
     Returns the result at ``t_1 .. t_n`` (libcosim records after each step).
+
+    Parameters
+    ----------
+    stop_time : float, optional
+        [s].
+    step_size : float, optional
+        The communication step [s]: a whole number of nanoseconds.
+    ssp : path-like, optional
+        The closed loop's SSP archive.
+    beam_fmu, controller_fmu : path-like, optional
+        The FMUs, without ``ssp``.
+    tip_force : callable, optional
+        ``tip_force(t) -> F`` [N], without ``ssp``.
+    disturbance : dict, optional
+        Parameters of the SSP's ``disturbance`` component, with ``ssp``.
+
+    Returns
+    -------
+    numpy structured array
+        Fields ``time`` and the result columns.
+
+    Raises
+    ------
+    ValueError
+        If the step is not a whole number of nanoseconds, or the arguments mix the two ways.
+    CosimError
+        If the archive fails its checks or libcosim fails.
     """
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
@@ -231,6 +258,22 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
 
     Returns the result at ``t_1 .. t_n``.
 
+    Parameters
+    ----------
+    ssp : path-like
+        The closed loop's SSP archive.
+    stop_time : float, optional
+        [s].
+    step_size : float, optional
+        The communication step [s].
+    disturbance : dict, optional
+        Parameters of the SSP's ``disturbance`` component.
+
+    Returns
+    -------
+    numpy structured array
+        Fields ``time`` and the result columns.
+
     Raises
     ------
     CosimError
@@ -270,6 +313,27 @@ def run_container(fmu: str | Path, stop_time: float = 10.0, step_size: float = 1
 
     ``tip_force(t)`` is sampled at every ``t_k`` and given to FMPy as a
     piecewise-constant input (held over ``[t_k, t_k + h]``, like our master).
+
+    Parameters
+    ----------
+    fmu : path-like
+        The container FMU.
+    stop_time : float, optional
+        [s].
+    step_size : float, optional
+        The communication step [s].
+    tip_force : callable, optional
+        ``tip_force(t) -> F`` [N].
+
+    Returns
+    -------
+    numpy structured array
+        Fields ``time`` and the result columns.
+
+    Raises
+    ------
+    CosimError
+        If the FMU fails the archive checks or FMPy returns other rows.
     """
     from fmpy import simulate_fmu
 

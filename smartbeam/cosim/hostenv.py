@@ -27,7 +27,12 @@ __all__ = ["libpython", "site_packages", "python_home", "host_environment"]
 
 
 def libpython() -> str | None:
-    """Path of this interpreter's shared libpython, or None if it was built without one."""
+    """Path of this interpreter's shared libpython, or None if it was built without one.
+
+    Returns
+    -------
+    str or None
+    """
     names = [sysconfig.get_config_var("LDLIBRARY"), sysconfig.get_config_var("INSTSONAME")]
     dirs = [sysconfig.get_config_var("LIBDIR"), str(Path(sys.base_prefix) / "lib")]
     for d in dirs:
@@ -40,6 +45,12 @@ def libpython() -> str | None:
 
 
 def site_packages() -> list[str]:
+    """This interpreter's site-packages folders that exist, in its search order, each once.
+
+    Returns
+    -------
+    list of str
+    """
     paths = list(site.getsitepackages()) if hasattr(site, "getsitepackages") else []
     paths.append(sysconfig.get_paths()["purelib"])
     seen, out = set(), []
@@ -52,14 +63,30 @@ def site_packages() -> list[str]:
 
 def python_home() -> str:
     """``PYTHONHOME`` for an embedded interpreter of this Python: the base installation (not a venv), with
-    its exec prefix after a ``:`` where that differs (``prefix:exec_prefix``, as Python reads it)."""
+    its exec prefix after a ``:`` where that differs (``prefix:exec_prefix``, as Python reads it).
+
+    Returns
+    -------
+    str
+    """
     home, exec_home = sys.base_prefix, sys.base_exec_prefix
     return home if exec_home == home else f"{home}{os.pathsep}{exec_home}"
 
 
 def host_environment(shell: str = "sh") -> list[str]:
     """Lines to paste into the shell that starts a non-Python FMI host (OMSimulator, fmusim, ...): every
-    variable it needs, so that they work in a clean environment (``env -i``) too."""
+    variable it needs, so that they work in a clean environment (``env -i``) too.
+
+    Parameters
+    ----------
+    shell : str, optional
+        ``sh`` (default) or ``powershell``.
+
+    Returns
+    -------
+    list of str
+        One line each, the first a comment naming this Python.
+    """
     lib = libpython()
     pp = os.pathsep.join(site_packages())
     home = python_home()

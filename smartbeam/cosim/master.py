@@ -68,6 +68,20 @@ def atomic_write(path, mode: str = "w", **open_kw):
 
     If the body raises (an error, Ctrl-C), the temporary file is removed and ``path`` is untouched: a reader never
     sees a half-written file, only the old one or the new one.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write.
+    mode : str, optional
+        A writing mode of :func:`open` (``w`` or ``wb``).
+    **open_kw
+        Passed to :func:`os.fdopen` (``encoding``, ``newline``, ...).
+
+    Yields
+    ------
+    file object
+        The temporary file.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
@@ -83,7 +97,17 @@ def atomic_write(path, mode: str = "w", **open_kw):
 
 def column_unit(name: str) -> str | None:
     """The unit of a result column: ``s`` for ``time``, else the FMU variable's unit
-    (``smartbeam.runtime.interface``)."""
+    (``smartbeam.runtime.interface``).
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    str or None
+        None for a column without a unit.
+    """
     if name == "time":
         return "s"
     for variables in INTERFACES.values():
@@ -99,6 +123,21 @@ def write_results_csv(path, result: np.ndarray) -> Path:
     The header names every column with its unit, ``"time [s]","tip_displacement [m]",...``; the values are
     written as :func:`fmpy.util.write_csv` writes them (shortest round-trip decimal). The one CSV writer of the
     tools; :func:`read_results_csv` reads its files and the unit-less ones of ``fmpy.util.write_csv``.
+
+    Parameters
+    ----------
+    path : path-like
+    result : numpy structured array
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    TypeError
+        If ``result`` is not a structured array.
     """
     names = result.dtype.names
     if names is None:
@@ -116,7 +155,16 @@ _UNIT_SUFFIX = re.compile(r"\s*\[[^\]]*\]$")
 
 def read_results_csv(path) -> np.ndarray:
     """A CSV of :func:`write_results_csv` or :func:`fmpy.util.write_csv` as a structured array, columns named
-    without their units (``time``, ``tip_displacement``, ...)."""
+    without their units (``time``, ``tip_displacement``, ...).
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    numpy structured array
+    """
     from fmpy.util import read_csv
 
     r = read_csv(str(path))
@@ -125,7 +173,12 @@ def read_results_csv(path) -> np.ndarray:
 
 
 def default_fmu_dir() -> Path:
-    """Where ``smartbeam build`` puts the FMUs by default (``build/fmus`` of the working directory)."""
+    """Where ``smartbeam build`` puts the FMUs by default (``build/fmus`` of the working directory).
+
+    Returns
+    -------
+    Path
+    """
     return Path("build") / "fmus"
 
 
@@ -157,6 +210,14 @@ def _callbacks():
 
 def read_fmu_description(path: str | Path):
     """FMPy's model description of the FMU file ``path``, after the archive checks (an FMU is untrusted).
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    fmpy.model_description.ModelDescription
 
     Raises
     ------
@@ -212,11 +273,36 @@ class FMUInstance:
         self.fmu.instantiate(callbacks=_callbacks(), loggingOn=True)
 
     def last_messages(self, n: int = 3) -> str:
-        """The last ``n`` non-empty log messages, on one line."""
+        """The last ``n`` non-empty log messages, on one line.
+
+        Parameters
+        ----------
+        n : int, optional
+            How many.
+
+        Returns
+        -------
+        str
+        """
         msgs = [" ".join(m.split()) for _, m in self.messages if m.strip()]
         return " | ".join(msgs[-n:])
 
     def vr(self, name: str) -> int:
+        """The value reference of the variable ``name``.
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        CosimError
+            If the FMU has no such variable (the message lists those it has).
+        """
         try:
             return self.variables[name].valueReference
         except KeyError:
@@ -224,7 +310,20 @@ class FMUInstance:
                              + ", ".join(sorted(self.variables))) from None
 
     def set(self, name: str, value) -> None:
-        """Set a variable of any type by name (the value is converted to the variable's type)."""
+        """Set a variable of any type by name (the value is converted to the variable's type).
+
+        Parameters
+        ----------
+        name : str
+            The variable.
+        value : float, int, bool or str
+            An Enumeration also takes the name of an item.
+
+        Raises
+        ------
+        CosimError
+            If there is no such variable, the value is not one of its type, or the FMU refuses it.
+        """
         if name not in self.variables:
             self.vr(name)  # raises CosimError, naming the variables
         v = self.variables[name]
@@ -258,13 +357,25 @@ class FMUInstance:
                              f"({_STATUS[exc.status]}): {self.last_messages(1)}") from None
 
     def get_real(self, names: Sequence[str]) -> list[float]:
+        """The values of the Real variables ``names``.
+
+        Parameters
+        ----------
+        names : sequence of str
+
+        Returns
+        -------
+        list of float
+        """
         return self.fmu.getReal([self.vr(n) for n in names])
 
     def reset(self) -> None:
+        """fmi2Reset, and forget the log messages."""
         self.fmu.reset()
         self.messages.clear()
 
     def free(self) -> None:
+        """Terminate (a failure ignored) and free the instance, and remove its extracted folder."""
         try:
             self.fmu.terminate()
         except Exception:  # noqa: BLE001 - terminate may legitimately fail after an error; free anyway
@@ -287,7 +398,23 @@ def _items(md, v) -> dict[str, int]:
 
 @dataclass(frozen=True)
 class Wiring:
-    """Variable names that connect plant and controller (defaults: our FMUs' names)."""
+    """Variable names that connect plant and controller (defaults: our FMUs' names).
+
+    Parameters
+    ----------
+    plant_measurement : str
+        The plant's output the controller measures.
+    plant_command : str
+        The plant's input the command is set into.
+    plant_disturbance : str or None
+        The plant's input the tip force is set into (None: no disturbance input).
+    controller_measurement : str
+        The controller's input for the measurement.
+    controller_command : str
+        The controller's output command.
+    plant_records : tuple of str
+        The plant's outputs recorded in the result.
+    """
 
     plant_measurement: str = "sensor_voltage"
     plant_command: str = "actuator_voltage"
@@ -331,6 +458,7 @@ class CoSimulation:
         self.close()
 
     def close(self) -> None:
+        """Free both instances (also called at the end of a ``with`` block)."""
         for inst in (self.plant, self.controller):
             if inst is not None:
                 inst.free()
@@ -518,6 +646,16 @@ def deferred_interrupt() -> Iterator[list]:
     the host). In the main thread, while the default handler is installed, the signal only sets the flag
     yielded here (a list, true once interrupted), which the stepping loop checks; anywhere else, nothing
     changes. If the body ends without raising, a held interrupt is raised on exit.
+
+    Yields
+    ------
+    list
+        The flag: non-empty once an interrupt is held.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On exit, if an interrupt was held and the body did not raise.
     """
     import signal
     import threading

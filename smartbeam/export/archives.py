@@ -47,7 +47,13 @@ _LIST = 5
 
 
 class ArchiveError(ValueError):
-    """An archive failed :func:`check_archive` (or could not be extracted): ``problems`` says why."""
+    """An archive failed :func:`check_archive` (or could not be extracted): ``problems`` says why.
+
+    Parameters
+    ----------
+    problems : list of str
+        One message per problem.
+    """
 
     def __init__(self, problems: list[str]):
         self.problems = list(problems)
@@ -55,7 +61,17 @@ class ArchiveError(ValueError):
 
 
 def member_name_problem(name: str) -> str | None:
-    """Why the path ``name`` inside an archive could leave its folder (None: it cannot)."""
+    """Why the path ``name`` inside an archive could leave its folder (None: it cannot).
+
+    Parameters
+    ----------
+    name : str
+        A member name as the archive stores it.
+
+    Returns
+    -------
+    str or None
+    """
     if "\0" in name:
         return "contains a NUL character"
     if "\\" in name:
@@ -79,6 +95,20 @@ def check_archive(path: str | Path, what: str | None = None, verify: bool = Fals
     an archive that passed is also read whole (every member's CRC checked;
     at most :data:`MAX_TOTAL_SIZE` bytes), so that no engine that extracts it
     later meets a corrupt member.
+
+    Parameters
+    ----------
+    path : path-like
+        The archive.
+    what : str, optional
+        How the problems name it.
+    verify : bool, optional
+        Also read every member (CRC check).
+
+    Returns
+    -------
+    list of str
+        The problems, each naming the archive.
     """
     path = Path(path)
     what = what or str(path)
@@ -138,6 +168,22 @@ def check_archive(path: str | Path, what: str | None = None, verify: bool = Fals
 def safe_extract(path: str | Path, dest: str | Path, what: str | None = None,
                  members: set[str] | None = None) -> Path:
     """Extract the archive ``path`` (only ``members``, if given) into the folder ``dest``; return ``dest``.
+
+    Parameters
+    ----------
+    path : path-like
+        The archive.
+    dest : path-like
+        The folder to extract into (made if missing).
+    what : str, optional
+        How the problems name the archive (default its path).
+    members : set of str, optional
+        The members to extract (default all).
+
+    Returns
+    -------
+    Path
+        ``dest``.
 
     Raises
     ------

@@ -119,6 +119,13 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     step_size : float
         The container's fixed internal step [s] (the controller's sample period);
         ``doStep`` accepts multiples of it.
+    stop_time : float, optional
+        Default experiment stop time [s].
+
+    Returns
+    -------
+    Path
+        ``out``.
 
     Raises
     ------

@@ -24,7 +24,20 @@ MATCHED_DIR = "matched"
 
 
 def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
-    """A short key of what a pair of FMUs is built for (version, runtime, beam, design)."""
+    """A short key of what a pair of FMUs is built for (version, runtime, beam, design).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings.
+
+    Returns
+    -------
+    str
+        12 hexadecimal digits.
+    """
     from smartbeam.export.pythonfmus import design_code_hash, runtime_hash
 
     text = json.dumps({"version": __version__, "runtime": runtime_hash(), "design": design_code_hash(),
@@ -33,7 +46,21 @@ def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
 
 
 def fmus_match(folder: str | Path, config: SmartBeamConfig, settings: ControllerSettings) -> str | None:
-    """None if ``folder`` holds a pair built for ``config`` and ``settings``; else why not."""
+    """None if ``folder`` holds a pair built for ``config`` and ``settings``; else why not.
+
+    Parameters
+    ----------
+    folder : path-like
+        The folder with ``SmartBeam.fmu`` and ``AvcController.fmu``.
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings.
+
+    Returns
+    -------
+    str or None
+    """
     from smartbeam import __version__
     from smartbeam.export.pythonfmus import design_code_hash, runtime_hash
 
@@ -69,6 +96,21 @@ def matched_fmus(config: SmartBeamConfig, settings: ControllerSettings, folder: 
     The pair in ``folder`` if it matches (or built there, if ``folder`` holds
     no FMUs yet); otherwise the pair in ``folder/matched/<key>``, built there
     first if it is missing or stale.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings.
+    folder : path-like
+        The FMU folder (such as ``build/fmus``).
+    verbose : bool, optional
+        Say on the console when the FMUs of ``folder`` are not used, and when FMUs are built.
+
+    Returns
+    -------
+    dict of str to Path
     """
     from smartbeam.export.pythonfmus import build_fmus
 

@@ -18,6 +18,18 @@ def rewrite_zip(path: Path, edit) -> None:
     ``edit(name, data)`` returns the member's new bytes, or None to leave the member out.
     (The FMUs' binaries stay stored: an FMU is extracted at every load, and inflating the
     shared libraries cost about 5 ms of it.)
+
+    Parameters
+    ----------
+    path : Path
+        The archive, rewritten in place.
+    edit : callable
+        ``edit(name: str, data: bytes) -> bytes | None``.
+
+    Raises
+    ------
+    ArchiveError
+        If the archive fails :func:`~smartbeam.export.archives.check_archive`.
     """
     path = Path(path)
     problems = check_archive(path, f"archive {path}")
@@ -33,7 +45,16 @@ def rewrite_zip(path: Path, edit) -> None:
 
 
 def validate(fmu: Path) -> list[str]:
-    """FMPy's validation problems of ``fmu`` (empty list: none), after the archive checks (an FMU is untrusted)."""
+    """FMPy's validation problems of ``fmu`` (empty list: none), after the archive checks (an FMU is untrusted).
+
+    Parameters
+    ----------
+    fmu : Path
+
+    Returns
+    -------
+    list of str
+    """
     from fmpy.validation import validate_fmu
 
     problems = check_archive(fmu, f"FMU {fmu}")
@@ -46,7 +67,19 @@ def validate(fmu: Path) -> list[str]:
 
 
 def require_valid(fmu: Path, what: str = "") -> None:
-    """Raise RuntimeError listing FMPy's validation problems of ``fmu`` (``what``: how to name it)."""
+    """Raise RuntimeError listing FMPy's validation problems of ``fmu`` (``what``: how to name it).
+
+    Parameters
+    ----------
+    fmu : Path
+    what : str, optional
+        Put before the FMU's name in the message.
+
+    Raises
+    ------
+    RuntimeError
+        If :func:`validate` reports problems.
+    """
     problems = validate(fmu)
     if problems:
         raise RuntimeError(f"{what}{fmu.name} failed validation:\n" + "\n".join(map(str, problems)))
@@ -54,6 +87,14 @@ def require_valid(fmu: Path, what: str = "") -> None:
 
 def read_build_info(fmu: str | Path) -> dict:
     """The build record a smartbeam FMU carries: model, stamp, start values, design, versions.
+
+    Parameters
+    ----------
+    fmu : path-like
+
+    Returns
+    -------
+    dict
 
     Raises
     ------

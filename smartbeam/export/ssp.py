@@ -155,7 +155,21 @@ def _parameter_binding(parent, variables, set_name: str, description: str):
 
 
 def system_structure(fmus: dict[str, Path], step_size: float, stop_time: float = 10.0) -> bytes:
-    """The ``SystemStructure.ssd`` document (bytes, UTF-8) for the FMUs ``{component: path}``."""
+    """The ``SystemStructure.ssd`` document (bytes, UTF-8) for the FMUs ``{component: path}``.
+
+    Parameters
+    ----------
+    fmus : dict of str to Path
+        The component FMUs (``beam``, ``controller``, ``disturbance``).
+    step_size : float
+        The fixed master step [s] the annotations ask for.
+    stop_time : float, optional
+        Default experiment stop time [s].
+
+    Returns
+    -------
+    bytes
+    """
     from smartbeam.runtime.interface import UNITS
 
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=SSP_NAME,
@@ -208,6 +222,11 @@ def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path
     stop_time : float
         Default experiment stop time [s].
 
+    Returns
+    -------
+    Path
+        ``path``.
+
     Raises
     ------
     RuntimeError
@@ -246,6 +265,15 @@ def validate_ssp(path: str | Path) -> list[str]:
     the engine which one wins: FMPy's ``simulate_ssp`` runs such a file, in
     silence, as an open loop when the feedback loses), and both loop connections (:data:`LOOP`)
     must be there -- without them an engine runs an open loop in silence.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.ssp`` archive.
+
+    Returns
+    -------
+    list of str
     """
     import tempfile
 
@@ -359,6 +387,15 @@ def _checked_ssd(path: str | Path):
 def read_parameter_sets(path: str | Path) -> dict[str, dict[str, tuple[str, str]]]:
     """The inline parameter sets of an SSP: ``{component: {name: (type, value text)}}``.
 
+    Parameters
+    ----------
+    path : path-like
+        The ``.ssp`` archive.
+
+    Returns
+    -------
+    dict
+
     Raises
     ------
     ValueError
@@ -384,6 +421,15 @@ def read_parameter_sets(path: str | Path) -> dict[str, dict[str, tuple[str, str]
 
 def read_base_step(path: str | Path) -> float | None:
     """The OSP ``FixedStepAlgorithm baseStepSize`` [s] of an SSP's default experiment (None: absent).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.ssp`` archive.
+
+    Returns
+    -------
+    float or None
 
     Raises
     ------

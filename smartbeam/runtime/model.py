@@ -75,6 +75,16 @@ def sensor_actuator_vectors(model: FEModel):
 
 
 def tip_vector(model: FEModel) -> np.ndarray:
+    """The unit vector ``e_tip`` of the tip displacement DOF (the tip force's load vector).
+
+    Parameters
+    ----------
+    model : FEModel
+
+    Returns
+    -------
+    ndarray, shape (n_dof,)
+    """
     e = np.zeros(model.n_dof)
     e[model.tip_dof] = 1.0
     return e

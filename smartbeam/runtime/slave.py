@@ -77,6 +77,21 @@ _PYERR_CLEAR, _PYLIST_GETITEM = _python_api()
 
 
 def time_tolerance(t: float, h: float) -> float:
+    """How far a communication point may be from the FMU's time ``t`` and still be taken as equal to it:
+    :data:`TIME_RTOL` relative (absolute below 1 s), at most :data:`STEP_FRACTION` of the step ``h``.
+
+    Parameters
+    ----------
+    t : float
+        The FMU's time [s].
+    h : float
+        The step [s].
+
+    Returns
+    -------
+    float
+        [s].
+    """
     tol = TIME_RTOL * (abs(t) if abs(t) > 1.0 else 1.0)
     return tol if tol < STEP_FRACTION * h else STEP_FRACTION * h
 
