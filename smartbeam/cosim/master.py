@@ -30,7 +30,7 @@ import tempfile
 import sys
 import time
 import weakref
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,8 +52,8 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.util import write_csv
 
-__all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir", "write_csv", "atomic_write",
-           "column_unit", "write_results_csv", "read_results_csv"]
+__all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir",
+           "write_csv", "atomic_write", "column_unit", "write_results_csv", "read_results_csv"]
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -68,6 +68,20 @@ def atomic_write(path, mode: str = "w", **open_kw):
 
     If the body raises (an error, Ctrl-C), the temporary file is removed and ``path`` is untouched: a reader never
     sees a half-written file, only the old one or the new one.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write.
+    mode : str, optional
+        A writing mode of :func:`open` (``w`` or ``wb``).
+    **open_kw
+        Passed to :func:`os.fdopen` (``encoding``, ``newline``, ...).
+
+    Yields
+    ------
+    file object
+        The temporary file.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
@@ -82,7 +96,18 @@ def atomic_write(path, mode: str = "w", **open_kw):
 
 
 def column_unit(name: str) -> str | None:
-    """The unit of a result column: ``s`` for ``time``, else the FMU variable's unit (``smartbeam.runtime.interface``)."""
+    """The unit of a result column: ``s`` for ``time``, else the FMU variable's unit
+    (``smartbeam.runtime.interface``).
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    str or None
+        None for a column without a unit.
+    """
     if name == "time":
         return "s"
     for variables in INTERFACES.values():
@@ -98,8 +123,25 @@ def write_results_csv(path, result: np.ndarray) -> Path:
     The header names every column with its unit, ``"time [s]","tip_displacement [m]",...``; the values are
     written as :func:`fmpy.util.write_csv` writes them (shortest round-trip decimal). The one CSV writer of the
     tools; :func:`read_results_csv` reads its files and the unit-less ones of ``fmpy.util.write_csv``.
+
+    Parameters
+    ----------
+    path : path-like
+    result : numpy structured array
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    TypeError
+        If ``result`` is not a structured array.
     """
     names = result.dtype.names
+    if names is None:
+        raise TypeError(f"{path}: a result is a structured array, not one of {result.dtype}")
     header = ",".join('"' + (f"{n} [{column_unit(n)}]" if column_unit(n) else n) + '"' for n in names)
     with atomic_write(path, "w", newline="\n") as f:
         f.write(header + "\n")
@@ -113,7 +155,16 @@ _UNIT_SUFFIX = re.compile(r"\s*\[[^\]]*\]$")
 
 def read_results_csv(path) -> np.ndarray:
     """A CSV of :func:`write_results_csv` or :func:`fmpy.util.write_csv` as a structured array, columns named
-    without their units (``time``, ``tip_displacement``, ...)."""
+    without their units (``time``, ``tip_displacement``, ...).
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    numpy structured array
+    """
     from fmpy.util import read_csv
 
     r = read_csv(str(path))
@@ -122,11 +173,16 @@ def read_results_csv(path) -> np.ndarray:
 
 
 def default_fmu_dir() -> Path:
-    """Where ``smartbeam build`` puts the FMUs by default (``build/fmus`` of the working directory)."""
+    """Where ``smartbeam build`` puts the FMUs by default (``build/fmus`` of the working directory).
+
+    Returns
+    -------
+    Path
+    """
     return Path("build") / "fmus"
 
 
-_LIVE: "weakref.WeakValueDictionary[str, FMUInstance]" = weakref.WeakValueDictionary()
+_LIVE: weakref.WeakValueDictionary[str, FMUInstance] = weakref.WeakValueDictionary()
 _instance_counter = 0
 _CALLBACKS = None
 
@@ -154,6 +210,14 @@ def _callbacks():
 
 def read_fmu_description(path: str | Path):
     """FMPy's model description of the FMU file ``path``, after the archive checks (an FMU is untrusted).
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    fmpy.model_description.ModelDescription
 
     Raises
     ------
@@ -209,11 +273,36 @@ class FMUInstance:
         self.fmu.instantiate(callbacks=_callbacks(), loggingOn=True)
 
     def last_messages(self, n: int = 3) -> str:
-        """The last ``n`` non-empty log messages, on one line."""
+        """The last ``n`` non-empty log messages, on one line.
+
+        Parameters
+        ----------
+        n : int, optional
+            How many.
+
+        Returns
+        -------
+        str
+        """
         msgs = [" ".join(m.split()) for _, m in self.messages if m.strip()]
         return " | ".join(msgs[-n:])
 
     def vr(self, name: str) -> int:
+        """The value reference of the variable ``name``.
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        CosimError
+            If the FMU has no such variable (the message lists those it has).
+        """
         try:
             return self.variables[name].valueReference
         except KeyError:
@@ -221,8 +310,23 @@ class FMUInstance:
                              + ", ".join(sorted(self.variables))) from None
 
     def set(self, name: str, value) -> None:
-        """Set a variable of any type by name (the value is converted to the variable's type)."""
-        v = self.variables.get(name) or self.vr(name)
+        """Set a variable of any type by name (the value is converted to the variable's type).
+
+        Parameters
+        ----------
+        name : str
+            The variable.
+        value : float, int, bool or str
+            An Enumeration also takes the name of an item.
+
+        Raises
+        ------
+        CosimError
+            If there is no such variable, the value is not one of its type, or the FMU refuses it.
+        """
+        if name not in self.variables:
+            self.vr(name)  # raises CosimError, naming the variables
+        v = self.variables[name]
         vr = [v.valueReference]
         try:
             if v.type == "Real":
@@ -253,13 +357,25 @@ class FMUInstance:
                              f"({_STATUS[exc.status]}): {self.last_messages(1)}") from None
 
     def get_real(self, names: Sequence[str]) -> list[float]:
+        """The values of the Real variables ``names``.
+
+        Parameters
+        ----------
+        names : sequence of str
+
+        Returns
+        -------
+        list of float
+        """
         return self.fmu.getReal([self.vr(n) for n in names])
 
     def reset(self) -> None:
+        """fmi2Reset, and forget the log messages."""
         self.fmu.reset()
         self.messages.clear()
 
     def free(self) -> None:
+        """Terminate (a failure ignored) and free the instance, and remove its extracted folder."""
         try:
             self.fmu.terminate()
         except Exception:  # noqa: BLE001 - terminate may legitimately fail after an error; free anyway
@@ -282,7 +398,23 @@ def _items(md, v) -> dict[str, int]:
 
 @dataclass(frozen=True)
 class Wiring:
-    """Variable names that connect plant and controller (defaults: our FMUs' names)."""
+    """Variable names that connect plant and controller (defaults: our FMUs' names).
+
+    Parameters
+    ----------
+    plant_measurement : str
+        The plant's output the controller measures.
+    plant_command : str
+        The plant's input the command is set into.
+    plant_disturbance : str or None
+        The plant's input the tip force is set into (None: no disturbance input).
+    controller_measurement : str
+        The controller's input for the measurement.
+    controller_command : str
+        The controller's output command.
+    plant_records : tuple of str
+        The plant's outputs recorded in the result.
+    """
 
     plant_measurement: str = LOOP[0][1]
     plant_command: str = LOOP[1][3]
@@ -309,8 +441,8 @@ class CoSimulation:
     def __init__(self, plant_fmu=None, controller_fmu=None, wiring: Wiring = Wiring()):
         d = default_fmu_dir()
         self.wiring = wiring
-        self.plant = FMUInstance(plant_fmu or d / "SmartBeam.fmu", "plant")
-        self.controller = None
+        self.plant: FMUInstance | None = FMUInstance(plant_fmu or d / "SmartBeam.fmu", "plant")
+        self.controller: FMUInstance | None = None
         try:
             if controller_fmu is not False:
                 self.controller = FMUInstance(controller_fmu or d / "AvcController.fmu", "controller")
@@ -326,6 +458,7 @@ class CoSimulation:
         self.close()
 
     def close(self) -> None:
+        """Free both instances (also called at the end of a ``with`` block)."""
         for inst in (self.plant, self.controller):
             if inst is not None:
                 inst.free()
@@ -505,7 +638,7 @@ class _HotCalls:
 
 
 @contextlib.contextmanager
-def deferred_interrupt():
+def deferred_interrupt() -> Iterator[list]:
     """Hold Ctrl-C (SIGINT) while FMUs step: raised as KeyboardInterrupt between two steps, never inside an FMU.
 
     A pythonfmu FMU runs its slave in this interpreter: Python's own SIGINT handler would raise the
@@ -513,6 +646,16 @@ def deferred_interrupt():
     the host). In the main thread, while the default handler is installed, the signal only sets the flag
     yielded here (a list, true once interrupted), which the stepping loop checks; anywhere else, nothing
     changes. If the body ends without raising, a held interrupt is raised on exit.
+
+    Yields
+    ------
+    list
+        The flag: non-empty once an interrupt is held.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On exit, if an interrupt was held and the body did not raise.
     """
     import signal
     import threading

@@ -91,7 +91,7 @@ def _unknowns(variables, Unknown):
 
     own = {_MAPPING[v.name]: v for v in variables if v.name in _MAPPING}
     outputs, initial = [], []
-    for name, (comp, var) in _MAPPING.items():
+    for comp, var in _MAPPING.values():
         spec = by_name(_MODEL[comp])[var]
         if spec.causality != "output":
             continue
@@ -120,6 +120,13 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     step_size : float
         The container's fixed internal step [s] (the controller's sample period);
         ``doStep`` accepts multiples of it.
+    stop_time : float, optional
+        Default experiment stop time [s].
+
+    Returns
+    -------
+    Path
+        ``out``.
 
     Raises
     ------

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import SmartBeamConfig
 from .fem import FEModel, assemble, generalized_eigh, initial_displacement
 
 __all__ = [
@@ -42,6 +41,14 @@ def sensor_actuator_vectors(model: FEModel):
     loads ``∓E_p d31 b z̄`` (``z̄ = (t_b + t_p)/2``) on ``w_i, w_j``
     (``force_pair``) or on ``θ_i, θ_j`` (``moment_pair``). Both vectors are
     zero for a bare beam; a patch end at the clamp contributes nothing.
+
+    Parameters
+    ----------
+    model : FEModel
+
+    Returns
+    -------
+    p, h : ndarray, shape (n_dof,)
     """
     cfg = model.config
     p = np.zeros(model.n_dof)
@@ -51,6 +58,7 @@ def sensor_actuator_vectors(model: FEModel):
         return p, h
     i, j = nodes
     patch, beam = cfg.patch, cfg.beam
+    assert patch is not None  # patch_nodes is None without a patch
     z_s = beam.thickness / 2 + patch.thickness
     z_a = (beam.thickness + patch.thickness) / 2
     sensor_gain = patch.signal_gain * patch.e31 * z_s * beam.width
@@ -67,6 +75,16 @@ def sensor_actuator_vectors(model: FEModel):
 
 
 def tip_vector(model: FEModel) -> np.ndarray:
+    """The unit vector ``e_tip`` of the tip displacement DOF (the tip force's load vector).
+
+    Parameters
+    ----------
+    model : FEModel
+
+    Returns
+    -------
+    ndarray, shape (n_dof,)
+    """
     e = np.zeros(model.n_dof)
     e[model.tip_dof] = 1.0
     return e
@@ -107,19 +125,46 @@ class ModalModel:
         return 2 * self.w2.shape[0]
 
     def to_modal(self, x: np.ndarray) -> np.ndarray:
-        """Physical ``[q; q̇]`` → modal ``[η; η̇]`` (``Φ⁻¹ = Φᵀ M``)."""
+        """Physical ``[q; q̇]`` → modal ``[η; η̇]`` (``Φ⁻¹ = Φᵀ M``).
+
+        Parameters
+        ----------
+        x : ndarray, shape (2 n_dof,)
+
+        Returns
+        -------
+        ndarray, shape (2 n_dof,)
+        """
         n = self.w2.shape[0]
         PtM = self.Phi.T @ self.model.M
         return np.concatenate([PtM @ x[:n], PtM @ x[n:]])
 
     def to_physical(self, s: np.ndarray) -> np.ndarray:
-        """Modal ``[η; η̇]`` → physical ``[q; q̇]``."""
+        """Modal ``[η; η̇]`` → physical ``[q; q̇]``.
+
+        Parameters
+        ----------
+        s : ndarray, shape (2 n_dof,)
+
+        Returns
+        -------
+        ndarray, shape (2 n_dof,)
+        """
         n = self.w2.shape[0]
         return np.concatenate([self.Phi @ s[:n], self.Phi @ s[n:]])
 
 
 def modal_model(config_or_model) -> ModalModel:
-    """The modal form of the plant (see :class:`ModalModel`)."""
+    """The modal form of the plant (see :class:`ModalModel`).
+
+    Parameters
+    ----------
+    config_or_model : SmartBeamConfig or FEModel
+
+    Returns
+    -------
+    ModalModel
+    """
     model = _model(config_or_model)
     w2, Phi = generalized_eigh(model.K, model.M)
     d = model.config.damping
@@ -135,7 +180,17 @@ def modal_model(config_or_model) -> ModalModel:
 
 
 def initial_state(config_or_model) -> np.ndarray:
-    """Reference initial state ``[q0; 0]`` (static tip-load shape, ``w_tip = w0``)."""
+    """Reference initial state ``[q0; 0]`` (static tip-load shape, ``w_tip = w0``).
+
+    Parameters
+    ----------
+    config_or_model : SmartBeamConfig, FEModel or ModalModel
+
+    Returns
+    -------
+    ndarray, shape (2 n_dof,)
+        The physical state ``[q; q̇]``.
+    """
     model = getattr(config_or_model, "model", None)
     model = model if isinstance(model, FEModel) else _model(config_or_model)
     return np.concatenate([initial_displacement(model), np.zeros(model.n_dof)])
