@@ -270,7 +270,6 @@ def _cmd_simulate(args) -> int:
 
     from smartbeam.design.analysis import integrated_squared, settling_time
     from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, reference_config
-    from smartbeam.runtime.interface import by_name
     from smartbeam.cosim.master import CoSimulation, CosimError, write_results_csv
     from smartbeam.export.matched import matched_fmus
     from smartbeam.studies.report import _fmt_t

@@ -24,7 +24,18 @@ __all__ = ["model_description", "pythonfmu_facts", "format_value", "start_value"
 
 
 def format_value(value: Any) -> str:
-    """A start value as FMI 2.0 XML writes it (``true``/``false``, integers, shortest round-trip reals)."""
+    """A start value as FMI 2.0 XML writes it (``true``/``false``, integers, shortest round-trip reals).
+
+    Parameters
+    ----------
+    value : bool, int or float
+        The value.
+
+    Returns
+    -------
+    str
+        Its text in the XML.
+    """
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -33,7 +44,20 @@ def format_value(value: Any) -> str:
 
 
 def start_value(var: Variable, start_values: Mapping[str, Any]) -> Any:
-    """``var``'s start value as the FMU declares it: a choice by its Integer value, a Boolean as a bool."""
+    """``var``'s start value as the FMU declares it: a choice by its Integer value, a Boolean as a bool.
+
+    Parameters
+    ----------
+    var : Variable
+        A parameter of the interface description.
+    start_values : mapping
+        Start values by name (choices by item name).
+
+    Returns
+    -------
+    bool, int or float
+        The value the model description and the C tables declare.
+    """
     value = start_values[var.name]
     if var.type == "Enumeration":
         return enumeration_value(var, value)
@@ -45,25 +69,38 @@ def start_value(var: Variable, start_values: Mapping[str, Any]) -> Any:
 def pythonfmu_facts(xml: bytes) -> dict[str, Any]:
     """What pythonfmu's own description says about its binary and slave, for :func:`model_description`.
 
+    Parameters
+    ----------
+    xml : bytes
+        The ``modelDescription.xml`` pythonfmu wrote.
+
     Returns
     -------
     dict
         ``guid``, ``generation_tool``, ``generation_date``, ``description``, ``cosimulation`` (the
         ``CoSimulation`` element's attributes), ``log_categories`` (``(name, description)`` pairs) and
         ``value_references`` (``{name: value reference}``).
+
+    Raises
+    ------
+    ValueError
+        If the description lacks its ``CoSimulation`` or ``ModelVariables`` element.
     """
     root = ET.fromstring(xml)
     cs = root.find("CoSimulation")
     if cs is None:
         raise ValueError("pythonfmu's model description has no CoSimulation element")
     cats = root.find("LogCategories")
+    variables = root.find("ModelVariables")
+    if variables is None:
+        raise ValueError("pythonfmu's model description has no ModelVariables element")
     return {
         "guid": root.get("guid"), "generation_tool": root.get("generationTool"),
         "generation_date": root.get("generationDateAndTime"), "description": root.get("description"),
         "cosimulation": dict(cs.attrib),
         "log_categories": [(c.get("name"), c.get("description", "")) for c in (cats if cats is not None else [])],
-        "value_references": {sv.get("name"): int(sv.get("valueReference"))
-                             for sv in root.find("ModelVariables").findall("ScalarVariable")},
+        "value_references": {sv.get("name"): int(sv.get("valueReference", "-1"))
+                             for sv in variables.findall("ScalarVariable")},
     }
 
 

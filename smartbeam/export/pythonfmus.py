@@ -16,7 +16,6 @@ build stamp travel in ``resources/build.json`` (:func:`build_records`).
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 import tempfile

@@ -8,7 +8,8 @@ from pathlib import Path
 
 from smartbeam.export.archives import ArchiveError, check_archive
 
-__all__ = ["rewrite_zip", "validate", "require_valid", "read_build_info", "record_stamp", "sources_digest", "BUILD_MEMBER"]
+__all__ = ["rewrite_zip", "validate", "require_valid", "read_build_info", "record_stamp", "sources_digest",
+           "BUILD_MEMBER"]
 
 BUILD_MEMBER = "resources/build.json"
 
@@ -137,7 +138,22 @@ def record_stamp(record: dict) -> str:
 
 
 def sources_digest(files, h=None, label=lambda p: p.name):
-    """``h`` (default a new sha256) updated with each file's ``label`` and bytes, in the order given."""
+    """``h`` (default a new sha256) updated with each file's ``label`` and bytes, in the order given.
+
+    Parameters
+    ----------
+    files : iterable of Path
+        The files, in the order they are hashed.
+    h : hashlib object, optional
+        The hash to update (default: a new SHA-256).
+    label : callable
+        Each file's label (default its name), hashed before its bytes.
+
+    Returns
+    -------
+    hashlib object
+        ``h``, updated.
+    """
     h = hashlib.sha256() if h is None else h
     for p in files:
         h.update(label(p).encode())

@@ -22,8 +22,9 @@ from typing import Any
 from .bounds import BOUNDS
 
 __all__ = ["Variable", "BEAM", "CONTROLLER", "SOURCE", "INTERFACES", "UNITS", "RESULT_COLUMNS", "LOOP",
-           "CONFIG_CLASSES", "COMPONENT_NAMES", "DESIGN_ONLY_SETTINGS", "component_connections", "variables", "by_name", "choice_items", "enumeration_value",
-           "enumeration_name", "initial_dependencies", "start_values", "split_parameters"]
+           "CONFIG_CLASSES", "COMPONENT_NAMES", "DESIGN_ONLY_SETTINGS", "component_connections", "variables",
+           "by_name", "choice_items", "enumeration_value", "enumeration_name", "initial_dependencies",
+           "start_values", "split_parameters"]
 
 #: The library's configuration classes by the first part of a :attr:`Variable.field`: the beam's
 #: fields are paths in ``SmartBeamConfig`` (``"patch.start"``), the controller's fields of

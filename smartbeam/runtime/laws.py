@@ -232,7 +232,14 @@ class ObserverCompensator:
     TRANSIENT_MAX = 1_000_000
 
     def regimes(self):
-        """Per regime (unsaturated, saturated at ±V_max): ``A`` of ``x⁺ = A x + c`` and ``sup_j ‖Aʲ‖``."""
+        """Per regime (unsaturated, saturated at ±V_max): ``A`` of ``x⁺ = A x + c`` and ``sup_j ‖Aʲ‖``.
+
+        Returns
+        -------
+        dict
+            ``{"u": (A_u, sup_u), "s": (F, sup_s)}``: the unsaturated and the saturated regime (``sup`` is
+            ``inf`` where the bound cannot be certified). Computed once per compensator.
+        """
         cache = getattr(self, "_regime_cache", None)
         if cache is not None:
             return cache
