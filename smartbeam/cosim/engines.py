@@ -37,12 +37,17 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-# Before any FMU is loaded (see smartbeam.cosim.master).
-from smartbeam.cosim.master import CoSimulation, CosimError  # (imports numpy, scipy, control, pythonfmu first)
-
 import numpy as np
+from fmpy import simulate_fmu
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.ssp.ssd import Parameter, ParameterSet
 
+# Before any FMU is loaded (see smartbeam.cosim.master).
+from smartbeam.cosim.master import CosimError, CoSimulation  # (imports numpy, scipy, control, pythonfmu first)
+from smartbeam.export.archives import check_archive, safe_extract
+from smartbeam.export.ssp import COMPONENTS, read_parameter_sets, validate_ssp
 from smartbeam.runtime.interface import RESULT_COLUMNS, component_connections
+from smartbeam.runtime.source import burst
 
 __all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "FIELDS"]
 
@@ -75,8 +80,6 @@ def _result(time: np.ndarray, columns: dict[str, np.ndarray]) -> np.ndarray:
 
 def _checked_ssp(ssp: str | Path) -> Path:
     """``ssp``, after :func:`~smartbeam.export.ssp.validate_ssp` found nothing wrong with it."""
-    from smartbeam.export.ssp import validate_ssp
-
     problems = validate_ssp(ssp)
     if problems:
         raise CosimError(f"{Path(ssp).name} is not the closed loop it should be: " + "; ".join(problems))
@@ -127,13 +130,13 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
     CosimError
         If the archive fails its checks or libcosim fails.
     """
+    from libcosimpy._internal import get_last_error_message
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
-    from libcosimpy._internal import get_last_error_message
 
     n = _steps(stop_time, step_size)
     h_ns = round(step_size * _NS_PER_S)
@@ -213,8 +216,6 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
 
 def _fmpy_parameter_set(sets: dict):
     """The SSD's parameter sets ``sets`` as the ParameterSet ``simulate_ssp`` applies (it ignores the SSD's)."""
-    from fmpy.ssp.ssd import Parameter, ParameterSet
-
     pset = ParameterSet(name="reference")
     for comp, params in sets.items():
         for name, (typ, value) in params.items():
@@ -233,9 +234,6 @@ def _fmpy_parameter_set(sets: dict):
 
 def _check_zero_start(sets: dict, resources: Path, step_size: float) -> None:
     """Raise unless the FMUs' initial sensor voltage, command and force are 0 (where simulate_ssp starts them)."""
-    from smartbeam.runtime.source import burst
-    from smartbeam.export.ssp import COMPONENTS
-
     with CoSimulation(resources / COMPONENTS["beam"], resources / COMPONENTS["controller"]) as cs:
         r = cs.run(step_size, step_size, {k: v for k, (_, v) in sets["beam"].items()},
                    {k: v for k, (_, v) in sets["controller"].items()})  # one step: the t_0 values
@@ -281,11 +279,6 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
         not be exact: the FMUs' initial outputs are not the zeros
         ``simulate_ssp`` starts its connectors at.
     """
-    from fmpy.ssp.simulation import simulate_ssp
-
-    from smartbeam.export.archives import safe_extract
-    from smartbeam.export.ssp import read_parameter_sets
-
     ssp = _checked_ssp(ssp)
     n = _steps(stop_time, step_size)
     sets = read_parameter_sets(ssp)
@@ -334,10 +327,6 @@ def run_container(fmu: str | Path, stop_time: float = 10.0, step_size: float = 1
     CosimError
         If the FMU fails the archive checks or FMPy returns other rows.
     """
-    from fmpy import simulate_fmu
-
-    from smartbeam.export.archives import check_archive
-
     problems = check_archive(fmu, f"FMU {fmu}", verify=True)  # FMPy extracts it: refuse an untrusted one first
     if problems:
         raise CosimError("; ".join(problems))

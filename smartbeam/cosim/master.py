@@ -26,8 +26,10 @@ import math
 import os
 import re
 import shutil
-import tempfile
+import signal
 import sys
+import tempfile
+import threading
 import time
 import weakref
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -35,22 +37,29 @@ from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
 
-# Imported here, before any FMU is loaded: see the module note.
+# numpy, scipy, python-control and pythonfmu are imported here, before any FMU is loaded: see the module note
+import control  # noqa: F401
 import numpy as np
+import pythonfmu  # noqa: F401
 import scipy.linalg  # noqa: F401
 import scipy.ndimage  # noqa: F401  (fmpy.util.validate_signal)
 import scipy.signal  # noqa: F401
-import control  # noqa: F401
-import pythonfmu  # noqa: F401
-
-from smartbeam.runtime.interface import INTERFACES, LOOP, RESULT_COLUMNS
-from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
-
-from fmpy import read_model_description
+from fmpy import calloc, free, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
-from fmpy.util import write_csv
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Real,
+    fmi2ValueReference,
+)
+from fmpy.logging import addLoggerProxy
+from fmpy.util import read_csv, write_csv
+
+from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
+from smartbeam.runtime.interface import INTERFACES, LOOP, RESULT_COLUMNS
 
 __all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir",
            "write_csv", "atomic_write", "column_unit", "write_results_csv", "read_results_csv"]
@@ -165,8 +174,6 @@ def read_results_csv(path) -> np.ndarray:
     -------
     numpy structured array
     """
-    from fmpy.util import read_csv
-
     r = read_csv(str(path))
     r.dtype.names = tuple(_UNIT_SUFFIX.sub("", n) for n in r.dtype.names)
     return r
@@ -196,9 +203,6 @@ def _dispatch_log(env, instance, status, category, message):
 def _callbacks():
     global _CALLBACKS
     if _CALLBACKS is None:
-        from fmpy import calloc, free
-        from fmpy.logging import addLoggerProxy
-
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(_dispatch_log)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -390,7 +394,6 @@ def _items(md, v) -> dict[str, int]:
     """Item name -> value of a choice: an FMI Enumeration's items, or a smartbeam Integer choice's."""
     if v.declaredType is not None and getattr(v.declaredType, "items", None):
         return {i.name: int(i.value) for i in v.declaredType.items}
-    from smartbeam.runtime.interface import INTERFACES
 
     spec = {x.name: x for x in INTERFACES.get(md.modelName, ())}.get(v.name)
     return {item: k for k, item in enumerate(spec.items, start=1)} if spec is not None and spec.items else {}
@@ -598,8 +601,6 @@ class _HotCalls:
 
     def getter(self, vrs):
         """``f() -> values`` (a ctypes array, indexable like a list) of the variables ``vrs``."""
-        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
-
         if not self.direct:
             return lambda: self.fmu.getReal(vrs)
         n = len(vrs)
@@ -614,8 +615,6 @@ class _HotCalls:
 
     def setter(self, vrs):
         """``f(*values)`` setting the variables ``vrs``."""
-        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
-
         if not self.direct:
             return lambda *values: self.fmu.setReal(vrs, list(values))
         n = len(vrs)
@@ -657,9 +656,6 @@ def deferred_interrupt() -> Iterator[list]:
     KeyboardInterrupt
         On exit, if an interrupt was held and the body did not raise.
     """
-    import signal
-    import threading
-
     flag: list = []
     if threading.current_thread() is not threading.main_thread() or \
             signal.getsignal(signal.SIGINT) is not signal.default_int_handler:

@@ -10,7 +10,9 @@ is checked against.
 """
 from __future__ import annotations
 
+import control
 import numpy as np
+from scipy.optimize import brentq
 
 from ..runtime.config import ControllerSettings, SmartBeamConfig
 from ..runtime.interface import RESULT_COLUMNS
@@ -88,8 +90,6 @@ def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverC
     -------
     ObserverCompensator
     """
-    import control
-
     A_r = np.asarray(A_r, dtype=float)
     B_r = np.asarray(B_r, dtype=float).reshape(A_r.shape[0], 1)
     C_r = np.asarray(C_r, dtype=float).reshape(1, A_r.shape[0])
@@ -161,8 +161,6 @@ def _nyquist_crossings(plant) -> np.ndarray:
     a grid refined around every mode's resonance (points at ``θ_d ± σT·k`` over six decades of ``k``), its
     sign changes are refined with ``brentq``, and ``θ = 0`` and ``π`` (where ``L`` is real) are added.
     """
-    from scipy.optimize import brentq
-
     blocks = np.array([[plant.Eq[0], plant.Ev[0]], [plant.Eq[1], plant.Ev[1]]]).transpose(2, 0, 1)  # (N, 2, 2)
     lam = np.linalg.eigvals(blocks)  # each mode's two z-plane poles
     theta_d = np.abs(np.angle(lam)).ravel()

@@ -35,12 +35,17 @@ measures.
 """
 from __future__ import annotations
 
+import warnings
+
+import control
 import numpy as np
 
 from ..runtime.config import ControllerSettings, SmartBeamConfig
 from ..runtime.fem import assemble
 from ..runtime.laws import ObserverCompensator
 from ..runtime.model import initial_state, sensor_actuator_vectors
+from .compensator import closed_loop_poles, design_compensator, simulate
+from .reduction import DroppedModeWarning, reduce_model
 from .statespace import full_modal_model, zoh
 
 __all__ = ["energy_coordinates", "reference_energy", "lqg_gains", "design_lqg", "design_ppf", "ppf_gain_bound",
@@ -119,8 +124,6 @@ def reference_energy(config: SmartBeamConfig) -> float:
 
 def _peak_sensor_voltage(config: SmartBeamConfig, settings: ControllerSettings) -> float:
     """Peak ``|V_s|`` of the free reference release over its first second."""
-    from .compensator import simulate
-
     r = simulate(config, None, stop_time=1.0, step_size=settings.sample_period)
     return float(np.abs(r["sensor_voltage"]).max())
 
@@ -183,8 +186,6 @@ def lqg_gains(Phi, Gam, C, Q, R, W, V):
     K : ndarray, shape (1, n)
     L : ndarray, shape (n, 1)
     """
-    import control
-
     K, _, _ = control.dlqr(Phi, Gam, Q, R, method="scipy")
     L, _, _ = control.dlqe(Phi, np.eye(np.shape(Phi)[0]), C, W, V, method="scipy")
     return np.asarray(K), np.asarray(L)
@@ -303,8 +304,6 @@ def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSetting
     ObserverCompensator
         With ``gain_fraction`` the ``γ`` used.
     """
-    from .compensator import closed_loop_poles
-
     T = settings.sample_period
     gamma = settings.ppf_gain_fraction
     for k in range(PPF_BACK_OFF_MAX + 1 if back_off else 1):
@@ -345,11 +344,6 @@ def design_law(law: str, config: SmartBeamConfig, settings: ControllerSettings, 
     ValueError
         If ``law`` is not a designed law.
     """
-    import warnings
-
-    from .compensator import design_compensator
-    from .reduction import DroppedModeWarning, reduce_model
-
     if reduced is None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DroppedModeWarning)

@@ -22,6 +22,7 @@ import functools
 import warnings
 from dataclasses import dataclass
 
+import control
 import numpy as np
 import scipy.linalg
 
@@ -114,8 +115,6 @@ class ReducedModel:
         -------
         control.StateSpace
         """
-        import control
-
         return control.ss(self.A, self.B, self.C, self.D, inputs=["actuator_voltage"], outputs=["sensor_voltage"])
 
     def to_dict(self) -> dict:

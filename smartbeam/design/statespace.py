@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
+import control
 import numpy as np
 import scipy.linalg
 
@@ -96,8 +97,6 @@ def state_space(config_or_model):
     -------
     control.StateSpace
     """
-    import control
-
     m = config_or_model if isinstance(config_or_model, StateSpaceMatrices) else state_space_matrices(config_or_model)
     n = m.model.n_dof
     states = [f"q{k}" for k in range(n)] + [f"qdot{k}" for k in range(n)]

@@ -31,7 +31,22 @@ import tempfile
 import uuid
 from pathlib import Path
 
-from smartbeam.runtime.interface import COMPONENT_NAMES, component_connections
+from fmpy import read_model_description
+from fmpy.container_fmu.cli import create_container_fmu
+from fmpy.container_fmu.config import Component, Configuration, Connection
+from fmpy.model_description import (
+    BaseUnit,
+    CoSimulation,
+    DefaultExperiment,
+    ModelDescription,
+    ModelVariable,
+    Unit,
+    Unknown,
+)
+
+from smartbeam.export.archives import ArchiveError, check_archive
+from smartbeam.export.records import rewrite_zip, validate
+from smartbeam.runtime.interface import COMPONENT_NAMES, UNITS, by_name, component_connections
 
 __all__ = ["build_container_fmu", "CONTAINER_NAME", "CONTAINER_VARIABLES"]
 
@@ -51,8 +66,6 @@ _MODEL = {c: m for m, c in COMPONENT_NAMES.items() if m != "TipForce"}
 
 
 def _container_variables() -> dict:
-    from smartbeam.runtime.interface import by_name
-
     out = {}
     for name, (comp, var) in _MAPPING.items():
         v = by_name(_MODEL[comp])[var]
@@ -75,8 +88,6 @@ def _float64_view(variable):
     only accepts FMI 3 type names (``Float64``) and fails to instantiate. Only
     the type and value reference of this copy are read.
     """
-    from fmpy.model_description import ModelVariable
-
     if variable.type != "Real":
         raise ValueError(f"container connection {variable.name}: type {variable.type} is not supported here")
     return ModelVariable(name=variable.name, valueReference=variable.valueReference, type="Float64")
@@ -87,8 +98,6 @@ def _unknowns(variables, Unknown):
     description) on the container's own knowns. A component's dependency that the container does not
     expose is one of its fixed parameters: a constant for the container's importer, left out. None of the
     components' outputs depends on an input, so none depends on one through a connection either."""
-    from smartbeam.runtime.interface import by_name
-
     own = {_MAPPING[v.name]: v for v in variables if v.name in _MAPPING}
     outputs, initial = [], []
     for comp, var in _MAPPING.values():
@@ -135,16 +144,6 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     ValueError
         (:class:`~smartbeam.export.archives.ArchiveError`) If an FMU to embed fails the archive checks.
     """
-    from fmpy import read_model_description
-    from fmpy.container_fmu.cli import create_container_fmu
-    from fmpy.container_fmu.config import Component, Configuration, Connection
-    from fmpy.model_description import (BaseUnit, CoSimulation, DefaultExperiment, ModelDescription,
-                                        ModelVariable, Unit, Unknown)
-
-    from smartbeam.runtime.interface import UNITS
-    from smartbeam.export.archives import ArchiveError, check_archive
-    from smartbeam.export.records import rewrite_zip, validate
-
     out = Path(out)
     paths = {"beam": Path(beam_fmu), "controller": Path(controller_fmu)}
     problems = [p for name, path in paths.items() for p in check_archive(path, f"{name} FMU {path}")]

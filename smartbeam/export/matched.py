@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
 from dataclasses import asdict
 from pathlib import Path
 
 from smartbeam import __version__
-from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
+from smartbeam.export.pythonfmus import build_fmus, design_code_hash, runtime_hash
 from smartbeam.export.records import read_build_info
+from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
 
 __all__ = ["design_key", "fmus_match", "matched_fmus", "MATCHED_DIR"]
 
@@ -38,8 +40,6 @@ def design_key(config: SmartBeamConfig, settings: ControllerSettings) -> str:
     str
         12 hexadecimal digits.
     """
-    from smartbeam.export.pythonfmus import design_code_hash, runtime_hash
-
     text = json.dumps({"version": __version__, "runtime": runtime_hash(), "design": design_code_hash(),
                        "beam": config.to_parameters(), "settings": asdict(settings)}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
@@ -61,9 +61,6 @@ def fmus_match(folder: str | Path, config: SmartBeamConfig, settings: Controller
     -------
     str or None
     """
-    from smartbeam import __version__
-    from smartbeam.export.pythonfmus import design_code_hash, runtime_hash
-
     folder = Path(folder)
     beam, ctrl = folder / "SmartBeam.fmu", folder / "AvcController.fmu"
     if not beam.is_file() or not ctrl.is_file():
@@ -112,10 +109,6 @@ def matched_fmus(config: SmartBeamConfig, settings: ControllerSettings, folder: 
     -------
     dict of str to Path
     """
-    from smartbeam.export.pythonfmus import build_fmus
-
-    import sys
-
     folder = Path(folder)
     why = fmus_match(folder, config, settings)
     if why is None:

@@ -16,19 +16,36 @@ build stamp travel in ``resources/build.json`` (:func:`build_records`).
 """
 from __future__ import annotations
 
+import importlib.util
 import json
+import math
+import py_compile
 import shutil
 import tempfile
 import warnings
+import zipfile
 from dataclasses import asdict
 from pathlib import Path
 
+import control
+import numpy as np
+import pythonfmu
+from pythonfmu import FmuBuilder
+
+import smartbeam.fmu_src as fmu_src
 from smartbeam import __version__
+from smartbeam.design.compensator import closed_loop_poles, direct_gain_interval
+from smartbeam.design.laws import DESIGNED_LAWS, design_law
+from smartbeam.design.reduction import DroppedModeWarning, reduce_model
+from smartbeam.export.container import build_container_fmu
+from smartbeam.export.modeldescription import model_description, pythonfmu_facts
+from smartbeam.export.records import read_build_info, record_stamp, require_valid, rewrite_zip, sources_digest, validate
+from smartbeam.export.ssp import write_ssp
+from smartbeam.export.standalone import build_standalone
+from smartbeam.runtime.bounds import DESIGN_ELEMENTS_MAX
 from smartbeam.runtime.config import REDUCTION_METHODS, ControllerSettings, SmartBeamConfig
 from smartbeam.runtime.interface import INTERFACES, start_values
-from smartbeam.export.modeldescription import model_description, pythonfmu_facts
 from smartbeam.runtime.slave import BUILD_FILE
-from smartbeam.export.records import read_build_info, record_stamp, sources_digest, require_valid, rewrite_zip, validate
 
 __all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_hash",
            "write_build_record", "FMU_NAMES", "validate", "read_build_info"]
@@ -58,16 +75,12 @@ def runtime_hash() -> str:
 
 def _slave_dir() -> Path:
     """fmu_src/ (installed as the package smartbeam.fmu_src)."""
-    import smartbeam.fmu_src as fmu_src  # noqa: PLC0415
-
     return Path(fmu_src.__path__[0])
 
 
 def check_design_size(config: SmartBeamConfig) -> None:
     """ValueError if ``config``'s mesh is beyond what a controller build designs for
     (:data:`smartbeam.runtime.bounds.DESIGN_ELEMENTS_MAX`)."""
-    from smartbeam.runtime.bounds import DESIGN_ELEMENTS_MAX
-
     n = config.mesh.n_elements
     if n > DESIGN_ELEMENTS_MAX:
         raise ValueError(f"n_elements = {n} is invalid for a controller build: at most {DESIGN_ELEMENTS_MAX} "
@@ -80,12 +93,6 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
     """Every law's design for both reduction methods (made with python-control), each checked against
     the full plant: ``designs[method]["laws"][law]`` holds the compensator, the largest closed-loop
     pole modulus and whether it is stable (the FMU refuses an unstable one)."""
-    import numpy as np
-
-    from smartbeam.design.compensator import closed_loop_poles
-    from smartbeam.design.laws import DESIGNED_LAWS, design_law
-    from smartbeam.design.reduction import DroppedModeWarning, reduce_model
-
     check_design_size(config)
     designs = {}
     for method in REDUCTION_METHODS:
@@ -110,17 +117,11 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
 
 def _direct_gain_interval(config: SmartBeamConfig, settings: ControllerSettings) -> list:
     """The direct law's stable gains ``[g_min, g_max]`` with the full plant (None: unbounded on that side)."""
-    import math
-
-    from smartbeam.design.compensator import direct_gain_interval
-
     return [None if math.isinf(g) else g for g in direct_gain_interval(config, settings.sample_period,
                                                                        settings.voltage_limit)]
 
 
 def _control_version() -> str:
-    import control
-
     return control.__version__
 
 
@@ -147,8 +148,6 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
 
 def _pythonfmu_sources() -> list[Path]:
     """The Python files pythonfmu bundles into every FMU (its own package)."""
-    import pythonfmu
-
     return sorted(Path(pythonfmu.__file__).parent.glob("*.py"))
 
 
@@ -161,11 +160,6 @@ def _add_bytecode(fmu: Path, sources: list[tuple[Path, str]]) -> None:
     ``.pyc`` files (PEP 552) stay valid whatever the extracted files' times are, and are ignored
     by other Python versions and when a source is edited.
     """
-    import importlib.util
-    import py_compile
-    import tempfile
-    import zipfile
-
     with zipfile.ZipFile(fmu, "a") as z, tempfile.TemporaryDirectory() as tmp:
         for src, arc in sources:
             cached = Path(importlib.util.cache_from_source(str(Path(tmp) / arc)))
@@ -238,11 +232,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     RuntimeError
         If validation reports any problem (``check=True``).
     """
-    from pythonfmu import FmuBuilder
-
     if not FmuBuilder.has_binary():
-        import pythonfmu
-
         raise RuntimeError(f"pythonfmu imported from {Path(pythonfmu.__file__).parent} has no binary for this "
                            "platform (an FMU's bundled copy shadows the installed one?)")
     config = config or SmartBeamConfig()
@@ -252,8 +242,8 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     records = build_records(config, settings)
     slaves = _slave_dir()
     built = {}
-    with tempfile.TemporaryDirectory(prefix="smartbeam_build_") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="smartbeam_build_") as tmp_name:
+        tmp = Path(tmp_name)
         for model in FMU_NAMES + ((SOURCE_NAME,) if ssp else ()):
             record = records[model]
             template, prefix = _SLAVE_TEMPLATES[model]
@@ -279,26 +269,19 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                 require_valid(fmu)
             built[model] = fmu
     if ssp:
-        from smartbeam.export.ssp import write_ssp
-
         if verbose:
             print("writing SmartBeamAVC.ssp ...", flush=True)
         built["ssp"] = write_ssp(out / "SmartBeamAVC.ssp", built["SmartBeam"], built["AvcController"],
                                  built[SOURCE_NAME], settings.sample_period)
     if container:
-        from smartbeam.export.container import build_container_fmu
-
         if verbose:
             print("building the container SmartBeamAVC.fmu ...", flush=True)
         built["container"] = build_container_fmu(out / "SmartBeamAVC.fmu", built["SmartBeam"],
                                                  built["AvcController"], settings.sample_period)
     if standalone:
-        from smartbeam.export.standalone import build_standalone
-
         for model, fmu in build_standalone(out, records, check=check, verbose=False).items():
             built[f"standalone/{model}"] = fmu
         if container:  # the closed loop with no Python at all (the pythonfmu container inherits their exit path)
-            from smartbeam.export.container import build_container_fmu
 
             if verbose:
                 print("building the container standalone/SmartBeamAVC.fmu ...", flush=True)

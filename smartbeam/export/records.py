@@ -6,6 +6,8 @@ import json
 import zipfile
 from pathlib import Path
 
+from fmpy.validation import validate_fmu
+
 from smartbeam.export.archives import ArchiveError, check_archive
 
 __all__ = ["rewrite_zip", "validate", "require_valid", "read_build_info", "record_stamp", "sources_digest",
@@ -57,8 +59,6 @@ def validate(fmu: Path) -> list[str]:
     -------
     list of str
     """
-    from fmpy.validation import validate_fmu
-
     problems = check_archive(fmu, f"FMU {fmu}")
     if problems:
         return problems

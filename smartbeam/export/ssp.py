@@ -26,11 +26,16 @@ sets (libcosim and OMSimulator read Real, Integer and Boolean values).
 from __future__ import annotations
 
 import re
+import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from smartbeam.runtime.interface import COMPONENT_NAMES, component_connections
+from fmpy import read_model_description
+from fmpy.ssp.ssd import read_ssd
+
+from smartbeam.export.archives import ArchiveError, check_archive, member_name_problem, safe_extract
+from smartbeam.runtime.interface import COMPONENT_NAMES, UNITS, component_connections
 
 __all__ = ["write_ssp", "validate_ssp", "read_parameter_sets", "read_base_step",
            "SSP_NAME", "COMPONENTS", "CONNECTIONS", "LOOP", "NS"]
@@ -67,8 +72,6 @@ def _source_problems(root, names: set[str]) -> list[str]:
     it: no URI (``file:``, ``http:``), no absolute path, no ``..``. The SSD is read as
     written, before FMPy resolves anything of it.
     """
-    from smartbeam.export.archives import member_name_problem
-
     problems = []
     for el in root.iter():
         source = el.get("source")
@@ -105,10 +108,6 @@ def _fmt(value: float) -> str:
 
 
 def _model_variables(fmu: Path):
-    from fmpy import read_model_description
-
-    from smartbeam.export.archives import ArchiveError, check_archive
-
     problems = check_archive(fmu, f"FMU {fmu}")
     if problems:
         raise ArchiveError(problems)
@@ -128,8 +127,6 @@ def _connectors(parent, variables, units: dict):
 
 
 def _parameter_binding(parent, variables, set_name: str, description: str):
-    from smartbeam.runtime.interface import UNITS
-
     bindings = _sub(parent, "ssd", "ParameterBindings")
     binding = _sub(bindings, "ssd", "ParameterBinding")
     values = _sub(binding, "ssd", "ParameterValues")
@@ -169,8 +166,6 @@ def system_structure(fmus: dict[str, Path], step_size: float, stop_time: float =
     -------
     bytes
     """
-    from smartbeam.runtime.interface import UNITS
-
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=SSP_NAME,
                       description="Smart cantilever beam (piezo sensor/actuator) with its active vibration "
                                   "controller, closed loop",
@@ -274,13 +269,6 @@ def validate_ssp(path: str | Path) -> list[str]:
     -------
     list of str
     """
-    import tempfile
-
-    from fmpy import read_model_description
-    from fmpy.ssp.ssd import read_ssd
-
-    from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
-
     path = Path(path)
     what = f"SSP {path.name}"
     problems = check_archive(path, what, verify=True)
@@ -363,8 +351,6 @@ def validate_ssp(path: str | Path) -> list[str]:
 
 def _checked_ssd(path: str | Path):
     """The SSD of the SSP ``path`` as an XML element, after the archive checks; ValueError naming the problems."""
-    from smartbeam.export.archives import check_archive
-
     path = Path(path)
     what = f"SSP {path.name}"
     problems = check_archive(path, what)
@@ -400,8 +386,6 @@ def read_parameter_sets(path: str | Path) -> dict[str, dict[str, tuple[str, str]
     ValueError
         If the archive fails the checks of :func:`validate_ssp`'s first steps or its SSD cannot be read.
     """
-    from fmpy.ssp.ssd import read_ssd
-
     _checked_ssd(path)
     try:
         ssd = read_ssd(str(path), validate=False)

@@ -29,19 +29,21 @@ import shlex
 import shutil
 import subprocess
 import sys
+import tempfile
 import uuid
 import zipfile
 from pathlib import Path
 
+import fmpy
 import numpy as np
 
 from smartbeam import __version__
-from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, SmartBeamConfig
-from smartbeam.runtime.interface import INTERFACES
+from smartbeam.design.laws import DESIGNED_LAWS
 from smartbeam.export.modeldescription import model_description as write_model_description
 from smartbeam.export.modeldescription import start_value
 from smartbeam.export.records import record_stamp, require_valid, sources_digest
-from smartbeam.design.laws import DESIGNED_LAWS
+from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, SmartBeamConfig
+from smartbeam.runtime.interface import INTERFACES
 from smartbeam.runtime.laws import ObserverCompensator
 from smartbeam.runtime.model import initial_state, modal_model
 
@@ -144,7 +146,7 @@ def _var_table(model: str, start_values: dict, structural: set[str]) -> str:
         if var.bounds is not None and var.name not in structural:  # a structural value is checked for equality
             lo, hi, why = var.bounds
         elif var.type == "Enumeration":
-            lo, hi = 1, len(var.items)
+            lo, hi = 1, len(var.items or ())
         elif var.type == "Boolean":
             lo, hi = 0, 1
         items = ", ".join(f"{i + 1} = {n}" for i, n in enumerate(var.items or ()))
@@ -199,14 +201,14 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
         config = SmartBeamConfig.from_parameters(params)
         arrays = _beam_arrays(config)
         structural = {v.name for v in INTERFACES[model] if v.causality == "parameter"} - set(TUNABLE_BEAM)
-        body = f"#define NM {arrays['W2'].shape[0]}\n\n" + "".join(_c_array(k, v) for k, v in arrays.items())
-        return head + _var_table(model, params, structural) + "\n" + body
+        data = f"#define NM {arrays['W2'].shape[0]}\n\n" + "".join(_c_array(k, v) for k, v in arrays.items())
+        return head + _var_table(model, params, structural) + "\n" + data
     structural = {v.name for v in INTERFACES[model] if v.structural}
     laws = DESIGNED_LAWS
     designs = [[(_design_arrays(record["designs"][m]["laws"][law]), record["designs"][m]["laws"][law])
                 for law in laws] for m in REDUCTION_METHODS]
     rmax = max(d["r"] for row in designs for d, _ in row)
-    body = [f"#define RMAX {rmax}\n#define NLAWS {len(laws)}\n\n"
+    body: list[str] = [f"#define RMAX {rmax}\n#define NLAWS {len(laws)}\n\n"
             "typedef struct {\n    int r;\n    const double *W, *A_u, *F, *K, *XL_u, *XL_s, *XG_s;\n"
             "    double sup_u, sup_s, kn; /* sup_j ||A^j|| of each regime (< 0: not certifiable) and ||K|| */\n"
             "    int stable;              /* its closed loop with the full plant is stable */\n"
@@ -276,12 +278,10 @@ def csource_hash() -> str:
 
 
 def _fmi_headers() -> Path:
-    import fmpy
-
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def compile_sources(sources: Path, model: str, out: Path, cc: str | None = None,
+def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | None = None,
                     extra: list[str] | None = None) -> Path:
     """Compile an FMU's ``sources`` folder into the shared library ``out`` (raises on any compiler error)."""
     cmd0 = [cc] if isinstance(cc, str) else (cc or find_compiler())
@@ -318,7 +318,6 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
                     "AvcController": "Vibration controller of the smart beam: pole placement with an observer, LQG, "
                                      "PPF or direct feedback (discrete time, saturated; exported as C)"}
     built = {}
-    import tempfile
 
     for model in ("SmartBeam", "AvcController"):
         rec = {k: v for k, v in records[model].items() if k != "stamp"}

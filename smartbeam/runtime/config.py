@@ -15,8 +15,10 @@ command line and on an FMU state restore.
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Mapping
+from typing import Any
 
 __all__ = [
     "ACTUATOR_MODELS",
@@ -220,7 +222,7 @@ class SmartBeamConfig:
                 f"must be one of {', '.join(ACTUATOR_MODELS)}"
             )
         if self.patch is not None:
-            self.patch_nodes  # validates
+            _ = self.patch_nodes  # validates the patch's ends against the mesh
 
     @property
     def element_length(self) -> float:
@@ -267,7 +269,7 @@ class SmartBeamConfig:
         return start_values("SmartBeam", self)
 
     @classmethod
-    def from_parameters(cls, params: Mapping[str, Any], base: "SmartBeamConfig | None" = None) -> "SmartBeamConfig":
+    def from_parameters(cls, params: Mapping[str, Any], base: SmartBeamConfig | None = None) -> SmartBeamConfig:
         """Build a configuration from flat FMU parameter names, starting from ``base``.
 
         Raises
@@ -308,8 +310,6 @@ _CLASS_OF_GROUP = CONFIG_CLASSES
 
 def flat_names(message: str) -> str:
     """``message`` with ``PiezoPatch.start`` etc. replaced by the flat names ``piezo_start`` etc."""
-    import re
-
     names = {f"{_CLASS_OF_GROUP[g]}.{a}": n for n, (g, a) in _PARAMETER_MAP.items()}
     names["SmartBeamConfig.actuator_model"] = "actuator_model"
     names["PiezoPatch.start+length"] = "piezo_start + piezo_length"
@@ -443,7 +443,7 @@ def reference_config(patch_element: int = 2, **changes: Any) -> SmartBeamConfig:
     if isinstance(patch_element, bool) or not isinstance(patch_element, int) or not 1 <= patch_element <= n:
         raise ValueError(f"patch_element = {patch_element!r} is invalid: must be an integer in 1..{n}")
     l = base.element_length
-    cfg = replace(base, patch=replace(base.patch, start=(patch_element - 1) * l, length=l))
+    cfg = replace(base, patch=replace(base.patch or PiezoPatch(), start=(patch_element - 1) * l, length=l))
     return SmartBeamConfig.from_parameters(changes, cfg) if changes else cfg
 
 
@@ -470,7 +470,8 @@ def validate_parameter(name: str, value: Any) -> None:
     """
     if name == "actuator_model":
         if value not in ACTUATOR_MODELS:
-            raise ValueError(f"parameter actuator_model = {value!r} is invalid: must be one of {', '.join(ACTUATOR_MODELS)}")
+            raise ValueError(f"parameter actuator_model = {value!r} is invalid: must be one of "
+                             f"{', '.join(ACTUATOR_MODELS)}")
         return
     if name not in _PARAMETER_MAP:
         raise ValueError(f"unknown beam parameter {name!r}")

@@ -255,12 +255,52 @@ def choice_items(model: str, name: str) -> tuple[str, ...]:
 
 
 def enumeration_value(var: Variable, item: str) -> int:
-    """The Integer value (1-based) of the item name ``item`` of an Enumeration."""
+    """The Integer value (1-based) of the item name ``item`` of an Enumeration.
+
+    Parameters
+    ----------
+    var : Variable
+        A choice (``type`` ``Enumeration``).
+    item : str
+        One of its item names.
+
+    Returns
+    -------
+    int
+        Its value.
+
+    Raises
+    ------
+    ValueError
+        If ``var`` is not a choice or ``item`` is not one of its items.
+    """
+    if var.items is None:
+        raise ValueError(f"{var.name} is not a choice")
     return var.items.index(item) + 1
 
 
 def enumeration_name(var: Variable, value: int) -> str:
-    """The item name of the Integer value (1-based) ``value`` of an Enumeration."""
+    """The item name of the Integer value (1-based) ``value`` of an Enumeration.
+
+    Parameters
+    ----------
+    var : Variable
+        A choice (``type`` ``Enumeration``).
+    value : int
+        A value in ``1 .. len(var.items)``.
+
+    Returns
+    -------
+    str
+        Its item name.
+
+    Raises
+    ------
+    ValueError
+        If ``var`` is not a choice.
+    """
+    if var.items is None:
+        raise ValueError(f"{var.name} is not a choice")
     return var.items[int(value) - 1]
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import ctypes
 import json
 import math
+import sysconfig
 from pathlib import Path
 from typing import Any
 
@@ -59,8 +60,6 @@ _FMI_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Bo
 def _python_api():
     """``(PyErr_Clear, PyList_GetItem)`` of the running interpreter, for :meth:`SafeSlave.set_string`
     (own function objects: ``ctypes.pythonapi``'s are shared with the host); ``(None, None)`` if not found."""
-    import sysconfig
-
     for lib in (None, sysconfig.get_config_var("LDLIBRARY")):
         try:
             api = ctypes.PyDLL(lib)
