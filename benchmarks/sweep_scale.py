@@ -207,22 +207,25 @@ def main(argv=None) -> int:
         ok &= s.peak <= rows_bound
 
         # 4. spot check against a fresh sweep of some of the cases
-        from smartbeam.studies.sweep import Grid, _Run, load_grid, run_sweep
+        from smartbeam.studies.sweep import Case, Grid, case_key, code_hash, iter_cases, load_grid, run_sweep
 
         g = load_grid(grid)
-        run_keys = _Run(g, out, "monolithic", None, 1.0, None)
+        code = code_hash()
+
+        def key(params):  # the cache key the sweep gave the case
+            return case_key(Case(0, params), g, "monolithic", code)
+
         rng = random.Random(20)
-        from smartbeam.studies.sweep import iter_cases
 
         before, after = [], []
         want = set(rng.sample(range(total), min(total, 40 * args.spot)))
         for case in iter_cases(g):
             if case.index in want:
-                (before if f"{run_keys.key(case.params)}.json" in at_kill else after).append(case.params)
+                (before if f"{key(case.params)}.json" in at_kill else after).append(case.params)
         pick = rng.sample(before, min(len(before), args.spot // 2)) + rng.sample(after, min(len(after), args.spot // 2))
         spot = Grid(beam={}, controller={}, cases=tuple(pick), stop_time=g.stop_time, step_size=g.step_size)
         fresh = run_sweep(spot, root / "spot", engine="monolithic", workers=args.workers)
-        equal = sum(json.loads((out / "cache" / f"{run_keys.key(p)}.json").read_text()) == r
+        equal = sum(json.loads((out / "cache" / f"{key(p)}.json").read_text()) == r
                     for p, r in zip(pick, fresh.rows))
         statuses = {r["status"] for r in fresh.rows}
         print(f"[spot check] {len(pick)} cases ({min(len(before), args.spot // 2)} cached before the kill, the "

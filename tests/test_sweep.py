@@ -65,11 +65,11 @@ def _same(a: dict, b: dict, rtol: float = 1e-9):
 def test_sweep_equals_the_cases_run_one_by_one(swept, tmp_path):
     """Each row equals the same case run on its own in this process, every one with a fresh build and a fresh
     CoSimulation; and the rows' numbers are those of that run."""
-    from smartbeam.studies import sweep
+    from smartbeam.studies.sweep import cases
 
     assert swept.computed == 4 and swept.builds == 2 and swept.cached == 0
     for case, row in zip(expand(GRID), swept.rows):
-        sweep._close_simulations()  # no instance kept from the last case
+        cases._close_simulations()  # no instance kept from the last case
         alone = run_case(case, GRID, "fmu")
         assert row["status"] == alone["status"] == "ok"
         _same(row, alone)
@@ -165,7 +165,7 @@ def test_placement_measure_explains_what_balanced_truncation_keeps():
     the study's design drops); on element 2 mode 1 has the largest."""
     from smartbeam.design.reduction import DroppedModeWarning, reduce_model
     from smartbeam.runtime.config import reference_config
-    from smartbeam.studies.sweep import placement_measures
+    from smartbeam.design.placement import placement_measures
 
     for element, kept in ((4, (2, 3, 4)), (2, (1, 2, 3))):
         cfg = reference_config(element)
@@ -219,7 +219,7 @@ def test_thread_cache_never_closes_an_instance_another_thread_runs(monkeypatch):
     the LRU spanned threads and evicted the oldest of any)."""
     import threading
 
-    from smartbeam.studies import sweep; from smartbeam.cosim import master as cosim
+    from smartbeam.studies.sweep import cases
 
     events = []
 
@@ -231,8 +231,8 @@ def test_thread_cache_never_closes_an_instance_another_thread_runs(monkeypatch):
             events.append((self, threading.get_ident(), self.busy))
             self.closed += 1
 
-    monkeypatch.setattr(cosim, "CoSimulation", FakeSim)
-    monkeypatch.setattr(sweep, "WORKER_SIMS_MAX", 3)
+    monkeypatch.setattr(cases, "CoSimulation", FakeSim)  # what cases._simulation loads
+    monkeypatch.setattr(cases, "WORKER_SIMS_MAX", 3)
     builds = [{"stamp": f"{k:016x}", "files": {"SmartBeam": b"x", "AvcController": b"y"}} for k in range(10)]
     barrier = threading.Barrier(2)
     made = []
@@ -241,7 +241,7 @@ def test_thread_cache_never_closes_an_instance_another_thread_runs(monkeypatch):
         barrier.wait()
         for _ in range(3):
             for b in builds:
-                cs = sweep._simulation(b)
+                cs = cases._simulation(b)
                 cs.busy = True
                 made.append(cs)
                 barrier.wait(timeout=30)  # both threads hold an instance at the same time
@@ -256,7 +256,7 @@ def test_thread_cache_never_closes_an_instance_another_thread_runs(monkeypatch):
     assert len(events) == 2 * (3 * 10 - 3)  # every miss past the first three evicts one, per thread
     assert all(closer == sim.owner and not busy for sim, closer, busy in events)
     assert all(sim.closed <= 1 for sim in made)
-    sweep._close_simulations()
+    cases._close_simulations()
     assert all(sim.closed == 1 for sim in set(made))
 
 
@@ -380,10 +380,10 @@ def _stub_case(index, params, grid_dict, engine, build):
 
 
 def _fake_sweep(monkeypatch, grid, tmp_path, client, **kw):
-    from smartbeam.studies import sweep
+    from smartbeam.studies.sweep import scheduler
 
-    monkeypatch.setattr(sweep, "_worker_case", _stub_case)
-    monkeypatch.setattr(sweep, "build_configuration", lambda params: f"built {params.get('piezo_start')}")
+    monkeypatch.setattr(scheduler, "worker_case", _stub_case)  # what the scheduler submits
+    monkeypatch.setattr(scheduler, "build_configuration", lambda params: f"built {params.get('piezo_start')}")
     return run_sweep(grid, tmp_path, client=client, **kw)
 
 
@@ -401,15 +401,20 @@ def test_window_bounds_the_cases_on_the_cluster(monkeypatch, tmp_path):
 
 def test_the_grid_is_walked_lazily(monkeypatch, tmp_path):
     """No list of cases and no key of a case not yet reached: the first submission comes after the first key."""
-    from smartbeam.studies import sweep
+    import sys
+
+    from smartbeam.studies.sweep import scheduler
 
     def no_list(grid):
         raise AssertionError("expand() called by run_sweep")
 
     keys = []
-    real_key = sweep._Run.key
-    monkeypatch.setattr(sweep, "expand", no_list)
-    monkeypatch.setattr(sweep._Run, "key", lambda self, params: keys.append(1) or real_key(self, params))
+    real_key = scheduler._Run.key
+    for name, module in list(sys.modules.items()):  # every module of the package that has expand()
+        if (name == "smartbeam.studies.sweep" or name.startswith("smartbeam.studies.sweep.")) and \
+                hasattr(module, "expand"):
+            monkeypatch.setattr(module, "expand", no_list)
+    monkeypatch.setattr(scheduler._Run, "key", lambda self, params: keys.append(1) or real_key(self, params))
     client = _FakeClient()
     first = []
     submit = client.submit
@@ -424,11 +429,11 @@ def test_configurations_are_computed_at_submission_and_built_once(monkeypatch, t
     """FMU engine: a run-time parameter listed before a design setting; each configuration is worked out (its
     design split) once, when its first case is submitted, built once, its cases submitted one after the other,
     and the build released at the end."""
-    from smartbeam.studies import sweep
+    from smartbeam.studies.sweep import cases
 
     splits = []
-    real = sweep._split_design
-    monkeypatch.setattr(sweep, "_split_design", lambda p: splits.append(dict(p)) or real(p))
+    real = cases._split_design
+    monkeypatch.setattr(cases, "_split_design", lambda p: splits.append(dict(p)) or real(p))
     grid = Grid(beam={"piezo_start": [0.0, 0.075]},
                 controller={"control_law": ["lqg", "ppf", "pole_placement"], "voltage_limit": [50.0, 100.0]},
                 stop_time=1e-3, step_size=1e-3)
@@ -443,9 +448,9 @@ def test_configurations_are_computed_at_submission_and_built_once(monkeypatch, t
 def test_a_lost_completion_is_found_by_polling(monkeypatch, tmp_path):
     """A done callback that never comes (as as_completed lost one after pythonfmu FMUs were loaded): the
     sweep asks the pending futures their status within POLL_S and returns every row."""
-    from smartbeam.studies import sweep
+    from smartbeam.studies.sweep import scheduler
 
-    monkeypatch.setattr(sweep, "POLL_S", 0.01)
+    monkeypatch.setattr(scheduler, "POLL_S", 0.01)
     client = _FakeClient(lose=lambda f: f.key.startswith("case-") and len(client.submitted) % 7 == 3)
     res = _fake_sweep(monkeypatch, BETAS, tmp_path, client, engine="monolithic", window=5)
     assert res.computed == 60 and all(r["status"] == "ok" for r in res.rows) and not client.live
@@ -464,12 +469,16 @@ def test_duplicates_run_once_with_a_lazy_walk(monkeypatch, tmp_path):
 
 
 def test_client_memory_per_case_is_its_row(monkeypatch, tmp_path):
-    """tracemalloc: what sweep.py still holds at the end of a sweep twice as large is its extra rows (a tuple
+    """tracemalloc: what the sweep package's modules still hold at the end of a sweep twice as large is its extra rows (a tuple
     each, ~200 B, and its slot in the list); a list of cases, keys or configurations would show as more."""
     import gc
     import tracemalloc
 
+    from pathlib import Path
+
     from smartbeam.studies import sweep
+
+    package = str(Path(sweep.__file__).parent / "*")  # every module of smartbeam/studies/sweep/
 
     def held(n, where):
         grid = Grid(beam={"rayleigh_beta": [1e-4 * (1 + i / 1e5) for i in range(n)]}, controller={},
@@ -479,7 +488,7 @@ def test_client_memory_per_case_is_its_row(monkeypatch, tmp_path):
         try:
             res = _fake_sweep(monkeypatch, grid, where, _FakeClient(), engine="monolithic", window=8)
             gc.collect()
-            snap = tracemalloc.take_snapshot().filter_traces([tracemalloc.Filter(True, sweep.__file__)])
+            snap = tracemalloc.take_snapshot().filter_traces([tracemalloc.Filter(True, package)])
             return sum(st.size for st in snap.statistics("filename")), res
         finally:
             tracemalloc.stop()

@@ -53,7 +53,7 @@ from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.util import write_csv
 
 __all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir", "write_csv", "atomic_write",
-           "column_unit", "write_results_csv", "read_results_csv"]
+           "column_unit", "write_results_csv", "read_results_csv", "Progress"]
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -402,7 +402,7 @@ class CoSimulation:
                 cf = _HotCalls(ctrl.fmu)
                 c_meas = cf.setter([ctrl.vr(w.controller_measurement)])
                 c_cmd = cf.getter([ctrl.vr(w.controller_command)])
-            bar = _Progress(n) if progress else None
+            bar = Progress(n) if progress else None
             meas_idx = rec_vrs.index(meas_vr) if meas_vr in rec_vrs else None
             all_vrs = rec_vrs if meas_idx is not None else rec_vrs + [meas_vr]
             meas_idx = meas_idx if meas_idx is not None else len(rec_vrs)
@@ -531,7 +531,7 @@ def deferred_interrupt():
         raise KeyboardInterrupt
 
 
-class _Progress:
+class Progress:
     """A minimal text progress bar on stderr (only if the run takes more than a second)."""
 
     def __init__(self, total: int, label: str = "co-simulation"):

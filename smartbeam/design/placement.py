@@ -1,0 +1,39 @@
+"""Measures of a piezo patch's placement: how well the patch controls and observes the beam's modes.
+
+:func:`placement_measures`: the modal controllability and observability Gramian measures of Hać & Liu
+(1993), per mode, and the mode's Hankel singular value (what balanced truncation ranks the modes by).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sl
+
+from smartbeam.runtime.model import modal_model
+
+__all__ = ["placement_measures"]
+
+
+def placement_measures(config, n_modes: int = 3) -> dict:
+    """Modal controllability and observability of the patch for the first ``n_modes`` modes (Hać & Liu 1993).
+
+    For mode ``i`` (``η̈ + 2ζω η̇ + ω² η = bᵢ V_a``, sensor ``cᵢ η̇``) the Gramians of its 2×2 state in
+    energy coordinates ``(ω η, η̇)`` (mass-normalised ``η``): ``ctrb_mode{i}`` the largest eigenvalue of the
+    controllability Gramian (≈ ``bᵢ² / (4ζω)``), ``obsv_mode{i}`` of the observability Gramian
+    (≈ ``cᵢ² / (4ζω)``), ``hsv_mode{i}`` the mode's Hankel singular value ``√λ_max(W_c W_o)`` (≈ ``|bᵢ cᵢ| /
+    (4 ζ ω)``, coordinate-free): the input-output strength that balanced truncation ranks.
+    """
+    mm = modal_model(config)
+    n = mm.w2.shape[0]
+    out = {}
+    for i in range(min(n_modes, n)):
+        w2, c, b, cs = mm.w2[i], mm.c[i], mm.b[i, 0], mm.C[0, n + i]
+        w = np.sqrt(w2)
+        # in the mode's energy coordinates (ω η, η̇), where both Gramians are nearly ∝ I for light damping
+        A = np.array([[0.0, w], [-w, -c]])
+        B, C = np.array([[0.0], [b]]), np.array([[0.0, cs]])
+        Wc = sl.solve_continuous_lyapunov(A, -B @ B.T)
+        Wo = sl.solve_continuous_lyapunov(A.T, -C.T @ C)
+        out[f"ctrb_mode{i + 1}"] = float(np.linalg.eigvalsh(Wc).max())
+        out[f"obsv_mode{i + 1}"] = float(np.linalg.eigvalsh(Wo).max())
+        out[f"hsv_mode{i + 1}"] = float(np.sqrt(max(np.linalg.eigvals(Wc @ Wo).real.max(), 0.0)))
+    return out
