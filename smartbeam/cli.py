@@ -244,7 +244,7 @@ def _cmd_simulate(args) -> int:
     from smartbeam.runtime.interface import by_name
     from smartbeam.cosim.master import CoSimulation, CosimError, write_results_csv
     from smartbeam.export.matched import matched_fmus
-    from smartbeam.studies.report import _fmt_t
+    from smartbeam.studies.report import fmt_t
 
     out = _out_dir(args.out)
     if args.fmu_dir:
@@ -304,7 +304,7 @@ def _cmd_simulate(args) -> int:
         ("parameters set", ", ".join(f"{k}={v}" for k, v in given.items()) or "none (the defaults)"),
         ("FMUs", str(fmus["SmartBeam"].parent)),
         ("initial tip displacement [m]", f"{w0:.6g}"),
-        ("2 % settling time [s]", _fmt_t(settling_time(r["time"], r["tip_displacement"], w0))),
+        ("2 % settling time [s]", fmt_t(settling_time(r["time"], r["tip_displacement"], w0))),
         ("peak |actuator_voltage| [V]", f"{np.abs(r['actuator_voltage']).max():.3f}"),
         ("integral of w_tip^2 [m^2 s]", f"{integrated_squared(r['time'], r['tip_displacement']):.4e}"),
         ("result file", str(out / name)),

@@ -88,7 +88,7 @@ def test_report_says_what_the_physics_says(report):
     import dataclasses
     import json
 
-    from smartbeam.studies.report import _conclusion
+    from smartbeam.studies.report import conclusion
 
     s4 = report["summary"]["element4"]
     assert s4["balanced_ise"] > s4["open_loop_ise"]  # 4.8e-4 against 4.0e-4 m²s (10 s run)
@@ -101,7 +101,7 @@ def test_report_says_what_the_physics_says(report):
     # the wording follows the stop time, whatever it is
     short = [dataclasses.replace(c, stop_time=0.5, closed_settling={m: float("inf") for m in c.closed_settling})
              for c in report["cases"]]
-    assert "element 2 does not settle within 0.5 s" in _conclusion(short) and "settled s" not in _conclusion(short)
+    assert "element 2 does not settle within 0.5 s" in conclusion(short) and "settled s" not in conclusion(short)
 
 
 def test_report_after_a_custom_build_uses_fmus_built_for_the_reference(fmus, report, tmp_path):

@@ -78,7 +78,7 @@ def test_interrupted_figure_keeps_the_old_file(tmp_path, monkeypatch):
     import matplotlib.figure
     import matplotlib.pyplot as plt
 
-    from smartbeam.studies.report import _save
+    from smartbeam.studies.report import save_figure
 
     target = tmp_path / "laws.png"
     target.write_bytes(b"old png")
@@ -92,13 +92,13 @@ def test_interrupted_figure_keeps_the_old_file(tmp_path, monkeypatch):
     fig, ax = plt.subplots()
     ax.plot([0, 1])
     with pytest.raises(KeyboardInterrupt):
-        _save(fig, target)
+        save_figure(fig, target)
     assert target.read_bytes() == b"old png" and len(list(tmp_path.iterdir())) == 1
     assert not plt.fignum_exists(fig.number)
     monkeypatch.undo()
     fig, ax = plt.subplots()
     ax.plot([0, 1])
-    _save(fig, target)
+    save_figure(fig, target)
     assert target.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -2,6 +2,8 @@
 
 :func:`placement_measures`: the modal controllability and observability Gramian measures of Hać & Liu
 (1993), per mode, and the mode's Hankel singular value (what balanced truncation ranks the modes by).
+:func:`first_mode_decay`: how fast a closed loop on the patch damps mode 1 (recorded with every design in
+the controller FMU's build record).
 """
 from __future__ import annotations
 
@@ -9,8 +11,10 @@ import numpy as np
 import scipy.linalg as sl
 
 from smartbeam.runtime.model import modal_model
+from smartbeam.design.compensator import closed_loop_poles
+from smartbeam.design.reduction import full_modes
 
-__all__ = ["placement_measures"]
+__all__ = ["placement_measures", "first_mode_decay"]
 
 
 def placement_measures(config, n_modes: int = 3) -> dict:
@@ -37,3 +41,17 @@ def placement_measures(config, n_modes: int = 3) -> dict:
         out[f"obsv_mode{i + 1}"] = float(np.linalg.eigvalsh(Wo).max())
         out[f"hsv_mode{i + 1}"] = float(np.sqrt(max(np.linalg.eigvals(Wc @ Wo).real.max(), 0.0)))
     return out
+
+
+def first_mode_decay(config, compensator) -> float:
+    """Decay rate [1/s] of the slowest closed-loop pole at mode 1's frequency with ``compensator`` and the full
+    plant of ``config`` (``−ln|z| / T_s``): how well a law on this patch damps the mode that dominates the tip
+    displacement (a design that drops mode 1 leaves it near the open loop's ``ζ₁ω₁``)."""
+    T = compensator.sample_period
+    omega1 = float(full_modes(config)[0][0])
+    z = closed_loop_poles(config, compensator)
+    z = z[z.imag >= 0]
+    near = np.abs(np.angle(z) - omega1 * T) <= 0.3 * omega1 * T  # the poles at mode 1's frequency
+    if not near.any():
+        near = np.abs(np.angle(z) - omega1 * T) == np.abs(np.angle(z) - omega1 * T).min()
+    return float(-np.log(np.abs(z[near]).max()) / T)  # the slowest of them governs

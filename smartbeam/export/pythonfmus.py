@@ -94,11 +94,13 @@ def check_design_size(config: SmartBeamConfig) -> None:
 def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -> dict:
     """Every law's design for both reduction methods (made with python-control), each checked against
     the full plant: ``designs[method]["laws"][law]`` holds the compensator, the largest closed-loop
-    pole modulus and whether it is stable (the FMU refuses an unstable one)."""
+    pole modulus, whether it is stable (the FMU refuses an unstable one) and the closed loop's first-mode
+    decay rate (:func:`smartbeam.design.placement.first_mode_decay`)."""
     import numpy as np
 
     from smartbeam.design.compensator import closed_loop_poles
     from smartbeam.design.laws import DESIGNED_LAWS, design_law
+    from smartbeam.design.placement import first_mode_decay
     from smartbeam.design.reduction import DroppedModeWarning, reduce_model
 
     check_design_size(config)
@@ -111,7 +113,8 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
         out = {}
         for law, comp in laws.items():
             radius = float(np.abs(closed_loop_poles(config, comp)).max())
-            out[law] = {"compensator": comp.to_design(), "max_closed_loop_pole": radius, "stable": radius < 1.0}
+            out[law] = {"compensator": comp.to_design(), "max_closed_loop_pole": radius, "stable": radius < 1.0,
+                        "first_mode_decay_per_s": first_mode_decay(config, comp)}
             if law == "ppf":
                 out[law]["gain_fraction"] = comp.gain_fraction  # after the back-off (design.laws.design_ppf)
         designs[method] = {
@@ -131,6 +134,16 @@ def _direct_gain_interval(config: SmartBeamConfig, settings: ControllerSettings)
 
     return [None if math.isinf(g) else g for g in direct_gain_interval(config, settings.sample_period,
                                                                        settings.voltage_limit)]
+
+
+def _direct_max_pole(config: SmartBeamConfig, settings: ControllerSettings, gain: float) -> float:
+    """The largest closed-loop pole modulus of the direct law at ``gain`` with the full plant."""
+    import numpy as np
+
+    from smartbeam.design.compensator import DirectFeedback, closed_loop_poles
+
+    return float(np.abs(closed_loop_poles(config, DirectFeedback(gain, settings.sample_period,
+                                                                 settings.voltage_limit))).max())
 
 
 def _control_version() -> str:
@@ -156,6 +169,8 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
             "design_code": design_code_hash(), "python_control": _control_version(),
             "designs": _controller_designs(config, settings),
             "direct_gain_interval": _direct_gain_interval(config, settings)}
+    # the direct law's loop at the FMU's start value of direct_gain (what a run that does not set it gets)
+    ctrl["direct_max_closed_loop_pole"] = _direct_max_pole(config, settings, ctrl["start_values"]["direct_gain"])
     source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
               "start_values": {"amplitude": 0.0, "frequency": 0.0, "start_time": 0.0, "duration": 1e9}}
     for rec in (beam, ctrl, source):

@@ -1,0 +1,214 @@
+"""The report's co-simulations: per patch position the study's closed loops (both design models), the open
+loop (and its long run), and every control law the controller FMU carries (:func:`run_case`).
+
+Every time response comes from the FMUs co-simulated by FMPy (:mod:`smartbeam.cosim.master`); the
+controller designs -- retained modes, regulator poles, each design's largest closed-loop pole modulus and
+first-mode decay rate, the reduced models -- are read from the controller FMU's build record
+(``resources/build.json``, :func:`smartbeam.export.records.read_build_info`): what the FMU runs, not a
+design made again here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from smartbeam.runtime.config import ControllerSettings, reference_config
+from smartbeam.runtime.fem import natural_frequencies
+from smartbeam.runtime.laws import ObserverCompensator
+from smartbeam.design.analysis import integrated_squared, settling_time
+from smartbeam.design.reduction import full_modes
+from smartbeam.export.matched import matched_fmus
+from smartbeam.export.records import read_build_info
+from smartbeam.cosim.master import CoSimulation, CosimError, write_results_csv
+
+__all__ = ["CaseResult", "LawResult", "CsvFiles", "ensure_fmus", "run_case", "run_laws", "cfg_element",
+           "design_record", "ELEMENTS", "METHODS", "LAWS", "OPEN_LOOP_LONG_RUN", "SETTLING_BAND"]
+
+ELEMENTS = (2, 4)
+METHODS = ("balanced", "modal")
+#: Every law the controller FMU carries, in the report's order.
+LAWS = ("pole_placement", "lqg", "ppf", "direct")
+# Open loop barely decays in 10 s (first-mode damping ratio ~1e-3): its settling
+# time comes from a longer run of the beam FMU alone (exact for any step size).
+OPEN_LOOP_LONG_RUN = (400.0, 2e-3)
+# Settling: |w| stays within this fraction of the initial tip displacement (smartbeam.design.analysis.settling_time).
+SETTLING_BAND = 0.02
+
+
+@dataclass
+class CaseResult:
+    element: int
+    frequencies_hz: np.ndarray
+    retained: dict  # method -> (retained modes, dropped low modes)
+    poles: dict  # method -> regulator z-poles
+    max_closed_loop_pole: dict  # method -> max |z| of full plant + compensator
+    open_loop: np.ndarray
+    closed_loop: dict  # method -> result
+    open_settling: float
+    closed_settling: dict
+    peak_voltage: dict
+    ise_open: float
+    ise_closed: dict
+    open_first_decay: float = float("nan")  # ζ1 ω1 [1/s] of the beam alone
+    first_decay: dict = None  # method -> decay rate [1/s] of the closed loop's pole at mode 1
+    stop_time: float = 10.0
+    laws: list = None  # LawResult rows: every control law and design model through the FMUs
+    open_loop_long: np.ndarray | None = None  # the OPEN_LOOP_LONG_RUN the open-loop settling comes from
+    csv: dict = None  # run ("open_loop", "open_loop_long", method) -> the CSV file holding it (a name in out)
+    designs: dict = None  # the controller FMU's build record's "designs" (method -> reduced model, laws, ...)
+
+
+@dataclass
+class LawResult:
+    """One control law and design model on one case, co-simulated through the FMUs (or refused)."""
+
+    law: str
+    method: str | None  # None for direct feedback (no design model)
+    max_closed_loop_pole: float
+    result: np.ndarray | None  # None: the FMU refused the design (unstable with the full plant)
+    settling: float = float("nan")
+    ise: float = float("nan")
+    peak_voltage: float = float("nan")
+    gain_fraction: float | None = None  # PPF: the γ its rule settled on
+    csv: str | None = None  # the CSV file holding the run (shared with the study's run it equals)
+
+    @property
+    def label(self) -> str:
+        extra = [self.method] if self.method else []
+        if self.gain_fraction is not None:
+            extra.append(f"gamma {self.gain_fraction:g}")
+        return self.law + (f" ({', '.join(extra)})" if extra else "")
+
+
+def ensure_fmus(fmu_dir: Path, element: int, settings: ControllerSettings, verbose: bool = True) -> dict:
+    """FMUs built for the reference beam with the patch on ``element`` and ``settings``.
+
+    Those in ``fmu_dir`` if their build records say so, else a matching pair
+    (built once) in ``fmu_dir/matched/<key>`` (:func:`~smartbeam.export.matched.matched_fmus`).
+    """
+    return matched_fmus(reference_config(element), settings, fmu_dir, verbose=verbose)
+
+
+def design_record(fmu: Path) -> dict:
+    """The build record of the controller FMU ``fmu``, checked to hold every figure the report reads from it.
+
+    Raises
+    ------
+    ValueError
+        If the record lacks one (an FMU built by a smartbeam that did not record it): rebuild the FMU.
+    """
+    build = read_build_info(fmu)
+    missing = [] if "direct_max_closed_loop_pole" in build else ["direct_max_closed_loop_pole"]
+    for method in METHODS:
+        d = build.get("designs", {}).get(method, {})
+        missing += [f"designs.{method}.{k}" for k in ("retained_modes", "dropped_low_modes", "reduced_model")
+                    if k not in d]
+        for law in LAWS[:-1]:
+            rec = d.get("laws", {}).get(law, {})
+            missing += [f"designs.{method}.laws.{law}.{k}" for k in
+                        ("compensator", "max_closed_loop_pole", "first_mode_decay_per_s") if k not in rec]
+    if missing:
+        raise ValueError(f"FMU {fmu}: its build record lacks {', '.join(missing)}: rebuild it (smartbeam build)")
+    return build
+
+
+class CsvFiles:
+    """The report's CSV files: one per distinct result. A run bit-identical to one already written (the law
+    comparison's pole_placement rows are the study's closed-loop runs) is not written again; its rows point at
+    the first file."""
+
+    def __init__(self, out: Path):
+        self.out = out
+        self._written: dict[bytes, str] = {}  # result bytes (dtype and values) -> file name
+
+    def write(self, name: str, result: np.ndarray) -> str:
+        """Write ``result`` as ``name`` unless an identical result is written already; the file holding it."""
+        key = str(result.dtype).encode() + result.tobytes()
+        if key not in self._written:
+            write_results_csv(self.out / name, result)
+            self._written[key] = name
+        return self._written[key]
+
+
+def _settling(r: np.ndarray, w0: float) -> float:
+    return settling_time(r["time"], r["tip_displacement"], w0, SETTLING_BAND)
+
+
+def run_case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: float, out: Path,
+             progress: bool, laws: bool = True, files: CsvFiles | None = None) -> CaseResult:
+    """The report's runs with the patch on ``element``, and the designs the controller FMU records."""
+    files = files or CsvFiles(out)
+    csv = {}
+    cfg = reference_config(element)
+    fmus = ensure_fmus(fmu_dir, element, settings, verbose=progress)
+    designs = design_record(fmus["AvcController"])["designs"]
+    w0 = cfg.experiment.initial_tip_displacement
+    retained, poles, maxpole, closed, t_closed, peak, ise_closed = {}, {}, {}, {}, {}, {}, {}
+    omega, zeta = full_modes(cfg)
+    decay = {}
+    beam_params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length}
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        for method in METHODS:
+            d = designs[method]
+            study = d["laws"]["pole_placement"]  # the study's controller
+            retained[method] = (tuple(d["retained_modes"]), tuple(d["dropped_low_modes"]))
+            poles[method] = ObserverCompensator.from_design(study["compensator"]).regulator_poles
+            maxpole[method] = float(study["max_closed_loop_pole"])
+            decay[method] = float(study["first_mode_decay_per_s"])
+            r = cs.run(stop_time, settings.sample_period, beam_params, {"reduction_method": method}, progress=progress)
+            closed[method] = r
+            csv[method] = files.write(f"closed_loop_element{element}_{method}.csv", r)
+            t_closed[method] = _settling(r, w0)
+            peak[method] = float(np.abs(r["actuator_voltage"]).max())
+            ise_closed[method] = integrated_squared(r["time"], r["tip_displacement"])
+    laws = run_laws(cfg, fmus, beam_params, settings, stop_time, files, progress) if laws else []
+    with CoSimulation(fmus["SmartBeam"], controller_fmu=False) as cs:
+        opened = cs.run(stop_time, settings.sample_period, beam_params, progress=progress)
+        csv["open_loop"] = files.write(f"open_loop_element{element}.csv", opened)
+        long_stop, long_step = OPEN_LOOP_LONG_RUN
+        long = cs.run(long_stop, long_step, beam_params, progress=progress)
+        csv["open_loop_long"] = files.write(f"open_loop_element{element}_long.csv", long)
+    return CaseResult(element, natural_frequencies(cfg, 3), retained, poles, maxpole, opened, closed,
+                      _settling(long, w0), t_closed, peak,
+                      integrated_squared(opened["time"], opened["tip_displacement"]), ise_closed,
+                      float(zeta[0] * omega[0]), decay, stop_time, laws, long, csv, designs)
+
+
+def run_laws(cfg, fmus, beam_params, settings, stop_time, files: CsvFiles, progress) -> list[LawResult]:
+    """Every control law the controller FMU carries, with both design models, through the FMUs; a design the
+    build found unstable with the full plant is asked for too, and its refusal by the FMU is recorded. Each
+    law's largest closed-loop pole modulus is the build record's (direct: at the FMU's start value of
+    ``direct_gain``)."""
+    build = design_record(fmus["AvcController"])
+    designs = build["designs"]
+    w0 = cfg.experiment.initial_tip_displacement
+    rows = []
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        for law in LAWS:
+            for method in (METHODS if law != "direct" else (None,)):
+                if law == "direct":
+                    radius = float(build["direct_max_closed_loop_pole"])
+                else:
+                    radius = designs[method]["laws"][law]["max_closed_loop_pole"]
+                gamma = designs[method]["laws"][law].get("gain_fraction") if method else None
+                params = {"control_law": law, **({"reduction_method": method} if method else {})}
+                try:
+                    r = cs.run(stop_time, settings.sample_period, beam_params, params, progress=progress)
+                except CosimError as exc:
+                    if "is refused" not in str(exc) or radius < 1:
+                        raise
+                    rows.append(LawResult(law, method, radius, None, gain_fraction=gamma))
+                    continue
+                name = f"law_{law}" + (f"_{method}" if method else "")
+                csv = files.write(f"{name}_element{cfg_element(cfg)}.csv", r)
+                rows.append(LawResult(law, method, radius, r, _settling(r, w0),
+                                      integrated_squared(r["time"], r["tip_displacement"]),
+                                      float(np.abs(r["actuator_voltage"]).max()), gamma, csv))
+    return rows
+
+
+def cfg_element(cfg) -> int:
+    """The reference patch element of ``cfg`` (1-based)."""
+    return int(round(cfg.patch.start / cfg.element_length)) + 1
