@@ -2,7 +2,13 @@
 from __future__ import annotations
 
 import json
+from dataclasses import fields
 from pathlib import Path
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
 
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
 
@@ -22,16 +28,9 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
         [controller]
         target_damping_ratio = 0.2
     """
-    from dataclasses import fields
-
     path = Path(path)
     text = path.read_text()
     if path.suffix.lower() == ".toml":
-        try:
-            import tomllib
-        except ImportError:  # Python 3.10
-            import tomli as tomllib
-
         data = tomllib.loads(text)
     elif path.suffix.lower() == ".json":
         data = json.loads(text)

@@ -11,14 +11,19 @@ oscillatory signals hide in, the largest deviation must stay below
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from fmpy import read_model_description
+from fmpy.util import validate_signal
 
 from smartbeam.runtime.interface import RESULT_COLUMNS
-
 from smartbeam.runtime.config import ControllerSettings, reference_config
+from smartbeam.export.archives import check_archive
+from smartbeam.export.records import read_build_info
 from smartbeam.cosim.master import CoSimulation, atomic_write, read_results_csv, write_results_csv
+from smartbeam.studies.report import ensure_fmus
 
 __all__ = ["CASES", "REFERENCE_DIR", "run_cases", "compare", "update"]
 
@@ -65,11 +70,6 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
     ValueError
         For a file that is not one of our FMUs or a controller built for neither reference case.
     """
-    from fmpy import read_model_description
-
-    from smartbeam.export.archives import check_archive
-    from smartbeam.export.records import read_build_info
-
     out: dict[int, dict[str, Path]] = {2: {}, 4: {}}
     for path in map(Path, paths or []):
         if not path.is_file():
@@ -116,10 +116,6 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
     4 ulps: the difference (in ``results["sensitivity"]``: case -> signal -> fraction of range) is
     the loop's own sensitivity to round-off, against which the tolerance is judged.
     """
-    from dataclasses import replace
-
-    from smartbeam.studies.report import ensure_fmus
-
     given = classify_fmus(fmus) if fmus else None
     settings = replace(ControllerSettings(), **(design_overrides or {}))
     out, sensitivity, used = {}, {}, {}
@@ -147,8 +143,6 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
 
 def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
     """Rows ``(case, signal, outlier fraction, max deviation / range, passed)``."""
-    from fmpy.util import validate_signal
-
     rows = []
     for name, res in results.items():
         if name in ("sensitivity", "fmus"):
@@ -167,8 +161,6 @@ def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
 
 def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[str]:
     """Rewrite the references; return what changed (against the old ones, where there were)."""
-    from fmpy import read_model_description
-
     ref_dir.mkdir(parents=True, exist_ok=True)
     changes = []
     cases = [n for n in results if n in CASES]

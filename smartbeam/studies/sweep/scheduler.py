@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import queue
 import time
@@ -59,8 +60,6 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
             if scheduler:
                 client = own = Client(scheduler, timeout="10s")
             else:
-                import logging
-
                 # the HTTP server on a free loopback port (not 8787, which another cluster may hold); the
                 # workers' warnings silenced (cancelled tasks after Ctrl-C), their errors not
                 cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
