@@ -136,3 +136,19 @@ def test_rounding_rules():
     assert round_to(True, "3 decimals") is True and round_to(6, "4 significant digits") == 6
     assert key_path(("element4", "laws", 3, "ise")) == "element<N>.laws[].ise"
     assert key_path(("element2", "frequencies_hz", 1)) == "element<N>.frequencies_hz"
+
+
+def test_the_report_reads_its_designs_from_the_build_record_and_names_what_one_lacks(monkeypatch, tmp_path):
+    """The report states the designs the controller FMU records (it designs nothing again): a record without a
+    figure it states (an FMU built before the record had it) is refused, naming the figure."""
+    from smartbeam.studies.report import runs
+
+    record = {"direct_max_closed_loop_pole": 0.9, "designs": {m: {
+        "retained_modes": [1, 2, 3], "dropped_low_modes": [], "reduced_model": {},
+        "laws": {law: {"compensator": {}, "max_closed_loop_pole": 0.99, "first_mode_decay_per_s": 1.0}
+                 for law in ("pole_placement", "lqg", "ppf")}} for m in runs.METHODS}}
+    monkeypatch.setattr(runs, "read_build_info", lambda fmu: record)
+    assert runs.design_record(tmp_path / "AvcController.fmu") is record
+    del record["designs"]["modal"]["laws"]["lqg"]["first_mode_decay_per_s"]
+    with pytest.raises(ValueError, match=r"lacks designs\.modal\.laws\.lqg\.first_mode_decay_per_s: rebuild it"):
+        runs.design_record(tmp_path / "AvcController.fmu")
