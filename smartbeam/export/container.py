@@ -5,17 +5,17 @@ whose binary (FMPy's prebuilt container) instantiates them, exchanges the
 connections and steps them at a fixed internal step (the controller's sample
 period). Its interface:
 
-================  ========  ===================================================
-variable          kind      mapped to
-================  ========  ===================================================
-tip_force         input     beam.tip_force [N]
-voltage_limit     parameter controller.voltage_limit [V]
-controller_on     parameter controller.enabled
-tip_displacement  output    beam.tip_displacement [m]
-tip_velocity      output    beam.tip_velocity [m/s]
-sensor_voltage    output    beam.sensor_voltage [V]
-actuator_voltage  output    controller.actuator_voltage [V]
-================  ========  ===================================================
+================  =========  ===================================================
+variable          kind       mapped to
+================  =========  ===================================================
+tip_force         input      beam.tip_force [N]
+voltage_limit     parameter  controller.voltage_limit [V]
+controller_on     parameter  controller.enabled
+tip_displacement  output     beam.tip_displacement [m]
+tip_velocity      output     beam.tip_velocity [m/s]
+sensor_voltage    output     beam.sensor_voltage [V]
+actuator_voltage  output     controller.actuator_voltage [V]
+================  =========  ===================================================
 
 Built from the pythonfmu FMUs the container inherits their host
 requirements (see README, "Using the FMUs in another simulator") and

@@ -44,7 +44,7 @@ from .slave import STEP_MAX, TIME_RTOL, SafeSlave
 
 __all__ = ["ControllerSlave", "DIRECT_GAIN_MAX"]
 
-#: |direct_gain| bound [V/V]: beyond it any sensor noise saturates the command.
+#: ``|direct_gain|`` bound [V/V]: beyond it any sensor noise saturates the command.
 DIRECT_GAIN_MAX = 1e12
 
 

@@ -40,7 +40,7 @@ __all__ = ["SafeSlave", "BUILD_FILE", "STATE_FORMAT", "TIME_RTOL", "STEP_FRACTIO
 BUILD_FILE = "build.json"
 #: Version of the FMU-state layout; a state of another layout is refused.
 STATE_FORMAT = 2
-#: Communication points are compared with tolerance min(TIME_RTOL · max(1, |t|), STEP_FRACTION · h):
+#: Communication points are compared with tolerance ``min(TIME_RTOL · max(1, |t|), STEP_FRACTION · h)``:
 #: loose enough for a master that accumulates t += h, tight enough that no skipped or repeated
 #: point passes, at any time.
 TIME_RTOL = 1e-9
