@@ -1,20 +1,17 @@
 """Build time against the number of elements: both FMUs (every design, the full-plant checks, packaging and
 FMPy validation) for the reference beam, patch on element 2, at 4, 16, 64 and 256 elements.
 
-    python benchmarks/bench_build.py [--elements 4 16 64 256] [--readme]
+    python benchmarks/bench_build.py [--elements 4 16 64 256] [--docs]
 
 Measured side by side in one process (after one warm-up build, so imports are not counted): the seconds of
 ``build_fmus`` from cold design caches, of the designs alone (``build_records``, also cold: measured first),
-and each build's ratio to the 4-element build. ``--readme`` writes the table into README.md between its ``bench_build`` markers, stamped with the
-machine and the commit (the README's table is this script's output, never typed by hand).
+and each build's ratio to the 4-element build. ``--docs`` writes the table to ``docs/_generated/bench_build.md``, stamped
+with the machine, the Python and the commit (the documentation includes that file: its table is this script's
+output, never typed by hand).
 """
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import re
-import subprocess
 import sys
 import tempfile
 import time
@@ -46,7 +43,7 @@ def measure(n: int) -> tuple[float, float]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--elements", type=int, nargs="+", default=[4, 16, 64, 256])
-    ap.add_argument("--readme", action="store_true", help="write the table into README.md")
+    ap.add_argument("--docs", action="store_true", help="write the table to docs/_generated/bench_build.md")
     args = ap.parse_args(argv)
     measure(4)  # warm-up: imports, the first pythonfmu build
     rows = []
@@ -55,25 +52,18 @@ def main(argv=None) -> int:
         rows.append((n, design, total))
         print(f"{n:4d} elements: build {total:7.2f} s (designs {design:6.2f} s)", flush=True)
     base = next((t for n, _, t in rows if n == 4), rows[0][2])
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip() or "?"
     lines = ["| elements | states | build [s] | designs alone, cold [s] | build / 4-element build |",
              "|---|---|---|---|---|"]
     lines += [f"| {n} | {4 * n} | {t:.2f} | {d:.2f} | {t / base:.2f} |" for n, d, t in rows]
-    lines.append("")
-    lines.append(f"(`python benchmarks/bench_build.py --readme`, {platform.machine()}, {os.cpu_count()} cores, "
-                 f"Python {platform.python_version()}, commit {commit}; one run, side by side)")
     table = "\n".join(lines)
     print("\n" + table)
-    if args.readme:
-        readme = ROOT / "README.md"
-        text = readme.read_text()
-        new, k = re.subn(r"(<!-- bench_build:start -->\n).*?(<!-- bench_build:end -->)",
-                         lambda m: m.group(1) + table + "\n" + m.group(2), text, flags=re.S)
-        if k != 1:
-            print("README.md has no bench_build markers", file=sys.stderr)
-            return 1
-        readme.write_text(new)
+    if args.docs:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        import _docs
+
+        elements = " ".join(str(n) for n in args.elements)
+        _docs.write("bench_build", table + "\n\nOne run, side by side, after a warm-up build.",
+                    f"python benchmarks/bench_build.py --elements {elements} --docs")
     return 0
 
 

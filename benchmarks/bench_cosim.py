@@ -66,6 +66,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="fewer steps and sizes (a smoke run)")
+    ap.add_argument("--docs", action="store_true", help="also write the report to docs/_generated/bench_cosim.md")
     args = ap.parse_args(argv)
     rep = args.repeat
     stop = 1.0 if args.quick else 10.0
@@ -189,4 +190,9 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _docs  # --docs: the report also goes to docs/_generated/bench_cosim.md, stamped
+
+    with _docs.captured("bench_cosim", " ".join(["python benchmarks/bench_cosim.py", *sys.argv[1:]]), "--docs" in sys.argv[1:]):
+        rc = main()
+    sys.exit(rc)

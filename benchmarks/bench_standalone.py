@@ -90,6 +90,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--runs", type=int, default=50, help="bare C host runs")
     ap.add_argument("--quick", action="store_true", help="shorter runs (a smoke run)")
+    ap.add_argument("--docs", action="store_true", help="also write the report to docs/_generated/bench_standalone.md")
     args = ap.parse_args(argv)
     from smartbeam.runtime.config import SmartBeamConfig, reference_config
     from smartbeam.export.pythonfmus import build_fmus
@@ -147,4 +148,9 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _docs  # --docs: the report also goes to docs/_generated/bench_standalone.md, stamped
+
+    with _docs.captured("bench_standalone", " ".join(["python benchmarks/bench_standalone.py", *sys.argv[1:]]), "--docs" in sys.argv[1:]):
+        rc = main()
+    sys.exit(rc)

@@ -29,6 +29,7 @@ from smartbeam.cosim.master import CoSimulation  # noqa: F401  (numpy, scipy, co
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--docs", action="store_true", help="also write the report to docs/_generated/bench_sweep.md")
     args = ap.parse_args(argv)
     from dask.distributed import Client, LocalCluster
 
@@ -94,4 +95,9 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _docs  # --docs: the report also goes to docs/_generated/bench_sweep.md, stamped
+
+    with _docs.captured("bench_sweep", " ".join(["python benchmarks/bench_sweep.py", *sys.argv[1:]]), "--docs" in sys.argv[1:]):
+        rc = main()
+    sys.exit(rc)

@@ -1,6 +1,6 @@
 """The regression of FMU outputs on every Python the package claims (3.10-3.13).
 
-    python benchmarks/check_pythons.py [--pythons 3.10 3.11 3.12 3.13] [--venvs DIR] [--tests]
+    python benchmarks/check_pythons.py [--pythons 3.10 3.11 3.12 3.13] [--venvs DIR] [--tests] [--docs]
 
 For each Python found (``pythonX.Y`` on the PATH, or under pyenv), makes a
 virtual environment, installs the project with its test extras (optional ones
@@ -10,7 +10,9 @@ Prints one line per Python: the versions of numpy, scipy and python-control,
 the largest deviation of any signal, the closed loops' measured round-off
 sensitivity, and pass/fail. With ``--tests``, also the README's test command
 (``python -m pytest``) in a fresh clone of this checkout's committed HEAD, in a
-fresh virtual environment: its summary line and exit code.
+fresh virtual environment: its summary line and exit code. With ``--docs``, writes the table to
+``docs/_generated/check_pythons.md`` (stamped with the machine and the commit), which the documentation
+includes: the table there is this script's output, never typed by hand.
 """
 from __future__ import annotations
 
@@ -55,11 +57,28 @@ def run_tests(exe: str) -> str:
         return f"exit {r.returncode}: {lines[-1]}" + "".join(f"\n    {ln}" for ln in failed)
 
 
+def write_docs(rows, pythons) -> None:
+    """The table as Markdown in docs/_generated/check_pythons.md."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import _docs
+
+    lines = ["| Python | numpy | scipy | python-control | largest deviation / range | round-off sensitivity | regress |",
+             "|---|---|---|---|---|---|---|"]
+    for versions, dev, sens, result in rows:
+        if dev == "not installed":
+            lines.append(f"| {versions} | not installed | | | | | |")
+        else:
+            lines.append("| " + " | ".join([*versions.split(), dev, sens, result]) + " |")
+    _docs.write("check_pythons", "\n".join(lines), "python benchmarks/check_pythons.py --pythons "
+                + " ".join(pythons) + " --docs")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pythons", nargs="+", default=["3.10", "3.11", "3.12", "3.13"])
     ap.add_argument("--venvs", help="where to keep the virtual environments (default: a temporary folder)")
     ap.add_argument("--tests", action="store_true", help="also run the README's test command on a fresh clone")
+    ap.add_argument("--docs", action="store_true", help="write the table to docs/_generated/check_pythons.md")
     args = ap.parse_args(argv)
     base = Path(args.venvs) if args.venvs else Path(tempfile.mkdtemp(prefix="smartbeam_pythons_"))
     rows = []
@@ -90,6 +109,8 @@ def main(argv=None):
     print("\nPython numpy scipy control | largest deviation / range | round-off sensitivity | regress")
     for row in rows:
         print(" | ".join(row))
+    if args.docs:
+        write_docs(rows, args.pythons)
     return 0 if all(r[3] == "pass" for r in rows if r[1] != "not installed") else 1
 
 
