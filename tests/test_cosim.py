@@ -174,13 +174,13 @@ def test_report_writes_every_figure_and_csv(report):
 
 
 def _readme_report_outputs():
-    text = (ROOT / "README.md").read_text()
-    section = text.split("#### What `smartbeam report` writes", 1)[1].split("\n#", 1)[0]
+    text = (ROOT / "docs" / "user" / "report.md").read_text()
+    section = text.split("## What `smartbeam report` writes", 1)[1].split("\n#", 1)[0]
     return section
 
 
 def test_readme_lists_every_figure_of_the_report(report):
-    """Every figure the report writes is in the README's list, with a sentence, and exists after a report."""
+    """Every figure the report writes is in the docs' list (user/report.md), with a sentence, and exists."""
     import re
 
     section = _readme_report_outputs()
