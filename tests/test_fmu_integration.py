@@ -232,7 +232,7 @@ def test_beam_fmu_runs_where_smartbeam_is_not_installed(fmus, tmp_path):
     script.write_text(textwrap.dedent(f"""
         import importlib.util, sys
         assert importlib.util.find_spec("smartbeam") is None, "smartbeam must not be importable here"
-        import numpy, scipy.linalg, scipy.signal, control  # before the FMU: see README
+        import numpy, scipy.linalg, scipy.signal, control  # before the FMU: see smartbeam.cosim.master
         from fmpy import simulate_fmu
         r = simulate_fmu({str(fmus["SmartBeam"])!r}, stop_time=0.01, step_size=1e-3, output=["tip_displacement"])
         print("TIP", repr(float(r["tip_displacement"][0])))

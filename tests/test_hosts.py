@@ -67,7 +67,7 @@ def extract(fmu: Path, where: Path) -> Path:
 
 
 def test_c_host_runs_the_closed_loop_bit_identically(fmus, tmp_path):
-    """A non-Python host (the README's host-env environment): right numbers, every run complete.
+    """A non-Python host (the environment `smartbeam host-env` prints): right numbers, every run complete.
 
     The FMUs' runtime imports numpy only; with scipy or python-control on that path a C host
     crashed at exit in about a third of the runs (5 of 20 with the previous FMUs and this host).
