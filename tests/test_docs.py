@@ -160,3 +160,15 @@ def test_generated_tables_are_stamped():
         text = f.read_text(encoding="utf-8")
         assert text.startswith("<!-- "), f.name
         assert "python benchmarks/" in text and "commit " in text and "Python 3." in text, f.name
+
+
+def test_contract_names_every_fmu_variable():
+    """The FMU contract page (with the model's parameter table it links to) names every variable of every FMU,
+    as the interface description in code has them."""
+    from smartbeam.runtime.interface import INTERFACES
+
+    text = (ROOT / "docs" / "fmu" / "contract.md").read_text(encoding="utf-8") \
+        + (ROOT / "docs" / "user" / "model.md").read_text(encoding="utf-8")
+    missing = [f"{model}.{v.name}" for model, variables in INTERFACES.items() for v in variables
+               if f"`{v.name}`" not in text]
+    assert not missing
