@@ -45,7 +45,7 @@ from fmpy.ssp.ssd import Parameter, ParameterSet
 # Before any FMU is loaded (see smartbeam.cosim.master).
 from smartbeam.cosim.master import CosimError, CoSimulation  # (imports numpy, scipy, control, pythonfmu first)
 from smartbeam.export.archives import check_archive, safe_extract
-from smartbeam.export.ssp import COMPONENTS, read_parameter_sets, validate_ssp
+from smartbeam.export.ssp import COMPONENTS, read_base_step, read_parameter_sets, validate_ssp
 from smartbeam.runtime.interface import RESULT_COLUMNS, component_connections
 from smartbeam.runtime.source import burst
 
@@ -146,8 +146,6 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
     tmp = Path(tempfile.mkdtemp(prefix="smartbeam_libcosim_"))
     try:
         if ssp is not None:
-            from smartbeam.export.ssp import read_base_step
-
             if tip_force is not None:
                 raise ValueError("with ssp the disturbance is the SSP's own component: give its parameters as "
                                  "disturbance={...}, or wire the FMUs here (beam_fmu=, controller_fmu=)")

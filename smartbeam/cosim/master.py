@@ -672,7 +672,15 @@ def deferred_interrupt() -> Iterator[list]:
 
 
 class Progress:
-    """A minimal text progress bar on stderr (only if the run takes more than a second)."""
+    """A minimal text progress bar on stderr (only on a terminal, and only once a run takes more than a second).
+
+    Parameters
+    ----------
+    total : int
+        The count that is 100 %.
+    label : str
+        The text before the bar.
+    """
 
     def __init__(self, total: int, label: str = "co-simulation"):
         self.total, self.label = max(total, 1), label
@@ -681,6 +689,13 @@ class Progress:
         self._next = 0
 
     def update(self, done: int) -> None:
+        """Show ``done`` of :attr:`total` (redrawn at most 50 times a run).
+
+        Parameters
+        ----------
+        done : int
+            The count reached.
+        """
         if done < self._next:
             return
         self._next = done + max(self.total // 50, 1)
@@ -694,6 +709,7 @@ class Progress:
         sys.stderr.flush()
 
     def close(self) -> None:
+        """End the bar's line (if it was shown)."""
         if self.shown:
             self.update(self.total)
             sys.stderr.write("\n")

@@ -25,6 +25,19 @@ def placement_measures(config, n_modes: int = 3) -> dict:
     controllability Gramian (≈ ``bᵢ² / (4ζω)``), ``obsv_mode{i}`` of the observability Gramian
     (≈ ``cᵢ² / (4ζω)``), ``hsv_mode{i}`` the mode's Hankel singular value ``√λ_max(W_c W_o)`` (≈ ``|bᵢ cᵢ| /
     (4 ζ ω)``, coordinate-free): the input-output strength that balanced truncation ranks.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The beam and its patch.
+    n_modes : int
+        How many of the lowest modes.
+
+    Returns
+    -------
+    dict
+        ``{"ctrb_mode1": ..., "obsv_mode1": ..., "hsv_mode1": ..., ...}`` for modes ``1 .. n_modes`` (fewer if the
+        mesh has fewer modes).
     """
     mm = modal_model(config)
     n = mm.w2.shape[0]
@@ -46,7 +59,20 @@ def placement_measures(config, n_modes: int = 3) -> dict:
 def first_mode_decay(config, compensator) -> float:
     """Decay rate [1/s] of the slowest closed-loop pole at mode 1's frequency with ``compensator`` and the full
     plant of ``config`` (``−ln|z| / T_s``): how well a law on this patch damps the mode that dominates the tip
-    displacement (a design that drops mode 1 leaves it near the open loop's ``ζ₁ω₁``)."""
+    displacement (a design that drops mode 1 leaves it near the open loop's ``ζ₁ω₁``).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The beam (its full plant).
+    compensator : ObserverCompensator or DirectFeedback
+        The law, with its sample period.
+
+    Returns
+    -------
+    float
+        The decay rate [1/s].
+    """
     T = compensator.sample_period
     omega1 = float(full_modes(config)[0][0])
     z = closed_loop_poles(config, compensator)

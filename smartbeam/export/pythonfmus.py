@@ -26,6 +26,7 @@ import warnings
 import zipfile
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import control
 import numpy as np
@@ -142,14 +143,16 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     step = settings.sample_period  # every FMU's default experiment steps at the controller's sample period
     beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
             "start_values": start_values("SmartBeam", config)}
-    ctrl = {"model": "AvcController", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
-            "start_values": start_values("AvcController", settings),
+    ctrl_start = start_values("AvcController", settings)
+    ctrl: dict[str, Any] = {
+            "model": "AvcController", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
+            "start_values": ctrl_start,
             "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
             "design_code": design_code_hash(), "python_control": _control_version(),
             "designs": _controller_designs(config, settings),
             "direct_gain_interval": _direct_gain_interval(config, settings)}
     # the direct law's loop at the FMU's start value of direct_gain (what a run that does not set it gets)
-    ctrl["direct_max_closed_loop_pole"] = _direct_max_pole(config, settings, ctrl["start_values"]["direct_gain"])
+    ctrl["direct_max_closed_loop_pole"] = _direct_max_pole(config, settings, ctrl_start["direct_gain"])
     source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
               "start_values": start_values("TipForce")}
     for rec in (beam, ctrl, source):

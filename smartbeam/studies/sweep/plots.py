@@ -1,11 +1,12 @@
-"""A sweep's figures (:func:`plot_sweep`): the placement curve and a heatmap (matplotlib, imported when
-called: optional for running a sweep)."""
+"""A sweep's figures (:func:`plot_sweep`): the placement curve and a heatmap (matplotlib's object
+interface: no pyplot, no backend chosen for the caller)."""
 from __future__ import annotations
 
 import io
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from smartbeam.studies.sweep.cache import atomic_bytes
 from smartbeam.studies.sweep.grid import Grid, iter_cases
@@ -27,18 +28,14 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
     """The sweep's figures (PNG in ``out``): with ``piezo_start`` varied, the placement curve -- each metric
     against the patch position, one line per control law (and patch length); with two numeric parameters
     varied, a heatmap of ``integral_w2`` over them (the others at their first value)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = Path(out)
     figures = []
     if "piezo_start" in grid.varied:
         metrics = [("integral_w2", "∫w² dt [m²s]"), ("settling_time_s", "2 % settling [s]"),
                    ("hsv_mode1", "mode-1 Hankel s.v."), ("peak_voltage", "peak |u| [V]")]
         others = [n for n in grid.varied if n != "piezo_start"]
-        fig, axes = plt.subplots(len(metrics), 1, figsize=(8, 2.4 * len(metrics)), sharex=True)
+        fig = Figure(figsize=(8, 2.4 * len(metrics)))
+        axes = fig.subplots(len(metrics), 1, sharex=True)
         groups: dict = {}
         for case, row in zip(iter_cases(grid), rows):
             if row.get("status") != "ok" or "piezo_start" not in case.params:
@@ -60,7 +57,6 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         fig.tight_layout()
         figures.append(out / "placement.png")
         _save_figure(fig, figures[-1])
-        plt.close(fig)
     numeric = [n for n in grid.varied if not grid.cases and _numeric((grid.beam | grid.controller)[n])]
     if len(numeric) >= 2:
         a, b = numeric[:2]
@@ -71,7 +67,8 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         for case, row in zip(iter_cases(grid), rows):
             if all(case.params[n] == v for n, v in first.items()) and row.get("integral_w2") is not None:
                 Z[ib[case.params[b]], ia[case.params[a]]] = row["integral_w2"]
-        fig, ax = plt.subplots(figsize=(6, 4.5))
+        fig = Figure(figsize=(6, 4.5))
+        ax = fig.subplots()
         im = ax.imshow(np.log10(Z), origin="lower", aspect="auto", cmap="viridis")
         ax.set_xticks(range(len(va)), [f"{v:g}" for v in va], fontsize=7)
         ax.set_yticks(range(len(vb)), [f"{v:g}" for v in vb], fontsize=7)
@@ -83,5 +80,4 @@ def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
         fig.tight_layout()
         figures.append(out / "heatmap.png")
         _save_figure(fig, figures[-1])
-        plt.close(fig)
     return figures
