@@ -34,11 +34,6 @@ import smartbeam
 ALLOW_LIST = (
     "smartbeam.cli",
     "smartbeam.studies",
-    "smartbeam.runtime.interface",
-    "smartbeam.runtime.config",
-    "smartbeam.runtime.bounds",
-    "smartbeam.export.pythonfmus",
-    "smartbeam.export.standalone",
 )
 
 SKIP_PACKAGES = ("smartbeam.fmu_src",)  # the slave templates, copied into each FMU

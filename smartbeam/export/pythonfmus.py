@@ -64,12 +64,24 @@ def _runtime_sources() -> list[Path]:
 
 
 def design_code_hash() -> str:
-    """A hash of the design code (smartbeam/design) that made a controller's design."""
+    """A hash of the design code (smartbeam/design) that made a controller's design.
+
+    Returns
+    -------
+    str
+        ``design-<hash>``, 12 hex digits of the hash of its sources.
+    """
     return f"design-{sources_digest(sorted((_RUNTIME_DIR.parent / 'design').glob('*.py'))).hexdigest()[:12]}"
 
 
 def runtime_hash() -> str:
-    """``runtime-<hash>``: which runtime the FMUs bundle (a hash of its sources; part of each build record)."""
+    """``runtime-<hash>``: which runtime the FMUs bundle (a hash of its sources; part of each build record).
+
+    Returns
+    -------
+    str
+        ``runtime-`` and 12 hex digits.
+    """
     return f"runtime-{sources_digest(_runtime_sources()).hexdigest()[:12]}"
 
 
@@ -80,7 +92,18 @@ def _slave_dir() -> Path:
 
 def check_design_size(config: SmartBeamConfig) -> None:
     """ValueError if ``config``'s mesh is beyond what a controller build designs for
-    (:data:`smartbeam.runtime.bounds.DESIGN_ELEMENTS_MAX`)."""
+    (:data:`smartbeam.runtime.bounds.DESIGN_ELEMENTS_MAX`).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The beam a controller is to be built for.
+
+    Raises
+    ------
+    ValueError
+        If its ``n_elements`` exceeds that bound.
+    """
     n = config.mesh.n_elements
     if n > DESIGN_ELEMENTS_MAX:
         raise ValueError(f"n_elements = {n} is invalid for a controller build: at most {DESIGN_ELEMENTS_MAX} "
@@ -126,7 +149,27 @@ def _control_version() -> str:
 
 
 def build_records(config: SmartBeamConfig | None = None, settings: ControllerSettings | None = None) -> dict:
-    """The ``build.json`` records of both FMUs for ``config`` and ``settings`` (with their stamps)."""
+    """The ``build.json`` records of both FMUs for ``config`` and ``settings`` (with their stamps).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig, optional
+        The beam (None: the reference case, ``SmartBeamConfig()``).
+    settings : ControllerSettings, optional
+        The controller's design settings (None: ``ControllerSettings()``).
+
+    Returns
+    -------
+    dict
+        ``{"SmartBeam": ..., "AvcController": ..., "TipForce": ...}``: each FMU's record, the controller's with
+        its designs made here, and each with its ``stamp``.
+
+    Raises
+    ------
+    ValueError
+        If ``config`` is a bare beam, its mesh is beyond what a controller build designs for
+        (:func:`check_design_size`), or a design cannot be made for it.
+    """
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
     runtime = runtime_hash()
@@ -170,7 +213,20 @@ def _add_bytecode(fmu: Path, sources: list[tuple[Path, str]]) -> None:
 
 
 def write_build_record(folder: str | Path, record: dict) -> Path:
-    """Write ``record`` as ``folder/build.json`` (a resources folder for the slave classes)."""
+    """Write ``record`` as ``folder/build.json`` (a resources folder for the slave classes).
+
+    Parameters
+    ----------
+    folder : str or Path
+        An existing folder.
+    record : dict
+        A build record (one of :func:`build_records`).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     path = Path(folder) / BUILD_FILE
     path.write_text(json.dumps(record, indent=1))
     return path
@@ -185,6 +241,20 @@ def complete_model_description(xml: bytes, model: str, record: dict) -> bytes:
     same descriptions and value references. Everything else comes from the
     interface (:func:`smartbeam.export.modeldescription.model_description`) and
     the build ``record`` (start values, default step).
+
+    Parameters
+    ----------
+    xml : bytes
+        pythonfmu's ``modelDescription.xml``.
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    record : dict
+        The FMU's build record (:func:`build_records`).
+
+    Returns
+    -------
+    bytes
+        The completed ``modelDescription.xml``.
 
     Raises
     ------
@@ -227,10 +297,37 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     ``standalone/SmartBeamAVC.fmu`` (key ``"standalone/container"``), which
     needs no Python.
 
+    Parameters
+    ----------
+    out_dir : str or Path
+        The folder the FMUs go in (created if missing).
+    config : SmartBeamConfig, optional
+        The beam (None: the reference case, ``SmartBeamConfig()``).
+    settings : ControllerSettings, optional
+        The controller's design settings (None: ``ControllerSettings()``).
+    check : bool
+        Validate each Python and standalone FMU with FMPy (the SSP and the containers are validated always).
+    verbose : bool
+        Print the progress and the files built.
+    ssp : bool
+        Also build ``TipForce.fmu`` and write ``SmartBeamAVC.ssp``.
+    container : bool
+        Also build the container FMU(s).
+    standalone : bool
+        Also build the C-source FMUs.
+
+    Returns
+    -------
+    dict of str to Path
+        The files built, by the keys above (``"SmartBeam"`` and ``"AvcController"`` always).
+
     Raises
     ------
     RuntimeError
-        If validation reports any problem (``check=True``).
+        If validation reports any problem (``check=True``), if the pythonfmu imported has no binary for
+        this platform, or (``standalone``) if no C compiler is found or compiling fails.
+    ValueError
+        If no controller can be built for ``config`` (:func:`build_records`).
     """
     if not FmuBuilder.has_binary():
         raise RuntimeError(f"pythonfmu imported from {Path(pythonfmu.__file__).parent} has no binary for this "

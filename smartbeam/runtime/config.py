@@ -99,6 +99,11 @@ class BeamProperties:
         [Pa].
     density : float
         [kg/m³].
+
+    Raises
+    ------
+    ValueError
+        If a field is not a finite number > 0 within its :data:`BOUNDS`.
     """
 
     length: float = _D["beam.length"]
@@ -134,6 +139,32 @@ class PiezoPatch:
     The bottom layer is the sensor, the top one the actuator; both have the
     beam's width. ``d31`` [m/V], ``e31`` (stress constant as given by the
     reference study), ``signal_gain`` the sensor's conditioning gain ``G_c`` [-].
+
+    Parameters
+    ----------
+    start : float
+        Distance of the patch's start from the clamp [m] (on an element node, checked by
+        :class:`SmartBeamConfig`).
+    length : float
+        Patch length [m] (at least one element; its end on an element node).
+    thickness : float
+        Thickness of each piezo layer [m].
+    youngs_modulus : float
+        [Pa].
+    density : float
+        [kg/m³].
+    d31 : float
+        Piezoelectric strain constant [m/V].
+    e31 : float
+        Piezoelectric stress constant, as given by the reference study.
+    signal_gain : float
+        The sensor's signal-conditioning gain ``G_c`` [-].
+
+    Raises
+    ------
+    ValueError
+        If a field is not a finite number within its :data:`BOUNDS`, ``start`` is negative, or
+        ``length``, ``thickness``, ``youngs_modulus`` or ``density`` is not > 0.
     """
 
     start: float = _D["patch.start"]
@@ -155,7 +186,18 @@ class PiezoPatch:
 
 @dataclass(frozen=True)
 class Mesh:
-    """Uniform mesh of ``n_elements`` Hermite beam elements."""
+    """Uniform mesh of ``n_elements`` Hermite beam elements.
+
+    Parameters
+    ----------
+    n_elements : int
+        Number of elements, in ``1 ..`` :data:`N_ELEMENTS_MAX`.
+
+    Raises
+    ------
+    ValueError
+        If ``n_elements`` is not an integer in that range.
+    """
 
     n_elements: int = _D["mesh.n_elements"]
 
@@ -168,7 +210,20 @@ class Mesh:
 
 @dataclass(frozen=True)
 class Damping:
-    """Rayleigh damping ``C = alpha M + beta K`` (alpha [1/s], beta [s])."""
+    """Rayleigh damping ``C = alpha M + beta K`` (alpha [1/s], beta [s]).
+
+    Parameters
+    ----------
+    alpha : float
+        Mass-proportional coefficient [1/s].
+    beta : float
+        Stiffness-proportional coefficient [s].
+
+    Raises
+    ------
+    ValueError
+        If a coefficient is not a finite number >= 0 within its :data:`BOUNDS`.
+    """
 
     alpha: float = _D["damping.alpha"]
     beta: float = _D["damping.beta"]
@@ -183,6 +238,18 @@ class Experiment:
     """The reference experiment: release from a static tip deflection.
 
     ``initial_tip_displacement`` [m]; ``stop_time`` [s] of the reference run.
+
+    Parameters
+    ----------
+    initial_tip_displacement : float
+        Tip displacement ``w0`` of the static tip-load shape the beam is released from [m].
+    stop_time : float
+        End of the reference run [s].
+
+    Raises
+    ------
+    ValueError
+        If a field is not a finite number within its :data:`BOUNDS`, or ``stop_time`` is not > 0.
     """
 
     initial_tip_displacement: float = _D["experiment.initial_tip_displacement"]
@@ -200,6 +267,21 @@ class SmartBeamConfig:
     ``patch=None`` is a bare beam (no sensor, no actuator: their columns and
     rows of the state space are zero). ``actuator_model`` is one of
     :data:`ACTUATOR_MODELS`.
+
+    Parameters
+    ----------
+    beam : BeamProperties
+        The host beam.
+    patch : PiezoPatch or None
+        The sensor/actuator pair (None: a bare beam).
+    mesh : Mesh
+        The finite-element mesh.
+    damping : Damping
+        The Rayleigh damping.
+    experiment : Experiment
+        The reference experiment.
+    actuator_model : str
+        The actuator load model, one of :data:`ACTUATOR_MODELS`.
 
     Raises
     ------
@@ -263,7 +345,18 @@ class SmartBeamConfig:
     # --- flat parameter view (the FMU's parameter names) ---------
 
     def to_parameters(self) -> dict[str, Any]:
-        """The configuration as the flat ``name: value`` set of the beam FMU's parameters."""
+        """The configuration as the flat ``name: value`` set of the beam FMU's parameters.
+
+        Returns
+        -------
+        dict
+            ``{name: value}`` in interface order (``actuator_model`` by item name).
+
+        Raises
+        ------
+        ValueError
+            For a bare beam (``patch=None``), which has no FMU parameter set.
+        """
         if self.patch is None:
             raise ValueError("SmartBeamConfig.patch = None: a bare beam has no FMU parameter set")
         return start_values("SmartBeam", self)
@@ -271,6 +364,19 @@ class SmartBeamConfig:
     @classmethod
     def from_parameters(cls, params: Mapping[str, Any], base: SmartBeamConfig | None = None) -> SmartBeamConfig:
         """Build a configuration from flat FMU parameter names, starting from ``base``.
+
+        Parameters
+        ----------
+        params : mapping
+            ``{name: value}`` with beam FMU parameter names (those of :meth:`to_parameters`).
+        base : SmartBeamConfig, optional
+            The configuration that gives every value not in ``params`` (None: ``SmartBeamConfig()``); a bare
+            ``base`` given a patch parameter takes the default patch for the others.
+
+        Returns
+        -------
+        SmartBeamConfig
+            The new configuration, validated.
 
         Raises
         ------
@@ -309,7 +415,18 @@ _CLASS_OF_GROUP = CONFIG_CLASSES
 
 
 def flat_names(message: str) -> str:
-    """``message`` with ``PiezoPatch.start`` etc. replaced by the flat names ``piezo_start`` etc."""
+    """``message`` with ``PiezoPatch.start`` etc. replaced by the flat names ``piezo_start`` etc.
+
+    Parameters
+    ----------
+    message : str
+        A message that names configuration fields as ``Class.field``.
+
+    Returns
+    -------
+    str
+        The message with the beam FMU parameter names instead.
+    """
     names = {f"{_CLASS_OF_GROUP[g]}.{a}": n for n, (g, a) in _PARAMETER_MAP.items()}
     names["SmartBeamConfig.actuator_model"] = "actuator_model"
     names["PiezoPatch.start+length"] = "piezo_start + piezo_length"
@@ -366,6 +483,11 @@ class ControllerSettings:
     ppf_washout : float
         PPF: corner of the leaky integrator that turns the strain-rate signal into
         a position signal, as a fraction of the lowest filter frequency.
+
+    Raises
+    ------
+    ValueError
+        If a setting is invalid: the message names it, its value and what is allowed.
     """
 
     sample_period: float = _D["sample_period"]
@@ -437,6 +559,24 @@ def reference_config(patch_element: int = 2, **changes: Any) -> SmartBeamConfig:
 
     Extra keyword arguments are flat FMU parameter names (see
     :meth:`SmartBeamConfig.from_parameters`).
+
+    Parameters
+    ----------
+    patch_element : int
+        The element the patch covers, ``1 ..`` the default mesh's ``n_elements``.
+    **changes
+        Beam FMU parameter values applied to that configuration.
+
+    Returns
+    -------
+    SmartBeamConfig
+        The configuration.
+
+    Raises
+    ------
+    ValueError
+        If ``patch_element`` is not an element of the default mesh, or for an unknown name or an invalid
+        value in ``changes``.
     """
     base = SmartBeamConfig()
     n = base.mesh.n_elements
@@ -462,6 +602,13 @@ def _group_defaults() -> dict[str, Any]:
 
 def validate_parameter(name: str, value: Any) -> None:
     """Check one beam FMU parameter on its own (cross-field checks come at assembly).
+
+    Parameters
+    ----------
+    name : str
+        A beam FMU parameter name.
+    value : object
+        Its value (``actuator_model``: an item name).
 
     Raises
     ------

@@ -58,6 +58,37 @@ class Variable:
     closed interval ``(lowest, highest, reason)`` its values must lie in (None:
     any finite value, or the choices), and ``design`` whether the controller's
     designs depend on it (a new value is a new build).
+
+    Parameters
+    ----------
+    name : str
+        The variable's name in the FMU.
+    type : str
+        ``Real``, ``Integer``, ``Boolean`` or ``Enumeration``.
+    causality : str
+        ``parameter``, ``input`` or ``output``.
+    variability : str
+        ``fixed``, ``tunable``, ``continuous`` or ``discrete``.
+    description : str
+        Its description in the model description.
+    unit : str, optional
+        Its unit, a key of :data:`UNITS` (None: none).
+    items : tuple of str, optional
+        A choice's item names, in the order of their values 1, 2, … (None: no choice).
+    structural : bool
+        A controller design parameter that the build fixed.
+    depends_on : tuple of str
+        An output's direct dependencies on inputs.
+    initial_depends_on : tuple of str
+        An output's knowns of Initialization Mode that its value there depends on.
+    field : str, optional
+        A parameter's library configuration field (None: a run-time parameter of the FMU alone).
+    default : object, optional
+        A parameter's default.
+    bounds : tuple of (float, float, str), optional
+        A parameter's closed interval ``(lowest, highest, reason)`` (None: any finite value, or the choices).
+    design : bool
+        Whether the controller's designs depend on the parameter.
     """
 
     name: str
@@ -237,17 +268,71 @@ DESIGN_ONLY_SETTINGS = ("reduction_order", "lqg_state_weight", "lqg_input_weight
 
 
 def variables(model: str, causality: str | None = None) -> tuple[Variable, ...]:
-    """The variables of ``model`` (``SmartBeam``, ``AvcController``, ``TipForce``), optionally of one causality."""
+    """The variables of ``model`` (``SmartBeam``, ``AvcController``, ``TipForce``), optionally of one causality.
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    causality : str, optional
+        ``parameter``, ``input`` or ``output``; None: every variable.
+
+    Returns
+    -------
+    tuple of Variable
+        In interface order.
+
+    Raises
+    ------
+    KeyError
+        If ``model`` is none of the three.
+    """
     return tuple(v for v in INTERFACES[model] if causality is None or v.causality == causality)
 
 
 def by_name(model: str) -> dict[str, Variable]:
-    """The variables of ``model`` by name."""
+    """The variables of ``model`` by name.
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+
+    Returns
+    -------
+    dict of str to Variable
+        ``{name: variable}`` in interface order.
+
+    Raises
+    ------
+    KeyError
+        If ``model`` is none of the three.
+    """
     return {v.name: v for v in INTERFACES[model]}
 
 
 def choice_items(model: str, name: str) -> tuple[str, ...]:
-    """The item names of the choice (Enumeration) ``name`` of ``model``, in the order of their values 1, 2, …"""
+    """The item names of the choice (Enumeration) ``name`` of ``model``, in the order of their values 1, 2, …
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    name : str
+        The name of one of its variables.
+
+    Returns
+    -------
+    tuple of str
+        The item names.
+
+    Raises
+    ------
+    KeyError
+        If ``model`` is none of the three, or has no variable ``name``.
+    ValueError
+        If the variable is not a choice.
+    """
     items = by_name(model)[name].items
     if items is None:
         raise ValueError(f"{model}.{name} is not a choice")
@@ -306,7 +391,20 @@ def enumeration_name(var: Variable, value: int) -> str:
 
 def initial_dependencies(var: Variable, index: dict[str, int]) -> str:
     """``var``'s InitialUnknowns ``dependencies`` attribute: the model-description indices (``index``: name ->
-    index) of its :attr:`Variable.initial_depends_on`, ascending; "" (none of the knowns) if there are none."""
+    index) of its :attr:`Variable.initial_depends_on`, ascending; "" (none of the knowns) if there are none.
+
+    Parameters
+    ----------
+    var : Variable
+        An output.
+    index : dict of str to int
+        ``{name: index}``: the 1-based index of each variable among the model description's ModelVariables.
+
+    Returns
+    -------
+    str
+        The indices separated by spaces.
+    """
     return " ".join(str(i) for i in sorted(index[d] for d in var.initial_depends_on))
 
 
