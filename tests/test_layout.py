@@ -24,7 +24,7 @@ THIRD_PARTY = {
     "design": {"numpy", "scipy", "control", "slycot"},
 }
 #: Imported inside functions on purpose: optional dependencies (the package imports without them).
-OPTIONAL = {"dask", "distributed", "libcosimpy", "tomli"}
+OPTIONAL = {"dask", "distributed", "libcosimpy", "tomli", "pyarrow"}
 
 
 def _modules() -> dict[str, Path]:
