@@ -29,10 +29,9 @@ import smartbeam
 
 # Modules whose docstrings are not checked yet (a module and its submodules).
 # TODO(owner): fix after the interface rework -- these are being reworked on other branches (studies split
-# into packages; cli, runtime interface/config/bounds, the two FMU builders) and are left to them; shrink
+# into packages; runtime interface/config/bounds, the two FMU builders) and are left to them; shrink
 # the list as each is done.
 ALLOW_LIST = (
-    "smartbeam.cli",
     "smartbeam.studies",
     "smartbeam.runtime.interface",
     "smartbeam.runtime.config",

@@ -40,6 +40,7 @@ __all__ = [
     "balanced_truncation",
     "modal_truncation",
     "hankel_singular_values",
+    "check_order",
 ]
 
 
@@ -312,7 +313,7 @@ def balanced_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel
         If ``order`` is not an even integer in ``[2, n_states]``, or the model has no patch.
     """
     n_states = 2 * full_modal_model(config).w2.shape[0]
-    _check_order(order, n_states)
+    check_order(order, n_states)
     blocks, b, p, Lc, Lo, Z, sv, Yt = _balanced(config)
     if not np.any(b) or not np.any(p):
         raise ValueError("balanced truncation needs a piezo patch: the configuration has none (patch=None)")
@@ -357,7 +358,7 @@ def modal_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
         If ``order`` is invalid.
     """
     model = assemble(config)
-    _check_order(order, 2 * model.n_dof)
+    check_order(order, 2 * model.n_dof)
     omega, Phi = modes(model)
     d = config.damping
     k = order // 2
@@ -406,7 +407,21 @@ def reduce_model(config: SmartBeamConfig, order: int = 6, method: str = "balance
     raise ValueError(f"method = {method!r} is invalid: must be one of {', '.join(REDUCTION_METHODS)}")
 
 
-def _check_order(order, n_states: int) -> None:
+def check_order(order, n_states: int) -> None:
+    """Check a reduction order against the number of states of the full model.
+
+    Parameters
+    ----------
+    order : int
+        The reduced model's number of states.
+    n_states : int
+        The full model's number of states (twice its degrees of freedom).
+
+    Raises
+    ------
+    ValueError
+        If ``order`` is not an even integer in ``[2, n_states]`` (a bool is no integer here).
+    """
     if (isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 2 or order % 2
             or order > n_states):
         raise ValueError(f"order = {order!r} is invalid: must be an even integer in [2, {n_states}]")

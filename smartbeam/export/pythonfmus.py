@@ -37,7 +37,7 @@ from smartbeam import __version__
 from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, direct_gain_interval
 from smartbeam.design.laws import DESIGNED_LAWS, design_law
 from smartbeam.design.placement import first_mode_decay
-from smartbeam.design.reduction import DroppedModeWarning, reduce_model
+from smartbeam.design.reduction import DroppedModeWarning, check_order, reduce_model
 from smartbeam.export.container import build_container_fmu
 from smartbeam.export.modeldescription import model_description, pythonfmu_facts
 from smartbeam.export.records import read_build_info, record_stamp, require_valid, rewrite_zip, sources_digest, validate
@@ -49,7 +49,8 @@ from smartbeam.runtime.interface import INTERFACES, start_values
 from smartbeam.runtime.slave import BUILD_FILE
 
 __all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_hash",
-           "write_build_record", "FMU_NAMES", "validate", "read_build_info"]
+           "write_build_record", "FMU_NAMES", "validate", "read_build_info", "check_design_size",
+           "check_design"]
 
 FMU_NAMES = ("SmartBeam", "AvcController")
 #: The disturbance source, built with the SSP (one of its components).
@@ -80,8 +81,18 @@ def _slave_dir() -> Path:
 
 
 def check_design_size(config: SmartBeamConfig) -> None:
-    """ValueError if ``config``'s mesh is beyond what a controller build designs for
-    (:data:`smartbeam.runtime.bounds.DESIGN_ELEMENTS_MAX`)."""
+    """Check that ``config``'s mesh is within what a controller build designs for.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+
+    Raises
+    ------
+    ValueError
+        If the mesh has more than :data:`smartbeam.runtime.bounds.DESIGN_ELEMENTS_MAX` elements.
+    """
     n = config.mesh.n_elements
     if n > DESIGN_ELEMENTS_MAX:
         raise ValueError(f"n_elements = {n} is invalid for a controller build: at most {DESIGN_ELEMENTS_MAX} "
@@ -89,6 +100,34 @@ def check_design_size(config: SmartBeamConfig) -> None:
                          f"its {4 * n} states: about a minute at {DESIGN_ELEMENTS_MAX} elements, hours at 1000); "
                          f"the beam FMU itself takes n_elements up to 1000 at run time")
 
+
+def check_design(config: SmartBeamConfig, settings: ControllerSettings) -> None:
+    """The design settings' checks that need the beam, made before anything is built or run.
+
+    The mesh must be within a controller build's size (:func:`check_design_size`), and the
+    reduction order an even number of states the full model of this beam has
+    (:func:`smartbeam.design.reduction.check_order`).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's design settings.
+
+    Raises
+    ------
+    ValueError
+        Naming the setting as a configuration file or ``--param`` gives it (``n_elements = ...``,
+        ``reduction_order = ... is invalid for this beam: ...``).
+    """
+    check_design_size(config)
+    n_states = 2 * config.mesh.n_elements * 2  # two degrees of freedom per free node, two states each
+    try:
+        check_order(settings.reduction_order, n_states)
+    except ValueError as exc:
+        raise ValueError(f"reduction_order = {settings.reduction_order!r} is invalid for this beam: "
+                         f"{str(exc).split(': ', 1)[-1]} ({config.mesh.n_elements} elements)") from None
 
 def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -> dict:
     """Every law's design for both reduction methods (made with python-control), each checked against

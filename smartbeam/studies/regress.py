@@ -11,7 +11,7 @@ oscillatory signals hide in, the largest deviation must stay below
 from __future__ import annotations
 
 import json
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +24,10 @@ from smartbeam.export.archives import check_archive
 from smartbeam.export.records import read_build_info
 from smartbeam.cosim.master import CoSimulation, atomic_write, read_results_csv, write_results_csv
 from smartbeam.studies.report import ensure_fmus
+from smartbeam.studies.text import table
 
-__all__ = ["CASES", "REFERENCE_DIR", "run_cases", "compare", "update"]
+__all__ = ["CASES", "REFERENCE_DIR", "run_cases", "compare", "update", "regress", "Regression",
+           "classify_fmus", "source_checkout"]
 
 #: The committed references: package data, installed with smartbeam.
 REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
@@ -190,3 +192,108 @@ def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[
     with atomic_write(ref_dir / "reference.json") as f:
         f.write(json.dumps(meta, indent=2, default=str))
     return changes
+
+
+@dataclass(frozen=True)
+class Regression:
+    """A regression run (:func:`regress`): what it found and what to say.
+
+    Parameters
+    ----------
+    results : dict
+        :func:`run_cases`' results.
+    rows : list of tuple
+        :func:`compare`'s rows (none after an update).
+    changes : list of str
+        What an update changed (:func:`update`; none without one).
+    notes : list of str
+        Remarks for stderr, before anything else: the cases whose FMUs were not those in ``fmu_dir``.
+    text : str
+        What to print on stdout: the comparison's table and the round-off line (only the table when
+        not conclusive), or the update's changes and where the references were written.
+    inconclusive : str or None
+        Why the comparison is not conclusive (the loops' own round-off sensitivity comes within
+        ``1/SENSITIVITY_MARGIN`` of ``RANGE_TOL``), else None.
+    failed : list of str
+        The signals out of tolerance, as ``case.signal``.
+    """
+
+    results: dict
+    rows: list
+    changes: list
+    notes: list
+    text: str
+    inconclusive: str | None
+    failed: list
+
+    @property
+    def passed(self) -> bool:
+        """Whether the run is conclusive and every signal is within tolerance."""
+        return self.inconclusive is None and not self.failed
+
+
+def regress(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None, design_overrides: dict | None = None,
+            ref_dir: Path | None = None, update_references: bool = False) -> Regression:
+    """Run the reference cases (:func:`run_cases`) and compare them with the references, or rewrite them.
+
+    Parameters
+    ----------
+    fmu_dir : path-like
+        The FMU folder (FMUs built for other cases go below it).
+    plant_overrides : dict, optional
+        Beam parameters set into the beam FMU (a perturbed beam under the reference controller).
+    fmus : list of path-like, optional
+        FMU files to regress instead of those in ``fmu_dir`` (:func:`classify_fmus`).
+    design_overrides : dict, optional
+        Controller design settings, for which matching FMUs are built.
+    ref_dir : path-like, optional
+        The reference folder (default: :data:`REFERENCE_DIR`).
+    update_references : bool, optional
+        Rewrite the references from this run (:func:`update`) instead of comparing with them.
+
+    Returns
+    -------
+    Regression
+        Its ``text`` ends with ``all N signals within tolerance`` when every signal passed.
+
+    Raises
+    ------
+    ValueError
+        For a file in ``fmus`` that is not one of our FMUs, invalid design settings, or (when comparing)
+        a reference folder without ``reference.json``; checked before anything is run.
+    smartbeam.cosim.master.CosimError
+        If an FMU refuses a value (such as a ``plant_overrides`` one) or a co-simulation fails.
+    """
+    fmu_dir = Path(fmu_dir)
+    ref_dir = Path(ref_dir) if ref_dir is not None else REFERENCE_DIR
+    classify_fmus(fmus)  # the FMU files: ours, and for a reference case?
+    ControllerSettings(**(design_overrides or {}))  # the design settings: valid?
+    if not update_references and not (ref_dir / "reference.json").is_file():
+        raise ValueError(f"no references in {ref_dir}: run `smartbeam regress --update` first")
+    results = run_cases(fmu_dir, plant_overrides, fmus, design_overrides)
+    notes = []
+    for element, paths in sorted(results.get("fmus", {}).items()):
+        where = sorted({str(p.parent) for p in paths.values()})
+        if where != [str(fmu_dir)]:
+            notes.append(f"element {element}: ran the FMUs in {', '.join(where)} (built for the case; those in "
+                         f"{fmu_dir} were not)")
+    if update_references:
+        changes = update(results, fmu_dir, ref_dir)
+        return Regression(results, [], changes, notes, "\n".join([*changes, f"references written to {ref_dir}"]),
+                          None, [])
+    rows = compare(results, ref_dir)
+    sens = results.get("sensitivity", {})
+    lines = [table(["case", "signal", "outliers", "max dev / range", "round-off sensitivity", "result"],
+                   [(c, s, f"{f:.1%}", f"{d:.2e}", f"{sens[c][s]:.1e}" if c in sens else "-",
+                     "pass" if ok else "FAIL") for c, s, f, d, ok in rows])]
+    failed = [f"{c}.{s}" for c, s, _, _, ok in rows if not ok]
+    worst = max((v for case in sens.values() for v in case.values()), default=0.0)
+    if worst * SENSITIVITY_MARGIN > RANGE_TOL:
+        why = (f"not conclusive: the closed loop's own round-off sensitivity here ({worst:.1e} of range) "
+               f"is within 1/{SENSITIVITY_MARGIN:g} of the tolerance {RANGE_TOL:g}")
+        return Regression(results, rows, [], notes, lines[0], why, failed)
+    lines.append(f"closed loops' round-off sensitivity (a 4-ulp change of the initial state): at most {worst:.1e} "
+                 f"of range, {RANGE_TOL / max(worst, 1e-300):.0e} times below the tolerance {RANGE_TOL:g}")
+    if not failed:
+        lines.append(f"all {len(rows)} signals within tolerance")
+    return Regression(results, rows, [], notes, "\n".join(lines), None, failed)

@@ -18,7 +18,9 @@ The modules, by job:
 * :mod:`.cache`: the code hash, the keys of configurations and cases, the cached rows;
 * :mod:`.scheduler`: :func:`run_sweep` on Dask (a local cluster or an existing one), lazy and bounded;
 * :mod:`.results`: the rows, ``sweep.csv`` and ``sweep.parquet``;
-* :mod:`.plots`: :func:`plot_sweep`.
+* :mod:`.plots`: :func:`plot_sweep`;
+* :mod:`.study`: :func:`sweep_study`, the whole study (``smartbeam sweep``): the sweep, its figures and
+  its summary.
 """
 from __future__ import annotations
 
@@ -30,8 +32,9 @@ from smartbeam.studies.sweep.grid import (MAX_SAMPLES, RUNTIME_CONTROLLER, Case,
 from smartbeam.studies.sweep.plots import plot_sweep
 from smartbeam.studies.sweep.results import COLUMNS, SweepResult
 from smartbeam.studies.sweep.scheduler import BUILDS_IDLE, CASE_TIMEOUT_S, POLL_S, run_sweep
+from smartbeam.studies.sweep.study import SweepStudy, sweep_study
 
 __all__ = ["Grid", "Case", "load_grid", "expand", "iter_cases", "n_cases", "run_case", "run_case_monolithic",
            "run_case_fmu", "build_configuration", "run_sweep", "placement_measures", "plot_sweep", "code_hash",
            "configuration_key", "case_key", "COLUMNS", "RUNTIME_CONTROLLER", "MAX_SAMPLES", "SweepResult",
-           "POLL_S", "CASE_TIMEOUT_S", "BUILDS_IDLE"]
+           "POLL_S", "CASE_TIMEOUT_S", "BUILDS_IDLE", "SweepStudy", "sweep_study"]
