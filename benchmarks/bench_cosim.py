@@ -195,6 +195,7 @@ if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import _docs  # --docs: the report also goes to docs/_generated/bench_cosim.md, stamped
 
-    with _docs.captured("bench_cosim", " ".join(["python benchmarks/bench_cosim.py", *sys.argv[1:]]), "--docs" in sys.argv[1:]):
+    command = " ".join(["python benchmarks/bench_cosim.py", *sys.argv[1:]])
+    with _docs.captured("bench_cosim", command, "--docs" in sys.argv[1:]):
         rc = main()
     sys.exit(rc)

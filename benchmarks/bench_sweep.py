@@ -99,6 +99,7 @@ if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import _docs  # --docs: the report also goes to docs/_generated/bench_sweep.md, stamped
 
-    with _docs.captured("bench_sweep", " ".join(["python benchmarks/bench_sweep.py", *sys.argv[1:]]), "--docs" in sys.argv[1:]):
+    command = " ".join(["python benchmarks/bench_sweep.py", *sys.argv[1:]])
+    with _docs.captured("bench_sweep", command, "--docs" in sys.argv[1:]):
         rc = main()
     sys.exit(rc)

@@ -62,7 +62,8 @@ def write_docs(rows, pythons) -> None:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import _docs
 
-    lines = ["| Python | numpy | scipy | python-control | largest deviation / range | round-off sensitivity | regress |",
+    lines = ["| Python | numpy | scipy | python-control | largest deviation / range | round-off sensitivity "
+             "| regress |",
              "|---|---|---|---|---|---|---|"]
     for versions, dev, sens, result in rows:
         if dev == "not installed":

@@ -460,7 +460,7 @@ def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str,
     ValueError
         For a name that is none of these, listing the names allowed.
     """
-    beam_names = {v.name for v in variables("SmartBeam", "parameter")}
+    beam_names = {v.name: v for v in variables("SmartBeam", "parameter")}  # in interface order
     ctrl = {v.name: v for v in variables("AvcController", "parameter")}
     beam: dict[str, Any] = {}
     design: dict[str, Any] = {}
