@@ -6,8 +6,8 @@ FMPy validation) for the reference beam, patch on element 2, at 4, 16, 64 and 25
 Measured side by side in one process (after one warm-up build, so imports are not counted): the seconds of
 ``build_fmus`` from cold design caches, of the designs alone (``build_records``, also cold: measured first),
 and each build's ratio to the 4-element build. ``--docs`` writes the table to
-``docs/_generated/bench_build.md``, stamped with the machine, the Python and the commit (the documentation includes that file: its table is this script's
-output, never typed by hand).
+``docs/_generated/bench_build.md``, stamped with the machine, the Python and the commit (the documentation
+includes that file: its table is this script's output, never typed by hand).
 """
 from __future__ import annotations
 
