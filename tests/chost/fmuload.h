@@ -2,15 +2,38 @@
  *
  * The model identifier, GUID and value references are read from modelDescription.xml with a plain
  * text search (our FMUs write name="..." before valueReference="..."). Built against the FMI 2.0
- * headers that FMPy ships (fmpy/c-code). */
+ * headers that FMPy ships (fmpy/c-code). Compiled for Windows (MinGW-w64: _WIN32), it loads the FMU's
+ * binaries/win64/<modelIdentifier>.dll with LoadLibrary instead. */
 #ifndef FMULOAD_H
 #define FMULOAD_H
 
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#ifdef _WIN32
+#include <windows.h>
+#define FMU_PLATFORM "win64"
+#define FMU_SUFFIX ".dll"
+static void *dlopen_(const char *path) { return (void *)LoadLibraryA(path); }
+static void *dlsym(void *lib, const char *name) {
+    FARPROC p = GetProcAddress((HMODULE)lib, name);
+    void *q;
+    memcpy(&q, &p, sizeof q); /* a function pointer as a data pointer, as dlsym returns it */
+    return q;
+}
+static int dlclose(void *lib) { return FreeLibrary((HMODULE)lib) ? 0 : 1; }
+static const char *dlerror(void) {
+    static char buf[32];
+    snprintf(buf, sizeof buf, "error %lu", (unsigned long)GetLastError());
+    return buf;
+}
+#else
+#include <dlfcn.h>
+#define FMU_PLATFORM "linux64"
+#define FMU_SUFFIX ".so"
+static void *dlopen_(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+#endif
 #include "fmi2Functions.h"
 
 typedef struct {
@@ -80,13 +103,13 @@ static fmi2ValueReference vref(const char *dir, const char *name) {
     return (fmi2ValueReference)strtoul(p + 16, NULL, 10);
 }
 
-/* dlopen the FMU in `dir` (binaries/linux64/<modelIdentifier>.so) and instantiate it */
+/* load the FMU in `dir` (binaries/linux64/<modelIdentifier>.so, or win64/....dll) and instantiate it */
 static void load(Fmu *m, const char *dir, const char *instance, const fmi2CallbackFunctions *cb) {
     char path[4500];
     md_attribute(dir, "modelIdentifier=\"", m->id, sizeof m->id);
     md_attribute(dir, "guid=\"", m->guid, sizeof m->guid);
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, m->id);
-    m->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    snprintf(path, sizeof path, "%s/binaries/" FMU_PLATFORM "/%s" FMU_SUFFIX, dir, m->id);
+    m->lib = dlopen_(path);
     if (!m->lib) { fprintf(stderr, "dlopen %s: %s\n", path, dlerror()); exit(1); }
     m->instantiate = (fmi2InstantiateTYPE *)sym(m->lib, "fmi2Instantiate", 1);
     m->freeInstance = (fmi2FreeInstanceTYPE *)sym(m->lib, "fmi2FreeInstance", 1);

@@ -1,0 +1,159 @@
+"""The standalone FMUs' Windows binaries: cross-compiled with MinGW-w64 and run under Wine.
+
+Every standalone FMU carries ``binaries/win64/*.dll`` when Debian's ``gcc-mingw-w64-x86-64`` is
+installed at build time. Here the project's C hosts (``tests/chost``) are cross-compiled too and run
+the DLLs under Wine (Debian's ``wine64``): the closed loop must equal the linux64 binaries' to 1e-12
+of range, refusals included, and the FMI checks of ``fmucheck.c`` (states, serialisation, refused
+calls, no allocation in a step) must all pass. ``.ci/run`` installs both packages (it runs as root on
+Debian); elsewhere these tests skip and say which is missing
+(``apt-get install gcc-mingw-w64-x86-64 wine64``).
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+
+from smartbeam.cosim.master import CoSimulation
+from smartbeam.export.pythonfmus import build_fmus, build_records
+from smartbeam.export.standalone import MODEL_IDENTIFIERS, build_standalone, find_compiler
+from smartbeam.runtime.config import SmartBeamConfig, reference_config
+
+MINGW = shutil.which("x86_64-w64-mingw32-gcc")
+OBJDUMP = shutil.which("x86_64-w64-mingw32-objdump")
+WINE = shutil.which("wine64") or shutil.which("wine")
+CHOST = Path(__file__).resolve().parent / "chost"
+HEADERS = Path(fmpy.__file__).parent / "c-code"
+
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.skipif(find_compiler() is None, reason="no C compiler for the standalone FMUs"),
+    pytest.mark.skipif(MINGW is None or OBJDUMP is None,
+                       reason="MinGW-w64 is not installed (apt-get install gcc-mingw-w64-x86-64)"),
+]
+needs_wine = pytest.mark.skipif(WINE is None, reason="Wine is not installed (apt-get install wine64)")
+
+#: FMI 2.0's Model Exchange functions (FMI 2.0 standard, section 3.2.2): a Co-Simulation FMU need not export them.
+MODEL_EXCHANGE_ONLY = {"fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
+                       "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives",
+                       "fmi2GetEventIndicators", "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates"}
+
+
+def _wine_env(tmp: Path) -> dict:
+    env = {"PATH": os.environ.get("PATH", ""), "WINEDEBUG": "-all", "HOME": os.environ.get("HOME", str(tmp))}
+    if "WINEPREFIX" in os.environ:
+        env["WINEPREFIX"] = os.environ["WINEPREFIX"]
+    return env
+
+
+def _z(path: Path) -> str:
+    """A Linux path as Wine's Windows programs see it (the Z: drive is the root)."""
+    return "Z:" + str(path.resolve())
+
+
+def _extract(fmu: Path, where: Path) -> Path:
+    where.mkdir(parents=True)
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(where)
+    return where
+
+
+def _cross_compile(source: Path, out: Path) -> Path:
+    subprocess.run([MINGW, "-O2", "-Wall", "-Wextra", "-Werror", "-std=c99", f"-I{HEADERS}", str(source), "-o",
+                    str(out), "-lm"], check=True)
+    return out
+
+
+def _compile_native(source: Path, out: Path) -> Path:
+    cc = find_compiler()
+    assert cc is not None
+    subprocess.run([*cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{HEADERS}", str(source), "-o", str(out),
+                    "-ldl", "-lm"], check=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("win")
+    fmus = build_fmus(out, verbose=False, ssp=False, standalone=True)
+    cfg = SmartBeamConfig.from_parameters({**reference_config(2).to_parameters(), "initial_tip_displacement": 0.02})
+    other = build_standalone(tmp_path_factory.mktemp("win_other"), build_records(cfg), verbose=False)["SmartBeam"]
+    return {"SmartBeam": fmus["standalone/SmartBeam"], "AvcController": fmus["standalone/AvcController"],
+            "other": other}
+
+
+def _exports(dll: Path) -> set[str]:
+    text = subprocess.run([OBJDUMP, "-p", str(dll)], capture_output=True, text=True, check=True).stdout
+    table = text.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
+    return set(re.findall(r"\]\s+(\S+)", table))
+
+
+def _header_functions() -> set[str]:
+    text = (HEADERS / "fmi2Functions.h").read_text()
+    return set(re.findall(r"FMI2_Export\s+\w+TYPE\s+(fmi2\w+);", text))
+
+
+@pytest.mark.parametrize("model", ["SmartBeam", "AvcController"])
+def test_win64_dll_exports_exactly_the_fmi_functions(built, model, tmp_path):
+    d = _extract(built[model], tmp_path / model)
+    dll = d / "binaries" / "win64" / f"{MODEL_IDENTIFIERS[model]}.dll"
+    assert dll.is_file(), sorted(p.name for p in (d / "binaries").rglob("*"))
+    declared = _header_functions()
+    assert len(declared) == 44  # FMI 2.0: 34 common and Co-Simulation functions, 10 Model Exchange ones
+    assert _exports(dll) == declared - MODEL_EXCHANGE_ONLY
+    # and it needs nothing beyond Windows itself: no MinGW runtime DLL at the importer
+    imports = set(re.findall(r"DLL Name: (\S+)", subprocess.run([OBJDUMP, "-p", str(dll)], capture_output=True,
+                                                                 text=True, check=True).stdout))
+    assert {name.lower() for name in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
+
+
+def _chost_values(text: str) -> dict[str, float]:
+    return {line.split()[0]: float(line.split()[1]) for line in text.splitlines() if line.strip()}
+
+
+@needs_wine
+def test_wine_closed_loop_equals_linux64_and_refuses_alike(built, tmp_path):
+    exe = _cross_compile(CHOST / "chost.c", tmp_path / "chost.exe")
+    b = _extract(built["SmartBeam"], tmp_path / "b")
+    c = _extract(built["AvcController"], tmp_path / "c")
+    with CoSimulation(built["SmartBeam"], built["AvcController"]) as cs:  # the linux64 binaries, in FMPy
+        r = cs.run(2.0, 1e-3)
+    want = {"tip_displacement": float(r["tip_displacement"][-1]),
+            "max_abs_actuator_voltage": float(np.abs(r["actuator_voltage"][:-1]).max())}
+    ranges = {"tip_displacement": float(np.ptp(r["tip_displacement"])),
+              "max_abs_actuator_voltage": float(np.ptp(r["actuator_voltage"]))}
+    p = subprocess.run([WINE, str(exe), _z(b), _z(c), "2", "0.001"], env=_wine_env(tmp_path), capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    got = _chost_values(p.stdout)
+    assert set(got) == set(want)
+    for k in want:
+        assert abs(got[k] - want[k]) <= 1e-12 * ranges[k], (k, got[k], want[k])
+    # refusals: a bad beam_length is fmi2Error with the reason logged, on win64 as on linux64 (the same host,
+    # compiled natively)
+    native = _compile_native(CHOST / "chost.c", tmp_path / "chost")
+    args = ["2", "0.001", "refuse"]
+    p_win = subprocess.run([WINE, str(exe), _z(b), _z(c), *args], env=_wine_env(tmp_path), capture_output=True,
+                           text=True, timeout=300)
+    p_lin = subprocess.run([str(native), str(b), str(c), *args], env={}, capture_output=True, text=True, timeout=60)
+    assert "beam_length = -1 refused" in p_win.stderr and "returned 3" in p_win.stderr  # 3: fmi2Error
+    assert (p_win.returncode, p_win.stdout, p_win.stderr) == (p_lin.returncode, p_lin.stdout, p_lin.stderr)
+
+
+@needs_wine
+def test_wine_runs_every_fmi_check(built, tmp_path):
+    exe = _cross_compile(CHOST / "fmucheck.c", tmp_path / "fmucheck.exe")
+    dirs = [_z(_extract(built[m], tmp_path / m)) for m in ("SmartBeam", "AvcController", "other")]
+    p = subprocess.run([WINE, str(exe), *dirs], env=_wine_env(tmp_path), capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert "FAIL" not in p.stdout
+    last = p.stdout.strip().splitlines()[-1]
+    n = re.fullmatch(r"fmucheck: (\d+) of (\d+) checks passed", last)
+    assert n and n.group(1) == n.group(2) and int(n.group(1)) > 100, last
