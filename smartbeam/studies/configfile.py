@@ -47,6 +47,7 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
     allowed = [f.name for f in fields(ControllerSettings)]
     for name in ctrl:
         if name not in allowed:
-            raise ValueError(f"unknown controller setting {name!r} under [controller]: allowed are {', '.join(allowed)}")
+            raise ValueError(f"unknown controller setting {name!r} under [controller]: "
+                             f"allowed are {', '.join(allowed)}")
     beam = {**data, **beam}
     return SmartBeamConfig.from_parameters(beam), ControllerSettings(**ctrl)

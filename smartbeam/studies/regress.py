@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from fmpy import read_model_description
@@ -60,12 +61,21 @@ RANGE_TOL = 1e-5
 SENSITIVITY_MARGIN = 100.0
 
 
+def _case_of(path: Path, beam: dict, what: str) -> int:
+    """The reference case (element 2 or 4) whose beam parameters are ``beam``, for the FMU ``path``."""
+    elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]
+    if not elements:
+        raise ValueError(f"FMU {path}: {what} neither reference case (piezo_start = "
+                         f"{beam.get('piezo_start')!r} m; the cases use element 2 or 4)")
+    return elements[0]
+
+
 def classify_fmus(paths) -> dict[int, dict[str, Path]]:
     """Which cases the given FMU files serve: ``{element: {"SmartBeam"|"AvcController": path}}``.
 
     The beam FMU is parametric in the patch position, so a SmartBeam FMU
-    serves both elements (a standalone one only the case it was generated for); a controller FMU serves the element whose beam it
-    was designed for (the beam parameters in its build record).
+    serves both elements (a standalone one only the case it was generated for); a controller FMU serves the
+    element whose beam it was designed for (the beam parameters in its build record).
 
     Raises
     ------
@@ -84,28 +94,21 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
             name = read_model_description(str(path)).modelName
         except Exception as exc:  # noqa: BLE001 - not a zip, no modelDescription.xml, invalid XML ...
             raise ValueError(f"FMU {path}: not an FMU ({' '.join(str(exc).split())})") from None
-        def case_of(beam: dict, what: str) -> int:
-            elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]
-            if not elements:
-                raise ValueError(f"FMU {path}: {what} neither reference case (piezo_start = "
-                                 f"{beam.get('piezo_start')!r} m; the cases use element 2 or 4)")
-            return elements[0]
-
         if name == "SmartBeam":
             info = read_build_info(path)
             if info.get("kind") == "standalone":  # its patch is the build's: it serves that case only
-                out[case_of(info.get("start_values", {}), "a standalone beam generated for")][name] = path
+                out[_case_of(path, info.get("start_values", {}), "a standalone beam generated for")][name] = path
             else:
                 out[2][name] = out[4][name] = path
         elif name == "AvcController":
-            out[case_of(read_build_info(path)["beam_parameters"], "a controller designed for")][name] = path
+            out[_case_of(path, read_build_info(path)["beam_parameters"], "a controller designed for")][name] = path
         else:
             raise ValueError(f"FMU {path}: model {name!r} is neither SmartBeam nor AvcController")
     return out
 
 
 def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
-              design_overrides: dict | None = None) -> dict[str, np.ndarray]:
+              design_overrides: dict | None = None) -> dict[str, Any]:
     """Run the cases through FMUs built for them (from ``fmu_dir``, or matched builds below it).
 
     ``plant_overrides``: beam parameters set into the beam FMU (the controller stays the
@@ -120,7 +123,8 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
     """
     given = classify_fmus(fmus) if fmus else None
     settings = replace(ControllerSettings(), **(design_overrides or {}))
-    out, sensitivity, used = {}, {}, {}
+    out: dict[str, Any] = {}  # case -> result, and "sensitivity", "fmus"
+    sensitivity, used = {}, {}
     for element in (2, 4):
         if given is not None and not given[element]:
             continue
@@ -128,6 +132,7 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
         fmus_e.update(given[element] if given else {})
         used[element] = fmus_e
         cfg = reference_config(element)
+        assert cfg.patch is not None  # the reference cases have a patch
         params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length, **(plant_overrides or {})}
         with CoSimulation(fmus_e["SmartBeam"], fmus_e["AvcController"]) as cs:
             for name, (e, closed) in CASES.items():

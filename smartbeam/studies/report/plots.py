@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -14,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
+from matplotlib.rcsetup import cycler  # noqa: E402 - matplotlib.cycler, which its stubs do not export
 
 from smartbeam.runtime.config import ControllerSettings, reference_config  # noqa: E402
 from smartbeam.runtime.laws import ObserverCompensator  # noqa: E402
@@ -21,6 +23,9 @@ from smartbeam.design.statespace import state_space_matrices, zoh  # noqa: E402
 from smartbeam.cosim.master import atomic_write  # noqa: E402
 from smartbeam.studies.report.runs import LAWS, METHODS, OPEN_LOOP_LONG_RUN, SETTLING_BAND, CaseResult  # noqa: E402
 from smartbeam.studies.report.tables import fmt_t  # noqa: E402
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 __all__ = ["study_plots", "law_plot", "save_figure"]
 
@@ -40,22 +45,25 @@ class _Reduced:
         return self.A.shape[0]
 
     @classmethod
-    def of(cls, case: CaseResult, method: str) -> "_Reduced":
+    def of(cls, case: CaseResult, method: str) -> _Reduced:
         d = case.designs[method]["reduced_model"]
-        return cls(*(np.array(d[k], dtype=float) for k in "ABC"), tuple(d["retained_modes"]),
-                   tuple(d["dropped_low_modes"]))
+        A, B, C = (np.array(d[k], dtype=float) for k in "ABC")
+        return cls(A, B, C, tuple(d["retained_modes"]), tuple(d["dropped_low_modes"]))
 
 
 # Okabe & Ito's colour-blind-safe palette (Color Universal Design, 2008); one colour per role in every figure.
 _BLACK, _ORANGE, _SKY, _GREEN, _YELLOW, _BLUE, _VERMILLION, _PURPLE = (
     "#000000", "#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7")
 _OPEN = "#8c8c8c"  # the uncontrolled beam: neutral grey
-_METHOD_STYLE = {"balanced": dict(color=_BLUE, ls="-"), "modal": dict(color=_VERMILLION, ls=(0, (4, 1.5)))}
-_BODE_STYLE = {"balanced": dict(color=_BLUE, ls="--"), "modal": dict(color=_VERMILLION, ls=(0, (1, 1.5)))}
+_METHOD_STYLE: dict[str, dict[str, Any]] = {"balanced": dict(color=_BLUE, ls="-"),
+                                             "modal": dict(color=_VERMILLION, ls=(0, (4, 1.5)))}
+_BODE_STYLE: dict[str, dict[str, Any]] = {"balanced": dict(color=_BLUE, ls="--"),
+                                           "modal": dict(color=_VERMILLION, ls=(0, (1, 1.5)))}
 _BAND_COLOUR = _YELLOW
-_RC = {"axes.prop_cycle": matplotlib.cycler(color=[_BLUE, _VERMILLION, _GREEN, _ORANGE, _PURPLE, _SKY, _BLACK]),
-       "axes.grid": True, "grid.alpha": 0.3, "axes.titlesize": 9, "axes.labelsize": 9, "xtick.labelsize": 8,
-       "ytick.labelsize": 8, "legend.fontsize": 8, "figure.titlesize": 11}
+_RC: dict[RcKeyType, Any] = {
+    "axes.prop_cycle": cycler(color=[_BLUE, _VERMILLION, _GREEN, _ORANGE, _PURPLE, _SKY, _BLACK]),
+    "axes.grid": True, "grid.alpha": 0.3, "axes.titlesize": 9, "axes.labelsize": 9, "xtick.labelsize": 8,
+    "ytick.labelsize": 8, "legend.fontsize": 8, "figure.titlesize": 11}
 _ZOOM = 5  # the zoomed panels show ±_ZOOM times the 2 % band
 
 
@@ -175,9 +183,10 @@ def _plots_styled(cases: list[CaseResult], settings: ControllerSettings, out: Pa
 
     # The open loop over the long run its settling time comes from.
     fig = plt.figure(figsize=(10, 2.6 * len(cases) + 0.8), layout="constrained")
-    rows = [(f"patch on element {c.element}, uncontrolled ({OPEN_LOOP_LONG_RUN[0]:g} s run)",
-             c.open_loop_long if c.open_loop_long is not None else c.open_loop, c.open_settling,
-             dict(color=_OPEN)) for c in cases]
+    rows: list[tuple[Any, ...]] = [
+        (f"patch on element {c.element}, uncontrolled ({OPEN_LOOP_LONG_RUN[0]:g} s run)",
+         c.open_loop_long if c.open_loop_long is not None else c.open_loop, c.open_settling, dict(color=_OPEN))
+        for c in cases]
     _time_rows(fig, rows, w0_mm, cases[0].stop_time, "Free response from 1 cm tip displacement")
     files.append(save_figure(fig, out / "free_response.png"))
 
@@ -187,7 +196,8 @@ def _plots_styled(cases: list[CaseResult], settings: ControllerSettings, out: Pa
         rows += [(f"controlled, {meth} design (modes {list(c.retained[meth][0])})", c.closed_loop[meth],
                   c.closed_settling[meth], dict(color=_METHOD_STYLE[meth]["color"])) for meth in METHODS]
         fig = plt.figure(figsize=(10, 2.3 * len(rows) + 0.8), layout="constrained")
-        _time_rows(fig, rows, w0_mm, c.stop_time, f"Controlled vs uncontrolled tip response, patch on element {c.element}")
+        _time_rows(fig, rows, w0_mm, c.stop_time,
+                   f"Controlled vs uncontrolled tip response, patch on element {c.element}")
         files.append(save_figure(fig, out / f"controlled_vs_uncontrolled_element{c.element}.png"))
 
     # Element 4: the full model against both reduced models, where the dropped first mode shows
@@ -201,8 +211,8 @@ def _plots_styled(cases: list[CaseResult], settings: ControllerSettings, out: Pa
                     label=f"full model ({m4.n_states} states)")
         for meth in METHODS:
             r = red4[meth]
-            ax.semilogx(f, db(freqresp(r.A, r.B, r.C, s)), lw=1.6, label=f"{meth} reduced (modes {list(r.retained_modes)})",
-                        **_BODE_STYLE[meth])
+            ax.semilogx(f, db(freqresp(r.A, r.B, r.C, s)), lw=1.6,
+                        label=f"{meth} reduced (modes {list(r.retained_modes)})", **_BODE_STYLE[meth])
         f1 = c4.frequencies_hz[0]
         ax.axvline(f1, color=_BLACK, lw=0.6, ls="-.")
         ax.annotate(f"mode 1, {f1:.2f} Hz", (f1, 0), xycoords=("data", "axes fraction"), xytext=(4, 6),

@@ -9,7 +9,7 @@ design made again here.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -52,12 +52,15 @@ class CaseResult:
     ise_open: float
     ise_closed: dict
     open_first_decay: float = float("nan")  # ζ1 ω1 [1/s] of the beam alone
-    first_decay: dict = None  # method -> decay rate [1/s] of the closed loop's pole at mode 1
+    first_decay: dict = field(default_factory=dict)  # method -> decay rate [1/s] of the closed loop's pole at mode 1
     stop_time: float = 10.0
-    laws: list = None  # LawResult rows: every control law and design model through the FMUs
+    # LawResult rows: every control law and design model through the FMUs
+    laws: list[LawResult] = field(default_factory=list)
     open_loop_long: np.ndarray | None = None  # the OPEN_LOOP_LONG_RUN the open-loop settling comes from
-    csv: dict = None  # run ("open_loop", "open_loop_long", method) -> the CSV file holding it (a name in out)
-    designs: dict = None  # the controller FMU's build record's "designs" (method -> reduced model, laws, ...)
+    # run ("open_loop", "open_loop_long", method) -> the CSV file holding it (a name in out)
+    csv: dict[str, str] | None = None
+    # the controller FMU's build record's "designs" (method -> reduced model, laws, ...)
+    designs: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -148,6 +151,7 @@ def run_case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_tim
     retained, poles, maxpole, closed, t_closed, peak, ise_closed = {}, {}, {}, {}, {}, {}, {}
     omega, zeta = full_modes(cfg)
     decay = {}
+    assert cfg.patch is not None  # the reference cases have a patch
     beam_params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length}
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         for method in METHODS:
@@ -163,7 +167,7 @@ def run_case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_tim
             t_closed[method] = _settling(r, w0)
             peak[method] = float(np.abs(r["actuator_voltage"]).max())
             ise_closed[method] = integrated_squared(r["time"], r["tip_displacement"])
-    laws = run_laws(cfg, fmus, beam_params, settings, stop_time, files, progress) if laws else []
+    law_rows = run_laws(cfg, fmus, beam_params, settings, stop_time, files, progress) if laws else []
     with CoSimulation(fmus["SmartBeam"], controller_fmu=False) as cs:
         opened = cs.run(stop_time, settings.sample_period, beam_params, progress=progress)
         csv["open_loop"] = files.write(f"open_loop_element{element}.csv", opened)
@@ -173,7 +177,7 @@ def run_case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_tim
     return CaseResult(element, natural_frequencies(cfg, 3), retained, poles, maxpole, opened, closed,
                       _settling(long, w0), t_closed, peak,
                       integrated_squared(opened["time"], opened["tip_displacement"]), ise_closed,
-                      float(zeta[0] * omega[0]), decay, stop_time, laws, long, csv, designs)
+                      float(zeta[0] * omega[0]), decay, stop_time, law_rows, long, csv, designs)
 
 
 def run_laws(cfg, fmus, beam_params, settings, stop_time, files: CsvFiles, progress) -> list[LawResult]:

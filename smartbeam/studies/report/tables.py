@@ -24,14 +24,14 @@ def study_tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
     lines = ["Natural frequencies [Hz] (full model, 4 elements)"]
     lines.append(table(["patch on", "f1", "f2", "f3"],
                         [(f"element {c.element}", *(f"{f:.4f}" for f in c.frequencies_hz)) for c in cases]))
-    lines.append("\nReduced models (order %d): retained full-model modes" % settings.reduction_order)
+    lines.append(f"\nReduced models (order {settings.reduction_order:d}): retained full-model modes")
     lines.append(table(["patch on", "method", "retained modes", "dropped low modes"],
                         [(f"element {c.element}", m, str(list(c.retained[m][0])),
                           str(list(c.retained[m][1])) if c.retained[m][1] else "none")
                          for c in cases for m in METHODS]))
     lines.append(f"\nController poles (z-plane, T_s = {settings.sample_period:g} s, "
                  f"zeta_d = {settings.target_damping_ratio:g}); largest |z| of full plant + compensator")
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for c in cases:
         for m in METHODS:
             p = [z for z in c.poles[m] if z.imag >= 0]
@@ -51,12 +51,12 @@ def study_tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
     lines.append(table(["patch on", "loop", "settling [s]", "peak |u| [V]",
                          f"∫w² dt ({cases[0].stop_time:g} s) [m²s]", "open/closed settling"], rows))
     lines.append(f"(open-loop settling from a {OPEN_LOOP_LONG_RUN[0]:g} s run of the beam FMU at "
-                 f"{OPEN_LOOP_LONG_RUN[1]:g} s steps; closed loop from the {cases[0].closed_loop['balanced']['time'][-1]:g} s "
-                 "co-simulation)")
+                 f"{OPEN_LOOP_LONG_RUN[1]:g} s steps; closed loop from the "
+                 f"{cases[0].closed_loop['balanced']['time'][-1]:g} s co-simulation)")
     lines.append("(time series: " + "; ".join(
         f"element {c.element}: " + ", ".join(c.csv[k] for k in ("open_loop", "open_loop_long", *METHODS) if k in c.csv)
         for c in cases if c.csv) + ")")
-    lines.append(f"\nFirst mode's decay rate [1/s] (−ln|z|/T_s of the full closed loop's pole at mode 1)")
+    lines.append("\nFirst mode's decay rate [1/s] (−ln|z|/T_s of the full closed loop's pole at mode 1)")
     lines.append(table(["patch on", "open loop", *(f"closed ({m})" for m in METHODS)],
                         [(f"element {c.element}", f"{c.open_first_decay:.4f}",
                           *(f"{c.first_decay[m]:.4f}" for m in METHODS)) for c in cases]))
@@ -68,7 +68,7 @@ def law_table(cases: list[CaseResult]) -> str:
     lines = ["Control laws compared (each co-simulated through the FMUs: AvcController.fmu's control_law and "
              "reduction_method; the largest closed-loop pole modulus is with the full plant, unsaturated):"]
     for c in cases:
-        rows = []
+        rows: list[tuple[str | None, ...]] = []
         for r in c.laws:
             if r.result is None:
                 rows.append((r.label, f"{r.max_closed_loop_pole:.6f}", "refused by the FMU: unstable", "-", "-", "-",
@@ -117,7 +117,8 @@ _DESIGN_KEYS = {
 def summary_keys() -> dict:
     """Path -> (meaning, unit or None, precision) of every key summary.json has."""
     E = "element<N>"
-    k = {"design_settings": ("the controller design settings of every build the report ran (inputs)", None, _EXACT)}
+    k: dict[str, tuple[str, str | None, str]] = {
+        "design_settings": ("the controller design settings of every build the report ran (inputs)", None, _EXACT)}
     k.update({f"design_settings.{n}": (m, u, _EXACT) for n, (m, u) in _DESIGN_KEYS.items()})
     k.update({
         E: ("results with the piezo patch on element N (2 or 4) of the 4-element reference beam", None, _EXACT),

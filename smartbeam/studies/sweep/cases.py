@@ -76,7 +76,7 @@ def _split(params: dict):
     return config, settings, _split_runtime(params, settings)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _design_names() -> frozenset:
     """Controller parameters that are design settings (a build), not chosen at run time."""
     return frozenset(f.name for f in fields(ControllerSettings)) - set(RUNTIME_CONTROLLER)
@@ -204,7 +204,7 @@ def build_configuration(params: dict) -> dict:
 #: thread is running) and keeps at most WORKER_SIMS_MAX.
 _THREAD = threading.local()
 #: Every thread's cache, for the exit handler.
-_ALL_CACHES: "list[dict]" = []
+_ALL_CACHES: list[dict] = []
 _CACHES_LOCK = threading.Lock()
 WORKER_SIMS_MAX = 8
 

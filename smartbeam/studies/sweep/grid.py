@@ -21,7 +21,7 @@ except ImportError:  # Python 3.10
 from smartbeam.runtime.config import (CONTROL_LAWS, REDUCTION_METHODS, ControllerSettings, SmartBeamConfig,
                                       flat_names, reference_config)
 from smartbeam.runtime.controller import DIRECT_GAIN_MAX
-from smartbeam.runtime.interface import by_name, variables
+from smartbeam.runtime.interface import Variable, by_name, variables
 
 __all__ = ["Grid", "Case", "load_grid", "known_names", "n_cases", "iter_cases", "expand", "submission_order",
            "MAX_SAMPLES", "RUNTIME_CONTROLLER"]
@@ -121,6 +121,8 @@ _COMBINED = ("n_elements", "beam_length", "piezo_start", "piezo_length")
 def _checked_value(table: str, name: str, value, path):
     """``value`` of grid parameter ``name`` as the engines take it; ValueError naming it if it is invalid."""
     where = f"grid {path}: {table}.{name} = {value!r}"
+    var: Variable | None
+    kind: str | None
     if table == "beam":
         var = by_name("SmartBeam")[name]
         kind = var.type
@@ -164,7 +166,7 @@ def _checked_value(table: str, name: str, value, path):
     return value
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def known_names() -> dict[str, list[str]]:
     """The parameters a grid may vary: ``{"beam": [...], "controller": [...]}`` (the beam FMU's parameters; the
     controller's design settings and its run-time parameters)."""

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from smartbeam.studies.sweep.cache import atomic_bytes
 from smartbeam.studies.sweep.grid import Grid, iter_cases
+
+if TYPE_CHECKING:
+    from smartbeam.studies.sweep.results import Rows
 
 __all__ = ["plot_sweep"]
 
@@ -24,7 +28,7 @@ def _save_figure(fig, path: Path) -> None:
     atomic_bytes(path, buf.getvalue())
 
 
-def plot_sweep(out: str | Path, grid: Grid, rows: list[dict]) -> list[Path]:
+def plot_sweep(out: str | Path, grid: Grid, rows: list[dict] | Rows) -> list[Path]:
     """The sweep's figures (PNG in ``out``): with ``piezo_start`` varied, the placement curve -- each metric
     against the patch position, one line per control law (and patch length); with two numeric parameters
     varied, a heatmap of ``integral_w2`` over them (the others at their first value)."""

@@ -28,7 +28,7 @@ COLUMNS = ("f1_hz", "f2_hz", "f3_hz", "retained_modes", "stable", "max_pole_radi
 class SweepResult:
     """What :func:`~.scheduler.run_sweep` returns."""
 
-    rows: list  # one dict per case, in case order (a sequence of dicts, stored compactly)
+    rows: list | Rows  # one dict per case, in case order (a sequence of dicts, stored compactly)
     computed: int  # cases run by this call
     cached: int  # cases taken from the cache
     builds: int  # configurations built by this call
@@ -55,7 +55,7 @@ class Rows:
     def set(self, index: int, packed) -> None:
         self._rows[index] = packed
 
-    def _dict(self, packed) -> dict:
+    def _dict(self, packed) -> dict | None:
         if packed is None or isinstance(packed, dict):
             return packed
         return {c: v for c, v in zip(COLUMNS, packed) if v is not self._NONE}

@@ -15,6 +15,7 @@ import time
 import uuid
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 from smartbeam.cosim.master import Progress
 from smartbeam.studies.sweep.cache import cache_read, cache_write, code_hash
@@ -121,8 +122,8 @@ class _Run:
         waiting: dict[str, list[int]] = {}  # key of a submitted case -> indices of the cases with its parameters
         pending: dict = {}  # future -> (key, configuration key, submitted at)
         builds: dict[str, list] = {}  # configuration -> [build future, submitted cases not finished]
-        idle: dict[str, object] = {}  # configurations no pending case needs: LRU, at most BUILDS_IDLE kept
-        completed: "queue.Queue" = queue.Queue()  # futures, put by their done callbacks (run by the client)
+        idle: dict[str, Any] = {}  # configurations no pending case needs: LRU, at most BUILDS_IDLE kept
+        completed: queue.Queue = queue.Queue()  # futures, put by their done callbacks (run by the client)
         window = self.window
         try:
             while True:
@@ -181,6 +182,7 @@ class _Run:
                     if exhausted:
                         break
                     continue
+                assert window is not None  # set at the connection, before the first case was submitted
                 finished = set()
                 try:
                     finished.add(completed.get(timeout=POLL_S if exhausted or len(pending) >= window else 0.0))
