@@ -27,13 +27,9 @@ from numpydoc.docscrape import ClassDoc, FunctionDoc
 
 import smartbeam
 
-# Modules whose docstrings are not checked yet (a module and its submodules).
-# TODO(owner): fix after the interface rework -- these are being reworked on other branches (studies split
-# into packages; runtime interface/config/bounds, the two FMU builders) and are left to them; shrink
-# the list as each is done.
-ALLOW_LIST = (
-    "smartbeam.studies",
-)
+# Modules whose docstrings are not checked yet (a module and its submodules): none now. Kept, empty, so a
+# module can be exempted again while it is reworked (test_allow_list_names_modules_that_exist checks it).
+ALLOW_LIST: tuple[str, ...] = ()
 
 SKIP_PACKAGES = ("smartbeam.fmu_src",)  # the slave templates, copied into each FMU
 

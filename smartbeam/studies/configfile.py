@@ -27,6 +27,22 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
         piezo_length = 0.0375
         [controller]
         target_damping_ratio = 0.2
+
+    Parameters
+    ----------
+    path : path-like
+        The file, ``.toml`` or ``.json``.
+
+    Returns
+    -------
+    tuple of SmartBeamConfig and ControllerSettings
+        The beam (the flat parameters over the defaults) and the design settings.
+
+    Raises
+    ------
+    ValueError
+        For another suffix, a file that does not parse, a top level that is no table, ``[beam]`` or
+        ``[controller]`` not tables, an unknown controller setting, or an invalid value.
     """
     path = Path(path)
     text = path.read_text()

@@ -35,7 +35,13 @@ REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
 
 
 def source_checkout() -> Path | None:
-    """The project folder when smartbeam runs from a source checkout (editable install), else None."""
+    """The project folder when smartbeam runs from a source checkout (editable install), else None.
+
+    Returns
+    -------
+    Path or None
+        The folder holding smartbeam's ``pyproject.toml``, or None for an installed package.
+    """
     root = Path(__file__).resolve().parents[2]
     pyproject = root / "pyproject.toml"
     return root if pyproject.is_file() and 'name = "smartbeam"' in pyproject.read_text() else None
@@ -76,6 +82,16 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
     The beam FMU is parametric in the patch position, so a SmartBeam FMU
     serves both elements (a standalone one only the case it was generated for); a controller FMU serves the
     element whose beam it was designed for (the beam parameters in its build record).
+
+    Parameters
+    ----------
+    paths : iterable of path-like or None
+        The FMU files (none: no FMU given).
+
+    Returns
+    -------
+    dict of int to dict of str to Path
+        Per reference case (element 2 and 4), the given FMUs that serve it, by model name.
 
     Raises
     ------
@@ -120,6 +136,28 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
     Each closed-loop case is also run a second time with the initial tip displacement moved by
     4 ulps: the difference (in ``results["sensitivity"]``: case -> signal -> fraction of range) is
     the loop's own sensitivity to round-off, against which the tolerance is judged.
+
+    Parameters
+    ----------
+    fmu_dir : Path
+        The FMU folder (FMUs built for other settings go below it).
+    plant_overrides : dict, optional
+        Beam parameters set into the beam FMU.
+    fmus : list of path-like, optional
+        FMU files to regress instead of those in ``fmu_dir``.
+    design_overrides : dict, optional
+        Controller design settings, for which matching FMUs are built.
+
+    Returns
+    -------
+    dict
+        Case name -> its result (a structured array), and ``"sensitivity"`` (case -> signal -> fraction
+        of range) and ``"fmus"`` (element -> the FMU files that ran, by model name).
+
+    Raises
+    ------
+    ValueError
+        For an FMU file :func:`classify_fmus` refuses, or an invalid design setting.
     """
     given = classify_fmus(fmus) if fmus else None
     settings = replace(ControllerSettings(), **(design_overrides or {}))
@@ -149,7 +187,21 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
 
 
 def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
-    """Rows ``(case, signal, outlier fraction, max deviation / range, passed)``."""
+    """Rows ``(case, signal, outlier fraction, max deviation / range, passed)``.
+
+    Parameters
+    ----------
+    results : dict
+        :func:`run_cases`' results (its ``"sensitivity"`` and ``"fmus"`` entries are skipped).
+    ref_dir : Path, optional
+        The reference folder, holding ``<case>.csv`` for every case in ``results``.
+
+    Returns
+    -------
+    list of tuple
+        One row per case and signal, ``passed`` when the signal has no outlier from the validation tube
+        and deviates by at most :data:`RANGE_TOL` of the reference's range.
+    """
     rows = []
     for name, res in results.items():
         if name in ("sensitivity", "fmus"):
@@ -167,7 +219,22 @@ def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
 
 
 def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[str]:
-    """Rewrite the references; return what changed (against the old ones, where there were)."""
+    """Rewrite the references; return what changed (against the old ones, where there were).
+
+    Parameters
+    ----------
+    results : dict
+        :func:`run_cases`' results.
+    fmu_dir : Path
+        The FMU folder, whose FMUs ``reference.json`` names when ``results`` does not say which ran.
+    ref_dir : Path, optional
+        The reference folder (made if missing).
+
+    Returns
+    -------
+    list of str
+        The changes: ``references created``, ``no change``, or each signal's largest deviation.
+    """
     ref_dir.mkdir(parents=True, exist_ok=True)
     changes = []
     cases = [n for n in results if n in CASES]

@@ -5,7 +5,20 @@ __all__ = ["table"]
 
 
 def table(headers, rows) -> str:
-    """A right-aligned text table with a dashed rule under the headers."""
+    """A right-aligned text table with a dashed rule under the headers.
+
+    Parameters
+    ----------
+    headers : sequence
+        The column headers (each shown with ``str``).
+    rows : iterable of sequence
+        The rows, one cell per header (each shown with ``str``).
+
+    Returns
+    -------
+    str
+        The table's lines (no trailing newline).
+    """
     cells = [[str(h) for h in headers]] + [[str(c) for c in r] for r in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
     line = "  ".join("-" * w for w in widths)

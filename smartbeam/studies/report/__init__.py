@@ -43,6 +43,34 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
 
     FMUs: those in ``fmu_dir`` where their build records fit the case, else pairs built to fit
     below it (:func:`ensure_fmus`).
+
+    Parameters
+    ----------
+    out_dir : path-like, optional
+        The folder written to (made if missing).
+    fmu_dir : path-like, optional
+        The FMU folder.
+    stop_time : float, optional
+        The length of every closed-loop co-simulation and of the open-loop run [s].
+    settings : ControllerSettings, optional
+        The controller design settings (default: the reference design).
+    progress : bool, optional
+        Print what runs, with progress bars.
+    laws : bool, optional
+        Also compare every control law.
+
+    Returns
+    -------
+    dict
+        ``text`` (report.txt's), ``figures`` (the PNG paths), ``summary`` (unrounded), ``cases`` (the
+        :class:`CaseResult` of each patch position) and ``out`` (the folder, a Path).
+
+    Raises
+    ------
+    ValueError
+        If a controller FMU's build record lacks a figure the report reads (:func:`~.runs.design_record`).
+    smartbeam.cosim.master.CosimError
+        If an FMU refuses a value or a co-simulation fails.
     """
     settings = settings or ControllerSettings()
     out = Path(out_dir)

@@ -119,7 +119,22 @@ def _time_rows(fig, rows, w0_mm: float, stop: float, title: str):
 
 def study_plots(cases: list[CaseResult], settings: ControllerSettings, out: Path) -> list[Path]:
     """The study's figures (PNG in ``out``): Bode plots of the full and reduced models and of the closed loop,
-    the free response, controlled against uncontrolled, and the actuator voltage."""
+    the free response, controlled against uncontrolled, and the actuator voltage.
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases (the first one's for the Bode plots; element 4's, if present, for its own).
+    settings : ControllerSettings
+        The design settings (sample period, voltage limit).
+    out : Path
+        The folder the figures are written to.
+
+    Returns
+    -------
+    list of Path
+        The figures written.
+    """
     with matplotlib.rc_context(_RC):
         return _plots_styled(cases, settings, out)
 
@@ -261,7 +276,20 @@ _LAW_TITLES = {"pole_placement": "pole placement + observer", "lqg": "LQG", "ppf
 
 def law_plot(cases: list[CaseResult], out: Path) -> Path:
     """laws.png: the tip displacement under every law that ran: one column per law family, per patch position
-    a full-scale row and a row zoomed to the 2 % band; balanced and modal design models in distinct styles."""
+    a full-scale row and a row zoomed to the 2 % band; balanced and modal design models in distinct styles.
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases, with their law rows.
+    out : Path
+        The folder laws.png is written to.
+
+    Returns
+    -------
+    Path
+        laws.png.
+    """
     with matplotlib.rc_context(_RC):
         return _law_plot_styled(cases, out)
 
@@ -316,7 +344,20 @@ def _law_plot_styled(cases: list[CaseResult], out: Path) -> Path:
 
 
 def save_figure(fig, path: Path) -> Path:
-    """Write the figure atomically (a temporary file, then os.replace) and close it."""
+    """Write the figure atomically (a temporary file, then os.replace) and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (laid out tightly unless it has a layout engine), written as PNG at 110 dpi.
+    path : Path
+        The file written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     if fig.get_layout_engine() is None:
         fig.tight_layout()
     try:

@@ -13,7 +13,18 @@ def _settles(t: float, stop: float) -> str:
 
 
 def law_conclusion(cases: list[CaseResult]) -> str:
-    """Per patch position: the law that settles fastest, those refused, those no better than open loop."""
+    """Per patch position: the law that settles fastest, those refused, those no better than open loop.
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases, with their law rows (:attr:`~.runs.CaseResult.laws`).
+
+    Returns
+    -------
+    str
+        One line per case.
+    """
     out = []
     for c in cases:
         ran = [r for r in c.laws if r.result is not None]
@@ -36,7 +47,18 @@ def law_conclusion(cases: list[CaseResult]) -> str:
 
 
 def conclusion(cases: list[CaseResult]) -> str:
-    """What the study's runs say about the patch positions (elements 2 and 4) and the design models."""
+    """What the study's runs say about the patch positions (elements 2 and 4) and the design models.
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases.
+
+    Returns
+    -------
+    str
+        The conclusion as one paragraph; empty unless both element 2 and element 4 are among ``cases``.
+    """
     by = {c.element: c for c in cases}
     e2, e4 = by.get(2), by.get(4)
     if e2 is None or e4 is None:

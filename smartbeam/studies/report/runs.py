@@ -39,6 +39,51 @@ SETTLING_BAND = 0.02
 
 @dataclass
 class CaseResult:
+    """The report's runs and designs for one patch position (:func:`run_case`).
+
+    Parameters
+    ----------
+    element : int
+        The element the patch covers (2 or 4).
+    frequencies_hz : numpy.ndarray
+        The full model's first three natural frequencies [Hz].
+    retained : dict
+        Design model (method) -> (retained modes, dropped low modes).
+    poles : dict
+        Method -> the regulator's z-poles.
+    max_closed_loop_pole : dict
+        Method -> largest ``|z|`` of the full plant with the compensator.
+    open_loop : numpy.ndarray
+        The open-loop result over ``stop_time``.
+    closed_loop : dict
+        Method -> the closed-loop result.
+    open_settling : float
+        The open loop's 2 % settling time [s] (from ``open_loop_long``).
+    closed_settling : dict
+        Method -> the closed loop's 2 % settling time [s].
+    peak_voltage : dict
+        Method -> the largest ``|actuator_voltage|`` [V].
+    ise_open : float
+        ∫w² dt of the open loop over ``stop_time`` [m²s].
+    ise_closed : dict
+        Method -> ∫w² dt of the closed loop [m²s].
+    open_first_decay : float, optional
+        ζ1 ω1 [1/s] of the beam alone.
+    first_decay : dict, optional
+        Method -> decay rate [1/s] of the closed loop's pole at mode 1.
+    stop_time : float, optional
+        The length of the co-simulations [s].
+    laws : list of LawResult, optional
+        Every control law and design model through the FMUs.
+    open_loop_long : numpy.ndarray or None, optional
+        The :data:`OPEN_LOOP_LONG_RUN` the open-loop settling comes from.
+    csv : dict or None, optional
+        Run (``"open_loop"``, ``"open_loop_long"``, method) -> the CSV file holding it (a name in the
+        report's folder).
+    designs : dict, optional
+        The controller FMU's build record's ``designs`` (method -> reduced model, laws, ...).
+    """
+
     element: int
     frequencies_hz: np.ndarray
     retained: dict  # method -> (retained modes, dropped low modes)
@@ -65,7 +110,29 @@ class CaseResult:
 
 @dataclass
 class LawResult:
-    """One control law and design model on one case, co-simulated through the FMUs (or refused)."""
+    """One control law and design model on one case, co-simulated through the FMUs (or refused).
+
+    Parameters
+    ----------
+    law : str
+        The control law (one of :data:`LAWS`).
+    method : str or None
+        The design model; None for direct feedback (no design model).
+    max_closed_loop_pole : float
+        The largest closed-loop pole modulus with the full plant (the build record's).
+    result : numpy.ndarray or None
+        The run; None if the FMU refused the design (unstable with the full plant).
+    settling : float, optional
+        The 2 % settling time [s].
+    ise : float, optional
+        ∫w² dt over the run [m²s].
+    peak_voltage : float, optional
+        The largest ``|actuator_voltage|`` [V].
+    gain_fraction : float or None, optional
+        PPF: the γ its rule settled on.
+    csv : str or None, optional
+        The CSV file holding the run (shared with the study's run it equals).
+    """
 
     law: str
     method: str | None  # None for direct feedback (no design model)
@@ -90,12 +157,38 @@ def ensure_fmus(fmu_dir: Path, element: int, settings: ControllerSettings, verbo
 
     Those in ``fmu_dir`` if their build records say so, else a matching pair
     (built once) in ``fmu_dir/matched/<key>`` (:func:`~smartbeam.export.matched.matched_fmus`).
+
+    Parameters
+    ----------
+    fmu_dir : Path
+        The FMU folder.
+    element : int
+        The element the patch covers.
+    settings : ControllerSettings
+        The controller design settings.
+    verbose : bool, optional
+        Say which FMUs are used or built.
+
+    Returns
+    -------
+    dict of str to Path
+        The FMU files, by model name (``"SmartBeam"``, ``"AvcController"``).
     """
     return matched_fmus(reference_config(element), settings, fmu_dir, verbose=verbose)
 
 
 def design_record(fmu: Path) -> dict:
     """The build record of the controller FMU ``fmu``, checked to hold every figure the report reads from it.
+
+    Parameters
+    ----------
+    fmu : Path
+        The controller FMU.
+
+    Returns
+    -------
+    dict
+        Its build record (``resources/build.json``).
 
     Raises
     ------
@@ -120,14 +213,33 @@ def design_record(fmu: Path) -> dict:
 class CsvFiles:
     """The report's CSV files: one per distinct result. A run bit-identical to one already written (the law
     comparison's pole_placement rows are the study's closed-loop runs) is not written again; its rows point at
-    the first file."""
+    the first file.
+
+    Parameters
+    ----------
+    out : Path
+        The folder the files are written to.
+    """
 
     def __init__(self, out: Path):
         self.out = out
         self._written: dict[bytes, str] = {}  # result bytes (dtype and values) -> file name
 
     def write(self, name: str, result: np.ndarray) -> str:
-        """Write ``result`` as ``name`` unless an identical result is written already; the file holding it."""
+        """Write ``result`` as ``name`` unless an identical result is written already; the file holding it.
+
+        Parameters
+        ----------
+        name : str
+            The file name (in the folder).
+        result : numpy.ndarray
+            The structured result.
+
+        Returns
+        -------
+        str
+            The name of the file holding ``result``: ``name``, or the earlier file with the same result.
+        """
         key = str(result.dtype).encode() + result.tobytes()
         if key not in self._written:
             write_results_csv(self.out / name, result)
@@ -141,7 +253,38 @@ def _settling(r: np.ndarray, w0: float) -> float:
 
 def run_case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_time: float, out: Path,
              progress: bool, laws: bool = True, files: CsvFiles | None = None) -> CaseResult:
-    """The report's runs with the patch on ``element``, and the designs the controller FMU records."""
+    """The report's runs with the patch on ``element``, and the designs the controller FMU records.
+
+    Parameters
+    ----------
+    element : int
+        The element the patch covers.
+    fmu_dir : Path
+        The FMU folder (:func:`ensure_fmus`).
+    settings : ControllerSettings
+        The controller design settings.
+    stop_time : float
+        The length of the co-simulations [s].
+    out : Path
+        The folder the CSV files are written to.
+    progress : bool
+        Show progress and which FMUs are used.
+    laws : bool, optional
+        Also run every control law (:func:`run_laws`).
+    files : CsvFiles, optional
+        The CSV files written so far (default: new ones in ``out``).
+
+    Returns
+    -------
+    CaseResult
+
+    Raises
+    ------
+    ValueError
+        If the controller FMU's build record lacks a figure the report reads (:func:`design_record`).
+    smartbeam.cosim.master.CosimError
+        If an FMU refuses a value or a co-simulation fails.
+    """
     files = files or CsvFiles(out)
     csv = {}
     cfg = reference_config(element)
@@ -184,7 +327,37 @@ def run_laws(cfg, fmus, beam_params, settings, stop_time, files: CsvFiles, progr
     """Every control law the controller FMU carries, with both design models, through the FMUs; a design the
     build found unstable with the full plant is asked for too, and its refusal by the FMU is recorded. Each
     law's largest closed-loop pole modulus is the build record's (direct: at the FMU's start value of
-    ``direct_gain``)."""
+    ``direct_gain``).
+
+    Parameters
+    ----------
+    cfg : SmartBeamConfig
+        The case's beam.
+    fmus : dict of str to Path
+        The FMU files, by model name.
+    beam_params : dict
+        The beam FMU parameters of the case.
+    settings : ControllerSettings
+        The controller design settings (the sample period).
+    stop_time : float
+        The length of the co-simulations [s].
+    files : CsvFiles
+        The report's CSV files.
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    list of LawResult
+        One row per law and design model, in :data:`LAWS` order.
+
+    Raises
+    ------
+    ValueError
+        If the controller FMU's build record lacks a figure the report reads (:func:`design_record`).
+    smartbeam.cosim.master.CosimError
+        If a co-simulation fails other than by the FMU refusing a design its build found unstable.
+    """
     build = design_record(fmus["AvcController"])
     designs = build["designs"]
     w0 = cfg.experiment.initial_tip_displacement
@@ -214,5 +387,16 @@ def run_laws(cfg, fmus, beam_params, settings, stop_time, files: CsvFiles, progr
 
 
 def cfg_element(cfg) -> int:
-    """The reference patch element of ``cfg`` (1-based)."""
+    """The reference patch element of ``cfg`` (1-based).
+
+    Parameters
+    ----------
+    cfg : SmartBeamConfig
+        A beam with a patch.
+
+    Returns
+    -------
+    int
+        The element the patch starts on.
+    """
     return int(round(cfg.patch.start / cfg.element_length)) + 1

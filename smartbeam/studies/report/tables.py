@@ -15,12 +15,36 @@ __all__ = ["fmt_t", "study_tables", "law_table", "summary_numbers", "summary_key
 
 
 def fmt_t(t: float) -> str:
-    """A settling time as the report prints it: 3 decimals, or ``not settled``."""
+    """A settling time as the report prints it: 3 decimals, or ``not settled``.
+
+    Parameters
+    ----------
+    t : float
+        The settling time [s] (not finite: not settled).
+
+    Returns
+    -------
+    str
+        Its text.
+    """
     return "not settled" if not np.isfinite(t) else f"{t:.3f}"
 
 
 def study_tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
-    """report.txt's tables of the study: frequencies, retained modes, controller poles, settling, decay rates."""
+    """report.txt's tables of the study: frequencies, retained modes, controller poles, settling, decay rates.
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases.
+    settings : ControllerSettings
+        The design settings the cases ran with.
+
+    Returns
+    -------
+    str
+        The tables with their titles (no trailing newline).
+    """
     lines = ["Natural frequencies [Hz] (full model, 4 elements)"]
     lines.append(table(["patch on", "f1", "f2", "f3"],
                         [(f"element {c.element}", *(f"{f:.4f}" for f in c.frequencies_hz)) for c in cases]))
@@ -64,7 +88,18 @@ def study_tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
 
 
 def law_table(cases: list[CaseResult]) -> str:
-    """report.txt's comparison of every control law and design model, per patch position."""
+    """report.txt's comparison of every control law and design model, per patch position.
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases, with their law rows.
+
+    Returns
+    -------
+    str
+        The comparison: a heading, then a table per case (no trailing newline).
+    """
     lines = ["Control laws compared (each co-simulated through the FMUs: AvcController.fmu's control_law and "
              "reduction_method; the largest closed-loop pole modulus is with the full plant, unsaturated):"]
     for c in cases:
@@ -115,7 +150,14 @@ _DESIGN_KEYS = {
 
 
 def summary_keys() -> dict:
-    """Path -> (meaning, unit or None, precision) of every key summary.json has."""
+    """Path -> (meaning, unit or None, precision) of every key summary.json has.
+
+    Returns
+    -------
+    dict of str to tuple
+        Per key path (as :func:`key_path` gives them), its meaning, its unit (None: no unit) and its
+        precision (as :func:`round_to` takes it).
+    """
     E = "element<N>"
     k: dict[str, tuple[str, str | None, str]] = {
         "design_settings": ("the controller design settings of every build the report ran (inputs)", None, _EXACT)}
@@ -172,7 +214,21 @@ def summary_keys() -> dict:
 
 
 def summary_numbers(cases: list[CaseResult], settings: ControllerSettings) -> dict:
-    """The numbers of summary.json, unrounded (:func:`summary_for_json` rounds them and adds ``keys``)."""
+    """The numbers of summary.json, unrounded (:func:`summary_for_json` rounds them and adds ``keys``).
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases.
+    settings : ControllerSettings
+        The design settings the cases ran with.
+
+    Returns
+    -------
+    dict
+        ``design_settings`` and, per case, ``element<N>``: its numbers by the keys :func:`summary_keys`
+        describes.
+    """
     summary = {"design_settings": dict(settings.__dict__)}
     for c in cases:
         csv = c.csv or {}
@@ -202,7 +258,18 @@ def summary_numbers(cases: list[CaseResult], settings: ControllerSettings) -> di
 
 def key_path(path: tuple) -> str:
     """The ``keys`` entry of a location in summary.json: ``("element4", "laws", 3, "ise")`` ->
-    ``"element<N>.laws[].ise"``."""
+    ``"element<N>.laws[].ise"``.
+
+    Parameters
+    ----------
+    path : tuple
+        The keys (str) and list indices (int) leading to the value.
+
+    Returns
+    -------
+    str
+        The key of :func:`summary_keys` describing it.
+    """
     out = ""
     while path and isinstance(path[-1], int):  # an item of a list of numbers: the list's key
         path = path[:-1]
@@ -216,7 +283,20 @@ def key_path(path: tuple) -> str:
 
 def round_to(value, precision: str):
     """``value`` rounded to ``precision`` ("exact", "<n> significant digits", "<n> decimals"); non-finite -> None
-    (JSON has no NaN or Infinity: a settling time that is not one is null)."""
+    (JSON has no NaN or Infinity: a settling time that is not one is null).
+
+    Parameters
+    ----------
+    value : object
+        The value; only a float is rounded.
+    precision : str
+        A precision of :func:`summary_keys`.
+
+    Returns
+    -------
+    object
+        The rounded float (None if not finite), or ``value`` itself if it is no float.
+    """
     if isinstance(value, bool) or not isinstance(value, float):
         return value
     if not math.isfinite(value):
@@ -230,7 +310,18 @@ def round_to(value, precision: str):
 
 
 def summary_for_json(summary: dict) -> dict:
-    """``summary`` with every number rounded to the precision its key states, and the ``keys`` description."""
+    """``summary`` with every number rounded to the precision its key states, and the ``keys`` description.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`summary_numbers`' numbers.
+
+    Returns
+    -------
+    dict
+        What summary.json holds.
+    """
     keys = summary_keys()
 
     def walk(v, path):

@@ -85,7 +85,13 @@ def _design_names() -> frozenset:
 class Configurations:
     """Called with a case's parameters: its configuration key (:func:`~.cache.configuration_key`), or None for
     an invalid case. Computed when the case is submitted, from a bounded memo of the designs seen (the beam
-    and the design settings of a case; its run-time parameters are checked per case, which is cheap)."""
+    and the design settings of a case; its run-time parameters are checked per case, which is cheap).
+
+    Parameters
+    ----------
+    code : str
+        :func:`~.cache.code_hash`'s hash, part of every configuration key.
+    """
 
     MAX = 4096
 
@@ -161,7 +167,20 @@ def _refused(runtime: dict, radius: float) -> str:
 
 
 def run_case_monolithic(params: dict, stop_time: float, step_size: float) -> dict:
-    """One case with the monolithic engine (the design and the plant of the FMUs, in one process)."""
+    """One case with the monolithic engine (the design and the plant of the FMUs, in one process).
+
+    Parameters
+    ----------
+    params : dict
+        The case's parameters (beam, design settings and run-time ones), by name.
+    stop_time, step_size : float
+        The run's stop time and step [s].
+
+    Returns
+    -------
+    dict
+        The row: the result columns and ``status`` (``ok``, ``refused: ...`` or ``invalid: ...``).
+    """
     config, settings, runtime = _split(params)
     try:
         check_design_size(config)  # the FMU engine's build refuses it too: the same row
@@ -186,7 +205,19 @@ def run_case_monolithic(params: dict, stop_time: float, step_size: float) -> dic
 # --- the FMU engine (on workers) ----------------------------------------------------------------------------
 
 def build_configuration(params: dict) -> dict:
-    """Build the standalone pair for a case's configuration; return the FMU files' bytes and the records."""
+    """Build the standalone pair for a case's configuration; return the FMU files' bytes and the records.
+
+    Parameters
+    ----------
+    params : dict
+        A case's parameters (its beam and design settings count).
+
+    Returns
+    -------
+    dict
+        ``files`` (model name -> FMU bytes), ``designs`` and ``stamp`` (from the build records); or
+        ``invalid`` (why the design refuses the configuration).
+    """
     config, settings, _ = _split(params)
     try:
         records = build_records(config, settings)
@@ -257,7 +288,23 @@ def _simulation(build: dict):
 
 
 def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) -> dict:
-    """One case through the standalone FMUs of its configuration (instances reused across cases)."""
+    """One case through the standalone FMUs of its configuration (instances reused across cases).
+
+    Parameters
+    ----------
+    params : dict
+        The case's parameters, by name.
+    build : dict
+        :func:`build_configuration`'s result for the case's configuration.
+    stop_time, step_size : float
+        The run's stop time and communication step [s].
+
+    Returns
+    -------
+    dict
+        The row: the result columns and ``status`` (``ok``, ``refused: ...``, ``invalid: ...`` or
+        ``error: ...``).
+    """
     config, settings, runtime = _split(params)
     if "invalid" in build:
         return {"status": "invalid: " + build["invalid"]}
@@ -281,7 +328,25 @@ def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) 
 
 
 def run_case(case: Case, grid: Grid, engine: str = "fmu", build: dict | None = None) -> dict:
-    """The row of one case (an invalid case gives a row whose status says why)."""
+    """The row of one case (an invalid case gives a row whose status says why).
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    grid : Grid
+        The sweep's grid (its stop time and step size).
+    engine : str, optional
+        ``"fmu"`` or ``"monolithic"``.
+    build : dict, optional
+        The FMU engine's build of the case's configuration (:func:`build_configuration`; default: built
+        here).
+
+    Returns
+    -------
+    dict
+        The row.
+    """
     try:
         _split(case.params)
     except (ValueError, TypeError) as exc:
@@ -295,7 +360,26 @@ def run_case(case: Case, grid: Grid, engine: str = "fmu", build: dict | None = N
 
 def worker_case(index: int, params: dict, grid_dict: dict, engine: str, build: dict | None) -> tuple[int, dict]:
     """``(index, row)`` of one case (the Dask task of :func:`~.scheduler.run_sweep`): a failed case is an
-    ``error`` row, not an exception."""
+    ``error`` row, not an exception.
+
+    Parameters
+    ----------
+    index : int
+        The case's index in the grid.
+    params : dict
+        The case's parameters.
+    grid_dict : dict
+        The grid's fields (:class:`~.grid.Grid` as a dict).
+    engine : str
+        ``"fmu"`` or ``"monolithic"``.
+    build : dict or None
+        The build of the case's configuration, or None (:func:`run_case`).
+
+    Returns
+    -------
+    tuple of int and dict
+        ``index`` and the row.
+    """
     grid = Grid(**grid_dict)
     try:
         return index, run_case(Case(index, params), grid, engine, build)

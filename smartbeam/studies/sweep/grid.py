@@ -32,7 +32,21 @@ RUNTIME_CONTROLLER = ("control_law", "reduction_method", "direct_gain", "enabled
 
 @dataclass(frozen=True)
 class Grid:
-    """A sweep's definition: the values per parameter (or explicit cases) and the run settings."""
+    """A sweep's definition: the values per parameter (or explicit cases) and the run settings.
+
+    Parameters
+    ----------
+    beam : dict
+        Beam parameter name -> the list of its values.
+    controller : dict
+        Controller parameter name (design setting or run-time parameter) -> the list of its values.
+    cases : tuple of dict, optional
+        Explicit cases (dicts of name = value); when given, ``beam`` and ``controller`` are not expanded.
+    stop_time : float, optional
+        Every case's stop time [s].
+    step_size : float, optional
+        Every case's communication step [s].
+    """
 
     beam: dict
     controller: dict
@@ -52,6 +66,16 @@ class Grid:
 
 @dataclass(frozen=True)
 class Case:
+    """One case of a grid.
+
+    Parameters
+    ----------
+    index : int
+        Its place in the case order.
+    params : dict
+        Name -> value, as the grid gives them.
+    """
+
     index: int
     params: dict  # name -> value, as the grid gives them
 
@@ -59,6 +83,16 @@ class Case:
 def load_grid(path: str | Path) -> Grid:
     """Read ``GRID.toml`` (or ``.json``): ``[beam]`` and ``[controller]`` tables of lists, or ``[[case]]`` tables;
     ``stop_time`` and ``step_size`` at the top level.
+
+    Parameters
+    ----------
+    path : path-like
+        The grid file (``.json`` read as JSON, any other as TOML).
+
+    Returns
+    -------
+    Grid
+        The grid, every value checked and of the type the engines take.
 
     Raises
     ------
@@ -177,14 +211,36 @@ def known_names() -> dict[str, list[str]]:
 
 
 def n_cases(grid: Grid) -> int:
-    """The number of cases of ``grid`` (without making them)."""
+    """The number of cases of ``grid`` (without making them).
+
+    Parameters
+    ----------
+    grid : Grid
+        The grid.
+
+    Returns
+    -------
+    int
+        Its explicit cases' number, or the product of its value lists' lengths.
+    """
     if grid.cases:
         return len(grid.cases)
     return math.prod(len(v) for v in (*grid.beam.values(), *grid.controller.values()))
 
 
 def iter_cases(grid: Grid):
-    """The cases of ``grid`` one at a time, in case order (what :func:`expand` lists; none held)."""
+    """The cases of ``grid`` one at a time, in case order (what :func:`expand` lists; none held).
+
+    Parameters
+    ----------
+    grid : Grid
+        The grid.
+
+    Yields
+    ------
+    Case
+        Each case, by increasing index.
+    """
     if grid.cases:
         for i, c in enumerate(grid.cases):
             yield Case(i, dict(c))
@@ -196,14 +252,38 @@ def iter_cases(grid: Grid):
 
 
 def expand(grid: Grid) -> list[Case]:
-    """The cases of ``grid``: its explicit list, or the full factorial in the grid's order (last name fastest)."""
+    """The cases of ``grid``: its explicit list, or the full factorial in the grid's order (last name fastest).
+
+    Parameters
+    ----------
+    grid : Grid
+        The grid.
+
+    Returns
+    -------
+    list of Case
+        The cases, in case order.
+    """
     return list(iter_cases(grid))
 
 
 def submission_order(grid: Grid, configuration_major: bool):
     """``(index, params)`` of every case, lazily. ``configuration_major``: a factorial's run-time controller
     parameters vary fastest (whatever their place in the grid), so the cases of one configuration follow each
-    other (its build is needed by one run of consecutive cases); the index stays the case order's."""
+    other (its build is needed by one run of consecutive cases); the index stays the case order's.
+
+    Parameters
+    ----------
+    grid : Grid
+        The grid.
+    configuration_major : bool
+        Order a factorial's cases by configuration (else: the case order).
+
+    Yields
+    ------
+    tuple of int and dict
+        A case's index and its parameters.
+    """
     if grid.cases or not configuration_major:
         for case in iter_cases(grid):
             yield case.index, case.params

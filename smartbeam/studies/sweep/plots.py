@@ -31,7 +31,22 @@ def _save_figure(fig, path: Path) -> None:
 def plot_sweep(out: str | Path, grid: Grid, rows: list[dict] | Rows) -> list[Path]:
     """The sweep's figures (PNG in ``out``): with ``piezo_start`` varied, the placement curve -- each metric
     against the patch position, one line per control law (and patch length); with two numeric parameters
-    varied, a heatmap of ``integral_w2`` over them (the others at their first value)."""
+    varied, a heatmap of ``integral_w2`` over them (the others at their first value).
+
+    Parameters
+    ----------
+    out : path-like
+        The folder the figures are written to.
+    grid : Grid
+        The sweep's grid.
+    rows : list of dict or Rows
+        The sweep's rows, in case order.
+
+    Returns
+    -------
+    list of Path
+        The figures written (``placement.png``, ``heatmap.png``; none if neither applies).
+    """
     out = Path(out)
     figures = []
     if "piezo_start" in grid.varied:

@@ -26,7 +26,21 @@ COLUMNS = ("f1_hz", "f2_hz", "f3_hz", "retained_modes", "stable", "max_pole_radi
 
 @dataclass
 class SweepResult:
-    """What :func:`~.scheduler.run_sweep` returns."""
+    """What :func:`~.scheduler.run_sweep` returns.
+
+    Parameters
+    ----------
+    rows : list of dict or Rows
+        One dict per case, in case order (a sequence of dicts, stored compactly).
+    computed : int
+        Cases run by this call.
+    cached : int
+        Cases taken from the cache.
+    builds : int
+        Configurations built by this call.
+    csv : Path or None, optional
+        The ``sweep.csv`` written.
+    """
 
     rows: list | Rows  # one dict per case, in case order (a sequence of dicts, stored compactly)
     computed: int  # cases run by this call
@@ -38,7 +52,13 @@ class SweepResult:
 class Rows:
     """The rows of a sweep in case order, compactly: each a tuple of :data:`COLUMNS` values (a column a row
     lacks is a marker), read back as a dict; cases with identical parameters share one tuple. A sequence of
-    dicts to the caller (indexing, iteration, ``==`` with a list of dicts)."""
+    dicts to the caller (indexing, iteration, ``==`` with a list of dicts).
+
+    Parameters
+    ----------
+    n : int
+        The number of cases (rows not set yet read as None).
+    """
 
     _NONE = object()  # a column the row does not have
 
@@ -46,6 +66,18 @@ class Rows:
         self._rows: list = [None] * n
 
     def pack(self, row: dict):
+        """``row`` stored compactly (what :meth:`set` takes).
+
+        Parameters
+        ----------
+        row : dict
+            A sweep row.
+
+        Returns
+        -------
+        tuple or dict
+            A tuple of :data:`COLUMNS` values, or a copy of ``row`` if it has a column not among them.
+        """
         if not set(row) <= _COLUMN_SET:
             return dict(row)  # not a row of this module's: kept as it is
         status = row.get("status")
@@ -53,6 +85,15 @@ class Rows:
                      else row.get(c, self._NONE) for c in COLUMNS)
 
     def set(self, index: int, packed) -> None:
+        """Set the row of case ``index``.
+
+        Parameters
+        ----------
+        index : int
+            The case's index.
+        packed : tuple or dict
+            The row as :meth:`pack` gives it (one object may be shared by several cases).
+        """
         self._rows[index] = packed
 
     def _dict(self, packed) -> dict | None:
@@ -86,7 +127,22 @@ _COLUMN_SET = frozenset(COLUMNS)
 
 def write_sweep(out: Path, grid: Grid, rows) -> Path:
     """``sweep.csv`` written as a stream (through a temporary file, replaced atomically), and
-    ``sweep.parquet`` with pyarrow."""
+    ``sweep.parquet`` with pyarrow.
+
+    Parameters
+    ----------
+    out : Path
+        The folder written to (made if missing).
+    grid : Grid
+        The sweep's grid (its varied parameters are the first columns).
+    rows : list of dict or Rows
+        The rows, in case order.
+
+    Returns
+    -------
+    Path
+        ``sweep.csv``.
+    """
     names = grid.varied
     path = out / "sweep.csv"
     out.mkdir(parents=True, exist_ok=True)

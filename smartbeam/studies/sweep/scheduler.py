@@ -47,6 +47,38 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
     (:data:`POLL_S`): a completion the client was not told of is found by asking each pending future its
     status, and a case running longer than ``case_timeout`` seconds becomes an ``error`` row. Cases with
     identical parameters run once. A sweep whose every case is cached starts no cluster.
+
+    Parameters
+    ----------
+    grid : Grid
+        The sweep's grid.
+    out : path-like
+        The folder of ``sweep.csv`` and of the cache (``out/cache``).
+    scheduler : str, optional
+        The address of an existing Dask scheduler.
+    engine : str, optional
+        ``"fmu"`` (the FMUs, built per configuration) or ``"monolithic"``.
+    workers : int, optional
+        The local cluster's worker processes (default: one per core).
+    progress : bool, optional
+        Show a progress bar.
+    client : distributed.Client, optional
+        An existing client, used instead of a cluster of this call's (and not closed).
+    window : int, optional
+        The most cases on the cluster at a time.
+    case_timeout : float, optional
+        Seconds after its submission a case becomes an ``error`` row.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``engine``.
+    OSError
+        If the scheduler cannot be reached (distributed raises OSError and its subclasses).
     """
     if engine not in ("fmu", "monolithic"):
         raise ValueError(f"engine = {engine!r} is invalid: must be fmu or monolithic")
