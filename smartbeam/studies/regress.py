@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from fmpy import read_model_description
@@ -34,7 +35,13 @@ REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
 
 
 def source_checkout() -> Path | None:
-    """The project folder when smartbeam runs from a source checkout (editable install), else None."""
+    """The project folder when smartbeam runs from a source checkout (editable install), else None.
+
+    Returns
+    -------
+    Path or None
+        The folder holding smartbeam's ``pyproject.toml``, or None for an installed package.
+    """
     root = Path(__file__).resolve().parents[2]
     pyproject = root / "pyproject.toml"
     return root if pyproject.is_file() and 'name = "smartbeam"' in pyproject.read_text() else None
@@ -60,12 +67,31 @@ RANGE_TOL = 1e-5
 SENSITIVITY_MARGIN = 100.0
 
 
+def _case_of(path: Path, beam: dict, what: str) -> int:
+    """The reference case (element 2 or 4) whose beam parameters are ``beam``, for the FMU ``path``."""
+    elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]
+    if not elements:
+        raise ValueError(f"FMU {path}: {what} neither reference case (piezo_start = "
+                         f"{beam.get('piezo_start')!r} m; the cases use element 2 or 4)")
+    return elements[0]
+
+
 def classify_fmus(paths) -> dict[int, dict[str, Path]]:
     """Which cases the given FMU files serve: ``{element: {"SmartBeam"|"AvcController": path}}``.
 
     The beam FMU is parametric in the patch position, so a SmartBeam FMU
-    serves both elements (a standalone one only the case it was generated for); a controller FMU serves the element whose beam it
-    was designed for (the beam parameters in its build record).
+    serves both elements (a standalone one only the case it was generated for); a controller FMU serves the
+    element whose beam it was designed for (the beam parameters in its build record).
+
+    Parameters
+    ----------
+    paths : iterable of path-like or None
+        The FMU files (none: no FMU given).
+
+    Returns
+    -------
+    dict of int to dict of str to Path
+        Per reference case (element 2 and 4), the given FMUs that serve it, by model name.
 
     Raises
     ------
@@ -84,28 +110,21 @@ def classify_fmus(paths) -> dict[int, dict[str, Path]]:
             name = read_model_description(str(path)).modelName
         except Exception as exc:  # noqa: BLE001 - not a zip, no modelDescription.xml, invalid XML ...
             raise ValueError(f"FMU {path}: not an FMU ({' '.join(str(exc).split())})") from None
-        def case_of(beam: dict, what: str) -> int:
-            elements = [e for e in (2, 4) if reference_config(e).to_parameters() == beam]
-            if not elements:
-                raise ValueError(f"FMU {path}: {what} neither reference case (piezo_start = "
-                                 f"{beam.get('piezo_start')!r} m; the cases use element 2 or 4)")
-            return elements[0]
-
         if name == "SmartBeam":
             info = read_build_info(path)
             if info.get("kind") == "standalone":  # its patch is the build's: it serves that case only
-                out[case_of(info.get("start_values", {}), "a standalone beam generated for")][name] = path
+                out[_case_of(path, info.get("start_values", {}), "a standalone beam generated for")][name] = path
             else:
                 out[2][name] = out[4][name] = path
         elif name == "AvcController":
-            out[case_of(read_build_info(path)["beam_parameters"], "a controller designed for")][name] = path
+            out[_case_of(path, read_build_info(path)["beam_parameters"], "a controller designed for")][name] = path
         else:
             raise ValueError(f"FMU {path}: model {name!r} is neither SmartBeam nor AvcController")
     return out
 
 
 def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
-              design_overrides: dict | None = None) -> dict[str, np.ndarray]:
+              design_overrides: dict | None = None) -> dict[str, Any]:
     """Run the cases through FMUs built for them (from ``fmu_dir``, or matched builds below it).
 
     ``plant_overrides``: beam parameters set into the beam FMU (the controller stays the
@@ -117,10 +136,33 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
     Each closed-loop case is also run a second time with the initial tip displacement moved by
     4 ulps: the difference (in ``results["sensitivity"]``: case -> signal -> fraction of range) is
     the loop's own sensitivity to round-off, against which the tolerance is judged.
+
+    Parameters
+    ----------
+    fmu_dir : Path
+        The FMU folder (FMUs built for other settings go below it).
+    plant_overrides : dict, optional
+        Beam parameters set into the beam FMU.
+    fmus : list of path-like, optional
+        FMU files to regress instead of those in ``fmu_dir``.
+    design_overrides : dict, optional
+        Controller design settings, for which matching FMUs are built.
+
+    Returns
+    -------
+    dict
+        Case name -> its result (a structured array), and ``"sensitivity"`` (case -> signal -> fraction
+        of range) and ``"fmus"`` (element -> the FMU files that ran, by model name).
+
+    Raises
+    ------
+    ValueError
+        For an FMU file :func:`classify_fmus` refuses, or an invalid design setting.
     """
     given = classify_fmus(fmus) if fmus else None
     settings = replace(ControllerSettings(), **(design_overrides or {}))
-    out, sensitivity, used = {}, {}, {}
+    out: dict[str, Any] = {}  # case -> result, and "sensitivity", "fmus"
+    sensitivity, used = {}, {}
     for element in (2, 4):
         if given is not None and not given[element]:
             continue
@@ -128,6 +170,7 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
         fmus_e.update(given[element] if given else {})
         used[element] = fmus_e
         cfg = reference_config(element)
+        assert cfg.patch is not None  # the reference cases have a patch
         params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length, **(plant_overrides or {})}
         with CoSimulation(fmus_e["SmartBeam"], fmus_e["AvcController"]) as cs:
             for name, (e, closed) in CASES.items():
@@ -144,7 +187,21 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
 
 
 def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
-    """Rows ``(case, signal, outlier fraction, max deviation / range, passed)``."""
+    """Rows ``(case, signal, outlier fraction, max deviation / range, passed)``.
+
+    Parameters
+    ----------
+    results : dict
+        :func:`run_cases`' results (its ``"sensitivity"`` and ``"fmus"`` entries are skipped).
+    ref_dir : Path, optional
+        The reference folder, holding ``<case>.csv`` for every case in ``results``.
+
+    Returns
+    -------
+    list of tuple
+        One row per case and signal, ``passed`` when the signal has no outlier from the validation tube
+        and deviates by at most :data:`RANGE_TOL` of the reference's range.
+    """
     rows = []
     for name, res in results.items():
         if name in ("sensitivity", "fmus"):
@@ -162,7 +219,22 @@ def compare(results: dict, ref_dir: Path = REFERENCE_DIR) -> list[tuple]:
 
 
 def update(results: dict, fmu_dir: Path, ref_dir: Path = REFERENCE_DIR) -> list[str]:
-    """Rewrite the references; return what changed (against the old ones, where there were)."""
+    """Rewrite the references; return what changed (against the old ones, where there were).
+
+    Parameters
+    ----------
+    results : dict
+        :func:`run_cases`' results.
+    fmu_dir : Path
+        The FMU folder, whose FMUs ``reference.json`` names when ``results`` does not say which ran.
+    ref_dir : Path, optional
+        The reference folder (made if missing).
+
+    Returns
+    -------
+    list of str
+        The changes: ``references created``, ``no change``, or each signal's largest deviation.
+    """
     ref_dir.mkdir(parents=True, exist_ok=True)
     changes = []
     cases = [n for n in results if n in CASES]

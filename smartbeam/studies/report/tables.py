@@ -15,23 +15,47 @@ __all__ = ["fmt_t", "study_tables", "law_table", "summary_numbers", "summary_key
 
 
 def fmt_t(t: float) -> str:
-    """A settling time as the report prints it: 3 decimals, or ``not settled``."""
+    """A settling time as the report prints it: 3 decimals, or ``not settled``.
+
+    Parameters
+    ----------
+    t : float
+        The settling time [s] (not finite: not settled).
+
+    Returns
+    -------
+    str
+        Its text.
+    """
     return "not settled" if not np.isfinite(t) else f"{t:.3f}"
 
 
 def study_tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
-    """report.txt's tables of the study: frequencies, retained modes, controller poles, settling, decay rates."""
+    """report.txt's tables of the study: frequencies, retained modes, controller poles, settling, decay rates.
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases.
+    settings : ControllerSettings
+        The design settings the cases ran with.
+
+    Returns
+    -------
+    str
+        The tables with their titles (no trailing newline).
+    """
     lines = ["Natural frequencies [Hz] (full model, 4 elements)"]
     lines.append(table(["patch on", "f1", "f2", "f3"],
                         [(f"element {c.element}", *(f"{f:.4f}" for f in c.frequencies_hz)) for c in cases]))
-    lines.append("\nReduced models (order %d): retained full-model modes" % settings.reduction_order)
+    lines.append(f"\nReduced models (order {settings.reduction_order:d}): retained full-model modes")
     lines.append(table(["patch on", "method", "retained modes", "dropped low modes"],
                         [(f"element {c.element}", m, str(list(c.retained[m][0])),
                           str(list(c.retained[m][1])) if c.retained[m][1] else "none")
                          for c in cases for m in METHODS]))
     lines.append(f"\nController poles (z-plane, T_s = {settings.sample_period:g} s, "
                  f"zeta_d = {settings.target_damping_ratio:g}); largest |z| of full plant + compensator")
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for c in cases:
         for m in METHODS:
             p = [z for z in c.poles[m] if z.imag >= 0]
@@ -51,12 +75,12 @@ def study_tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
     lines.append(table(["patch on", "loop", "settling [s]", "peak |u| [V]",
                          f"∫w² dt ({cases[0].stop_time:g} s) [m²s]", "open/closed settling"], rows))
     lines.append(f"(open-loop settling from a {OPEN_LOOP_LONG_RUN[0]:g} s run of the beam FMU at "
-                 f"{OPEN_LOOP_LONG_RUN[1]:g} s steps; closed loop from the {cases[0].closed_loop['balanced']['time'][-1]:g} s "
-                 "co-simulation)")
+                 f"{OPEN_LOOP_LONG_RUN[1]:g} s steps; closed loop from the "
+                 f"{cases[0].closed_loop['balanced']['time'][-1]:g} s co-simulation)")
     lines.append("(time series: " + "; ".join(
         f"element {c.element}: " + ", ".join(c.csv[k] for k in ("open_loop", "open_loop_long", *METHODS) if k in c.csv)
         for c in cases if c.csv) + ")")
-    lines.append(f"\nFirst mode's decay rate [1/s] (−ln|z|/T_s of the full closed loop's pole at mode 1)")
+    lines.append("\nFirst mode's decay rate [1/s] (−ln|z|/T_s of the full closed loop's pole at mode 1)")
     lines.append(table(["patch on", "open loop", *(f"closed ({m})" for m in METHODS)],
                         [(f"element {c.element}", f"{c.open_first_decay:.4f}",
                           *(f"{c.first_decay[m]:.4f}" for m in METHODS)) for c in cases]))
@@ -64,11 +88,22 @@ def study_tables(cases: list[CaseResult], settings: ControllerSettings) -> str:
 
 
 def law_table(cases: list[CaseResult]) -> str:
-    """report.txt's comparison of every control law and design model, per patch position."""
+    """report.txt's comparison of every control law and design model, per patch position.
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases, with their law rows.
+
+    Returns
+    -------
+    str
+        The comparison: a heading, then a table per case (no trailing newline).
+    """
     lines = ["Control laws compared (each co-simulated through the FMUs: AvcController.fmu's control_law and "
              "reduction_method; the largest closed-loop pole modulus is with the full plant, unsaturated):"]
     for c in cases:
-        rows = []
+        rows: list[tuple[str | None, ...]] = []
         for r in c.laws:
             if r.result is None:
                 rows.append((r.label, f"{r.max_closed_loop_pole:.6f}", "refused by the FMU: unstable", "-", "-", "-",
@@ -115,9 +150,17 @@ _DESIGN_KEYS = {
 
 
 def summary_keys() -> dict:
-    """Path -> (meaning, unit or None, precision) of every key summary.json has."""
+    """Path -> (meaning, unit or None, precision) of every key summary.json has.
+
+    Returns
+    -------
+    dict of str to tuple
+        Per key path (as :func:`key_path` gives them), its meaning, its unit (None: no unit) and its
+        precision (as :func:`round_to` takes it).
+    """
     E = "element<N>"
-    k = {"design_settings": ("the controller design settings of every build the report ran (inputs)", None, _EXACT)}
+    k: dict[str, tuple[str, str | None, str]] = {
+        "design_settings": ("the controller design settings of every build the report ran (inputs)", None, _EXACT)}
     k.update({f"design_settings.{n}": (m, u, _EXACT) for n, (m, u) in _DESIGN_KEYS.items()})
     k.update({
         E: ("results with the piezo patch on element N (2 or 4) of the 4-element reference beam", None, _EXACT),
@@ -171,7 +214,21 @@ def summary_keys() -> dict:
 
 
 def summary_numbers(cases: list[CaseResult], settings: ControllerSettings) -> dict:
-    """The numbers of summary.json, unrounded (:func:`summary_for_json` rounds them and adds ``keys``)."""
+    """The numbers of summary.json, unrounded (:func:`summary_for_json` rounds them and adds ``keys``).
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases.
+    settings : ControllerSettings
+        The design settings the cases ran with.
+
+    Returns
+    -------
+    dict
+        ``design_settings`` and, per case, ``element<N>``: its numbers by the keys :func:`summary_keys`
+        describes.
+    """
     summary = {"design_settings": dict(settings.__dict__)}
     for c in cases:
         csv = c.csv or {}
@@ -201,7 +258,18 @@ def summary_numbers(cases: list[CaseResult], settings: ControllerSettings) -> di
 
 def key_path(path: tuple) -> str:
     """The ``keys`` entry of a location in summary.json: ``("element4", "laws", 3, "ise")`` ->
-    ``"element<N>.laws[].ise"``."""
+    ``"element<N>.laws[].ise"``.
+
+    Parameters
+    ----------
+    path : tuple
+        The keys (str) and list indices (int) leading to the value.
+
+    Returns
+    -------
+    str
+        The key of :func:`summary_keys` describing it.
+    """
     out = ""
     while path and isinstance(path[-1], int):  # an item of a list of numbers: the list's key
         path = path[:-1]
@@ -215,7 +283,20 @@ def key_path(path: tuple) -> str:
 
 def round_to(value, precision: str):
     """``value`` rounded to ``precision`` ("exact", "<n> significant digits", "<n> decimals"); non-finite -> None
-    (JSON has no NaN or Infinity: a settling time that is not one is null)."""
+    (JSON has no NaN or Infinity: a settling time that is not one is null).
+
+    Parameters
+    ----------
+    value : object
+        The value; only a float is rounded.
+    precision : str
+        A precision of :func:`summary_keys`.
+
+    Returns
+    -------
+    object
+        The rounded float (None if not finite), or ``value`` itself if it is no float.
+    """
     if isinstance(value, bool) or not isinstance(value, float):
         return value
     if not math.isfinite(value):
@@ -229,7 +310,18 @@ def round_to(value, precision: str):
 
 
 def summary_for_json(summary: dict) -> dict:
-    """``summary`` with every number rounded to the precision its key states, and the ``keys`` description."""
+    """``summary`` with every number rounded to the precision its key states, and the ``keys`` description.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`summary_numbers`' numbers.
+
+    Returns
+    -------
+    dict
+        What summary.json holds.
+    """
     keys = summary_keys()
 
     def walk(v, path):
