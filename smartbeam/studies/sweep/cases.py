@@ -15,20 +15,20 @@ controller FMU at run time.
 from __future__ import annotations
 
 import atexit
-import functools
 import json
 import math
 import shutil
 import tempfile
 import threading
 import warnings
-from dataclasses import fields, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, flat_names, reference_config
 from smartbeam.runtime.fem import natural_frequencies
+from smartbeam.runtime.interface import by_name, split_parameters
 from smartbeam.design.analysis import integrated_squared, settling_time
 from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, simulate
 from smartbeam.design.laws import design_law
@@ -38,30 +38,28 @@ from smartbeam.export.pythonfmus import build_records, check_design_size
 from smartbeam.export.standalone import build_standalone
 from smartbeam.cosim.master import CoSimulation, CosimError
 from smartbeam.studies.sweep.cache import configuration_key
-from smartbeam.studies.sweep.grid import RUNTIME_CONTROLLER, Case, Grid, known_names
+from smartbeam.studies.sweep.grid import RUNTIME_CONTROLLER, Case, Grid
 
 __all__ = ["Configurations", "run_case", "run_case_monolithic", "run_case_fmu", "build_configuration",
            "worker_case", "WORKER_SIMS_MAX"]
 
-#: Controller FMU start values of the run-time parameters not in ControllerSettings.
-_RUNTIME_DEFAULTS = {"direct_gain": 1.0e7, "enabled": True}
+#: The controller's variables (its run-time parameters' defaults are the FMU's start values).
+_CTRL = by_name("AvcController")
 
 
 def _split_design(params: dict):
-    """``(config, settings)`` of a case: what its build depends on. Raises ValueError for an invalid one."""
-    known = known_names()
-    beam = {k: v for k, v in params.items() if k in known["beam"]}
+    """``(config, settings)`` of a case: what its build depends on (the interface's one rule,
+    :func:`~smartbeam.runtime.interface.split_parameters`). Raises ValueError for an invalid one."""
+    beam, design, _ = split_parameters(params)
     config = SmartBeamConfig.from_parameters(beam, reference_config(2))
-    design = {k: v for k, v in params.items() if k in _design_names()}
     return config, replace(ControllerSettings(), **design)
 
 
 def _split_runtime(params: dict, settings) -> dict:
     """The run-time controller parameters of a case with design ``settings``; ValueError if invalid."""
-    runtime = {"control_law": params.get("control_law", settings.control_law),
-               "reduction_method": params.get("reduction_method", settings.reduction_method),
-               "direct_gain": params.get("direct_gain", _RUNTIME_DEFAULTS["direct_gain"]),
-               "enabled": params.get("enabled", _RUNTIME_DEFAULTS["enabled"])}
+    _, _, given = split_parameters(params)
+    runtime = {name: given.get(name, getattr(settings, name) if hasattr(settings, name) else _CTRL[name].default)
+               for name in RUNTIME_CONTROLLER}
     replace(settings, control_law=runtime["control_law"], reduction_method=runtime["reduction_method"])  # validate
     g = runtime["direct_gain"]
     if isinstance(g, bool) or not isinstance(g, (int, float)) or not math.isfinite(g):
@@ -74,12 +72,6 @@ def _split(params: dict):
     element 2, and the default settings). Raises ValueError for an invalid case."""
     config, settings = _split_design(params)
     return config, settings, _split_runtime(params, settings)
-
-
-@functools.cache
-def _design_names() -> frozenset:
-    """Controller parameters that are design settings (a build), not chosen at run time."""
-    return frozenset(f.name for f in fields(ControllerSettings)) - set(RUNTIME_CONTROLLER)
 
 
 class Configurations:

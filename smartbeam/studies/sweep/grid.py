@@ -27,7 +27,7 @@ __all__ = ["Grid", "Case", "load_grid", "known_names", "n_cases", "iter_cases", 
            "MAX_SAMPLES", "RUNTIME_CONTROLLER"]
 
 #: Controller parameters the controller FMU takes at run time (the others are design settings: a build).
-RUNTIME_CONTROLLER = ("control_law", "reduction_method", "direct_gain", "enabled")
+RUNTIME_CONTROLLER = tuple(v.name for v in variables("AvcController", "parameter") if not v.design)
 
 
 @dataclass(frozen=True)
