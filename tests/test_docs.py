@@ -2,7 +2,8 @@
 
 Each fenced block is a test, run in its own temporary folder:
 
-* ``python``: in a fresh interpreter (``python -c``), as a user's script;
+* ``python``: in a fresh process, as a user's script (forked from one that has only imported the
+  libraries, which saves their import time per snippet: ``tests/fresh.py``);
 * ``sh``: with bash (``set -eu``), this environment's scripts (``smartbeam``) first on the PATH;
 * ``toml``: read by the loader it is written for (a sweep grid or a ``--config`` file).
 
@@ -19,6 +20,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import fresh
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,13 +95,12 @@ def _env() -> dict:
 
 @pytest.mark.parametrize("block", list(_params()))
 def test_snippet_runs(block: Block, tmp_path):
-    if block.lang == "python":
-        cmd = [sys.executable, "-c", block.code]
-    elif block.lang == "sh":
-        cmd = ["bash", "-euc", block.code]
-    else:
-        cmd = [sys.executable, "-c", TOML_CHECK, block.code]
-    r = subprocess.run(cmd, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=TIMEOUT)
+    if block.lang == "sh":
+        r = subprocess.run(["bash", "-euc", block.code], cwd=tmp_path, env=_env(), capture_output=True, text=True,
+                           timeout=TIMEOUT)
+    else:  # a fresh Python process (forked from one that has only made the imports: tests/fresh.py)
+        code, argv = (block.code, []) if block.lang == "python" else (TOML_CHECK, [block.code])
+        r = fresh.run("code", code, argv, cwd=tmp_path, env=_env(), timeout=TIMEOUT)
     assert r.returncode == 0, f"{block.id} ({block.lang}) failed, exit {r.returncode}:\n{block.code}\n" \
                               f"--- stdout\n{r.stdout[-3000:]}\n--- stderr\n{r.stderr[-3000:]}"
 

@@ -9,10 +9,9 @@ returns ok, is logged, and the next doStep returns discard.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
+import fresh
 import pytest
 
 from smartbeam.runtime.config import reference_config
@@ -63,8 +62,9 @@ def other_beam(tmp_path_factory):
 
 @pytest.mark.parametrize("case, statuses, text", TABLE, ids=[row[0] for row in TABLE])
 def test_hostile_case(fmus, other_beam, case, statuses, text):
-    p = subprocess.run([sys.executable, str(HERE / "robust_cases.py"), case, str(fmus["SmartBeam"]),
-                        str(fmus["AvcController"]), str(other_beam)], capture_output=True, text=True, timeout=300)
+    # a fresh host process (forked from one that has only made the imports: tests/fresh.py)
+    p = fresh.run("script", HERE / "robust_cases.py", [case, str(fmus["SmartBeam"]), str(fmus["AvcController"]),
+                                                      str(other_beam)], timeout=300)
     assert p.returncode == 0, (p.returncode, p.stderr[-3000:])  # the host survives and exits normally
     r = json.loads(p.stdout.strip().splitlines()[-1])
     assert r["statuses"] == statuses
