@@ -1,6 +1,6 @@
 """Robustness of the control laws: each designed for the nominal beam, run on a beam that is not the model.
 
-    python benchmarks/robustness.py [--reduction modal] [--out results/robustness.md] [--stop-time 20]
+    python benchmarks/robustness.py [--reduction modal] [--out results/robustness.md] [--stop-time 20] [--docs]
 
 For every law (pole placement, LQG, PPF, direct feedback), both reference patch positions and each beam
 variant -- nominal, Young's modulus ±10 %, thickness ±5 %, Rayleigh damping ×0.5 and ×2, a 16-element
@@ -15,7 +15,8 @@ mesh -- the compensator designed for the *nominal* 4-element beam runs with the 
   every resonance).
 
 Writes the whole table as Markdown (``--out``) and prints the summary per law and patch: the worst
-case over the variants.
+case over the variants; ``--docs`` also writes that summary to ``docs/_generated/robustness.md``,
+stamped (the documentation includes it: never typed by hand).
 """
 from __future__ import annotations
 
@@ -92,6 +93,7 @@ def main(argv=None):
                     help="design model of the model-based laws (default modal: balanced drops mode 1 for element 4)")
     ap.add_argument("--stop-time", type=float, default=20.0)
     ap.add_argument("--out", default="results/robustness.md")
+    ap.add_argument("--docs", action="store_true", help="write the summary to docs/_generated/robustness.md")
     args = ap.parse_args(argv)
 
     from smartbeam.design.analysis import integrated_squared, settling_time
@@ -139,11 +141,11 @@ def main(argv=None):
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
 
-    print(f"\nworst case over the {len(VARIANTS)} beam variants ({args.reduction} design model; margins over the "
-          f"stable ones; all rows in {out}):")
-    print("| patch | law | stable on | largest \\|z\\| (beam) | slowest 2 % settling [s] (beam) | smallest GM [dB] | "
-          "smallest PM [°] | smallest s_m |")
-    print("|---|---|---|---|---|---|---|---|")
+    summary = [f"Worst case over the {len(VARIANTS)} beam variants ({args.reduction} design model; margins over the "
+               "stable ones):", "",
+               "| patch | law | stable on | largest \\|z\\| (beam) | slowest 2 % settling [s] (beam) | "
+               "smallest GM [dB] | smallest PM [°] | smallest s_m |",
+               "|---|---|---|---|---|---|---|---|"]
     for element in (2, 4):
         for law in LAWS:
             sel = [r for r in rows if r["element"] == element and r["law"] == law]
@@ -152,8 +154,16 @@ def main(argv=None):
             slow = max(sel, key=lambda r: r["settling"])
             margins = (f"{f_gm(min(r['gm'] for r in ok))} | {min(r['pm'] for r in ok):.1f} | "
                        f"{min(r['sm'] for r in ok):.3f}") if ok else "- | - | -"
-            print(f"| {element} | {law} | {len(ok)} of {len(sel)} | {worst['radius']:.6f} ({worst['variant']}) | "
-                  f"{f_ts(slow['settling'])} ({slow['variant']}) | {margins} |")
+            summary.append(f"| {element} | {law} | {len(ok)} of {len(sel)} | {worst['radius']:.6f} "
+                           f"({worst['variant']}) | {f_ts(slow['settling'])} ({slow['variant']}) | {margins} |")
+    print(f"\nall rows in {out}")
+    print("\n".join(summary))
+    if args.docs:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import _docs
+
+        _docs.write("robustness", "\n".join(summary),
+                    " ".join(["python benchmarks/robustness.py", *(argv if argv is not None else sys.argv[1:])]))
     return 0
 
 

@@ -114,6 +114,14 @@ def test_win64_dll_exports_exactly_the_fmi_functions(built, model, tmp_path):
     assert {name.lower() for name in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
 
 
+def _program_lines(stderr: str) -> list[str]:
+    """The program's stderr lines without Wine's own diagnostics ("wine: ..."). A cold start of the Wine
+    server on Debian's Wine 8 printed "wine: Unhandled page fault ... starting debugger" now and then
+    (reproduced after ``wineserver -k`` with a program that then ran correctly, same output and exit code):
+    Wine's start-up, not the program, whose own crash would change its exit code, which is compared."""
+    return [line for line in stderr.splitlines() if not line.startswith("wine: ")]
+
+
 def _chost_values(text: str) -> dict[str, float]:
     return {line.split()[0]: float(line.split()[1]) for line in text.splitlines() if line.strip()}
 
@@ -144,7 +152,8 @@ def test_wine_closed_loop_equals_linux64_and_refuses_alike(built, tmp_path):
                            text=True, timeout=300)
     p_lin = subprocess.run([str(native), str(b), str(c), *args], env={}, capture_output=True, text=True, timeout=60)
     assert "beam_length = -1 refused" in p_win.stderr and "returned 3" in p_win.stderr  # 3: fmi2Error
-    assert (p_win.returncode, p_win.stdout, p_win.stderr) == (p_lin.returncode, p_lin.stdout, p_lin.stderr)
+    assert (p_win.returncode, p_win.stdout, _program_lines(p_win.stderr)) == \
+        (p_lin.returncode, p_lin.stdout, p_lin.stderr.splitlines())
 
 
 @needs_wine
