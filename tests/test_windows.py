@@ -14,7 +14,6 @@ import os
 import re
 import shutil
 import subprocess
-import zipfile
 from pathlib import Path
 
 import fmpy
@@ -25,6 +24,7 @@ from smartbeam.cosim.master import CoSimulation
 from smartbeam.export.pythonfmus import build_fmus, build_records
 from smartbeam.export.standalone import MODEL_IDENTIFIERS, build_standalone, find_compiler
 from smartbeam.runtime.config import SmartBeamConfig, reference_config
+from test_hosts import build_chost, extract
 
 MINGW = shutil.which("x86_64-w64-mingw32-gcc")
 OBJDUMP = shutil.which("x86_64-w64-mingw32-objdump")
@@ -58,24 +58,9 @@ def _z(path: Path) -> str:
     return "Z:" + str(path.resolve())
 
 
-def _extract(fmu: Path, where: Path) -> Path:
-    where.mkdir(parents=True)
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(where)
-    return where
-
-
 def _cross_compile(source: Path, out: Path) -> Path:
     subprocess.run([MINGW, "-O2", "-Wall", "-Wextra", "-Werror", "-std=c99", f"-I{HEADERS}", str(source), "-o",
                     str(out), "-lm"], check=True)
-    return out
-
-
-def _compile_native(source: Path, out: Path) -> Path:
-    cc = find_compiler()
-    assert cc is not None
-    subprocess.run([*cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{HEADERS}", str(source), "-o", str(out),
-                    "-ldl", "-lm"], check=True)
     return out
 
 
@@ -89,10 +74,11 @@ def built(tmp_path_factory):
             "other": other}
 
 
-def _exports(dll: Path) -> set[str]:
+def _exports_and_imports(dll: Path) -> tuple[set[str], set[str]]:
+    """The names a DLL exports and the DLLs it imports, from ``objdump -p``."""
     text = subprocess.run([OBJDUMP, "-p", str(dll)], capture_output=True, text=True, check=True).stdout
     table = text.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
-    return set(re.findall(r"\]\s+(\S+)", table))
+    return set(re.findall(r"\]\s+(\S+)", table)), set(re.findall(r"DLL Name: (\S+)", text))
 
 
 def _header_functions() -> set[str]:
@@ -102,15 +88,14 @@ def _header_functions() -> set[str]:
 
 @pytest.mark.parametrize("model", ["SmartBeam", "AvcController"])
 def test_win64_dll_exports_exactly_the_fmi_functions(built, model, tmp_path):
-    d = _extract(built[model], tmp_path / model)
+    d = extract(built[model], tmp_path / model)
     dll = d / "binaries" / "win64" / f"{MODEL_IDENTIFIERS[model]}.dll"
     assert dll.is_file(), sorted(p.name for p in (d / "binaries").rglob("*"))
     declared = _header_functions()
     assert len(declared) == 44  # FMI 2.0: 34 common and Co-Simulation functions, 10 Model Exchange ones
-    assert _exports(dll) == declared - MODEL_EXCHANGE_ONLY
+    exports, imports = _exports_and_imports(dll)
+    assert exports == declared - MODEL_EXCHANGE_ONLY
     # and it needs nothing beyond Windows itself: no MinGW runtime DLL at the importer
-    imports = set(re.findall(r"DLL Name: (\S+)", subprocess.run([OBJDUMP, "-p", str(dll)], capture_output=True,
-                                                                 text=True, check=True).stdout))
     assert {name.lower() for name in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
 
 
@@ -129,8 +114,8 @@ def _chost_values(text: str) -> dict[str, float]:
 @needs_wine
 def test_wine_closed_loop_equals_linux64_and_refuses_alike(built, tmp_path):
     exe = _cross_compile(CHOST / "chost.c", tmp_path / "chost.exe")
-    b = _extract(built["SmartBeam"], tmp_path / "b")
-    c = _extract(built["AvcController"], tmp_path / "c")
+    b = extract(built["SmartBeam"], tmp_path / "b")
+    c = extract(built["AvcController"], tmp_path / "c")
     with CoSimulation(built["SmartBeam"], built["AvcController"]) as cs:  # the linux64 binaries, in FMPy
         r = cs.run(2.0, 1e-3)
     want = {"tip_displacement": float(r["tip_displacement"][-1]),
@@ -146,7 +131,7 @@ def test_wine_closed_loop_equals_linux64_and_refuses_alike(built, tmp_path):
         assert abs(got[k] - want[k]) <= 1e-12 * ranges[k], (k, got[k], want[k])
     # refusals: a bad beam_length is fmi2Error with the reason logged, on win64 as on linux64 (the same host,
     # compiled natively)
-    native = _compile_native(CHOST / "chost.c", tmp_path / "chost")
+    native = build_chost(tmp_path)
     args = ["2", "0.001", "refuse"]
     p_win = subprocess.run([WINE, str(exe), _z(b), _z(c), *args], env=_wine_env(tmp_path), capture_output=True,
                            text=True, timeout=300)
@@ -159,7 +144,7 @@ def test_wine_closed_loop_equals_linux64_and_refuses_alike(built, tmp_path):
 @needs_wine
 def test_wine_runs_every_fmi_check(built, tmp_path):
     exe = _cross_compile(CHOST / "fmucheck.c", tmp_path / "fmucheck.exe")
-    dirs = [_z(_extract(built[m], tmp_path / m)) for m in ("SmartBeam", "AvcController", "other")]
+    dirs = [_z(extract(built[m], tmp_path / m)) for m in ("SmartBeam", "AvcController", "other")]
     p = subprocess.run([WINE, str(exe), *dirs], env=_wine_env(tmp_path), capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert "FAIL" not in p.stdout

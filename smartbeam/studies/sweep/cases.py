@@ -28,7 +28,7 @@ import numpy as np
 
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, flat_names, reference_config
 from smartbeam.runtime.fem import natural_frequencies
-from smartbeam.runtime.interface import by_name, split_parameters
+from smartbeam.runtime.interface import split_parameters, start_values
 from smartbeam.design.analysis import integrated_squared, settling_time
 from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, simulate
 from smartbeam.design.laws import design_law
@@ -43,10 +43,6 @@ from smartbeam.studies.sweep.grid import RUNTIME_CONTROLLER, Case, Grid
 __all__ = ["Configurations", "run_case", "run_case_monolithic", "run_case_fmu", "build_configuration",
            "worker_case", "WORKER_SIMS_MAX"]
 
-#: The controller's variables (its run-time parameters' defaults are the FMU's start values).
-_CTRL = by_name("AvcController")
-
-
 def _split_design(params: dict):
     """``(config, settings)`` of a case: what its build depends on (the interface's one rule,
     :func:`~smartbeam.runtime.interface.split_parameters`). Raises ValueError for an invalid one."""
@@ -58,8 +54,8 @@ def _split_design(params: dict):
 def _split_runtime(params: dict, settings) -> dict:
     """The run-time controller parameters of a case with design ``settings``; ValueError if invalid."""
     _, _, given = split_parameters(params)
-    runtime = {name: given.get(name, getattr(settings, name) if hasattr(settings, name) else _CTRL[name].default)
-               for name in RUNTIME_CONTROLLER}
+    start = start_values("AvcController", settings)  # what the FMU built for these settings starts from
+    runtime = {name: given.get(name, start[name]) for name in RUNTIME_CONTROLLER}
     replace(settings, control_law=runtime["control_law"], reduction_method=runtime["reduction_method"])  # validate
     g = runtime["direct_gain"]
     if isinstance(g, bool) or not isinstance(g, (int, float)) or not math.isfinite(g):
