@@ -9,6 +9,7 @@ returns ok, is logged, and the next doStep returns discard.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import fresh
@@ -60,7 +61,19 @@ def other_beam(tmp_path_factory):
     return build_fmus(tmp_path_factory.mktemp("other"), reference_config(4), verbose=False, ssp=False)["SmartBeam"]
 
 
-@pytest.mark.parametrize("case, statuses, text", TABLE, ids=[row[0] for row in TABLE])
+#: pythonfmu 0.7.0's fmi2SetString makes a Python str of each value itself, before our slave runs; on Python
+#: 3.10 a value that is not UTF-8 crashes the host there (SIGSEGV inside the fmi2SetString call, seen every
+#: time on 3.10.13, with this session's code and the previous one's); 3.11 and later refuse it as the row
+#: says. Nothing in the slave can catch it: strict, so a fixed pythonfmu (or Python) shows as XPASS.
+KNOWN_HOST_CRASHES = {
+    "set_string_not_utf8": pytest.mark.xfail(sys.version_info < (3, 11), strict=True,
+                                             reason="pythonfmu 0.7.0 fmi2SetString crashes on non-UTF-8 bytes "
+                                                    "under Python 3.10"),
+}
+
+
+@pytest.mark.parametrize("case, statuses, text",
+                         [pytest.param(*row, id=row[0], marks=KNOWN_HOST_CRASHES.get(row[0], ())) for row in TABLE])
 def test_hostile_case(fmus, other_beam, case, statuses, text):
     # a fresh host process (forked from one that has only made the imports: tests/fresh.py)
     p = fresh.run("script", HERE / "robust_cases.py", [case, str(fmus["SmartBeam"]), str(fmus["AvcController"]),
