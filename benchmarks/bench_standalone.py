@@ -7,7 +7,7 @@ are shared and noisy):
 
 * FMPy, closed loop, per communication step: the standalone pair against the pythonfmu pair, and
   against two null C FMUs of the same interface -- the standalone FMUs' own FMI plumbing and
-  model_data.h with model hooks that do nothing (``benchmarks/csrc/null_model.c``): the floor of
+  model_data.* with model hooks that do nothing (``benchmarks/csrc/null_model.c``): the floor of
   a C FMU of this interface in FMPy;
 * a C host, per step of the beam: through the FMI calls (set the input, ``fmi2DoStep``, get the
   three outputs) against the bare modal update without FMI (``benchmarks/csrc/bench_cstep.c``),
@@ -52,8 +52,10 @@ def null_fmu(fmu: Path, tmp: Path) -> Path:
 
     d = extract(fmu, tmp / f"null_{fmu.stem}")
     (lib,) = (d / "binaries" / "linux64").glob("*.so")
-    subprocess.run([*find_compiler(), *compile_flags(), f"-I{d / 'sources'}", str(HERE / "csrc" / "null_model.c"),
-                    "-o", str(lib), "-lm"], check=True)
+    src = d / "sources"
+    subprocess.run([*find_compiler(), *compile_flags(), f"-I{src}", f"-I{HERE / 'csrc'}",
+                    '-DMODEL_HEADER="null_model.h"', *(str(src / f) for f in ("fmi2.c", "core.c", "model_data.c")),
+                    str(HERE / "csrc" / "null_model.c"), "-o", str(lib), "-lm"], check=True)
     out = tmp / f"Null{fmu.name}"
     with zipfile.ZipFile(out, "w") as z:
         for p in sorted(d.rglob("*")):

@@ -76,8 +76,9 @@ def _md(fmu: Path) -> dict[str, ET.Element]:
 
 
 def _model_data(fmu: Path) -> str:
+    """The generated tables and value references (model_data.c and model_data.h) of a standalone FMU."""
     with zipfile.ZipFile(fmu) as z:
-        return z.read("sources/model_data.h").decode()
+        return z.read("sources/model_data.c").decode() + z.read("sources/model_data.h").decode()
 
 
 def _c_row(text: str, name: str) -> str:

@@ -8,6 +8,7 @@ row, the one-step label shift of simulate_ssp) accounted for exactly by
 comparing rows of equal time.
 """
 import importlib.util
+import io
 import re
 import shutil
 import subprocess
@@ -249,7 +250,9 @@ def _initial_unknowns(fmu):
         out[svs[int(u.get("index")) - 1].get("name")] = \
             None if deps is None else [svs[int(i) - 1].get("name") for i in deps.split()]
         assert deps is None or deps.split() == sorted(deps.split(), key=int)  # ascending, as FMI asks
-    outputs = {sv.get("name") for sv in svs if sv.get("causality") == "output"}
+    # FMI 2.0: the outputs, and Model Exchange's continuous states and derivatives (all initial="calculated")
+    outputs = {sv.get("name") for sv in svs if sv.get("causality") == "output"
+               or (sv.get("causality") == "local" and sv.get("initial") == "calculated")}
     assert set(out) == outputs
     return out
 
@@ -261,15 +264,25 @@ def test_every_fmu_declares_its_initial_unknowns_dependencies(fmus, container, s
     from smartbeam.runtime.interface import INTERFACES
     from smartbeam.export.container import CONTAINER_VARIABLES
 
-    def expected(model):
-        return {v.name: list(v.initial_depends_on) for v in INTERFACES[model] if v.causality == "output"}
+    def expected(key):
+        model = key.split("/")[-1]
+        out = {v.name: list(v.initial_depends_on) for v in INTERFACES[model] if v.causality == "output"}
+        if key == "standalone/SmartBeam":  # Model Exchange: 8 modes' states from the initial shape; their
+            # derivatives also from the loads and the damping (in interface order)
+            for kind in ("modal_displacement", "modal_velocity"):
+                for i in range(1, 9):
+                    out[f"{kind}[{i}]"] = ["initial_tip_displacement"]
+                    out[f"der({kind}[{i}])"] = ["rayleigh_alpha", "rayleigh_beta", "initial_tip_displacement",
+                                                "actuator_voltage", "tip_force"]
+        return out
 
     built = {"SmartBeam": fmus["SmartBeam"], "AvcController": fmus["AvcController"], "TipForce": fmus["TipForce"],
              "standalone/SmartBeam": standalone_pair["SmartBeam"],
-             "standalone/AvcController": standalone_pair["AvcController"]}
+             "standalone/AvcController": standalone_pair["AvcController"],
+             "standalone/TipForce": standalone_pair["TipForce"]}
     for key, fmu in built.items():
         assert validate(fmu) == [], key
-        assert _initial_unknowns(fmu) == expected(key.split("/")[-1]), key
+        assert _initial_unknowns(fmu) == expected(key), key
     assert validate(container) == []
     # the container exposes none of the parameters its components' initial outputs depend on (fixed inside it)
     assert _initial_unknowns(container) == {name: [] for name, (_, _, causality, _, _) in CONTAINER_VARIABLES.items()
@@ -332,3 +345,76 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
         print(f"{model}: largest change of an output by a known it does not depend on: {roundoff:.1e} of it")
     finally:
         inst.free()
+
+
+# --- the SSP of the standalone FMUs: no Python anywhere ------------------------------------------------
+
+@pytest.fixture(scope="module")
+def standalone_ssp(standalone_pair, tmp_path_factory):
+    """standalone/SmartBeamAVC.ssp as `smartbeam build --standalone` writes it (same records as `fmus`)."""
+    from smartbeam.export.ssp import write_ssp
+
+    out = tmp_path_factory.mktemp("standalone_ssp") / "SmartBeamAVC.ssp"
+    return write_ssp(out, standalone_pair["SmartBeam"], standalone_pair["AvcController"], standalone_pair["TipForce"],
+                     1e-3)
+
+
+def _same_rows_deviation(result, reference) -> float:
+    """Two runs of one engine: the same times, and the largest deviation over FIELDS relative to range."""
+    np.testing.assert_array_equal(result["time"], reference["time"])
+    assert np.ptp(reference["actuator_voltage"]) > 1.0
+    return max(np.abs(result[f] - reference[f]).max() / np.ptp(reference[f]) for f in FIELDS)
+
+
+def test_standalone_ssp_is_valid_and_holds_no_python(standalone_ssp):
+    """Valid; its three FMUs are the C ones: no Python source and no binary that links libpython."""
+    assert validate_ssp(standalone_ssp) == []
+    with zipfile.ZipFile(standalone_ssp) as z:
+        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+        assert len(fmus) == 3
+        for name in fmus:
+            with zipfile.ZipFile(io.BytesIO(z.read(name))) as f:
+                names = f.namelist()
+                assert not [n for n in names if n.endswith(".py") or "pythonfmu" in n.lower()], (name, names)
+                assert "modelDescription.xml" in names and any(n.startswith("sources/") for n in names)
+                for lib in (n for n in names if n.startswith("binaries/linux64/")):
+                    assert b"libpython" not in f.read(lib), (name, lib)
+
+
+def test_standalone_ssp_equals_the_python_ssp_in_fmpy(fmus, standalone_ssp):
+    """FMPy's simulate_ssp: the C FMUs' SSP gives the pythonfmu SSP's closed loop to 1e-9 of range, free and
+    with the SSP's own disturbance source (the same burst arithmetic in both kinds of TipForce)."""
+    for kw in ({}, {"disturbance": BURST}):
+        a = run_fmpy_ssp(fmus["ssp"], STOP, H, **kw)
+        b = run_fmpy_ssp(standalone_ssp, STOP, H, **kw)
+        assert _same_rows_deviation(b, a) <= 1e-9, kw
+
+
+@needs_libcosim
+def test_standalone_ssp_equals_the_python_ssp_in_libcosim(fmus, standalone_ssp):
+    for kw in ({}, {"disturbance": BURST}):
+        a = run_libcosim(STOP, H, ssp=fmus["ssp"], **kw)
+        b = run_libcosim(STOP, H, ssp=standalone_ssp, **kw)
+        assert _same_rows_deviation(b, a) <= 1e-9, kw
+
+
+def test_standalone_ssp_fmus_run_with_no_python_in_the_environment(standalone_ssp, tmp_path, master):
+    """The SSP's beam and controller, extracted from it, run the closed loop in a bare C host (tests/chost)
+    whose environment is empty: no Python on PATH, no LD_PRELOAD, no PYTHONPATH or PYTHONHOME."""
+    from test_hosts import build_chost
+
+    exe = build_chost(tmp_path)
+    dirs = {}
+    with zipfile.ZipFile(standalone_ssp) as z:
+        for name in ("SmartBeam", "AvcController"):
+            member = next(n for n in z.namelist() if n.endswith(f"{name}.fmu"))
+            with zipfile.ZipFile(io.BytesIO(z.read(member))) as f:
+                f.extractall(tmp_path / name)
+            dirs[name] = str(tmp_path / name)
+    p = subprocess.run([str(exe), dirs["SmartBeam"], dirs["AvcController"], "2", "0.001"], env={},
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    got = {line.split()[0]: float(line.split()[1]) for line in p.stdout.splitlines()}
+    ref = master["free"]
+    k = int(round(2.0 / H))
+    assert abs(got["tip_displacement"] - ref["tip_displacement"][k]) <= 1e-9 * np.ptp(ref["tip_displacement"])

@@ -19,7 +19,7 @@ from smartbeam.runtime.config import SmartBeamConfig, reference_config
 from smartbeam.cosim.master import CoSimulation, FMUInstance
 from smartbeam.export.pythonfmus import build_fmus, build_records
 from smartbeam.export.standalone import (C_SOURCES, MODEL_IDENTIFIERS, build_standalone, compile_flags,
-                                        find_compiler)
+                                        compile_sources, find_compiler)
 from test_hosts import build_chost, extract
 
 pytestmark = [pytest.mark.integration,
@@ -65,7 +65,7 @@ def test_fmus_validate_and_need_no_python(standalone, tmp_path):
         assert md.coSimulation.modelIdentifier == MODEL_IDENTIFIERS[model]
         assert md.coSimulation.needsExecutionTool is False
         (config,) = md.buildConfigurations  # the SourceFiles element, as FMPy reads it
-        assert [f for fs in config.sourceFileSets for f in fs.sourceFiles] == [C_SOURCES[model]]
+        assert [f for fs in config.sourceFileSets for f in fs.sourceFiles] == list(C_SOURCES[model])
         d = extract(fmu, tmp_path / model)
         lib = d / "binaries" / "linux64" / f"{MODEL_IDENTIFIERS[model]}.so"
         needed = subprocess.run(["readelf", "-d", str(lib)], capture_output=True, text=True, check=True).stdout
@@ -88,30 +88,41 @@ def test_sources_compile_warning_free(standalone, tmp_path, compiler):
         pytest.skip(f"{compiler} is not installed")
     for model, fmu in standalone.items():
         src = extract(fmu, tmp_path / model) / "sources"
-        p = subprocess.run([cc, *compile_flags(), "-Werror", f"-I{src}", str(src / C_SOURCES[model]),
+        p = subprocess.run([cc, *compile_flags(), "-Werror", f"-I{src}", *(str(src / f) for f in C_SOURCES[model]),
                             "-o", str(tmp_path / f"{model}.so"), "-lm"], capture_output=True, text=True)
         assert p.returncode == 0 and p.stderr == "", p.stderr
 
 
 def test_interface_is_the_python_fmus(fmus, standalone):
-    """Names, value references, types, causality, variability, initial, units, descriptions, start values."""
+    """Names, value references, types, causality, variability, initial, units, descriptions, start values;
+    the standalone FMUs add only Model Exchange's local states and derivatives, after the interface (the
+    outputs' dependencies then name the states they are made from, and no input)."""
     def table(fmu):
         md = read_model_description(str(fmu))
         return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial, v.unit, v.description,
                  None if v.start is None else float(v.start) if v.type == "Real" else str(v.start).lower(),
                  v.min, v.max) for v in md.modelVariables]
 
-    for model in ("SmartBeam", "AvcController"):
-        assert table(standalone[model]) == table(fmus[model])
+    for model in ("SmartBeam", "AvcController", "TipForce"):
+        ours, theirs = table(standalone[model]), table(fmus[model])
+        assert ours[:len(theirs)] == theirs
+        extra = ours[len(theirs):]
+        assert all(row[3] == "local" and row[4] == "continuous" for row in extra)
+        assert len(extra) == (0 if model != "SmartBeam" else 4 * 8)  # 4 elements: 8 modes, 2 states each, x and dx
         py, c = read_model_description(str(fmus[model])), read_model_description(str(standalone[model]))
         assert c.coSimulation.modelIdentifier != py.coSimulation.modelIdentifier
+        assert c.modelExchange.modelIdentifier == c.coSimulation.modelIdentifier  # one binary, both interfaces
         def units(md):
             keys = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")
             return sorted((u.name, tuple(getattr(u.baseUnit, k, None) for k in keys)) for u in md.unitDefinitions)
 
         assert units(c) == units(py)
-        assert [(o.variable.name, o.dependencies) for o in c.outputs] == \
-               [(o.variable.name, o.dependencies) for o in py.outputs]
+        inputs = {v.name for v in c.modelVariables if v.causality == "input"}
+        for o_c, o_py in zip(c.outputs, py.outputs, strict=True):
+            assert o_c.variable.name == o_py.variable.name
+            assert [d.name for d in o_c.dependencies if d.causality != "local"] == \
+                   [d.name for d in o_py.dependencies]
+            assert not inputs & {d.name for d in o_c.dependencies}  # no direct feedthrough in either interface
 
 
 # --- the numbers ------------------------------------------------------------------------------------
@@ -501,7 +512,8 @@ def other_build(tmp_path_factory):
     from smartbeam.runtime.config import SmartBeamConfig
 
     cfg = SmartBeamConfig.from_parameters({**reference_config(2).to_parameters(), "initial_tip_displacement": 0.02})
-    return build_standalone(tmp_path_factory.mktemp("other"), build_records(cfg), verbose=False)["SmartBeam"]
+    return build_standalone(tmp_path_factory.mktemp("other"), build_records(cfg), verbose=False,
+                            models=("SmartBeam",))["SmartBeam"]
 
 
 def test_serialized_state_restores_a_run_exactly(standalone, other_build):
@@ -581,13 +593,13 @@ def test_fmi_checks_in_a_c_host(standalone, other_build, tmp_path, sanitize):
         if sanitize else ()
     exe = build_chost(tmp_path, CHOST_DIR / "fmucheck.c", flags)
     dirs = []
-    for model, fmu in [*standalone.items(), ("SmartBeam-other", other_build)]:
+    for model, fmu in [("SmartBeam", standalone["SmartBeam"]), ("AvcController", standalone["AvcController"]),
+                       ("SmartBeam-other", other_build)]:
         d = extract(fmu, tmp_path / model)
         if sanitize:  # the FMU rebuilt from its own sources, instrumented
             kind = model.split("-")[0]
             lib = d / "binaries" / "linux64" / f"{MODEL_IDENTIFIERS[kind]}.so"
-            subprocess.run([*find_compiler(), *compile_flags(), *flags, f"-I{d / 'sources'}",
-                            str(d / "sources" / C_SOURCES[kind]), "-o", str(lib), "-lm"], check=True)
+            compile_sources(d / "sources", kind, lib, extra=list(flags))
         dirs.append(str(d))
     env = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}
     p = subprocess.run([str(exe), *dirs], env=env, capture_output=True, text=True, timeout=120)

@@ -40,10 +40,6 @@ pytestmark = [
 ]
 needs_wine = pytest.mark.skipif(WINE is None, reason="Wine is not installed (apt-get install wine64)")
 
-#: FMI 2.0's Model Exchange functions (FMI 2.0 standard, section 3.2.2): a Co-Simulation FMU need not export them.
-MODEL_EXCHANGE_ONLY = {"fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
-                       "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives",
-                       "fmi2GetEventIndicators", "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates"}
 
 
 def _wine_env(tmp: Path) -> dict:
@@ -69,9 +65,10 @@ def built(tmp_path_factory):
     out = tmp_path_factory.mktemp("win")
     fmus = build_fmus(out, verbose=False, ssp=False, standalone=True)
     cfg = SmartBeamConfig.from_parameters({**reference_config(2).to_parameters(), "initial_tip_displacement": 0.02})
-    other = build_standalone(tmp_path_factory.mktemp("win_other"), build_records(cfg), verbose=False)["SmartBeam"]
+    other = build_standalone(tmp_path_factory.mktemp("win_other"), build_records(cfg), verbose=False,
+                             models=("SmartBeam",))["SmartBeam"]
     return {"SmartBeam": fmus["standalone/SmartBeam"], "AvcController": fmus["standalone/AvcController"],
-            "other": other}
+            "TipForce": fmus["standalone/TipForce"], "other": other}
 
 
 def _exports_and_imports(dll: Path) -> tuple[set[str], set[str]]:
@@ -86,15 +83,17 @@ def _header_functions() -> set[str]:
     return set(re.findall(r"FMI2_Export\s+\w+TYPE\s+(fmi2\w+);", text))
 
 
-@pytest.mark.parametrize("model", ["SmartBeam", "AvcController"])
+@pytest.mark.parametrize("model", ["SmartBeam", "AvcController", "TipForce"])
 def test_win64_dll_exports_exactly_the_fmi_functions(built, model, tmp_path):
+    """Every function fmi2Functions.h declares (the FMUs implement Co-Simulation and Model Exchange), and no
+    other symbol; no DLL beyond Windows' own."""
     d = extract(built[model], tmp_path / model)
     dll = d / "binaries" / "win64" / f"{MODEL_IDENTIFIERS[model]}.dll"
     assert dll.is_file(), sorted(p.name for p in (d / "binaries").rglob("*"))
     declared = _header_functions()
-    assert len(declared) == 44  # FMI 2.0: 34 common and Co-Simulation functions, 10 Model Exchange ones
+    assert len(declared) == 44  # FMI 2.0: 25 common, 9 Co-Simulation and 10 Model Exchange functions
     exports, imports = _exports_and_imports(dll)
-    assert exports == declared - MODEL_EXCHANGE_ONLY
+    assert exports == declared
     # and it needs nothing beyond Windows itself: no MinGW runtime DLL at the importer
     assert {name.lower() for name in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
 

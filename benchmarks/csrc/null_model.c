@@ -1,40 +1,56 @@
-/* The null model: a standalone FMU's own FMI plumbing and interface (its model_data.h) with hooks
+/* The null model: a standalone FMU's own FMI layer, core and interface (its model_data.*) with hooks
  * that do nothing -- the floor of an FMI 2.0 C FMU of this interface in a host. Compiled by
- * benchmarks/bench_standalone.py against an extracted standalone FMU's sources. */
-#include "model_data.h"
+ * benchmarks/bench_standalone.py against an extracted standalone FMU's sources, with
+ * -DMODEL_HEADER='"null_model.h"' (fmi2.c, core.c, model_data.c and this file). */
+#include "model.h"
 
-typedef struct {
-    int unused;
-} ModelState;
+void model_reset(Instance *in) { (void)in; }
 
-typedef struct {
-    int unused;
-} ModelWork;
-
-#include "smartbeam_fmu.h"
-
-static void model_reset(Instance *in) { (void)in; }
-
-static int model_check_parameter(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
+int model_check_parameter(const Instance *in, unsigned int vr, double value, char *msg, size_t n) {
     (void)in; (void)vr; (void)value; (void)msg; (void)n;
     return 0;
 }
 
-static void model_parameters_changed(Instance *in, fmi2ValueReference vr) { (void)in; (void)vr; }
+void model_parameters_changed(Instance *in, unsigned int vr) { (void)in; (void)vr; }
 
-static int model_initialize(Instance *in, char *msg, size_t n) {
+int model_initialize(Instance *in, char *msg, size_t n) {
     (void)in; (void)msg; (void)n;
     return 0;
 }
 
-static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t n) {
+SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
     (void)in; (void)t; (void)h; (void)msg; (void)n;
-    return fmi2OK;
+    return SB_OK;
 }
 
-static int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
+int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
     (void)in; (void)s; (void)msg; (void)n;
     return 0;
 }
 
-static void model_state_changed(Instance *in) { (void)in; }
+void model_state_changed(Instance *in) { (void)in; }
+
+void model_get_x(const Instance *in, double *x) { (void)in; (void)x; }
+
+int model_set_x(Instance *in, const double *x, char *msg, size_t n) {
+    (void)in; (void)x; (void)msg; (void)n;
+    return 0;
+}
+
+int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
+    (void)in; (void)dx; (void)msg; (void)n;
+    return 0;
+}
+
+void model_nominals(double *x) { (void)x; }
+
+void model_time_changed(Instance *in) { (void)in; }
+
+SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *msg, size_t n) {
+    (void)in; (void)msg; (void)n;
+    *next_defined = 0;
+    *next_time = 0.0;
+    return SB_OK;
+}
+
+void model_values(Instance *in) { (void)in; }

@@ -107,8 +107,9 @@ def pythonfmu_facts(xml: bytes) -> dict[str, Any]:
 def model_description(model: str, *, guid: str, description: str, cosimulation: Mapping[str, str],
                       start_values: Mapping[str, Any], default_step: float, generation_tool: str,
                       log_categories: Sequence[tuple[str, str]], generation_date: str | None = None,
-                      source_files: Sequence[str] = ()) -> bytes:
-    """The ``modelDescription.xml`` of ``model``'s FMU (FMI 2.0 Co-Simulation).
+                      source_files: Sequence[str] = (), model_exchange: Mapping[str, str] | None = None,
+                      local_variables: Sequence[Mapping[str, Any]] = ()) -> bytes:
+    """The ``modelDescription.xml`` of ``model``'s FMU (FMI 2.0 Co-Simulation, and Model Exchange if asked).
 
     Parameters
     ----------
@@ -128,6 +129,13 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
         ``generationDateAndTime``.
     source_files : sequence of str
         The C sources listed under ``SourceFiles`` (none for a binary-only FMU).
+    model_exchange : mapping, optional
+        The ``ModelExchange`` element's attributes, for an FMU that also implements Model Exchange.
+    local_variables : sequence of mapping
+        Model Exchange's continuous states and their derivatives, after the interface's variables:
+        ``name``, ``description``, ``derivative_of`` (None for a state) and ``depends_on`` (a derivative's
+        dependencies). The outputs then depend on the states (tip displacement on the displacements, the
+        others on the velocities), as the model structure lists them.
 
     Returns
     -------
@@ -141,11 +149,14 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
         attrs["generationDateAndTime"] = generation_date
     attrs.update(variableNamingConvention="structured", numberOfEventIndicators="0")
     root = ET.Element("fmiModelDescription", attrs)
-    cs = ET.SubElement(root, "CoSimulation", dict(cosimulation))
-    if source_files:
-        files = ET.SubElement(cs, "SourceFiles")
-        for name in source_files:
-            ET.SubElement(files, "File", name=name)
+    interfaces = ([("ModelExchange", model_exchange)] if model_exchange is not None else []) \
+        + [("CoSimulation", cosimulation)]
+    for tag, interface_attrs in interfaces:
+        element = ET.SubElement(root, tag, dict(interface_attrs))
+        if source_files:
+            files = ET.SubElement(element, "SourceFiles")
+            for name in source_files:
+                ET.SubElement(files, "File", name=name)
     used: list[str] = []
     for v in spec:
         if v.unit and v.type == "Real" and v.unit not in used:
@@ -178,16 +189,47 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
             lo, hi, _ = v.bounds
             el.set("min", format_value(int(lo) if v.type == "Integer" else float(lo)))
             el.set("max", format_value(int(hi) if v.type == "Integer" else float(hi)))
+    for vr, local in enumerate(local_variables, start=len(spec)):
+        sv = ET.SubElement(mv, "ScalarVariable", {"name": local["name"], "valueReference": str(vr),
+                                                   "description": local["description"], "causality": "local",
+                                                   "variability": "continuous", "initial": "calculated"})
+        real = ET.SubElement(sv, "Real")
+        if local["derivative_of"] is not None:
+            real.set("derivative", str(len(spec) + 1 + [v["name"] for v in local_variables].index(
+                local["derivative_of"])))
+    index = {v.name: i for i, v in enumerate(spec, start=1)}
+    index.update({v["name"]: i for i, v in enumerate(local_variables, start=len(spec) + 1)})
+    states = [v["name"] for v in local_variables if v["derivative_of"] is None]
+    derivatives = [v for v in local_variables if v["derivative_of"] is not None]
+
+    def on_states(v: Variable) -> list[str]:  # which states an output is made from
+        if not states:
+            return []
+        half = len(states) // 2
+        return states[:half] if v.name == "tip_displacement" else states[half:]
+
+    def joined(names) -> str:
+        return " ".join(str(i) for i in sorted(index[d] for d in names))
+
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")
-    index = {v.name: i for i, v in enumerate(spec, start=1)}
     for v in spec:
-        if v.causality == "output":  # dependencies "": no direct feedthrough
-            ET.SubElement(outs, "Unknown", index=str(index[v.name]),
-                          dependencies=" ".join(str(index[d]) for d in v.depends_on))
+        if v.causality == "output":  # no input among the dependencies: no direct feedthrough
+            ET.SubElement(outs, "Unknown", index=str(index[v.name]), dependencies=joined([*v.depends_on,
+                                                                                       *on_states(v)]))
+    if derivatives:
+        ders = ET.SubElement(ms, "Derivatives")
+        for d in derivatives:
+            ET.SubElement(ders, "Unknown", index=str(index[d["name"]]), dependencies=joined(d["depends_on"]))
     init = ET.SubElement(ms, "InitialUnknowns")
     for v in spec:
         if v.causality == "output":
             ET.SubElement(init, "Unknown", index=str(index[v.name]), dependencies=initial_dependencies(v, index))
+    shape = sorted({d for v in spec if v.causality == "output" for d in v.initial_depends_on})
+    for local in local_variables:  # the initial shape's parameters; a derivative also the loads and damping
+        extra = () if local["derivative_of"] is None else ("actuator_voltage", "tip_force", "rayleigh_alpha",
+                                                           "rayleigh_beta")
+        ET.SubElement(init, "Unknown", index=str(index[local["name"]]),
+                      dependencies=joined({*shape, *(e for e in extra if e in index)}))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)

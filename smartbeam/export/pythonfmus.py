@@ -333,12 +333,14 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     ``SmartBeamAVC.ssp`` (keys ``"TipForce"``, ``"ssp"``), with ``container``
     also the container FMU ``SmartBeamAVC.fmu`` (key ``"container"``), both
     with the controller's sample period as fixed step; both are validated. With
-    ``standalone`` also the C-source FMUs ``standalone/SmartBeam.fmu`` and
-    ``standalone/AvcController.fmu`` (keys ``"standalone/SmartBeam"``,
-    ``"standalone/AvcController"``; :mod:`.standalone`), compiled with the
-    system C compiler and validated; with both, also their container
-    ``standalone/SmartBeamAVC.fmu`` (key ``"standalone/container"``), which
-    needs no Python.
+    ``standalone`` also the C-source FMUs ``standalone/SmartBeam.fmu``,
+    ``standalone/AvcController.fmu`` and ``standalone/TipForce.fmu`` (keys
+    ``"standalone/SmartBeam"``, ... ; :mod:`.standalone`; Co-Simulation and
+    Model Exchange), compiled with the system C compiler and validated, and
+    their closed-loop SSP ``standalone/SmartBeamAVC.ssp`` (key
+    ``"standalone/ssp"``); with ``container`` also their container
+    ``standalone/SmartBeamAVC.fmu`` (key ``"standalone/container"``). None of
+    these needs Python.
 
     Parameters
     ----------
@@ -419,8 +421,14 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
         built["container"] = build_container_fmu(out / "SmartBeamAVC.fmu", built["SmartBeam"],
                                                  built["AvcController"], settings.sample_period)
     if standalone:
+        if verbose:
+            print("compiling the standalone FMUs ...", flush=True)
         for model, fmu in build_standalone(out, records, check=check, verbose=False).items():
             built[f"standalone/{model}"] = fmu
+        # the closed loop of the C FMUs as an SSP: runs with no Python at all
+        built["standalone/ssp"] = write_ssp(out / "standalone" / "SmartBeamAVC.ssp", built["standalone/SmartBeam"],
+                                            built["standalone/AvcController"], built["standalone/TipForce"],
+                                            settings.sample_period)
         if container:  # the closed loop with no Python at all (the pythonfmu container inherits their exit path)
 
             if verbose:

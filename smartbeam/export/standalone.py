@@ -47,22 +47,47 @@ from smartbeam.runtime.interface import INTERFACES
 from smartbeam.runtime.laws import ObserverCompensator
 from smartbeam.runtime.model import initial_state, modal_model
 
-__all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODEL_IDENTIFIERS", "TUNABLE_BEAM",
-           "compile_flags", "find_compiler", "C_SOURCES", "platform_binary"]
+__all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODELS", "MODEL_IDENTIFIERS", "TUNABLE_BEAM",
+           "compile_flags", "find_compiler", "C_SOURCES", "platform_binary", "hand_written_sources",
+           "state_variables", "state_nominals", "compile_sources", "csource_hash", "fmi_header"]
 
 #: Subfolder of the build folder that holds the standalone FMUs.
 STANDALONE_DIR = "standalone"
-MODEL_IDENTIFIERS = {"SmartBeam": "SmartBeam_standalone", "AvcController": "AvcController_standalone"}
+MODELS = ("SmartBeam", "AvcController", "TipForce")
+MODEL_IDENTIFIERS = {"SmartBeam": "SmartBeam_standalone", "AvcController": "AvcController_standalone",
+                     "TipForce": "TipForce_standalone"}
 #: Beam parameters the standalone beam honours (the others are the build's).
 TUNABLE_BEAM = ("rayleigh_alpha", "rayleigh_beta", "initial_tip_displacement")
 CSRC = Path(__file__).resolve().parent / "csrc"
-#: The hand-written C of each model (the generated model_data.h and the FMI headers come with it).
-C_SOURCES = {"SmartBeam": "beam.c", "AvcController": "controller.c"}
+_MODEL_FILES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "source"}
+#: The C translation units of each model's FMU, as its model description lists them: the FMI 2.0 layer,
+#: the shared core, the model file and the generated tables (``model_data.c``).
+C_SOURCES = {model: ("fmi2.c", "core.c", f"{stem}.c", "model_data.c") for model, stem in _MODEL_FILES.items()}
+#: The hand-written headers every FMU carries (with its model's own ``<model>.h`` and the generated
+#: ``model_data.h``).
+_C_HEADERS = ("smartbeam_types.h", "model.h")
 _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: Flags of the build (and of an importer's build from the sources): C99, warnings on, optimised,
 #: only the fmi2 functions exported.
 _FLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-pedantic"]
 
+
+def hand_written_sources(model: str) -> list[str]:
+    """The hand-written C files of ``model``'s FMU (its ``sources/`` adds the generated ``model_data.*``
+    and the FMI headers).
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+
+    Returns
+    -------
+    list of str
+        File names in ``smartbeam/export/csrc``.
+    """
+    stem = _MODEL_FILES[model]
+    return [*_C_HEADERS, f"{stem}.h", "fmi2.c", "core.c", f"{stem}.c"]
 
 
 def compile_flags() -> list[str]:
@@ -156,8 +181,57 @@ def _c_string(text: str) -> str:
 
 
 
-def _var_table(model: str, start_values: dict, structural: set[str]) -> str:
-    """The VarInfo table and the VR_ macros of ``model`` (value reference = position in the interface)."""
+def _me_states(model: str, nm: int) -> list[tuple[str, str]]:
+    """Model Exchange's continuous states of ``model`` (``(name, description)``; the beam's only), in the
+    order of the C state vector: the modal displacements, then the modal velocities."""
+    if model != "SmartBeam":
+        return []
+    unit = "mass-normalised mode shapes: m kg^0.5"
+    return ([(f"modal_displacement[{i}]", f"modal coordinate eta of mode {i} ({unit})") for i in range(1, nm + 1)]
+            + [(f"modal_velocity[{i}]", f"modal velocity d(eta)/dt of mode {i} ({unit}/s)")
+               for i in range(1, nm + 1)])
+
+
+def state_variables(model: str, record: dict) -> list[dict]:
+    """The local variables the standalone ``model`` adds for Model Exchange: its continuous states and
+    their derivatives, after the interface's variables (value references go on from there).
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    record : dict
+        Its build record (the beam's start values fix the number of modes).
+
+    Returns
+    -------
+    list of dict
+        ``name``, ``description``, ``derivative_of`` (the state's name, for a derivative) and ``depends_on``
+        (the names a derivative depends on, as the model structure lists them).
+    """
+    if model != "SmartBeam":
+        return []
+    nm = int(modal_model(SmartBeamConfig.from_parameters(record["start_values"])).w2.shape[0])
+    states = _me_states(model, nm)
+    out: list[dict] = [{"name": n, "description": d, "derivative_of": None, "depends_on": ()} for n, d in states]
+    for i, (name, _) in enumerate(states):
+        if i < nm:  # d(eta_i)/dt = eta'_i
+            deps: tuple[str, ...] = (states[nm + i][0],)
+        else:  # the modal equation: both of the mode's states and both loads
+            deps = (states[i - nm][0], name, "actuator_voltage", "tip_force")
+        out.append({"name": f"der({name})", "description": f"derivative of {name}", "derivative_of": name,
+                    "depends_on": deps})
+    return out
+
+
+def _c_num(x: float) -> str:
+    return "HUGE_VAL" if x == np.inf else "-HUGE_VAL" if x == -np.inf else repr(float(x))
+
+
+def _var_table(model: str, start_values: dict, structural: set[str], locals_: list[dict]) -> tuple[str, str]:
+    """The VR_ macros (for model_data.h) and the VARS table (for model_data.c) of ``model``: the interface's
+    variables (value reference = position in the interface), then Model Exchange's local states and
+    derivatives."""
     rows, macros = [], []
     for vr, var in enumerate(INTERFACES[model]):
         macros.append(f"#define VR_{var.name} {vr}")
@@ -171,21 +245,19 @@ def _var_table(model: str, start_values: dict, structural: set[str]) -> str:
         elif var.type == "Boolean":
             lo, hi = 0, 1
         items = ", ".join(f"{i + 1} = {n}" for i, n in enumerate(var.items or ()))
-
-        def num(x):
-            return "HUGE_VAL" if x == np.inf else "-HUGE_VAL" if x == -np.inf else repr(float(x))
-
         rows.append(f'    {{{_c_string(var.name)}, \'{ftype}\', \'{var.causality[0]}\', \'{var.variability[0]}\', '
-                    f'{1 if var.name in structural else 0}, {repr(start)}, {num(lo)}, {num(hi)}, '
+                    f'{1 if var.name in structural else 0}, {repr(start)}, {_c_num(lo)}, {_c_num(hi)}, '
                     f'{_c_string(var.unit or "")}, {_c_string(items)}, {_c_string(why)}}},')
-    n = len(INTERFACES[model])
-    return ("\n".join(macros) + f"\n#define NV {n}\n\n"
-            "typedef struct {\n    const char *name;\n    char type;        /* R(eal), I(nteger), B(oolean) */\n"
-            "    char causality;   /* p(arameter), i(nput), o(utput) */\n"
-            "    char variability; /* f(ixed), t(unable), c(ontinuous), d(iscrete) */\n"
-            "    int structural;   /* fixed to its start value by this build */\n"
-            "    double start, min, max;\n    const char *unit, *items, *bound_reason;\n} VarInfo;\n\n"
-            f"static const VarInfo VARS[NV] = {{\n" + "\n".join(rows) + "\n};\n")
+    n_iface = len(INTERFACES[model])
+    for local in locals_:
+        rows.append(f'    {{{_c_string(local["name"])}, \'R\', \'l\', \'c\', 0, 0.0, -HUGE_VAL, HUGE_VAL, '
+                    '"", "", ""},')
+    n_states = sum(1 for v in locals_ if v["derivative_of"] is None)
+    macros.append(f"#define VR_STATES {n_iface} /* Model Exchange: the states' values, then their derivatives */")
+    macros.append(f"#define VR_DERIVATIVES {n_iface + n_states}")
+    n = n_iface + len(locals_)
+    return ("\n".join(macros) + f"\n#define NV {n}\n",
+            "const VarInfo VARS[NV] = {\n" + "\n".join(rows) + "\n};\n")
 
 
 def _beam_arrays(config: SmartBeamConfig) -> dict[str, np.ndarray]:
@@ -194,7 +266,38 @@ def _beam_arrays(config: SmartBeamConfig) -> dict[str, np.ndarray]:
     unit = SmartBeamConfig.from_parameters({**config.to_parameters(), "initial_tip_displacement": 1.0})
     eta0 = modal.to_modal(initial_state(modal_model(unit).model))[:n]
     return {"W2": modal.w2, "B_ACT": modal.b[:, 0], "B_TIP": modal.b[:, 1], "C_SENSOR": modal.C[0, n:],
-            "C_TIP": modal.C[1, :n], "ETA0": eta0}
+            "C_TIP": modal.C[1, :n], "ETA0": eta0, "NOMINAL": state_nominals(modal.w2, modal.b, eta0)}
+
+
+def state_nominals(w2: np.ndarray, b: np.ndarray, eta0: np.ndarray) -> np.ndarray:
+    """Model Exchange's nominal values of the beam's modal states ``[eta; eta']``.
+
+    A mode's displacement scale is the largest of its static responses to 1 % of the reference
+    experiment's release (0.1 mm at the tip), to 10 mV of actuator voltage and to 10 mN of tip force
+    (``|b| / omega^2``); its velocity scale is ``omega`` times that. Solvers scale their absolute tolerance
+    by these (FMPy's CVode: ``rtol * nominal``): every mode keeps the solver's relative accuracy down to
+    the small amplitudes settling is judged at (the 2 % band of a 1 cm release), not only at the release.
+    With the full 1 cm as nominal CVode at ``rtol = 1e-10`` stays 3.6e-7 of range from the exact
+    solution over the 10 s release, with 1 % of it 1.2e-8 (measured; the global error of a long
+    oscillating run is far above the local tolerance).
+
+    Parameters
+    ----------
+    w2 : ndarray
+        ``omega_i^2`` of the modes [1/s²].
+    b : ndarray
+        The modal loads per volt and per newton (columns: actuator, tip force).
+    eta0 : ndarray
+        The modal initial shape per metre of tip displacement.
+
+    Returns
+    -------
+    ndarray
+        ``2 n`` positive nominal values.
+    """
+    disp = np.maximum.reduce([np.abs(eta0) * 1e-4, np.abs(b[:, 0]) * 1e-2 / w2, np.abs(b[:, 1]) * 1e-2 / w2])
+    disp = np.where(disp > 0.0, disp, 1.0)
+    return np.concatenate([disp, disp * np.sqrt(w2)])
 
 
 def _design_arrays(design: dict) -> dict:  # design: one law's record (its "compensator")
@@ -211,13 +314,14 @@ def _design_arrays(design: dict) -> dict:  # design: one law's record (its "comp
             "kn": float(np.linalg.norm(comp.K[0]))}
 
 
-def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
-    """The generated ``model_data.h`` of ``model`` for its build record.
+def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str]:
+    """The generated ``model_data.h`` (sizes, identifiers, value references) and ``model_data.c`` (the
+    tables) of ``model`` for its build record: numbers only, the types are the hand-written headers'.
 
     Parameters
     ----------
     model : str
-        ``SmartBeam`` or ``AvcController``.
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
     record : dict
         Its standalone build record: the start values, and for the controller the designs and the direct
         law's stable gains.
@@ -228,8 +332,8 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
 
     Returns
     -------
-    str
-        The C header.
+    dict of str to str
+        ``{"model_data.h": ..., "model_data.c": ...}``.
 
     Raises
     ------
@@ -237,75 +341,84 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> str:
         If the beam's start values are no valid configuration, or the designed laws are not the first
         ``control_law`` choices.
     """
-    head = (f"/* Generated by smartbeam {__version__} for the build {stamp}: do not edit. */\n"
-            "#include <math.h> /* HUGE_VAL */\n\n"
+    note = f"/* Generated by smartbeam {__version__} for the build {stamp}: do not edit. */\n"
+    head = (note + "#ifndef SMARTBEAM_MODEL_DATA_H\n#define SMARTBEAM_MODEL_DATA_H\n\n"
             f"#define MODEL_IDENTIFIER {_c_string(MODEL_IDENTIFIERS[model])}\n"
-            f"#define MODEL_GUID {_c_string(guid)}\n#define BUILD_STAMP {_c_string(stamp)}\n\n")
+            f"#define MODEL_GUID {_c_string(guid)}\n#define BUILD_STAMP {_c_string(stamp)}\n"
+            f'#ifndef MODEL_HEADER /* the model file\'s header (a benchmark\'s null model brings its own) */\n'
+            f'#define MODEL_HEADER "{_MODEL_FILES[model]}.h"\n#endif\n\n')
+    body = note + '#include <math.h> /* HUGE_VAL */\n\n#include "model.h"\n\n'
+    params = record["start_values"]
+    locals_ = state_variables(model, record)
     if model == "SmartBeam":
-        params = record["start_values"]
-        config = SmartBeamConfig.from_parameters(params)
-        arrays = _beam_arrays(config)
         structural = {v.name for v in INTERFACES[model] if v.causality == "parameter"} - set(TUNABLE_BEAM)
-        data = f"#define NM {arrays['W2'].shape[0]}\n\n" + "".join(_c_array(k, v) for k, v in arrays.items())
-        return head + _var_table(model, params, structural) + "\n" + data
-    structural = {v.name for v in INTERFACES[model] if v.structural}
+    else:
+        structural = {v.name for v in INTERFACES[model] if v.structural}
+    macros, table = _var_table(model, params, structural, locals_)
+    if model == "SmartBeam":
+        arrays = _beam_arrays(SmartBeamConfig.from_parameters(params))
+        sizes = f"#define NM {arrays['W2'].shape[0]}\n"
+        data = "".join(_c_array(k, v).replace("static const", "const", 1) for k, v in arrays.items())
+        return {"model_data.h": head + sizes + macros + "\n#endif\n", "model_data.c": body + table + "\n" + data}
+    if model == "TipForce":
+        return {"model_data.h": head + macros + "\n#endif\n", "model_data.c": body + table}
     laws = DESIGNED_LAWS
+    if tuple(laws) != CONTROL_LAWS[:len(laws)]:
+        raise ValueError(f"the designed laws {laws} are not the first control_law choices {CONTROL_LAWS}")
     designs = [[(_design_arrays(record["designs"][m]["laws"][law]), record["designs"][m]["laws"][law])
                 for law in laws] for m in REDUCTION_METHODS]
     rmax = max(d["r"] for row in designs for d, _ in row)
-    body: list[str] = [f"#define RMAX {rmax}\n#define NLAWS {len(laws)}\n\n"
-            "typedef struct {\n    int r;\n    const double *W, *A_u, *F, *K, *XL_u, *XL_s, *XG_s;\n"
-            "    double sup_u, sup_s, kn; /* sup_j ||A^j|| of each regime (< 0: not certifiable) and ||K|| */\n"
-            "    int stable;              /* its closed loop with the full plant is stable */\n"
-            "    double max_pole;         /* the largest closed-loop pole modulus with the full plant */\n"
-            "} Design;\n\n"]
+    lo, hi = record["direct_gain_interval"]
+    sizes = (f"#define RMAX {rmax}\n#define NLAWS {len(laws)} /* the designed laws: control_law 1..NLAWS */\n"
+             f"#define NMETHODS {len(REDUCTION_METHODS)}\n#define NCHOICES {len(CONTROL_LAWS)}\n"
+             "/* the direct law's stable gains with the full plant (open interval) */\n"
+             f"#define DIRECT_GAIN_MIN {'-HUGE_VAL' if lo is None else repr(float(lo))}\n"
+             f"#define DIRECT_GAIN_MAX {'HUGE_VAL' if hi is None else repr(float(hi))}\n")
+    parts: list[str] = [table, "\n"]
     rows = []
     for i, row in enumerate(designs):
         entries = []
         for j, (d, rec) in enumerate(row):
             tag = f"D{i}{j}"
             for key in ("W", "A_u", "F", "K", "XL_u", "XL_s", "XG_s"):
-                body.append(_c_array(f"{tag}_{key}", d[key]))
-            sups = [repr(float(s)) if np.isfinite(s) else "-1.0" for s in (d["sup_u"], d["sup_s"])]
+                parts.append(_c_array(f"{tag}_{key}", d[key]))
+            sups = [repr(float(x)) if np.isfinite(x) else "-1.0" for x in (d["sup_u"], d["sup_s"])]
             entries.append(f"        {{{d['r']}, {tag}_W, {tag}_A_u, {tag}_F, {tag}_K, {tag}_XL_u, {tag}_XL_s, "
                            f"{tag}_XG_s, {sups[0]}, {sups[1]}, {repr(d['kn'])}, {1 if rec['stable'] else 0}, "
                            f"{repr(float(rec['max_closed_loop_pole']))}}},")
         rows.append("    {\n" + "\n".join(entries) + "\n    },")
-    if tuple(laws) != CONTROL_LAWS[:len(laws)]:
-        raise ValueError(f"the designed laws {laws} are not the first control_law choices {CONTROL_LAWS}")
-    body.append("/* the choices' item names, in the order of their values 1, 2, ... */\n"
-                f"static const char *const REDUCTION_METHOD_NAMES[{len(REDUCTION_METHODS)}] = "
-                f"{{{', '.join(_c_string(m) for m in REDUCTION_METHODS)}}};\n"
-                f"static const char *const CONTROL_LAW_NAMES[{len(CONTROL_LAWS)}] = "
-                f"{{{', '.join(_c_string(m) for m in CONTROL_LAWS)}}};\n\n")
-    body.append(f"/* [reduction_method - 1][control_law - 1]: {', '.join(REDUCTION_METHODS)} x {', '.join(laws)} */\n"
-                f"static const Design DESIGNS[{len(REDUCTION_METHODS)}][NLAWS] = {{\n" + "\n".join(rows) + "\n};\n")
-    lo, hi = record["direct_gain_interval"]
-    body.append("/* the direct law's stable gains with the full plant (open interval) */\n"
-                f"#define DIRECT_GAIN_MIN {'-HUGE_VAL' if lo is None else repr(float(lo))}\n"
-                f"#define DIRECT_GAIN_MAX {'HUGE_VAL' if hi is None else repr(float(hi))}\n\n")
+    parts.append(f"const char *const REDUCTION_METHOD_NAMES[NMETHODS] = "
+                 f"{{{', '.join(_c_string(m) for m in REDUCTION_METHODS)}}};\n"
+                 "const char *const CONTROL_LAW_NAMES[NCHOICES] = "
+                 f"{{{', '.join(_c_string(m) for m in CONTROL_LAWS)}}};\n\n")
+    parts.append(f"/* {', '.join(REDUCTION_METHODS)} x {', '.join(laws)} */\n"
+                 "const Design DESIGNS[NMETHODS][NLAWS] = {\n" + "\n".join(rows) + "\n};\n")
     dropped = [", ".join(str(m) for m in record["designs"][m]["dropped_low_modes"]) for m in REDUCTION_METHODS]
-    body.append("/* per reduction_method: the modes below the highest kept that its design model drops */\n"
-                f"static const char *const DROPPED_LOW_MODES[{len(dropped)}] = "
-                f"{{{', '.join(_c_string(d) for d in dropped)}}};\n")
-    return head + _var_table(model, record["start_values"], structural) + "\n" + "".join(body)
+    parts.append(f"const char *const DROPPED_LOW_MODES[NMETHODS] = {{{', '.join(_c_string(d) for d in dropped)}}};\n")
+    return {"model_data.h": head + sizes + macros + "\n#endif\n", "model_data.c": body + "".join(parts)}
 
 
 # --- model description ------------------------------------------------------------------------------
 
 _LOG_CATEGORIES = (("logStatusWarning", "a design that cannot damp every low mode (fmi2OK)"),
                    ("logStatusError", "refused values and calls (fmi2Error)"),
-                   ("logStatusDiscard", "steps the model cannot take (fmi2Discard)"))
+                   ("logStatusDiscard", "steps, events and derivatives the model cannot take (fmi2Discard)"))
+
+#: The capability flags both interfaces share.
+_CAPABILITIES = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
+                 "canNotUseMemoryManagementFunctions": "false", "canGetAndSetFMUstate": "true",
+                 "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
 
 
 def model_description(model: str, record: dict, guid: str, description: str) -> bytes:
     """The standalone ``model``'s ``modelDescription.xml`` for its build ``record`` (by the one writer,
-    :func:`smartbeam.export.modeldescription.model_description`).
+    :func:`smartbeam.export.modeldescription.model_description`): Co-Simulation and Model Exchange in one
+    FMU, one binary for both.
 
     Parameters
     ----------
     model : str
-        ``SmartBeam`` or ``AvcController``.
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
     record : dict
         Its build record: the start values and the default step (1e-3 s if it has none).
     guid : str
@@ -318,17 +431,17 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
     bytes
         The ``modelDescription.xml``.
     """
-    cosimulation = {
-        "modelIdentifier": MODEL_IDENTIFIERS[model], "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
-        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
-        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
+    ident = {"modelIdentifier": MODEL_IDENTIFIERS[model]}
+    cosimulation = {**ident, **_CAPABILITIES, "canHandleVariableCommunicationStepSize": "true",
+                    "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0",
+                    "canRunAsynchronuously": "false"}
+    model_exchange = {**ident, **_CAPABILITIES, "completedIntegratorStepNotNeeded": "true"}
     return write_model_description(model, guid=guid, description=description, cosimulation=cosimulation,
-                                   start_values=record["start_values"],
+                                   model_exchange=model_exchange, start_values=record["start_values"],
                                    default_step=record.get("default_step", 1e-3),
                                    generation_tool=f"smartbeam {__version__} (standalone C)",
-                                   log_categories=_LOG_CATEGORIES, source_files=(C_SOURCES[model],))
+                                   log_categories=_LOG_CATEGORIES, source_files=C_SOURCES[model],
+                                   local_variables=state_variables(model, record))
 
 
 # --- build -----------------------------------------------------------------------------------------
@@ -349,6 +462,42 @@ def _fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
+#: FMPy's copy of fmi2Functions.h ignores FMI2_FUNCTION_PREFIX ("changed to add no prefix"); the FMUs
+#: ship the standard's definition, so that an importer can compile several FMUs into one binary.
+_NO_PREFIX = "#define fmi2FullName(name) name\n"
+_STANDARD_PREFIX = ("#ifdef FMI2_FUNCTION_PREFIX\n#define fmi2Paste(a,b)     a ## b\n"
+                    "#define fmi2PasteB(a,b)    fmi2Paste(a,b)\n"
+                    "#define fmi2FullName(name) fmi2PasteB(FMI2_FUNCTION_PREFIX, name)\n"
+                    "#else\n#define fmi2FullName(name) name\n#endif\n")
+
+
+def fmi_header(name: str) -> bytes:
+    """The FMI 2.0 header ``name`` as the standalone FMUs ship it: FMPy's copy, with the standard's
+    ``FMI2_FUNCTION_PREFIX`` rule in ``fmi2Functions.h``.
+
+    Parameters
+    ----------
+    name : str
+        ``fmi2Functions.h``, ``fmi2FunctionTypes.h`` or ``fmi2TypesPlatform.h``.
+
+    Returns
+    -------
+    bytes
+        The header's text.
+
+    Raises
+    ------
+    RuntimeError
+        If FMPy's ``fmi2Functions.h`` defines ``fmi2FullName`` neither way.
+    """
+    text = (_fmi_headers() / name).read_text()
+    if name == "fmi2Functions.h" and "FMI2_FUNCTION_PREFIX, name" not in text:
+        if text.count(_NO_PREFIX) != 1:
+            raise RuntimeError(f"{_fmi_headers() / name}: no fmi2FullName definition to restore the prefix rule in")
+        text = text.replace(_NO_PREFIX, _STANDARD_PREFIX)
+    return text.encode()
+
+
 def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | None = None,
                     extra: list[str] | None = None) -> Path:
     """Compile an FMU's ``sources`` folder into the shared library ``out`` (raises on any compiler error).
@@ -356,9 +505,10 @@ def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | 
     Parameters
     ----------
     sources : Path
-        The FMU's ``sources`` folder: the C of ``model``, ``model_data.h`` and the FMI headers.
+        The FMU's ``sources`` folder: the C of ``model`` (:data:`C_SOURCES` and the headers), the generated
+        ``model_data.*`` and the FMI headers.
     model : str
-        ``SmartBeam`` or ``AvcController``.
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
     out : Path
         The library to write (its folder is created; a ``.dll`` is compiled without ``-fPIC`` and
         ``-fvisibility=hidden``).
@@ -382,7 +532,8 @@ def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | 
         raise RuntimeError("no C compiler found (set CC, or install cc/gcc/clang) to build the standalone FMUs")
     out.parent.mkdir(parents=True, exist_ok=True)
     flags = _FLAGS if out.suffix != ".dll" else [f for f in _FLAGS if f not in ("-fPIC", "-fvisibility=hidden")]
-    cmd = [*cmd0, *flags, *(extra or []), f"-I{sources}", str(sources / C_SOURCES[model]), "-o", str(out), "-lm"]
+    cmd = [*cmd0, *flags, *(extra or []), f"-I{sources}", *(str(sources / f) for f in C_SOURCES[model]), "-o",
+           str(out), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling {model}'s standalone FMU failed:\n{' '.join(cmd)}\n{proc.stderr}")
@@ -390,8 +541,9 @@ def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | 
 
 
 def build_standalone(out_dir: str | Path, records: dict, check: bool = True, verbose: bool = True,
-                     cc: str | list[str] | None = None) -> dict[str, Path]:
-    """Write ``out_dir/standalone/SmartBeam.fmu`` and ``AvcController.fmu`` for the build ``records``.
+                     cc: str | list[str] | None = None, models: tuple[str, ...] = MODELS) -> dict[str, Path]:
+    """Write ``out_dir/standalone/SmartBeam.fmu``, ``AvcController.fmu`` and ``TipForce.fmu`` for the build
+    ``records``: each FMI 2.0 Co-Simulation and Model Exchange in one archive, one binary per platform.
 
     ``records``: the build records of the Python FMUs (:func:`~smartbeam.export.pythonfmus.build_records`); each
     standalone FMU carries its own (with ``"kind": "standalone"``, the C sources' hash and a stamp
@@ -410,11 +562,13 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
         Print the progress and the files built.
     cc : str or list of str, optional
         The C compiler (see :func:`compile_sources`; None: :func:`find_compiler`).
+    models : tuple of str
+        Which of :data:`MODELS` to build (a sweep needs the beam and the controller only).
 
     Returns
     -------
     dict of str to Path
-        ``{"SmartBeam": ..., "AvcController": ...}``: the FMUs.
+        ``{"SmartBeam": ..., "AvcController": ..., "TipForce": ...}``: the FMUs built.
 
     Raises
     ------
@@ -427,10 +581,12 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     descriptions = {"SmartBeam": "Smart flexible cantilever beam with piezoelectric sensor/actuator pair "
                                  "(modal model exported as C)",
                     "AvcController": "Vibration controller of the smart beam: pole placement with an observer, LQG, "
-                                     "PPF or direct feedback (discrete time, saturated; exported as C)"}
+                                     "PPF or direct feedback (discrete time, saturated; exported as C)",
+                    "TipForce": "Tip-force disturbance: a sine burst or a constant force over a time window "
+                                "(exported as C)"}
     built = {}
 
-    for model in ("SmartBeam", "AvcController"):
+    for model in models:
         rec = {k: v for k, v in records[model].items() if k != "stamp"}
         rec.update(kind="standalone", csource=csource_hash(), python_stamp=records[model]["stamp"],
                    model_identifier=MODEL_IDENTIFIERS[model])
@@ -440,11 +596,12 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
             root = Path(tmp)
             src = root / "sources"
             src.mkdir()
-            for name in ("smartbeam_fmu.h", C_SOURCES[model]):
+            for name in hand_written_sources(model):
                 shutil.copy2(CSRC / name, src / name)
             for name in _FMI_HEADERS:
-                shutil.copy2(_fmi_headers() / name, src / name)
-            (src / "model_data.h").write_text(model_data(model, rec, guid, stamp))
+                (src / name).write_bytes(fmi_header(name))
+            for name, text in model_data(model, rec, guid, stamp).items():
+                (src / name).write_text(text)
             (root / "modelDescription.xml").write_bytes(model_description(model, rec, guid, descriptions[model]))
             (root / "resources").mkdir()
             (root / "resources" / "build.json").write_text(json.dumps(rec, indent=1))

@@ -55,4 +55,8 @@ BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {
     ("ControllerSettings", "lqg_input_weight"): (1e-12, 1e12, "a weight of (u/V_max)^2"),
     ("ControllerSettings", "lqg_process_noise"): (1e-12, 1e3, "a fraction of the release's modal amplitude"),
     ("ControllerSettings", "lqg_sensor_noise"): (1e-12, 1e3, "a fraction of the release's peak sensor voltage"),
+    ("TipForce", "amplitude"): (-1e6, 1e6, "|A| <= 1 MN"),
+    ("TipForce", "frequency"): (0.0, 1e6, "0 (a constant force) to 1 MHz"),
+    ("TipForce", "start_time"): (-1e9, 1e9, "within the FMUs' times, |t| <= 1e9 s"),
+    ("TipForce", "duration"): (0.0, 1e9, "up to 1e9 s (the default: for good)"),
 }

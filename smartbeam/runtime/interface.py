@@ -206,8 +206,9 @@ SOURCE: tuple[Variable, ...] = (
     _s("start_time", "burst start t0", "s", default=0.0),
     _s("duration", "burst duration d: tip_force = A sin(2 pi f (t - t0)) for t0 <= t < t0 + d, else 0", "s",
        default=1e9),
-    Variable("tip_force", "Real", "output", "discrete",
-             "disturbance force at the communication points, to be held over each step", "N",
+    Variable("tip_force", "Real", "output", "continuous",
+             "disturbance force (Co-Simulation: its value at the communication points, to be held over each step)",
+             "N",
              initial_depends_on=("amplitude", "frequency", "start_time", "duration")),  # and the start time
 )
 

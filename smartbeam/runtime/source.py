@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import math
 
+from .interface import SOURCE
 from .slave import SafeSlave
 
 __all__ = ["SourceSlave", "burst"]
 
-_LIMITS = {"amplitude": (-1e6, 1e6, "N"), "frequency": (0.0, 1e6, "Hz"), "start_time": (-1e9, 1e9, "s"),
-           "duration": (0.0, 1e9, "s")}
+#: name -> (min, max, unit, reason): the parameters' bounds (smartbeam.runtime.bounds, as the C source's)
+_LIMITS = {v.name: (*v.bounds[:2], v.unit, v.bounds[2]) for v in SOURCE if v.causality == "parameter"
+           and v.bounds is not None}
 
 
 def burst(amplitude: float, frequency: float = 0.0, start_time: float = 0.0, duration: float = 1e9):
@@ -62,9 +64,9 @@ class SourceSlave(SafeSlave):
     description = "Tip-force disturbance: a sine burst or a constant force over a time window"
 
     def _apply_parameter(self, name, value):
-        lo, hi, unit = _LIMITS[name]
+        lo, hi, unit, why = _LIMITS[name]
         if not (math.isfinite(value) and lo <= value <= hi):
-            raise ValueError(f"parameter {name} = {value!r} is invalid: must lie in [{lo:g}, {hi:g}] {unit}")
+            raise ValueError(f"parameter {name} = {value!r} is invalid: must lie in [{lo:g}, {hi:g}] {unit} ({why})")
 
     def _signal(self):
         p = self._params

@@ -329,15 +329,16 @@ int main(int argc, char **argv) {
           "a state of another format refused");
     buf[16] ^= 0x7f;
     {
-        /* the state's time (the header is 64 bytes, then the 48-byte tag, int mode, padding, double time:
-         * the layout of smartbeam_fmu.h on this ABI) set to NaN: refused by the content check */
+        /* the state's time (the header is 64 bytes, then the 48-byte tag, int mode, int interface, int
+         * event_mode, padding, double time: the layout of model.h on this ABI) set to NaN: refused by the
+         * content check */
         double nan = NAN, saved;
-        memcpy(&saved, buf + 120, sizeof saved);
+        memcpy(&saved, buf + 128, sizeof saved);
         check(saved == 300 * h, "the serialised state holds its time where expected");
-        memcpy(buf + 120, &nan, sizeof nan);
+        memcpy(buf + 128, &nan, sizeof nan);
         check(beam.deserialize(beam.c, buf, size, &bstate2) == fmi2Error && bstate2 == NULL,
               "a state with a NaN time refused");
-        memcpy(buf + 120, &saved, sizeof saved);
+        memcpy(buf + 128, &saved, sizeof saved);
     }
     quiet_logger = 0;
     check(beam.deserialize(beam.c, buf, size, &bstate2) == fmi2OK && bstate2 != NULL, "deserializeFMUstate");

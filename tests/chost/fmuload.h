@@ -1,4 +1,5 @@
-/* Loading an extracted FMI 2.0 Co-Simulation FMU in a plain C host (shared by chost.c and fmucheck.c).
+/* Loading an extracted FMI 2.0 FMU in a plain C host (shared by chost.c, fmucheck.c and mecheck.c), for
+ * Co-Simulation (load) or Model Exchange (load_as).
  *
  * The model identifier, GUID and value references are read from modelDescription.xml with a plain
  * text search (our FMUs write name="..." before valueReference="..."). Built against the FMI 2.0
@@ -60,6 +61,16 @@ typedef struct {
     fmi2SerializeFMUstateTYPE *serialize;
     fmi2DeSerializeFMUstateTYPE *deserialize;
     fmi2GetRealStatusTYPE *getRealStatus;
+    /* Model Exchange (NULL if the FMU does not export them) */
+    fmi2EnterEventModeTYPE *enterEventMode;
+    fmi2NewDiscreteStatesTYPE *newDiscreteStates;
+    fmi2EnterContinuousTimeModeTYPE *enterContinuousTimeMode;
+    fmi2CompletedIntegratorStepTYPE *completedIntegratorStep;
+    fmi2SetTimeTYPE *setTime;
+    fmi2SetContinuousStatesTYPE *setContinuousStates;
+    fmi2GetDerivativesTYPE *getDerivatives;
+    fmi2GetContinuousStatesTYPE *getContinuousStates;
+    fmi2GetNominalsOfContinuousStatesTYPE *getNominals;
 } Fmu;
 
 static void *sym(void *lib, const char *name, int required) {
@@ -103,8 +114,9 @@ static fmi2ValueReference vref(const char *dir, const char *name) {
     return (fmi2ValueReference)strtoul(p + 16, NULL, 10);
 }
 
-/* load the FMU in `dir` (binaries/linux64/<modelIdentifier>.so, or win64/....dll) and instantiate it */
-static void load(Fmu *m, const char *dir, const char *instance, const fmi2CallbackFunctions *cb) {
+/* load the FMU in `dir` (binaries/linux64/<modelIdentifier>.so, or win64/....dll) and instantiate it for
+ * `type` (fmi2CoSimulation or fmi2ModelExchange) */
+static void load_as(Fmu *m, const char *dir, const char *instance, const fmi2CallbackFunctions *cb, fmi2Type type) {
     char path[4500];
     md_attribute(dir, "modelIdentifier=\"", m->id, sizeof m->id);
     md_attribute(dir, "guid=\"", m->guid, sizeof m->guid);
@@ -131,9 +143,22 @@ static void load(Fmu *m, const char *dir, const char *instance, const fmi2Callba
     m->serialize = (fmi2SerializeFMUstateTYPE *)sym(m->lib, "fmi2SerializeFMUstate", 0);
     m->deserialize = (fmi2DeSerializeFMUstateTYPE *)sym(m->lib, "fmi2DeSerializeFMUstate", 0);
     m->getRealStatus = (fmi2GetRealStatusTYPE *)sym(m->lib, "fmi2GetRealStatus", 0);
+    m->enterEventMode = (fmi2EnterEventModeTYPE *)sym(m->lib, "fmi2EnterEventMode", 0);
+    m->newDiscreteStates = (fmi2NewDiscreteStatesTYPE *)sym(m->lib, "fmi2NewDiscreteStates", 0);
+    m->enterContinuousTimeMode = (fmi2EnterContinuousTimeModeTYPE *)sym(m->lib, "fmi2EnterContinuousTimeMode", 0);
+    m->completedIntegratorStep = (fmi2CompletedIntegratorStepTYPE *)sym(m->lib, "fmi2CompletedIntegratorStep", 0);
+    m->setTime = (fmi2SetTimeTYPE *)sym(m->lib, "fmi2SetTime", 0);
+    m->setContinuousStates = (fmi2SetContinuousStatesTYPE *)sym(m->lib, "fmi2SetContinuousStates", 0);
+    m->getDerivatives = (fmi2GetDerivativesTYPE *)sym(m->lib, "fmi2GetDerivatives", 0);
+    m->getContinuousStates = (fmi2GetContinuousStatesTYPE *)sym(m->lib, "fmi2GetContinuousStates", 0);
+    m->getNominals = (fmi2GetNominalsOfContinuousStatesTYPE *)sym(m->lib, "fmi2GetNominalsOfContinuousStates", 0);
     snprintf(m->uri, sizeof m->uri, "file://%s/resources", dir);
-    m->c = m->instantiate(instance, fmi2CoSimulation, m->guid, m->uri, cb, fmi2False, fmi2True);
+    m->c = m->instantiate(instance, type, m->guid, m->uri, cb, fmi2False, fmi2True);
     if (!m->c) { fprintf(stderr, "fmi2Instantiate %s failed\n", m->id); exit(1); }
+}
+
+static void load(Fmu *m, const char *dir, const char *instance, const fmi2CallbackFunctions *cb) {
+    load_as(m, dir, instance, cb, fmi2CoSimulation);
 }
 
 #endif

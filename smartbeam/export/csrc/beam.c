@@ -11,22 +11,15 @@
  * and is stepped by its exact zero-order hold over the communication step, in closed form
  * (osc_zoh: the same regimes as smartbeam.runtime.zoh). rayleigh_alpha, rayleigh_beta and
  * initial_tip_displacement stay parameters; the other beam parameters are the build's.
+ *
+ * Model Exchange: the same ODE with [eta; eta'] as the continuous states (the importer's solver
+ * integrates it; tip force and actuator voltage are whatever it feeds); no events.
  */
-#include "model_data.h"
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
 
-typedef struct {
-    int cur;              /* which buffer holds the state */
-    double s[2][2 * NM];  /* modal state [eta; eta'], double-buffered: a refused step changes nothing */
-} ModelState;
-
-typedef struct {
-    double h;           /* step size of the coefficients below (0: none) */
-    double alpha, beta; /* damping they were computed for */
-    double c[NM];       /* modal damping */
-    double p11[NM], g[NM], dg[NM], G[NM];
-} ModelWork;
-
-#include "smartbeam_fmu.h"
+#include "model.h"
 
 #define TAYLOR_TERMS 28
 
@@ -119,23 +112,23 @@ static void initial_state(State *st) {
     outputs(st, s);
 }
 
-static void model_reset(Instance *in) {
+void model_reset(Instance *in) {
     in->st.m.cur = 0;
     initial_state(&in->st);
 }
 
-static int model_check_parameter(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
+int model_check_parameter(const Instance *in, unsigned int vr, double value, char *msg, size_t n) {
     (void)in; (void)vr; (void)value; (void)msg; (void)n;
     return 0; /* the beam's parameters have their bounds only */
 }
 
-static void model_parameters_changed(Instance *in, fmi2ValueReference vr) {
+void model_parameters_changed(Instance *in, unsigned int vr) {
     /* before the first step the outputs follow the parameters (initial shape); alpha and beta are
      * read when the step coefficients are made */
-    if (in->st.mode <= MODE_INITIALIZATION && vr == VR_initial_tip_displacement) initial_state(&in->st);
+    if (in->st.mode <= SB_INITIALIZATION && vr == VR_initial_tip_displacement) initial_state(&in->st);
 }
 
-static int model_initialize(Instance *in, char *msg, size_t n) {
+int model_initialize(Instance *in, char *msg, size_t n) {
     (void)msg;
     (void)n;
     initial_state(&in->st);
@@ -158,17 +151,17 @@ static void step_coefficients(Instance *in, double h) {
 
 /* a step whose modal load b_act V_a + b_tip F_tip of mode i is not finite is refused, naming the input
  * (smartbeam.runtime.plant: the same rule and message) */
-static fmi2Status load_refused(int i, double va, double ft, char *msg, size_t n) {
+static SbStatus load_refused(int i, double va, double ft, char *msg, size_t n) {
     char a[32], b[32];
-    if (!isfinite(B_ACT[i] * va)) snprintf(msg, n, "input actuator_voltage = %s", num(va, a));
-    else if (!isfinite(B_TIP[i] * ft)) snprintf(msg, n, "input tip_force = %s", num(ft, a));
-    else snprintf(msg, n, "inputs actuator_voltage = %s and tip_force = %s", num(va, a), num(ft, b));
+    if (!isfinite(B_ACT[i] * va)) snprintf(msg, n, "input actuator_voltage = %s", sb_num(va, a));
+    else if (!isfinite(B_TIP[i] * ft)) snprintf(msg, n, "input tip_force = %s", sb_num(ft, a));
+    else snprintf(msg, n, "inputs actuator_voltage = %s and tip_force = %s", sb_num(va, a), sb_num(ft, b));
     snprintf(msg + strlen(msg), n - strlen(msg), " refused for this step: the modal load of mode %d would not be "
              "a finite number", i + 1);
-    return fmi2Discard;
+    return SB_DISCARD;
 }
 
-static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t n) {
+SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
     ModelWork *w = &in->w;
     State *st = &in->st;
     const double *s = st->m.s[st->m.cur];
@@ -194,17 +187,17 @@ static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t
     check = vs + wt + wv;
     if (check - check != 0.0) { /* every mode moves the tip: a non-finite state shows here */
         char a[32];
-        snprintf(msg, n, "the step of %s s would make the beam's outputs non-finite", num(h, a));
-        return fmi2Discard;
+        snprintf(msg, n, "the step of %s s would make the beam's outputs non-finite", sb_num(h, a));
+        return SB_DISCARD;
     }
     st->m.cur = 1 - st->m.cur;
     st->v[VR_sensor_voltage] = vs;
     st->v[VR_tip_displacement] = wt;
     st->v[VR_tip_velocity] = wv;
-    return fmi2OK;
+    return SB_OK;
 }
 
-static int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
+int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
     int i;
     (void)in;
     if (s->m.cur != 0 && s->m.cur != 1) {
@@ -233,8 +226,75 @@ static int model_check_state(const Instance *in, const State *s, char *msg, size
     return 0;
 }
 
-static void model_state_changed(Instance *in) {
+void model_state_changed(Instance *in) {
     in->w.h = 0.0; /* coefficients are remade at the next step */
     in->w.alpha = in->w.beta = -1.0;
     outputs(&in->st, in->st.m.s[in->st.m.cur]); /* a restored state's outputs are its own, never read from it */
+}
+
+/* --- Model Exchange ---------------------------------------------------------------------------------- */
+
+void model_get_x(const Instance *in, double *x) { memcpy(x, in->st.m.s[in->st.m.cur], sizeof(double) * NX); }
+
+int model_set_x(Instance *in, const double *x, char *msg, size_t n) {
+    double vs = 0.0, w = 0.0, wd = 0.0;
+    int i;
+    for (i = 0; i < NM; i++) {
+        vs += C_SENSOR[i] * x[NM + i];
+        w += C_TIP[i] * x[i];
+        wd += C_TIP[i] * x[NM + i];
+    }
+    if (!isfinite(vs) || !isfinite(w) || !isfinite(wd)) {
+        snprintf(msg, n, "the beam's outputs would not be finite (the modal states are too large)");
+        return 1;
+    }
+    memcpy(in->st.m.s[in->st.m.cur], x, sizeof(double) * NX);
+    in->st.v[VR_sensor_voltage] = vs;
+    in->st.v[VR_tip_displacement] = w;
+    in->st.v[VR_tip_velocity] = wd;
+    return 0;
+}
+
+/* eta_i' = eta'_i,  eta''_i = -(alpha + beta w2_i) eta'_i - w2_i eta_i + b_act_i V_a + b_tip_i F_tip */
+int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
+    const State *st = &in->st;
+    const double *s = st->m.s[st->m.cur];
+    double va = st->v[VR_actuator_voltage], ft = st->v[VR_tip_force];
+    double alpha = st->v[VR_rayleigh_alpha], beta = st->v[VR_rayleigh_beta];
+    int i;
+    for (i = 0; i < NM; i++) {
+        double f = B_ACT[i] * va + B_TIP[i] * ft;
+        if (f - f != 0.0) {
+            load_refused(i, va, ft, msg, n);
+            return 1;
+        }
+        dx[i] = s[NM + i];
+        dx[NM + i] = -(alpha + beta * W2[i]) * s[NM + i] - W2[i] * s[i] + f;
+    }
+    return 0;
+}
+
+void model_nominals(double *x) { memcpy(x, NOMINAL, sizeof(double) * NX); }
+
+void model_time_changed(Instance *in) { (void)in; }
+
+SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *msg, size_t n) {
+    (void)in; (void)msg; (void)n;
+    *next_defined = 0; /* the beam has no events of its own */
+    *next_time = 0.0;
+    return SB_OK;
+}
+
+void model_values(Instance *in) {
+    State *st = &in->st;
+    const double *s = st->m.s[st->m.cur];
+    double va = st->v[VR_actuator_voltage], ft = st->v[VR_tip_force];
+    double alpha = st->v[VR_rayleigh_alpha], beta = st->v[VR_rayleigh_beta];
+    int i;
+    for (i = 0; i < NX; i++) st->v[VR_STATES + i] = s[i];
+    for (i = 0; i < NM; i++) { /* a load that is not finite shows as such (GetDerivatives discards it) */
+        st->v[VR_DERIVATIVES + i] = s[NM + i];
+        st->v[VR_DERIVATIVES + NM + i] = -(alpha + beta * W2[i]) * s[NM + i] - W2[i] * s[i] + B_ACT[i] * va
+                                         + B_TIP[i] * ft;
+    }
 }

@@ -4,7 +4,7 @@
  * every designed compensator (reduction_method 1 = balanced, 2 = modal truncation; control_law
  * 1 = pole_placement, 2 = lqg, 3 = ppf: all of the observer form) as the fused update W of
  * smartbeam.runtime.laws.ObserverCompensator, with whether its closed loop with the full plant is
- * stable (an unstable one is refused at fmi2ExitInitializationMode): with z = [x; u; y],
+ * stable (an unstable one is refused on leaving initialization mode): with z = [x; u; y],
  *
  *     [x+; v+] = W z,    W = [[F, G, L], [-K F, -K G, -K L]],  F = Phi - L C,
  *     u+ = sat(v+, +-voltage_limit)           (the observer sees the saturated command)
@@ -18,26 +18,18 @@
  * and clips at the stop time) or on a sample instant (a multiple of T runs that many samples with the
  * input held); a step that passes a sample instant and ends off the grid is discarded (its step size
  * does not fit T: every later sample would take an input up to h old). As smartbeam.runtime.controller.
+ *
+ * Model Exchange: the same samples as time events at k T (nextEventTime, a product k T, never a running
+ * sum). At each, the command computed at the previous sample becomes the output and the observer takes
+ * the sensor voltage the importer feeds then: the output holds the command over the sample exactly as
+ * a Co-Simulation step of T does (an event at a time that is no sample instant changes nothing; one that
+ * comes late, after a missed instant, runs one sample).
  */
-#include "model_data.h"
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
 
-typedef struct {
-    int law;          /* 0: none yet, 1: a designed compensator (DESIGNS[method][kind]), 2: direct feedback */
-    int method;       /* 0: balanced, 1: modal */
-    int kind;         /* 0: pole_placement, 1: lqg, 2: ppf */
-    int cur;          /* which buffer holds z */
-    double z[2][RMAX + 2]; /* [x_hat; u; y] */
-    double u;         /* the saturated command of the current sample */
-    double last_u;    /* the command applied over the last sample of the last step */
-    int on_grid;      /* the current time is a sample instant */
-} ModelState;
-
-typedef struct {
-    double P[RMAX * RMAX], Q[RMAX * RMAX]; /* matrix powers for the closed-form jump */
-    double x[RMAX], y[RMAX];
-} ModelWork;
-
-#include "smartbeam_fmu.h"
+#include "model.h"
 
 /* Up to this many samples a held-input run is stepped sample by sample; beyond, once a regime is
  * certain, it jumps in closed form. */
@@ -63,12 +55,12 @@ static int check_direct_gain(double g, char *msg, size_t n) {
     char a[32], b[32], c[32];
     if (g > DIRECT_GAIN_MIN && g < DIRECT_GAIN_MAX) return 0;
     snprintf(msg, n, "direct_gain = %s is refused for control_law = direct: its loop with the full plant is "
-             "unstable; the stable gains are (%s, %s) V/V", num(g, a), num(DIRECT_GAIN_MIN, b), num(DIRECT_GAIN_MAX, c));
+             "unstable; the stable gains are (%s, %s) V/V", sb_num(g, a), sb_num(DIRECT_GAIN_MIN, b), sb_num(DIRECT_GAIN_MAX, c));
     return 1;
 }
 
-static int model_check_parameter(const Instance *in, fmi2ValueReference vr, double value, char *msg, size_t n) {
-    if (vr == VR_direct_gain && in->st.mode == MODE_STEP && in->st.v[VR_control_law] == NLAWS + 1)
+int model_check_parameter(const Instance *in, unsigned int vr, double value, char *msg, size_t n) {
+    if (vr == VR_direct_gain && in->st.mode == SB_RUNNING && in->st.v[VR_control_law] == NLAWS + 1)
         return check_direct_gain(value, msg, n);
     return 0;
 }
@@ -84,12 +76,12 @@ static void law_set_state(const Instance *in, ModelState *m, const double *x) {
     m->u = saturate(v, in->st.v[VR_voltage_limit]);
 }
 
-static void model_reset(Instance *in) {
+void model_reset(Instance *in) {
     memset(&in->st.m, 0, sizeof in->st.m);
     in->st.v[VR_actuator_voltage] = 0.0;
 }
 
-static void model_parameters_changed(Instance *in, fmi2ValueReference vr) {
+void model_parameters_changed(Instance *in, unsigned int vr) {
     State *st = &in->st;
     ModelState *m = &st->m;
     (void)vr;
@@ -97,12 +89,12 @@ static void model_parameters_changed(Instance *in, fmi2ValueReference vr) {
         double lim = st->v[VR_voltage_limit];
         m->u = saturate(m->u, lim);
         m->last_u = saturate(m->last_u, lim);
-        if (st->mode == MODE_STEP) st->v[VR_actuator_voltage] = command(st, m->on_grid ? m->u : m->last_u);
+        if (st->mode == SB_RUNNING) st->v[VR_actuator_voltage] = command(st, m->on_grid ? m->u : m->last_u);
     }
-    if (st->mode == MODE_INITIALIZATION) st->v[VR_actuator_voltage] = 0.0;
+    if (st->mode == SB_INITIALIZATION) st->v[VR_actuator_voltage] = 0.0;
 }
 
-static int model_initialize(Instance *in, char *msg, size_t n) {
+int model_initialize(Instance *in, char *msg, size_t n) {
     State *st = &in->st;
     ModelState *m = &st->m;
     double T = st->v[VR_sample_period], e = st->time / T;
@@ -118,7 +110,7 @@ static int model_initialize(Instance *in, char *msg, size_t n) {
         return 1;
     }
     if (!is_direct(st) && DROPPED_LOW_MODES[method][0] != '\0')
-        log_message(in, fmi2Warning, "logStatusWarning", "control_law = %s with reduction_method = %s: the design "
+        sb_log(in, SB_WARNING, "logStatusWarning", "control_law = %s with reduction_method = %s: the design "
                     "model drops mode(s) %s below the highest it keeps, so the law cannot damp them (it is stable, "
                     "but may not beat open loop); reduction_method = modal keeps the lowest modes", kinds[kind],
                     methods[method], DROPPED_LOW_MODES[method]);
@@ -131,6 +123,7 @@ static int model_initialize(Instance *in, char *msg, size_t n) {
     m->last_u = m->u;
     st->v[VR_actuator_voltage] = command(st, m->last_u);
     m->on_grid = fabs(e - round(e)) <= TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0);
+    m->next_sample = ceil(e - TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0)); /* the first instant at or after t */
     return 0;
 }
 
@@ -289,14 +282,14 @@ static int law_run(Instance *in, double y, long long m_samples, double *applied,
         if (observer_sample(in, y, applied)) {
             *m = saved;
             char a[32];
-            snprintf(msg, n, "the observer state would become non-finite (from sensor_voltage = %s V)", num(y, a));
+            snprintf(msg, n, "the observer state would become non-finite (from sensor_voltage = %s V)", sb_num(y, a));
             return 1;
         }
     }
     return 0;
 }
 
-static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t n) {
+SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
     State *st = &in->st;
     ModelState *m = &st->m;
     double T = st->v[VR_sample_period], e0 = t / T, e1 = (t + h) / T, applied, u;
@@ -309,20 +302,20 @@ static fmi2Status model_step(Instance *in, double t, double h, char *msg, size_t
     if (stop > after && !at_sample) {
         snprintf(msg, n, "communicationStepSize = %s s is invalid: from t = %s s it passes the sample instant %s s "
                  "and ends off the grid of sample_period = %s s; a step must end before the next sample instant "
-                 "or on one", num(h, a), num(t, b), num((double)after * T, c), num(T, d));
-        return fmi2Discard;
+                 "or on one", sb_num(h, a), sb_num(t, b), sb_num((double)after * T, c), sb_num(T, d));
+        return SB_DISCARD;
     }
     if (stop > first) {
-        if (law_run(in, st->v[VR_sensor_voltage], stop - first, &applied, msg, n)) return fmi2Discard;
+        if (law_run(in, st->v[VR_sensor_voltage], stop - first, &applied, msg, n)) return SB_DISCARD;
         m->last_u = applied;
     }
     u = at_sample ? m->u : m->last_u;
     st->v[VR_actuator_voltage] = command(st, u);
     m->on_grid = at_sample;
-    return fmi2OK;
+    return SB_OK;
 }
 
-static int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
+int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
     const ModelState *m = &s->m;
     int i;
     (void)in;
@@ -338,13 +331,17 @@ static int model_check_state(const Instance *in, const State *s, char *msg, size
         return 1;
     }
     if (m->law == 2 && check_direct_gain(s->v[VR_direct_gain], msg, n)) return 1;
-    if ((s->mode >= MODE_STEP) != (m->law != 0)) {
+    if ((s->mode >= SB_RUNNING) != (m->law != 0)) {
         snprintf(msg, n, "the state's control law does not fit its mode (a law exactly when stepping)");
         return 1;
     }
     if (!isfinite(m->u) || !isfinite(m->last_u) || fabs(m->u) > s->v[VR_voltage_limit]
         || fabs(m->last_u) > s->v[VR_voltage_limit] || fabs(s->v[VR_actuator_voltage]) > s->v[VR_voltage_limit]) {
         snprintf(msg, n, "the state's commands are not finite or exceed its voltage_limit");
+        return 1;
+    }
+    if (!isfinite(m->next_sample) || m->next_sample != floor(m->next_sample) || fabs(m->next_sample) > 9e15) {
+        snprintf(msg, n, "the state's next sample index is invalid");
         return 1;
     }
     for (i = 0; i < RMAX + 2; i++) {
@@ -356,4 +353,42 @@ static int model_check_state(const Instance *in, const State *s, char *msg, size
     return 0;
 }
 
-static void model_state_changed(Instance *in) { (void)in; }
+void model_state_changed(Instance *in) { (void)in; }
+
+/* --- Model Exchange ---------------------------------------------------------------------------------- */
+
+void model_get_x(const Instance *in, double *x) { (void)in; (void)x; }
+
+int model_set_x(Instance *in, const double *x, char *msg, size_t n) {
+    (void)in; (void)x; (void)msg; (void)n;
+    return 0;
+}
+
+int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
+    (void)in; (void)dx; (void)msg; (void)n;
+    return 0;
+}
+
+void model_nominals(double *x) { (void)x; }
+
+void model_time_changed(Instance *in) { (void)in; }
+
+SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *msg, size_t n) {
+    State *st = &in->st;
+    ModelState *m = &st->m;
+    double T = st->v[VR_sample_period], e = st->time / T, applied;
+    double tol = TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0);
+    if (m->law != 0 && e >= m->next_sample - tol) { /* a sample instant (or one missed): one sample */
+        double pending = m->u;
+        if (law_run(in, st->v[VR_sensor_voltage], 1, &applied, msg, n)) return SB_DISCARD;
+        m->last_u = pending; /* the command computed at the previous sample is applied from now on */
+        m->on_grid = 0;
+        st->v[VR_actuator_voltage] = command(st, m->last_u);
+        m->next_sample = floor(e + tol) + 1.0;
+    }
+    *next_defined = 1;
+    *next_time = m->next_sample * T;
+    return SB_OK;
+}
+
+void model_values(Instance *in) { (void)in; }

@@ -1,0 +1,107 @@
+/* smartbeam standalone TipForce FMU: the tip-force disturbance source of the closed-loop SSP.
+ *
+ *     tip_force(t) = A sin(2 pi f (t - t0))  for t0 <= t < t0 + d  (A for f = 0), else 0,
+ *
+ * with the arithmetic of smartbeam.runtime.source.burst, so that both kinds give the same bits.
+ * Co-Simulation: the value at the communication points, meant to be held over each step. Over steps
+ * of one size h from a point ts the points are ts + n h (a product, not the master's running sum
+ * t += h, whose last-bit drift a saturating loop turns into visible differences); a new step size
+ * starts a new grid at the current point. As smartbeam.runtime.source.SourceSlave.
+ * Model Exchange: the value at the current time; the window's edges t0 and t0 + d are time events.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "model.h"
+
+#define PI 3.141592653589793 /* Python's math.pi */
+
+static double burst(const State *st, double t) {
+    double a = st->v[VR_amplitude], f = st->v[VR_frequency], t0 = st->v[VR_start_time], d = st->v[VR_duration];
+    if (!(t0 <= t && t < t0 + d)) return 0.0;
+    if (f == 0.0) return a;
+    return a * sin(2.0 * PI * f * (t - t0));
+}
+
+void model_reset(Instance *in) {
+    memset(&in->st.m, 0, sizeof in->st.m);
+    in->st.v[VR_tip_force] = burst(&in->st, in->st.time);
+}
+
+int model_check_parameter(const Instance *in, unsigned int vr, double value, char *msg, size_t n) {
+    (void)in; (void)vr; (void)value; (void)msg; (void)n;
+    return 0; /* the source's parameters have their bounds only */
+}
+
+void model_parameters_changed(Instance *in, unsigned int vr) {
+    (void)vr;
+    if (in->st.mode <= SB_INITIALIZATION) in->st.v[VR_tip_force] = burst(&in->st, in->st.time);
+}
+
+int model_initialize(Instance *in, char *msg, size_t n) {
+    (void)msg; (void)n;
+    in->st.m.ts = in->st.time;
+    in->st.m.h = 0.0;
+    in->st.m.n = 0.0;
+    in->st.v[VR_tip_force] = burst(&in->st, in->st.time);
+    return 0;
+}
+
+SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
+    ModelState *m = &in->st.m;
+    (void)msg; (void)n;
+    if (h != m->h) {
+        m->ts = t;
+        m->h = h;
+        m->n = 0.0;
+    }
+    in->st.v[VR_tip_force] = burst(&in->st, m->ts + (m->n + 1.0) * m->h);
+    m->n += 1.0;
+    return SB_OK;
+}
+
+int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
+    const ModelState *m = &s->m;
+    (void)in;
+    if (!isfinite(m->ts) || fabs(m->ts) > STEP_MAX || !isfinite(m->h) || m->h < 0.0 || m->h > STEP_MAX
+        || !isfinite(m->n) || m->n < 0.0 || m->n != floor(m->n) || m->n > 9e15 || (m->h == 0.0 && m->n != 0.0)) {
+        snprintf(msg, n, "the state's time grid is invalid");
+        return 1;
+    }
+    return 0;
+}
+
+void model_state_changed(Instance *in) { (void)in; }
+
+/* --- Model Exchange ---------------------------------------------------------------------------------- */
+
+void model_get_x(const Instance *in, double *x) { (void)in; (void)x; }
+
+int model_set_x(Instance *in, const double *x, char *msg, size_t n) {
+    (void)in; (void)x; (void)msg; (void)n;
+    return 0;
+}
+
+int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
+    (void)in; (void)dx; (void)msg; (void)n;
+    return 0;
+}
+
+void model_nominals(double *x) { (void)x; }
+
+void model_time_changed(Instance *in) {
+    if (in->st.interface == SB_MODEL_EXCHANGE || in->st.mode <= SB_INITIALIZATION)
+        in->st.v[VR_tip_force] = burst(&in->st, in->st.time);
+}
+
+SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *msg, size_t n) {
+    double t = in->st.time, t0 = in->st.v[VR_start_time], t1 = t0 + in->st.v[VR_duration];
+    (void)msg; (void)n;
+    in->st.v[VR_tip_force] = burst(&in->st, t); /* the value after the event */
+    *next_defined = t < t0 || t < t1;
+    *next_time = t < t0 ? t0 : t1;
+    return SB_OK;
+}
+
+void model_values(Instance *in) { (void)in; }

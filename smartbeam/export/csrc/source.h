@@ -1,0 +1,15 @@
+/* smartbeam standalone TipForce FMU: the model's types (see source.c). */
+#ifndef SMARTBEAM_SOURCE_H
+#define SMARTBEAM_SOURCE_H
+
+#define NX 0 /* Model Exchange: a function of time, no continuous states (its window edges are time events) */
+
+typedef struct {
+    double ts, h, n; /* Co-Simulation: the points are ts + n h over steps of one size h (h = 0: none yet) */
+} ModelState;
+
+typedef struct {
+    int unused;
+} ModelWork;
+
+#endif

@@ -1,0 +1,184 @@
+"""The standalone FMUs' Model Exchange interface: the same ODE whose exact ZOH Co-Simulation steps.
+
+References: the Co-Simulation runs of the same FMUs (exact zero-order hold of the modal ODE, checked
+against the Python model in tests/test_standalone.py); the bound 1e-7 of range with CVode at relative
+tolerance 1e-10 over 10 s is the issue's (measured here: ~1e-8 open loop, ~3e-8 closed loop); the FMI
+2.0 standard (section 3) for the calling sequence, the event iteration and time events.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Model
+
+from smartbeam.cosim.master import CoSimulation
+from smartbeam.cosim.modelexchange import run_model_exchange
+from smartbeam.export.pythonfmus import build_records
+from smartbeam.export.standalone import build_standalone, compile_sources, find_compiler
+from smartbeam.runtime.config import reference_config
+from smartbeam.runtime.source import burst
+from test_hosts import build_chost, extract
+
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(find_compiler() is None, reason="no C compiler to build the standalone FMUs")]
+CHOST_DIR = Path(__file__).resolve().parent / "chost"
+SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
+H, STOP, RTOL = 1e-3, 10.0, 1e-10
+
+
+@pytest.fixture(scope="module", params=[2, 4], ids=["element2", "element4"])
+def built(request, tmp_path_factory):
+    """The standalone FMUs with the patch on element 2 (the reference) or 4 of the 4-element beam, and their
+    Co-Simulation runs (closed and open loop) by our master."""
+    records = build_records(reference_config(request.param))
+    fmus = build_standalone(tmp_path_factory.mktemp(f"me{request.param}"), records, verbose=False)
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        closed = cs.run(STOP, H)
+        open_ = cs.run(STOP, H, controller_parameters={"enabled": False})
+    return {**fmus, "closed": closed, "open": open_}
+
+
+def _deviation(a, b, signals=SIGNALS) -> float:
+    return max(float(np.max(np.abs(a[s] - b[s]))) / (float(np.ptp(b[s])) or 1.0) for s in signals)
+
+
+def test_open_loop_in_fmpy_model_exchange_equals_cosimulation(built):
+    """FMPy's simulate_fmu(fmi_type="ModelExchange") with CVode: the 1 cm release within 1e-7 of range."""
+    r = simulate_fmu(str(built["SmartBeam"]), fmi_type="ModelExchange", stop_time=STOP, output_interval=H,
+                     relative_tolerance=RTOL, output=list(SIGNALS[:3]))
+    ref = built["open"]
+    np.testing.assert_allclose(r["time"], ref["time"], rtol=0, atol=1e-9)
+    assert _deviation(r, ref, SIGNALS[:3]) <= 1e-7
+    assert np.ptp(ref["tip_displacement"]) > 0.019  # the release itself: +-1 cm
+
+
+def test_closed_loop_in_model_exchange_equals_cosimulation(built):
+    """CVode integrates the beam, the controller's samples are its time events: the closed loop within 1e-7
+    of range (the controller sees the same samples, so no saturation switches elsewhere)."""
+    r = run_model_exchange(built["SmartBeam"], built["AvcController"], stop_time=STOP, output_interval=H,
+                           relative_tolerance=RTOL)
+    ref = built["closed"]
+    assert np.abs(ref["actuator_voltage"]).max() > 1.0
+    assert _deviation(r, ref) <= 1e-7
+
+
+def test_source_burst_in_model_exchange_equals_cosimulation(built):
+    """A constant 0.5 N from 0.125 s to 0.375 s (edges on the step grid, where the held force of Co-Simulation
+    is the force itself): the source's window edges are time events; closed loop within 1e-6 of range over
+    2 s (measured 1.9e-7: CVode restarts at the edges of a step load)."""
+    params = {"amplitude": 0.5, "start_time": 0.125, "duration": 0.25}
+    assert round(0.375 / H) * H == 0.125 + 0.25 and round(0.125 / H) * H == 0.125
+    r = run_model_exchange(built["SmartBeam"], built["AvcController"], built["TipForce"], stop_time=2.0,
+                           output_interval=H, relative_tolerance=RTOL, source_parameters=params)
+    with CoSimulation(built["SmartBeam"], built["AvcController"]) as cs:
+        ref = cs.run(2.0, H, tip_force=burst(**params))
+    assert np.abs(ref["tip_displacement"][100:400]).max() > 0.001  # the force moves the beam
+    assert _deviation(r, ref) <= 1e-6
+
+
+def test_controller_time_events_are_exactly_its_sample_instants(built):
+    """nextEventTime is k T bit for bit (a product, no running sum) for 10^4 samples, an event that is no
+    sample instant changes nothing, and the command is the Co-Simulation one at every instant."""
+    md = read_model_description(str(built["AvcController"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = extract(built["AvcController"], Path(str(built["AvcController"]) + ".x"))
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
+                    instanceName="ctrl")
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        T = fmu.getReal([vr["sample_period"]])[0]
+        y = lambda t: 0.05 * math.cos(30.0 * t)  # noqa: E731 - a sensor signal
+        commands = []
+        t = 0.0
+        for k in range(10_000):
+            if k > 0:
+                fmu.enterEventMode()
+            fmu.setTime(t)
+            fmu.setReal([vr["sensor_voltage"]], [y(t)])
+            *_, defined, next_time = fmu.newDiscreteStates()
+            assert defined and next_time == (k + 1) * T, (k, next_time)
+            commands.append(fmu.getReal([vr["actuator_voltage"]])[0])
+            fmu.enterContinuousTimeMode()
+            if k == 5000:  # an event between two samples (another FMU's): nothing changes
+                fmu.setTime(t + 0.4 * T)
+                fmu.enterEventMode()
+                before = fmu.getReal([vr["actuator_voltage"]])[0]
+                *_, defined, nt = fmu.newDiscreteStates()
+                assert (defined, nt, fmu.getReal([vr["actuator_voltage"]])[0]) == (True, (k + 1) * T, before)
+                fmu.enterContinuousTimeMode()
+            t = next_time
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+    # the same sensor samples through Co-Simulation steps of T
+    from smartbeam.cosim.master import FMUInstance
+
+    inst = FMUInstance(built["AvcController"], "ctrl-cs")
+    try:
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.fmu.enterInitializationMode()
+        inst.fmu.exitInitializationMode()
+        cs = [inst.get_real(["actuator_voltage"])[0]]
+        for k in range(10_000 - 1):
+            inst.set("sensor_voltage", y(k * T))
+            inst.fmu.doStep(k * T, T)
+            cs.append(inst.get_real(["actuator_voltage"])[0])
+    finally:
+        inst.free()
+    assert commands == cs
+    assert max(abs(c) for c in cs) > 1.0
+
+
+@pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
+def test_model_exchange_checks_in_a_c_host(built, tmp_path, sanitize):
+    """tests/chost/mecheck.c: the ME closed loop (RK4) against the CS one, exact time events, no allocation
+    in the loop, refusals that keep the state, FMU states, the source's events -- also with host and FMUs
+    built with -fsanitize=address,undefined (leak detection on)."""
+    flags = ("-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all", "-g") \
+        if sanitize else ()
+    exe = build_chost(tmp_path, CHOST_DIR / "mecheck.c", flags)
+    dirs = []
+    for model in ("SmartBeam", "AvcController", "TipForce"):
+        d = extract(built[model], tmp_path / model)
+        if sanitize:
+            (lib,) = (d / "binaries" / "linux64").glob("*.so")
+            compile_sources(d / "sources", model, lib, extra=list(flags))
+        dirs.append(str(d))
+    env = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}
+    p = subprocess.run([str(exe), *dirs], env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert "FAIL" not in p.stdout
+    last = p.stdout.strip().splitlines()[-1]
+    assert last.startswith("mecheck: ") and last.split()[1] == last.split()[3], last
+    assert "runtime error" not in p.stderr and "AddressSanitizer" not in p.stderr and "LeakSanitizer" not in p.stderr
+
+
+def test_three_fmus_link_into_one_binary_with_function_prefixes(built, tmp_path):
+    """FMI2_FUNCTION_PREFIX: the sources of all three FMUs, each compiled with its own prefix, link into one
+    library with no clash (every global name of ours takes the prefix), and each exports its prefixed
+    fmi2 functions only."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    objects = []
+    for model in ("SmartBeam", "AvcController", "TipForce"):
+        d = extract(built[model], tmp_path / model) / "sources"
+        for src in sorted(d.glob("*.c")):
+            obj = tmp_path / f"{model}_{src.stem}.o"
+            subprocess.run([cc, "-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c",
+                            f"-DFMI2_FUNCTION_PREFIX={model}_", f"-I{d}", str(src), "-o", str(obj)], check=True)
+            objects.append(str(obj))
+    lib = tmp_path / "all.so"
+    subprocess.run([cc, "-shared", *objects, "-o", str(lib), "-lm"], check=True)
+    out = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True).stdout
+    names = [line.split()[-1] for line in out.splitlines() if " T " in line]
+    for model in ("SmartBeam", "AvcController", "TipForce"):
+        assert f"{model}_fmi2DoStep" in names and f"{model}_fmi2GetDerivatives" in names
+    assert not [n for n in names if n.startswith("fmi2")]
