@@ -9,6 +9,8 @@ are shared and noisy):
   against two null C FMUs of the same interface -- the standalone FMUs' own FMI plumbing and
   model_data.* with model hooks that do nothing (``benchmarks/csrc/null_model.c``): the floor of
   a C FMU of this interface in FMPy;
+* FMPy, the beam alone, per call cycle of each interface (FMI 2.0 and 3.0, Co-Simulation and Model
+  Exchange) against a null C FMU of the same standard, interface and number of states;
 * a C host, per step of the beam: through the FMI calls (set the input, ``fmi2DoStep``, get the
   three outputs) against the bare modal update without FMI (``benchmarks/csrc/bench_cstep.c``),
   at 4 and 64 elements;
@@ -47,16 +49,22 @@ def extract(fmu: Path, where: Path) -> Path:
 
 
 def null_fmu(fmu: Path, tmp: Path) -> Path:
-    """A copy of the standalone ``fmu`` whose library is the null model compiled against its own sources."""
+    """A copy of the standalone ``fmu`` (FMI 2.0 or 3.0) whose library is the null model compiled against its
+    own sources, with as many continuous states."""
+    from fmpy import read_model_description
+
     from smartbeam.export.standalone import compile_flags, find_compiler
 
-    d = extract(fmu, tmp / f"null_{fmu.stem}")
-    (lib,) = (d / "binaries" / "linux64").glob("*.so")
+    fmi3 = fmu.parent.name == "fmi3"
+    d = extract(fmu, tmp / f"null_{'3' if fmi3 else '2'}_{fmu.stem}")
+    (lib,) = (d / "binaries" / ("x86_64-linux" if fmi3 else "linux64")).glob("*.so")
     src = d / "sources"
+    nx = len(read_model_description(str(fmu)).derivatives)
     subprocess.run([*find_compiler(), *compile_flags(), f"-I{src}", f"-I{HERE / 'csrc'}",
-                    '-DMODEL_HEADER="null_model.h"', *(str(src / f) for f in ("fmi2.c", "core.c", "model_data.c")),
+                    '-DMODEL_HEADER="null_model.h"', f"-DNULL_NX={nx}",
+                    *(str(src / f) for f in ("fmi3.c" if fmi3 else "fmi2.c", "core.c", "model_data.c")),
                     str(HERE / "csrc" / "null_model.c"), "-o", str(lib), "-lm"], check=True)
-    out = tmp / f"Null{fmu.name}"
+    out = tmp / f"Null{'3' if fmi3 else ''}{fmu.name}"
     with zipfile.ZipFile(out, "w") as z:
         for p in sorted(d.rglob("*")):
             if p.is_file():
@@ -73,6 +81,64 @@ def per_step(pair, stop, repeat):
             t0 = time.perf_counter()
             cs.run(stop, 1e-3)
             out.append((time.perf_counter() - t0) / n)
+    return out
+
+
+def interface_cycle(fmu: Path, interface: str, tmp: Path, n: int, repeat: int) -> list[float]:
+    """Seconds per call cycle of the beam ``fmu`` through FMPy's low-level FMI calls: Co-Simulation
+    (set the actuator voltage, one step of 1 ms, get the three outputs) or Model Exchange (set the
+    time and the states, get the derivatives and the three outputs: one right-hand side as a solver
+    evaluates it)."""
+    import ctypes
+
+    from fmpy import extract as fmpy_extract
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Model, FMU2Slave
+    from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+    md = read_model_description(str(fmu))
+    fmi3 = md.fmiVersion.startswith("3")
+    me = interface == "ModelExchange"
+    cls = {(False, False): FMU2Slave, (False, True): FMU2Model, (True, False): FMU3Slave,
+           (True, True): FMU3Model}[(fmi3, me)]
+    ident = (md.modelExchange if me else md.coSimulation).modelIdentifier
+    inst = cls(guid=md.guid, unzipDirectory=fmpy_extract(str(fmu), str(tmp / f"cyc_{fmu.parent.name}_{fmu.stem}"
+                                                                            f"_{interface}")),
+               modelIdentifier=ident, instanceName="bench")
+    inst.instantiate()
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [vr["sensor_voltage"], vr["tip_displacement"], vr["tip_velocity"]]
+    get = inst.getFloat64 if fmi3 else inst.getReal
+    set_ = inst.setFloat64 if fmi3 else inst.setReal
+    if fmi3:
+        inst.enterInitializationMode(startTime=0.0)
+    else:
+        inst.setupExperiment(startTime=0.0)
+        inst.enterInitializationMode()
+    inst.exitInitializationMode()
+    nx = len(md.derivatives)
+    x = (ctypes.c_double * max(nx, 1))()
+    dx = (ctypes.c_double * max(nx, 1))()
+    if me:
+        inst.updateDiscreteStates() if fmi3 else inst.newDiscreteStates()
+        inst.enterContinuousTimeMode()
+        inst.getContinuousStates(x, nx)
+    get_dx = (inst.getContinuousStateDerivatives if fmi3 else inst.getDerivatives) if me else None
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for k in range(n):
+            if me:
+                inst.setTime(k * 1e-3)
+                inst.setContinuousStates(x, nx)
+                get_dx(dx, nx)
+            else:
+                set_([vr["actuator_voltage"]], [0.0])
+                inst.doStep(k * 1e-3 + len(out) * n * 1e-3, 1e-3)
+            get(outs)
+        out.append((time.perf_counter() - t0) / n)
+    inst.terminate()
+    inst.freeInstance()
     return out
 
 
@@ -120,6 +186,19 @@ def main(argv=None):
         med = {k: statistics.median(v) for k, v in res.items()}
         print(f"  standalone / null C pair:    {med['standalone pair'] / med['null C pair']:.3f}   (target <= 1.2)")
         print(f"  pythonfmu / standalone pair: {med['pythonfmu pair'] / med['standalone pair']:.2f}")
+
+        cycles = 2_000 if args.quick else 20_000
+        print(f"\nFMPy, the beam alone, per call cycle ({cycles} cycles; CS: set input, doStep, get 3 outputs; ME: "
+              "setTime, setContinuousStates, getDerivatives, get 3 outputs), against a null C FMU of the same "
+              "standard, interface and number of states:")
+        for label, key in (("FMI 2.0", "standalone/SmartBeam"), ("FMI 3.0", "standalone/fmi3/SmartBeam")):
+            null_beam = null_fmu(ref[key], tmp)
+            for interface in ("CoSimulation", "ModelExchange"):
+                ours = interface_cycle(ref[key], interface, tmp, cycles, args.repeat)
+                floor = interface_cycle(null_beam, interface, tmp / "null", cycles, args.repeat)
+                ratio = statistics.median(ours) / statistics.median(floor)
+                print(f"  {label} {interface:14s} {fmt(ours, 1e6)}  null {fmt(floor, 1e6)}  ratio {ratio:.3f}   "
+                      "(target <= 1.2)")
 
         steps = 20_000 if args.quick else 200_000
         print(f"\nC host, the beam alone, {steps} steps, per step: through FMI (setReal, fmi2DoStep, getReal of "

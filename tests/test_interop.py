@@ -236,7 +236,8 @@ def standalone_pair(tmp_path_factory):
 
     if find_compiler() is None:
         pytest.skip("no C compiler to build the standalone FMUs")
-    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False)
+    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False,
+                            standards=("2.0",))
 
 
 def _initial_unknowns(fmu):

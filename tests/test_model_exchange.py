@@ -37,7 +37,8 @@ def built(request, tmp_path_factory):
     """The standalone FMUs with the patch on element 2 (the reference) or 4 of the 4-element beam, and their
     Co-Simulation runs (closed and open loop) by our master."""
     records = build_records(reference_config(request.param))
-    fmus = build_standalone(tmp_path_factory.mktemp(f"me{request.param}"), records, verbose=False)
+    fmus = build_standalone(tmp_path_factory.mktemp(f"me{request.param}"), records, verbose=False,
+                            standards=("2.0",))
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         closed = cs.run(STOP, H)
         open_ = cs.run(STOP, H, controller_parameters={"enabled": False})

@@ -30,8 +30,10 @@ SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_volta
 
 @pytest.fixture(scope="module")
 def standalone(fmus, tmp_path_factory):
-    """The standalone pair for the reference case, from the same build records as the `fmus` fixture."""
-    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False)
+    """The standalone FMI 2.0 FMUs for the reference case, from the same build records as the `fmus` fixture
+    (the FMI 3.0 variants: tests/test_fmi3.py)."""
+    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False,
+                            standards=("2.0",))
 
 
 def _deviation(a, b) -> float:
@@ -513,7 +515,7 @@ def other_build(tmp_path_factory):
 
     cfg = SmartBeamConfig.from_parameters({**reference_config(2).to_parameters(), "initial_tip_displacement": 0.02})
     return build_standalone(tmp_path_factory.mktemp("other"), build_records(cfg), verbose=False,
-                            models=("SmartBeam",))["SmartBeam"]
+                            models=("SmartBeam",), standards=("2.0",))["SmartBeam"]
 
 
 def test_serialized_state_restores_a_run_exactly(standalone, other_build):

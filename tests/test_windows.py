@@ -66,9 +66,10 @@ def built(tmp_path_factory):
     fmus = build_fmus(out, verbose=False, ssp=False, standalone=True)
     cfg = SmartBeamConfig.from_parameters({**reference_config(2).to_parameters(), "initial_tip_displacement": 0.02})
     other = build_standalone(tmp_path_factory.mktemp("win_other"), build_records(cfg), verbose=False,
-                             models=("SmartBeam",))["SmartBeam"]
+                             models=("SmartBeam",), standards=("2.0",))["SmartBeam"]
     return {"SmartBeam": fmus["standalone/SmartBeam"], "AvcController": fmus["standalone/AvcController"],
-            "TipForce": fmus["standalone/TipForce"], "other": other}
+            "TipForce": fmus["standalone/TipForce"], "other": other,
+            **{f"fmi3/{m}": fmus[f"standalone/fmi3/{m}"] for m in ("SmartBeam", "AvcController", "TipForce")}}
 
 
 def _exports_and_imports(dll: Path) -> tuple[set[str], set[str]]:
@@ -95,6 +96,20 @@ def test_win64_dll_exports_exactly_the_fmi_functions(built, model, tmp_path):
     exports, imports = _exports_and_imports(dll)
     assert exports == declared
     # and it needs nothing beyond Windows itself: no MinGW runtime DLL at the importer
+    assert {name.lower() for name in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
+
+
+@pytest.mark.parametrize("model", ["SmartBeam", "AvcController", "TipForce"])
+def test_fmi3_win64_dll_exports_exactly_the_fmi3_functions(built, model, tmp_path):
+    """FMI 3.0's platform folder x86_64-windows: every function fmi3Functions.h declares, nothing else,
+    and no DLL beyond Windows' own."""
+    d = extract(built[f"fmi3/{model}"], tmp_path / model)
+    dll = d / "binaries" / "x86_64-windows" / f"{MODEL_IDENTIFIERS[model]}.dll"
+    assert dll.is_file(), sorted(p.name for p in (d / "binaries").rglob("*"))
+    declared = set(re.findall(r"FMI3_Export\s+fmi3\w+TYPE\s+(fmi3\w+);", (HEADERS / "fmi3Functions.h").read_text()))
+    assert len(declared) == 75
+    exports, imports = _exports_and_imports(dll)
+    assert exports == declared
     assert {name.lower() for name in imports} <= {"kernel32.dll", "msvcrt.dll"}, imports
 
 

@@ -1,7 +1,8 @@
 /* The null model: a standalone FMU's own FMI layer, core and interface (its model_data.*) with hooks
  * that do nothing -- the floor of an FMI 2.0 C FMU of this interface in a host. Compiled by
  * benchmarks/bench_standalone.py against an extracted standalone FMU's sources, with
- * -DMODEL_HEADER='"null_model.h"' (fmi2.c, core.c, model_data.c and this file). */
+ * -DMODEL_HEADER='"null_model.h"' (fmi2.c or fmi3.c, core.c, model_data.c and this file) and -DNULL_NX=n for
+ * as many continuous states as that FMU's. */
 #include "model.h"
 
 void model_reset(Instance *in) { (void)in; }
@@ -30,15 +31,22 @@ int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
 
 void model_state_changed(Instance *in) { (void)in; }
 
-void model_get_x(const Instance *in, double *x) { (void)in; (void)x; }
+void model_get_x(const Instance *in, double *x) {
+    int i;
+    for (i = 0; i < NX; i++) x[i] = in->st.m.x[i];
+}
 
 int model_set_x(Instance *in, const double *x, char *msg, size_t n) {
-    (void)in; (void)x; (void)msg; (void)n;
+    int i;
+    (void)msg; (void)n;
+    for (i = 0; i < NX; i++) in->st.m.x[i] = x[i];
     return 0;
 }
 
 int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
-    (void)in; (void)dx; (void)msg; (void)n;
+    int i;
+    (void)in; (void)msg; (void)n;
+    for (i = 0; i < NX; i++) dx[i] = 0.0;
     return 0;
 }
 

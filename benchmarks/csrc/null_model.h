@@ -2,10 +2,14 @@
 #ifndef NULL_MODEL_H
 #define NULL_MODEL_H
 
-#define NX 0
+/* as many continuous states as the FMU it replaces (-DNULL_NX=...), for Model Exchange's floor */
+#ifndef NULL_NX
+#define NULL_NX 0
+#endif
+#define NX NULL_NX
 
 typedef struct {
-    int unused;
+    double x[NX > 0 ? NX : 1];
 } ModelState;
 
 typedef struct {

@@ -20,7 +20,8 @@ from xml.etree import ElementTree as ET
 from smartbeam import __version__
 from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, initial_dependencies
 
-__all__ = ["model_description", "pythonfmu_facts", "format_value", "start_value"]
+__all__ = ["model_description", "model_description_fmi3", "build_description_fmi3", "pythonfmu_facts", "format_value",
+           "start_value"]
 
 
 def format_value(value: Any) -> str:
@@ -231,5 +232,154 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
                                                            "rayleigh_beta")
         ET.SubElement(init, "Unknown", index=str(index[local["name"]]),
                       dependencies=joined({*shape, *(e for e in extra if e in index)}))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def model_description_fmi3(model: str, *, token: str, description: str, cosimulation: Mapping[str, str],
+                           model_exchange: Mapping[str, str], start_values: Mapping[str, Any], default_step: float,
+                           generation_tool: str, log_categories: Sequence[tuple[str, str]],
+                           local_variables: Sequence[Mapping[str, Any]] = ()) -> bytes:
+    """The ``modelDescription.xml`` of ``model``'s FMI 3.0 FMU (Co-Simulation and Model Exchange).
+
+    The same variables as the FMI 2.0 description (names, value references, causality, variability,
+    units, descriptions, start values, bounds) in FMI 3.0's types: ``Float64`` for reals, ``Int32`` for
+    integers, ``Enumeration`` (with an ``EnumerationType`` named after the variable) for the choices,
+    ``Boolean``; the independent variable ``time`` takes the value reference after the last variable.
+    Dependencies are value references, as FMI 3.0 has them.
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    token, description, generation_tool : str
+        The root element's ``instantiationToken``, ``description`` and ``generationTool``.
+    cosimulation, model_exchange : mapping
+        The ``CoSimulation`` and ``ModelExchange`` elements' attributes.
+    start_values : mapping
+        Every parameter's start value by name (choices by item name).
+    default_step : float
+        The default experiment's step size [s].
+    log_categories : sequence of (str, str)
+        ``(name, description)`` of each log category.
+    local_variables : sequence of mapping
+        Model Exchange's continuous states and their derivatives (as :func:`model_description` takes them).
+
+    Returns
+    -------
+    bytes
+        The UTF-8 XML document.
+    """
+    spec = INTERFACES[model]
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": model, "instantiationToken": token, "description": description,
+        "author": "smartbeam developers", "version": __version__, "generationTool": generation_tool,
+        "variableNamingConvention": "structured"})
+    ET.SubElement(root, "ModelExchange", dict(model_exchange))
+    ET.SubElement(root, "CoSimulation", dict(cosimulation))
+    used: list[str] = []
+    for v in spec:
+        if v.unit and v.type == "Real" and v.unit not in used:
+            used.append(v.unit)
+    ud = ET.SubElement(root, "UnitDefinitions")
+    for name in used:
+        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    choices = [v for v in spec if v.type == "Enumeration"]
+    if choices:
+        types = ET.SubElement(root, "TypeDefinitions")
+        for v in choices:
+            et = ET.SubElement(types, "EnumerationType", name=v.name)
+            for i, item in enumerate(v.items or (), start=1):
+                ET.SubElement(et, "Item", name=item, value=str(i))
+    cats = ET.SubElement(root, "LogCategories")
+    for name, text in log_categories:
+        ET.SubElement(cats, "Category", name=name, description=text)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0", stepSize=format_value(default_step))
+    mv = ET.SubElement(root, "ModelVariables")
+    time_vr = len(spec) + len(local_variables)
+    ET.SubElement(mv, "Float64", name="time", valueReference=str(time_vr), causality="independent",
+                  variability="continuous", description="simulation time", unit="s")
+    for vr, v in enumerate(spec):
+        tag = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration", "Boolean": "Boolean"}[v.type]
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+                 "causality": v.causality, "variability": v.variability}
+        if v.type == "Enumeration":
+            attrs["declaredType"] = v.name
+        if v.initial:
+            attrs["initial"] = v.initial
+        if v.causality == "parameter":
+            attrs["start"] = format_value(start_value(v, start_values))
+        elif v.causality == "input":
+            attrs["start"] = format_value(0.0)
+        if v.type == "Real":
+            attrs["unit"] = v.unit or "1"
+        if v.type == "Enumeration":
+            attrs["min"], attrs["max"] = "1", str(len(v.items or ()))
+        elif v.bounds is not None and v.type in ("Real", "Integer"):
+            lo, hi, _ = v.bounds
+            attrs["min"] = format_value(int(lo) if v.type == "Integer" else float(lo))
+            attrs["max"] = format_value(int(hi) if v.type == "Integer" else float(hi))
+        ET.SubElement(mv, tag, attrs)
+    vrs = {v.name: i for i, v in enumerate(spec)}
+    vrs.update({v["name"]: i for i, v in enumerate(local_variables, start=len(spec))})
+    for local in local_variables:
+        attrs = {"name": local["name"], "valueReference": str(vrs[local["name"]]),
+                 "description": local["description"], "causality": "local", "variability": "continuous",
+                 "initial": "calculated"}
+        if local["derivative_of"] is not None:
+            attrs["derivative"] = str(vrs[local["derivative_of"]])
+        ET.SubElement(mv, "Float64", attrs)
+    states = [v["name"] for v in local_variables if v["derivative_of"] is None]
+    derivatives = [v for v in local_variables if v["derivative_of"] is not None]
+
+    def joined(names) -> str:
+        return " ".join(str(i) for i in sorted(vrs[d] for d in names))
+
+    def on_states(v: Variable) -> list[str]:
+        half = len(states) // 2
+        return [] if not states else states[:half] if v.name == "tip_displacement" else states[half:]
+
+    ms = ET.SubElement(root, "ModelStructure")
+    for v in spec:
+        if v.causality == "output":
+            ET.SubElement(ms, "Output", valueReference=str(vrs[v.name]),
+                          dependencies=joined([*v.depends_on, *on_states(v)]))
+    for d in derivatives:
+        ET.SubElement(ms, "ContinuousStateDerivative", valueReference=str(vrs[d["name"]]),
+                      dependencies=joined(d["depends_on"]))
+    shape = sorted({d for v in spec if v.causality == "output" for d in v.initial_depends_on})
+    for v in spec:
+        if v.causality == "output":
+            ET.SubElement(ms, "InitialUnknown", valueReference=str(vrs[v.name]),
+                          dependencies=joined(v.initial_depends_on))
+    for local in local_variables:
+        extra = () if local["derivative_of"] is None else ("actuator_voltage", "tip_force", "rayleigh_alpha",
+                                                           "rayleigh_beta")
+        ET.SubElement(ms, "InitialUnknown", valueReference=str(vrs[local["name"]]),
+                      dependencies=joined({*shape, *(e for e in extra if e in vrs)}))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def build_description_fmi3(model_identifier: str, source_files: Sequence[str]) -> bytes:
+    """``sources/buildDescription.xml`` of an FMI 3.0 source FMU: the C sources to compile, as C99.
+
+    Parameters
+    ----------
+    model_identifier : str
+        The FMU's model identifier.
+    source_files : sequence of str
+        The translation units under ``sources/``.
+
+    Returns
+    -------
+    bytes
+        The UTF-8 XML document.
+    """
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
+    files = ET.SubElement(config, "SourceFileSet", language="C99")
+    for name in source_files:
+        ET.SubElement(files, "SourceFile", name=name)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)

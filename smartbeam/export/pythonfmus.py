@@ -338,9 +338,10 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     ``"standalone/SmartBeam"``, ... ; :mod:`.standalone`; Co-Simulation and
     Model Exchange), compiled with the system C compiler and validated, and
     their closed-loop SSP ``standalone/SmartBeamAVC.ssp`` (key
-    ``"standalone/ssp"``); with ``container`` also their container
-    ``standalone/SmartBeamAVC.fmu`` (key ``"standalone/container"``). None of
-    these needs Python.
+    ``"standalone/ssp"``), and the same three FMUs as FMI 3.0 in
+    ``standalone/fmi3/`` (keys ``"standalone/fmi3/SmartBeam"`` ...); with
+    ``container`` also their container ``standalone/SmartBeamAVC.fmu`` (key
+    ``"standalone/container"``). None of these needs Python.
 
     Parameters
     ----------

@@ -39,7 +39,9 @@ import numpy as np
 
 from smartbeam import __version__
 from smartbeam.design.laws import DESIGNED_LAWS
+from smartbeam.export.modeldescription import build_description_fmi3
 from smartbeam.export.modeldescription import model_description as write_model_description
+from smartbeam.export.modeldescription import model_description_fmi3 as write_model_description_fmi3
 from smartbeam.export.modeldescription import start_value
 from smartbeam.export.records import record_stamp, require_valid, sources_digest
 from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, SmartBeamConfig
@@ -49,7 +51,8 @@ from smartbeam.runtime.model import initial_state, modal_model
 
 __all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODELS", "MODEL_IDENTIFIERS", "TUNABLE_BEAM",
            "compile_flags", "find_compiler", "C_SOURCES", "platform_binary", "hand_written_sources",
-           "state_variables", "state_nominals", "compile_sources", "csource_hash", "fmi_header"]
+           "state_variables", "state_nominals", "compile_sources", "csource_hash", "fmi_header",
+           "C_SOURCES_FMI3", "FMI3_DIR", "platform_binary_fmi3", "model_description_fmi3_of"]
 
 #: Subfolder of the build folder that holds the standalone FMUs.
 STANDALONE_DIR = "standalone"
@@ -63,16 +66,21 @@ _MODEL_FILES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": 
 #: The C translation units of each model's FMU, as its model description lists them: the FMI 2.0 layer,
 #: the shared core, the model file and the generated tables (``model_data.c``).
 C_SOURCES = {model: ("fmi2.c", "core.c", f"{stem}.c", "model_data.c") for model, stem in _MODEL_FILES.items()}
+#: The same for the FMI 3.0 variants (listed in their ``sources/buildDescription.xml``).
+C_SOURCES_FMI3 = {model: ("fmi3.c", *units[1:]) for model, units in C_SOURCES.items()}
+#: Subfolder of :data:`STANDALONE_DIR` that holds the FMI 3.0 variants.
+FMI3_DIR = "fmi3"
 #: The hand-written headers every FMU carries (with its model's own ``<model>.h`` and the generated
 #: ``model_data.h``).
 _C_HEADERS = ("smartbeam_types.h", "model.h")
 _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+_FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 #: Flags of the build (and of an importer's build from the sources): C99, warnings on, optimised,
 #: only the fmi2 functions exported.
 _FLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-pedantic"]
 
 
-def hand_written_sources(model: str) -> list[str]:
+def hand_written_sources(model: str, fmi_version: str = "2.0") -> list[str]:
     """The hand-written C files of ``model``'s FMU (its ``sources/`` adds the generated ``model_data.*``
     and the FMI headers).
 
@@ -80,6 +88,8 @@ def hand_written_sources(model: str) -> list[str]:
     ----------
     model : str
         ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    fmi_version : str
+        ``2.0`` or ``3.0``: which FMI layer.
 
     Returns
     -------
@@ -87,7 +97,8 @@ def hand_written_sources(model: str) -> list[str]:
         File names in ``smartbeam/export/csrc``.
     """
     stem = _MODEL_FILES[model]
-    return [*_C_HEADERS, f"{stem}.h", "fmi2.c", "core.c", f"{stem}.c"]
+    layer = "fmi3.c" if fmi_version == "3.0" else "fmi2.c"
+    return [*_C_HEADERS, f"{stem}.h", layer, "core.c", f"{stem}.c"]
 
 
 def compile_flags() -> list[str]:
@@ -150,6 +161,23 @@ def platform_binary() -> tuple[str, str]:
         return f"win{bits}", ".dll"
     raise RuntimeError(f"FMI 2.0 defines no binaries folder for {system} on {machine}: the FMU's C sources "
                        "(sources/) compile there")
+
+
+def platform_binary_fmi3() -> tuple[str, str]:
+    """``(platform folder, library suffix)`` of this machine in FMI 3.0 terms (``<arch>-<sys>``).
+
+    Returns
+    -------
+    folder : str
+        E.g. ``x86_64-linux``, ``aarch64-darwin``, ``x86_64-windows``.
+    suffix : str
+        ``.so``, ``.dylib`` or ``.dll``.
+    """
+    system, machine = platform.system(), platform.machine().lower()
+    arch = {"amd64": "x86_64", "x86_64": "x86_64", "arm64": "aarch64", "aarch64": "aarch64",
+            "i386": "x86", "i686": "x86", "x86": "x86"}.get(machine, machine)
+    sys_name = {"Linux": "linux", "Darwin": "darwin", "Windows": "windows"}.get(system, system.lower())
+    return f"{arch}-{sys_name}", {"darwin": ".dylib", "windows": ".dll"}.get(sys_name, ".so")
 
 
 # --- data ----------------------------------------------------------------------------------------
@@ -444,6 +472,42 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
                                    local_variables=state_variables(model, record))
 
 
+def model_description_fmi3_of(model: str, record: dict, token: str, description: str) -> bytes:
+    """The FMI 3.0 variant's ``modelDescription.xml``: the same capabilities as the FMI 2.0 one, in FMI 3.0's
+    attribute names (by :func:`~smartbeam.export.modeldescription.model_description_fmi3`).
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    record : dict
+        Its build record.
+    token : str
+        The instantiation token.
+    description : str
+        The model's description.
+
+    Returns
+    -------
+    bytes
+        The ``modelDescription.xml``.
+    """
+    common = {"modelIdentifier": MODEL_IDENTIFIERS[model], "needsExecutionTool": "false",
+              "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+              "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+              "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false"}
+    cosimulation = {**common, "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+                    "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
+                    "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
+                    "providesEvaluateDiscreteStates": "false"}
+    model_exchange = {**common, "needsCompletedIntegratorStep": "false", "providesEvaluateDiscreteStates": "false"}
+    return write_model_description_fmi3(model, token=token, description=description, cosimulation=cosimulation,
+                                        model_exchange=model_exchange, start_values=record["start_values"],
+                                        default_step=record.get("default_step", 1e-3),
+                                        generation_tool=f"smartbeam {__version__} (standalone C)",
+                                        log_categories=_LOG_CATEGORIES, local_variables=state_variables(model, record))
+
+
 # --- build -----------------------------------------------------------------------------------------
 
 def csource_hash() -> str:
@@ -499,7 +563,7 @@ def fmi_header(name: str) -> bytes:
 
 
 def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | None = None,
-                    extra: list[str] | None = None) -> Path:
+                    extra: list[str] | None = None, fmi_version: str = "2.0") -> Path:
     """Compile an FMU's ``sources`` folder into the shared library ``out`` (raises on any compiler error).
 
     Parameters
@@ -516,6 +580,8 @@ def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | 
         The compiler: a program, or a command's words (None: :func:`find_compiler`).
     extra : list of str, optional
         More compiler arguments, after the flags of :func:`compile_flags`.
+    fmi_version : str
+        ``2.0`` (:data:`C_SOURCES`) or ``3.0`` (:data:`C_SOURCES_FMI3`).
 
     Returns
     -------
@@ -532,18 +598,61 @@ def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | 
         raise RuntimeError("no C compiler found (set CC, or install cc/gcc/clang) to build the standalone FMUs")
     out.parent.mkdir(parents=True, exist_ok=True)
     flags = _FLAGS if out.suffix != ".dll" else [f for f in _FLAGS if f not in ("-fPIC", "-fvisibility=hidden")]
-    cmd = [*cmd0, *flags, *(extra or []), f"-I{sources}", *(str(sources / f) for f in C_SOURCES[model]), "-o",
-           str(out), "-lm"]
+    units = (C_SOURCES_FMI3 if fmi_version == "3.0" else C_SOURCES)[model]
+    cmd = [*cmd0, *flags, *(extra or []), f"-I{sources}", *(str(sources / f) for f in units), "-o", str(out), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling {model}'s standalone FMU failed:\n{' '.join(cmd)}\n{proc.stderr}")
     return out
 
 
+def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[str] | None) -> Path:
+    """Write one standalone FMU (FMI 2.0 or 3.0, by ``rec["fmi_version"]``) to ``fmu``: its sources, the
+    generated tables, the model description (and FMI 3.0's build description), the build record and the
+    binaries for this platform and, with MinGW-w64 installed, 64-bit Windows."""
+    fmi3 = rec["fmi_version"] == "3.0"
+    stamp = rec["stamp"]
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"smartbeam:{model}:{stamp}")) + "}"
+    ident = MODEL_IDENTIFIERS[model]
+    with tempfile.TemporaryDirectory(prefix="smartbeam_c_") as tmp:
+        root = Path(tmp)
+        src = root / "sources"
+        src.mkdir()
+        for name in hand_written_sources(model, rec["fmi_version"]):
+            shutil.copy2(CSRC / name, src / name)
+        for name in _FMI3_HEADERS if fmi3 else _FMI_HEADERS:
+            (src / name).write_bytes(fmi_header(name))
+        for name, text in model_data(model, rec, guid, stamp).items():
+            (src / name).write_text(text)
+        if fmi3:
+            (root / "modelDescription.xml").write_bytes(model_description_fmi3_of(model, rec, guid, description))
+            (src / "buildDescription.xml").write_bytes(build_description_fmi3(ident, C_SOURCES_FMI3[model]))
+        else:
+            (root / "modelDescription.xml").write_bytes(model_description(model, rec, guid, description))
+        (root / "resources").mkdir()
+        (root / "resources" / "build.json").write_text(json.dumps(rec, indent=1))
+        plat, suffix = platform_binary_fmi3() if fmi3 else platform_binary()
+        compile_sources(src, model, root / "binaries" / plat / (ident + suffix), cc, fmi_version=rec["fmi_version"])
+        mingw = shutil.which("x86_64-w64-mingw32-gcc")
+        win = "x86_64-windows" if fmi3 else "win64"
+        if mingw and plat != win:
+            compile_sources(src, model, root / "binaries" / win / (ident + ".dll"), mingw,
+                            fmi_version=rec["fmi_version"])
+        tmp_fmu = root / fmu.name  # written whole, then moved into place
+        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
+            for p in sorted(root.rglob("*")):
+                if p.is_file() and p != tmp_fmu:
+                    z.write(p, p.relative_to(root).as_posix())
+        shutil.move(str(tmp_fmu), str(fmu))
+    return fmu
+
+
 def build_standalone(out_dir: str | Path, records: dict, check: bool = True, verbose: bool = True,
-                     cc: str | list[str] | None = None, models: tuple[str, ...] = MODELS) -> dict[str, Path]:
+                     cc: str | list[str] | None = None, models: tuple[str, ...] = MODELS,
+                     standards: tuple[str, ...] = ("2.0", "3.0")) -> dict[str, Path]:
     """Write ``out_dir/standalone/SmartBeam.fmu``, ``AvcController.fmu`` and ``TipForce.fmu`` for the build
-    ``records``: each FMI 2.0 Co-Simulation and Model Exchange in one archive, one binary per platform.
+    ``records`` (FMI 2.0), and the same three as FMI 3.0 in ``standalone/fmi3/``: each Co-Simulation and
+    Model Exchange in one archive, one binary per platform.
 
     ``records``: the build records of the Python FMUs (:func:`~smartbeam.export.pythonfmus.build_records`); each
     standalone FMU carries its own (with ``"kind": "standalone"``, the C sources' hash and a stamp
@@ -564,11 +673,13 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
         The C compiler (see :func:`compile_sources`; None: :func:`find_compiler`).
     models : tuple of str
         Which of :data:`MODELS` to build (a sweep needs the beam and the controller only).
+    standards : tuple of str
+        Which FMI versions: ``2.0`` and/or ``3.0``.
 
     Returns
     -------
     dict of str to Path
-        ``{"SmartBeam": ..., "AvcController": ..., "TipForce": ...}``: the FMUs built.
+        ``{"SmartBeam": ..., "fmi3/SmartBeam": ..., ...}``: the FMUs built (FMI 3.0 ones under ``fmi3/``).
 
     Raises
     ------
@@ -577,7 +688,7 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     """
 
     out = Path(out_dir) / STANDALONE_DIR
-    out.mkdir(parents=True, exist_ok=True)
+    (out / FMI3_DIR).mkdir(parents=True, exist_ok=True)
     descriptions = {"SmartBeam": "Smart flexible cantilever beam with piezoelectric sensor/actuator pair "
                                  "(modal model exported as C)",
                     "AvcController": "Vibration controller of the smart beam: pole placement with an observer, LQG, "
@@ -587,42 +698,19 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     built = {}
 
     for model in models:
-        rec = {k: v for k, v in records[model].items() if k != "stamp"}
-        rec.update(kind="standalone", csource=csource_hash(), python_stamp=records[model]["stamp"],
-                   model_identifier=MODEL_IDENTIFIERS[model])
-        rec["stamp"] = stamp = record_stamp(rec)
-        guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"smartbeam:{model}:{stamp}")) + "}"
-        with tempfile.TemporaryDirectory(prefix="smartbeam_c_") as tmp:
-            root = Path(tmp)
-            src = root / "sources"
-            src.mkdir()
-            for name in hand_written_sources(model):
-                shutil.copy2(CSRC / name, src / name)
-            for name in _FMI_HEADERS:
-                (src / name).write_bytes(fmi_header(name))
-            for name, text in model_data(model, rec, guid, stamp).items():
-                (src / name).write_text(text)
-            (root / "modelDescription.xml").write_bytes(model_description(model, rec, guid, descriptions[model]))
-            (root / "resources").mkdir()
-            (root / "resources" / "build.json").write_text(json.dumps(rec, indent=1))
-            plat, suffix = platform_binary()
+        for fmi_version in standards:
+            rec = {k: v for k, v in records[model].items() if k != "stamp"}
+            rec.update(kind="standalone", csource=csource_hash(), python_stamp=records[model]["stamp"],
+                       model_identifier=MODEL_IDENTIFIERS[model], fmi_version=fmi_version)
+            rec["stamp"] = record_stamp(rec)
+            folder = out if fmi_version == "2.0" else out / FMI3_DIR
             if verbose:
-                print(f"compiling standalone {model}.fmu ...", flush=True)
-            compile_sources(src, model, root / "binaries" / plat / (MODEL_IDENTIFIERS[model] + suffix), cc)
-            mingw = shutil.which("x86_64-w64-mingw32-gcc")
-            if mingw and plat != "win64":
-                compile_sources(src, model, root / "binaries" / "win64" / (MODEL_IDENTIFIERS[model] + ".dll"),
-                                mingw)
-            fmu = out / f"{model}.fmu"
-            tmp_fmu = root / f"{model}.fmu"  # written whole, then moved into place
-            with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
-                for p in sorted(root.rglob("*")):
-                    if p.is_file() and p != tmp_fmu:
-                        z.write(p, p.relative_to(root).as_posix())
-            shutil.move(str(tmp_fmu), str(fmu))
-        if check:
-            require_valid(fmu, "standalone ")
-        built[model] = fmu
+                print(f"compiling standalone {'' if fmi_version == '2.0' else FMI3_DIR + '/'}{model}.fmu ...",
+                      flush=True)
+            fmu = _package(model, rec, descriptions[model], folder / f"{model}.fmu", cc)
+            if check:
+                require_valid(fmu, "standalone ")
+            built[model if fmi_version == "2.0" else f"{FMI3_DIR}/{model}"] = fmu
     if verbose:
         for fmu in built.values():
             print(f"  {fmu}  (validated: no problems)" if check else f"  {fmu}")

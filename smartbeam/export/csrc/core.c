@@ -20,9 +20,9 @@ void sb_log(Instance *in, SbStatus status, const char *category, const char *fmt
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
     /* FMI 2.0's logger takes a printf format: '%' is escaped so that a host that formats shows the text as
-     * written (one that does not would show "%%" for a "%"; our messages have none) */
+     * written (one that does not would show "%%" for a "%"; our messages have none); FMI 3.0's does not */
     for (i = 0; buf[i] != '\0' && k + 2 < sizeof out; i++) {
-        if (buf[i] == '%') out[k++] = '%';
+        if (buf[i] == '%' && in->escape_percent) out[k++] = '%';
         out[k++] = buf[i];
     }
     out[k] = '\0';
@@ -128,7 +128,23 @@ static int check_value(const Instance *in, unsigned int vr, double value, char *
 }
 
 static const char *type_name(char type) {
-    return type == 'R' ? "a Real" : type == 'I' ? "an Integer" : "a Boolean";
+    switch (type) {
+    case 'R': return "a Real (Float64)";
+    case 'I': return "an Integer";
+    case 'J': return "an Int32";
+    case 'E': return "an Enumeration (Int64)";
+    default: return "a Boolean";
+    }
+}
+
+/* 1 if variable `vr` exists and is of `type` (see model.h) */
+static int of_type(unsigned int vr, char type) {
+    const VarInfo *var;
+    if (vr >= NV) return 0;
+    var = &VARS[vr];
+    if (type == 'J') return var->type == 'I' && var->items[0] == '\0';
+    if (type == 'E') return var->type == 'I' && var->items[0] != '\0';
+    return var->type == type;
 }
 
 SbStatus sb_begin_get(Instance *in, const unsigned int vr[], size_t nvr, const void *values, char type,
@@ -141,7 +157,7 @@ SbStatus sb_begin_get(Instance *in, const unsigned int vr[], size_t nvr, const v
         return SB_ERROR;
     }
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= NV || VARS[vr[i]].type != type) {
+        if (!of_type(vr[i], type)) {
             sb_log(in, SB_ERROR, "logStatusError", "%s: value reference %u is not %s variable", call, vr[i],
                    type_name(type));
             return SB_ERROR;
@@ -158,7 +174,7 @@ SbStatus sb_set_values(Instance *in, const unsigned int vr[], size_t nvr, const 
     if (sb_require(in, 1 << SB_INSTANTIATED | 1 << SB_INITIALIZATION | 1 << SB_RUNNING, -1, call)) return SB_ERROR;
     if (nvr > 0 && (vr == NULL || values == NULL)) return sb_refuse(in, SB_ERROR, "a NULL array was passed");
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= NV || VARS[vr[i]].type != type) {
+        if (!of_type(vr[i], type)) {
             sb_log(in, SB_ERROR, "logStatusError", "%s: value reference %u is not %s variable", call, vr[i],
                    type_name(type));
             status = SB_ERROR;
@@ -244,13 +260,15 @@ static void *default_allocate(size_t n, size_t size) { return calloc(n, size); }
 static void default_free(void *p) { free(p); }
 
 Instance *sb_instantiate(const char *name, int interface, const char *guid, SbLogger logger, void *env,
-                         SbAllocate allocate, SbFree release, int logging_on, const char *call) {
+                         SbAllocate allocate, SbFree release, int logging_on, int escape_percent,
+                         const char *call) {
     Instance tmp, *in;
     memset(&tmp, 0, sizeof tmp);
     tmp.logger = logger;
     tmp.env = env;
     tmp.name = (char *)(name ? name : "");
     tmp.logging_on = logging_on;
+    tmp.escape_percent = escape_percent;
     if (allocate == NULL || release == NULL) {
         allocate = default_allocate;
         release = default_free;
@@ -287,6 +305,7 @@ Instance *sb_instantiate(const char *name, int interface, const char *guid, SbLo
     }
     memcpy(in->name, name, strlen(name) + 1);
     in->logging_on = logging_on ? 1 : 0;
+    in->escape_percent = escape_percent;
     in->st.interface = interface;
     sb_reset(in);
     return in;

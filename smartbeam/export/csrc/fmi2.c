@@ -45,7 +45,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     /* the core allocates the instance (logging through the host's callbacks meanwhile); then the instance
      * gets a copy of them, which its logger's env points to from then on */
     in = sb_instantiate(instanceName, interface, fmuGUID, log_to_host, (void *)cb, cb->allocateMemory,
-                        cb->freeMemory, loggingOn, "fmi2Instantiate");
+                        cb->freeMemory, loggingOn, 1, "fmi2Instantiate");
     if (in == NULL) return NULL;
     {
         fmi2CallbackFunctions *copy = (fmi2CallbackFunctions *)in->allocate(1, sizeof(fmi2CallbackFunctions));

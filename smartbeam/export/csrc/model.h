@@ -61,6 +61,7 @@ typedef struct {
     SbFree release;
     char *name;
     int logging_on;
+    int escape_percent; /* the host's logger takes a printf format (FMI 2.0): every '%' is doubled */
     double last_successful_time;
     State st;
     ModelWork w; /* derived from st (caches): rebuilt by model_state_changed */
@@ -164,7 +165,8 @@ double sb_time_tolerance(double t, double h);
 
 /* NULL (logged) if the name, the GUID or the interface is refused, or memory runs out */
 Instance *sb_instantiate(const char *name, int interface, const char *guid, SbLogger logger, void *env,
-                         SbAllocate allocate, SbFree release, int logging_on, const char *call);
+                         SbAllocate allocate, SbFree release, int logging_on, int escape_percent,
+                         const char *call);
 void sb_free_instance(Instance *in);
 void sb_reset(Instance *in);
 /* SB_ERROR (logged) unless the instance is in one of the modes of `mask` (bit i: mode i) and, with
@@ -176,8 +178,11 @@ SbStatus sb_enter_initialization(Instance *in, const char *call);
 SbStatus sb_exit_initialization(Instance *in, const char *call);
 SbStatus sb_terminate(Instance *in, const char *call);
 
-/* before a get: SB_ERROR (logged) if a value reference is no variable of `type` (R, I, B) or an array is
- * NULL; else the values derived on demand are brought up to date (model_values) and st.v may be read */
+/* Variable types in the calls below: R (Real, Float64), B (Boolean), I (any integer: FMI 2.0's Integer,
+ * the choices included), J (an integer that is no choice: FMI 3.0's Int32), E (a choice: FMI 3.0's
+ * Enumeration, accessed as Int64). */
+/* before a get: SB_ERROR (logged) if a value reference is no variable of `type` or an array is NULL;
+ * else the values derived on demand are brought up to date (model_values) and st.v may be read */
 SbStatus sb_begin_get(Instance *in, const unsigned int vr[], size_t nvr, const void *values, char type,
                        const char *call);
 /* sets each value that may be set now (the others are refused, logged: each is independent) */

@@ -212,7 +212,8 @@ def build_configuration(params: dict) -> dict:
     except ValueError as exc:  # a configuration the design refuses: its cases become invalid rows
         return {"invalid": " ".join(str(exc).split())}
     with tempfile.TemporaryDirectory(prefix="smartbeam_sweep_build_") as tmp:
-        built = build_standalone(tmp, records, check=False, verbose=False, models=("SmartBeam", "AvcController"))
+        built = build_standalone(tmp, records, check=False, verbose=False, models=("SmartBeam", "AvcController"),
+                                 standards=("2.0",))
         files = {m: Path(p).read_bytes() for m, p in built.items()}
     return {"files": files, "designs": records["AvcController"]["designs"],
             "stamp": records["AvcController"]["stamp"] + records["SmartBeam"]["stamp"]}
