@@ -192,7 +192,7 @@ def main(argv=None):
               "setTime, setContinuousStates, getDerivatives, get 3 outputs), against a null C FMU of the same "
               "standard, interface and number of states:")
         for label, key in (("FMI 2.0", "standalone/SmartBeam"), ("FMI 3.0", "standalone/fmi3/SmartBeam")):
-            null_beam = null_fmu(ref[key], tmp)
+            null_beam = null[0] if key == "standalone/SmartBeam" else null_fmu(ref[key], tmp)
             for interface in ("CoSimulation", "ModelExchange"):
                 ours = interface_cycle(ref[key], interface, tmp, cycles, args.repeat)
                 floor = interface_cycle(null_beam, interface, tmp / "null", cycles, args.repeat)

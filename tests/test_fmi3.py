@@ -228,3 +228,33 @@ def test_fmi3_checks_in_a_c_host(built, tmp_path, sanitize):
     if not sanitize:
         assert "ok no heap allocation in the Model Exchange loop" in p.stdout
     assert "runtime error" not in p.stderr and "AddressSanitizer" not in p.stderr and "LeakSanitizer" not in p.stderr
+
+
+def test_fmi3_directional_derivatives_are_the_fmi2_ones(built, tmp_path):
+    """fmi3GetDirectionalDerivative of the beam equals fmi2GetDirectionalDerivative for the same seed (the
+    FMI 2.0 side is checked against difference quotients in tests/test_model_exchange.py)."""
+    from fmpy.fmi2 import FMU2Model
+    from fmpy.fmi3 import FMU3Model
+
+    results = []
+    for key, cls in ((f"{FMI3_DIR}/SmartBeam", FMU3Model), ("SmartBeam", FMU2Model)):
+        md = read_model_description(str(built[key]))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        m = cls(guid=md.guid, unzipDirectory=extract(str(built[key]), str(tmp_path / key.replace("/", "_"))),
+                modelIdentifier=md.modelExchange.modelIdentifier, instanceName="beam")
+        m.instantiate()
+        try:
+            if cls is FMU3Model:
+                m.enterInitializationMode(startTime=0.0)
+            else:
+                m.setupExperiment(startTime=0.0)
+                m.enterInitializationMode()
+            m.exitInitializationMode()
+            unknowns = [d.variable.valueReference for d in md.derivatives] + [vr["sensor_voltage"]]
+            knowns = [d.variable.derivative.valueReference for d in md.derivatives] + [vr["actuator_voltage"],
+                                                                                      vr["tip_force"]]
+            seeds = list(np.linspace(-1.0, 1.0, len(knowns)))
+            results.append(list(m.getDirectionalDerivative(unknowns, knowns, seeds)))
+        finally:
+            m.freeInstance()
+    assert results[0] == results[1] and all(results[0])  # every derivative and the sensor move

@@ -183,3 +183,80 @@ def test_three_fmus_link_into_one_binary_with_function_prefixes(built, tmp_path)
     for model in ("SmartBeam", "AvcController", "TipForce"):
         assert f"{model}_fmi2DoStep" in names and f"{model}_fmi2GetDerivatives" in names
     assert not [n for n in names if n.startswith("fmi2")]
+
+
+def test_state_and_derivative_variables_read_what_the_solver_gets(built):
+    """fmi2GetReal of modal_displacement[i], modal_velocity[i] and their der(...) returns exactly what
+    fmi2GetContinuousStates and fmi2GetDerivatives give, after the importer set states and inputs."""
+    import ctypes
+
+    md = read_model_description(str(built["SmartBeam"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = extract(built["SmartBeam"], Path(str(built["SmartBeam"]) + ".vars"))
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
+                    instanceName="beam")
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.newDiscreteStates()
+        fmu.enterContinuousTimeMode()
+        nx = len(md.derivatives)
+        x = (ctypes.c_double * nx)(*[1e-4 * (i + 1) for i in range(nx)])
+        fmu.setContinuousStates(x, nx)
+        fmu.setReal([vr["actuator_voltage"], vr["tip_force"]], [3.0, -0.2])
+        dx = (ctypes.c_double * nx)()
+        fmu.getDerivatives(dx, nx)
+        states = [d.variable.derivative.name for d in md.derivatives]
+        assert fmu.getReal([vr[s] for s in states]) == list(x)
+        assert fmu.getReal([d.variable.valueReference for d in md.derivatives]) == list(dx)
+        assert states[0] == "modal_displacement[1]" and md.derivatives[0].variable.name == "der(modal_displacement[1])"
+    finally:
+        fmu.freeInstance()
+
+
+def test_beam_directional_derivatives_are_its_jacobian(built):
+    """fmi2GetDirectionalDerivative of the beam: d(derivatives, outputs)/d(states, inputs) times a seed
+    equals the change of fmi2GetDerivatives and of the outputs under that change of states and inputs (the
+    model is linear, so the difference quotient is exact up to round-off); the controller does not
+    declare them."""
+    import ctypes
+
+    md = read_model_description(str(built["SmartBeam"]))
+    assert md.modelExchange.providesDirectionalDerivative and md.coSimulation.providesDirectionalDerivative
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = extract(built["SmartBeam"], Path(str(built["SmartBeam"]) + ".jac"))
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
+                    instanceName="beam")
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.newDiscreteStates()
+        fmu.enterContinuousTimeMode()
+        nx = len(md.derivatives)
+        states = [dv.variable.derivative.valueReference for dv in md.derivatives]
+        ders = [dv.variable.valueReference for dv in md.derivatives]
+        outs = [vr["sensor_voltage"], vr["tip_displacement"], vr["tip_velocity"]]
+        knowns = states + [vr["actuator_voltage"], vr["tip_force"]]
+        rng = np.random.default_rng(7)
+        x0 = rng.normal(size=nx) * 1e-3
+        u0 = [2.0, 0.1]
+
+        def evaluate(x, u):
+            fmu.setContinuousStates((ctypes.c_double * nx)(*x), nx)
+            fmu.setReal(knowns[nx:], u)
+            dx = (ctypes.c_double * nx)()
+            fmu.getDerivatives(dx, nx)
+            return np.array(list(dx) + fmu.getReal(outs))
+
+        seed = rng.normal(size=nx + 2)
+        base = evaluate(x0, u0)
+        moved = evaluate(x0 + seed[:nx], [u0[0] + seed[nx], u0[1] + seed[nx + 1]])
+        jv = np.array(fmu.getDirectionalDerivative(ders + outs, knowns, list(seed)))
+        np.testing.assert_allclose(jv, moved - base, rtol=1e-9, atol=1e-9 * np.abs(moved - base).max())
+    finally:
+        fmu.freeInstance()
+    assert not read_model_description(str(built["AvcController"])).modelExchange.providesDirectionalDerivative

@@ -3,11 +3,15 @@
  *   bench_cstep STEPS REPEAT
  *
  * Compiled with an extracted standalone SmartBeam FMU's sources on the include path: it includes
- * the FMU's own beam.c (so both loops run the same generated constants), calls the FMU through
+ * the FMU's own translation units (fmi2.c, core.c, beam.c, model_data.c: one unity build, so both
+ * loops run the same generated constants), calls the FMU through
  * function pointers as a host that dlopen'ed it would (set actuator_voltage, fmi2DoStep, get the
  * three outputs), and times the same step as a bare loop over the modes with the step
  * coefficients precomputed. Prints the median ns per step of each (REPEAT runs). */
+#include "fmi2.c"
+#include "core.c"
 #include "beam.c"
+#include "model_data.c"
 
 #include <time.h>
 

@@ -62,3 +62,8 @@ SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *m
 }
 
 void model_values(Instance *in) { (void)in; }
+
+double model_partial(const Instance *in, unsigned int unknown, unsigned int known) {
+    (void)in; (void)unknown; (void)known;
+    return 0.0; /* not provided: PROVIDES_JACOBIAN 0 */
+}

@@ -7,6 +7,7 @@
 #define NULL_NX 0
 #endif
 #define NX NULL_NX
+#define PROVIDES_JACOBIAN 0
 
 typedef struct {
     double x[NX > 0 ? NX : 1];

@@ -432,6 +432,8 @@ _LOG_CATEGORIES = (("logStatusWarning", "a design that cannot damp every low mod
                    ("logStatusError", "refused values and calls (fmi2Error)"),
                    ("logStatusDiscard", "steps, events and derivatives the model cannot take (fmi2Discard)"))
 
+#: The models whose FMUs provide directional derivatives (the beam: a linear model's constant Jacobian).
+_JACOBIAN = ("SmartBeam",)
 #: The capability flags both interfaces share.
 _CAPABILITIES = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
                  "canNotUseMemoryManagementFunctions": "false", "canGetAndSetFMUstate": "true",
@@ -459,11 +461,12 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
     bytes
         The ``modelDescription.xml``.
     """
-    ident = {"modelIdentifier": MODEL_IDENTIFIERS[model]}
-    cosimulation = {**ident, **_CAPABILITIES, "canHandleVariableCommunicationStepSize": "true",
+    ident = {"modelIdentifier": MODEL_IDENTIFIERS[model], **_CAPABILITIES,
+             "providesDirectionalDerivative": "true" if model in _JACOBIAN else "false"}
+    cosimulation = {**ident, "canHandleVariableCommunicationStepSize": "true",
                     "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0",
                     "canRunAsynchronuously": "false"}
-    model_exchange = {**ident, **_CAPABILITIES, "completedIntegratorStepNotNeeded": "true"}
+    model_exchange = {**ident, "completedIntegratorStepNotNeeded": "true"}
     return write_model_description(model, guid=guid, description=description, cosimulation=cosimulation,
                                    model_exchange=model_exchange, start_values=record["start_values"],
                                    default_step=record.get("default_step", 1e-3),
@@ -494,7 +497,8 @@ def model_description_fmi3_of(model: str, record: dict, token: str, description:
     """
     common = {"modelIdentifier": MODEL_IDENTIFIERS[model], "needsExecutionTool": "false",
               "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
-              "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+              "canSerializeFMUState": "true",
+              "providesDirectionalDerivatives": "true" if model in _JACOBIAN else "false",
               "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false"}
     cosimulation = {**common, "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
                     "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",

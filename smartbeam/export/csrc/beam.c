@@ -292,9 +292,33 @@ void model_values(Instance *in) {
     double alpha = st->v[VR_rayleigh_alpha], beta = st->v[VR_rayleigh_beta];
     int i;
     for (i = 0; i < NX; i++) st->v[VR_STATES + i] = s[i];
-    for (i = 0; i < NM; i++) { /* a load that is not finite shows as such (GetDerivatives discards it) */
+    for (i = 0; i < NM; i++) { /* model_derivatives' arithmetic; a load that is not finite shows as such */
+        double f = B_ACT[i] * va + B_TIP[i] * ft;
         st->v[VR_DERIVATIVES + i] = s[NM + i];
-        st->v[VR_DERIVATIVES + NM + i] = -(alpha + beta * W2[i]) * s[NM + i] - W2[i] * s[i] + B_ACT[i] * va
-                                         + B_TIP[i] * ft;
+        st->v[VR_DERIVATIVES + NM + i] = -(alpha + beta * W2[i]) * s[NM + i] - W2[i] * s[i] + f;
     }
+}
+
+/* d unknown / d known: the modal equations' and the outputs' coefficients (the model is linear) */
+double model_partial(const Instance *in, unsigned int u, unsigned int k) {
+    double alpha = in->st.v[VR_rayleigh_alpha], beta = in->st.v[VR_rayleigh_beta];
+    if (u >= VR_DERIVATIVES && u < VR_DERIVATIVES + NM) { /* d(eta_i)/dt = eta'_i */
+        unsigned int i = u - VR_DERIVATIVES;
+        return k == VR_STATES + NM + i ? 1.0 : 0.0;
+    }
+    if (u >= VR_DERIVATIVES + NM && u < VR_DERIVATIVES + 2 * NM) { /* d(eta'_i)/dt */
+        unsigned int i = u - VR_DERIVATIVES - NM;
+        if (k == VR_STATES + i) return -W2[i];
+        if (k == VR_STATES + NM + i) return -(alpha + beta * W2[i]);
+        if (k == VR_actuator_voltage) return B_ACT[i];
+        if (k == VR_tip_force) return B_TIP[i];
+        return 0.0;
+    }
+    if (k >= VR_STATES && k < VR_STATES + NX) { /* the outputs, from the states */
+        unsigned int i = k - VR_STATES;
+        if (u == VR_tip_displacement) return i < NM ? C_TIP[i] : 0.0;
+        if (u == VR_tip_velocity) return i >= NM ? C_TIP[i - NM] : 0.0;
+        if (u == VR_sensor_voltage) return i >= NM ? C_SENSOR[i - NM] : 0.0;
+    }
+    return 0.0;
 }

@@ -2,6 +2,8 @@
 #ifndef SMARTBEAM_BEAM_H
 #define SMARTBEAM_BEAM_H
 
+/* directional derivatives: the linear model's Jacobian (model_partial) */
+#define PROVIDES_JACOBIAN 1
 /* Model Exchange's continuous states: [eta; eta'], the modal displacements and velocities */
 #define NX (2 * NM)
 

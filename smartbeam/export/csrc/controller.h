@@ -2,6 +2,8 @@
 #ifndef SMARTBEAM_CONTROLLER_H
 #define SMARTBEAM_CONTROLLER_H
 
+/* directional derivatives: not provided */
+#define PROVIDES_JACOBIAN 0
 #define NX 0 /* Model Exchange: a sampled system, no continuous states (its samples are time events) */
 
 typedef struct {

@@ -150,8 +150,8 @@ static int of_type(unsigned int vr, char type) {
 SbStatus sb_begin_get(Instance *in, const unsigned int vr[], size_t nvr, const void *values, char type,
                        const char *call) {
     size_t i;
+    int derived = 0;
     if (in == NULL) return SB_ERROR;
-    model_values(in);
     if (nvr > 0 && (vr == NULL || values == NULL)) {
         sb_log(in, SB_ERROR, "logStatusError", "%s: a NULL array was passed", call);
         return SB_ERROR;
@@ -162,7 +162,9 @@ SbStatus sb_begin_get(Instance *in, const unsigned int vr[], size_t nvr, const v
                    type_name(type));
             return SB_ERROR;
         }
+        derived |= VARS[vr[i]].causality == 'l';
     }
+    if (derived) model_values(in); /* only when asked for: a host reading outputs pays nothing for them */
     return SB_OK;
 }
 
@@ -223,6 +225,7 @@ static int check_state_values(const Instance *in, const State *s, char *msg, siz
     for (i = 0; i < NV; i++) {
         const VarInfo *var = &VARS[i];
         double v = s->v[i];
+        if (var->causality == 'l') continue; /* derived on demand from the rest (model_values), never read */
         if (!isfinite(v) || (var->type != 'R' && v != floor(v)) || (var->type == 'B' && v != 0.0 && v != 1.0)) {
             snprintf(msg, n, "the state's value of %s (%.17g) is invalid", var->name, v);
             return 1;
@@ -670,5 +673,37 @@ SbStatus sb_completed_integrator_step(Instance *in, int *enter_event_mode, int *
     *enter_event_mode = 0;
     *terminate = 0;
     in->last_successful_time = in->st.time;
+    return SB_OK;
+}
+
+/* --- the Jacobian ------------------------------------------------------------------------------------- */
+
+SbStatus sb_directional_derivative(Instance *in, const unsigned int unknowns[], size_t n_unknowns,
+                                   const unsigned int knowns[], size_t n_knowns, const double seed[],
+                                   double sensitivity[], const char *call) {
+    size_t i, j;
+    if (sb_require(in, 1 << SB_INITIALIZATION | 1 << SB_RUNNING, -1, call)) return SB_ERROR;
+    if (!PROVIDES_JACOBIAN) {
+        sb_log(in, SB_ERROR, "logStatusError", "%s is not provided by this FMU (providesDirectionalDerivative = "
+               "false)", call);
+        return SB_ERROR;
+    }
+    if ((n_unknowns > 0 && (unknowns == NULL || sensitivity == NULL)) || (n_knowns > 0 && (knowns == NULL
+                                                                                          || seed == NULL))) {
+        sb_log(in, SB_ERROR, "logStatusError", "%s: a NULL array was passed", call);
+        return SB_ERROR;
+    }
+    for (i = 0; i < n_unknowns + n_knowns; i++) {
+        unsigned int vr = i < n_unknowns ? unknowns[i] : knowns[i - n_unknowns];
+        if (!of_type(vr, 'R')) {
+            sb_log(in, SB_ERROR, "logStatusError", "%s: value reference %u is not a Real variable", call, vr);
+            return SB_ERROR;
+        }
+    }
+    for (i = 0; i < n_unknowns; i++) {
+        double acc = 0.0;
+        for (j = 0; j < n_knowns; j++) acc += model_partial(in, unknowns[i], knowns[j]) * seed[j];
+        sensitivity[i] = acc;
+    }
     return SB_OK;
 }

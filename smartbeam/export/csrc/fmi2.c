@@ -191,10 +191,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    if (c == NULL) return fmi2Error;
-    return (fmi2Status)sb_refuse(IN(c), SB_ERROR, "fmi2GetDirectionalDerivative is not provided "
-                                 "(providesDirectionalDerivative = false)");
+    return (fmi2Status)sb_directional_derivative(IN(c), vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown,
+                                                 dvUnknown, "fmi2GetDirectionalDerivative");
 }
 
 /* --- Co-Simulation ------------------------------------------------------------------------------------ */

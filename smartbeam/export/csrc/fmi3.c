@@ -354,9 +354,12 @@ static fmi3Status not_provided(fmi3Instance instance, const char *what) {
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    return not_provided(instance, "fmi3GetDirectionalDerivative (providesDirectionalDerivatives = false)");
+    if (instance == NULL) return fmi3Error;
+    if (nSeed != nKnowns || nSensitivity != nUnknowns)
+        return (fmi3Status)sb_refuse(IN(instance), SB_ERROR, "fmi3GetDirectionalDerivative: nSeed and nSensitivity "
+                                     "must equal nKnowns and nUnknowns (this FMU has no arrays)");
+    return (fmi3Status)sb_directional_derivative(IN(instance), unknowns, nUnknowns, knowns, nKnowns, seed,
+                                                 sensitivity, "fmi3GetDirectionalDerivative");
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,

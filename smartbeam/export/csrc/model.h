@@ -83,6 +83,7 @@ typedef struct {
 #define model_time_changed SB_NAME(model_time_changed)
 #define model_event SB_NAME(model_event)
 #define model_values SB_NAME(model_values)
+#define model_partial SB_NAME(model_partial)
 
 /* st.m from st.v (the start values and any parameter set so far); called at instantiation and reset */
 void model_reset(Instance *in);
@@ -115,6 +116,9 @@ void model_time_changed(Instance *in);
 SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *msg, size_t n);
 /* brings the values in st.v that are derived on demand (Model Exchange's states and derivatives) up to date */
 void model_values(Instance *in);
+/* the partial derivative d unknown / d known at the current state (a model with PROVIDES_JACOBIAN 1: the
+ * beam's is constant, the model being linear); 0 where one does not depend on the other */
+double model_partial(const Instance *in, unsigned int unknown, unsigned int known);
 
 /* --- the core (core.c) ------------------------------------------------------------------------- */
 
@@ -149,6 +153,7 @@ void model_values(Instance *in);
 #define sb_enter_continuous_mode SB_NAME(sb_enter_continuous_mode)
 #define sb_update_discrete_states SB_NAME(sb_update_discrete_states)
 #define sb_completed_integrator_step SB_NAME(sb_completed_integrator_step)
+#define sb_directional_derivative SB_NAME(sb_directional_derivative)
 
 #if defined(__GNUC__)
 void sb_log(Instance *in, SbStatus status, const char *category, const char *fmt, ...)
@@ -211,5 +216,11 @@ SbStatus sb_enter_continuous_mode(Instance *in, const char *call);
 SbStatus sb_update_discrete_states(Instance *in, int *need_more, int *terminate, int *next_defined,
                                    double *next_time, const char *call);
 SbStatus sb_completed_integrator_step(Instance *in, int *enter_event_mode, int *terminate, const char *call);
+
+/* the directional derivative sensitivity = J seed of the unknowns by the knowns (value references of Real
+ * variables); SB_ERROR (logged) for a model without PROVIDES_JACOBIAN or a bad argument */
+SbStatus sb_directional_derivative(Instance *in, const unsigned int unknowns[], size_t n_unknowns,
+                                   const unsigned int knowns[], size_t n_knowns, const double seed[],
+                                   double sensitivity[], const char *call);
 
 #endif

@@ -2,6 +2,8 @@
 #ifndef SMARTBEAM_SOURCE_H
 #define SMARTBEAM_SOURCE_H
 
+/* directional derivatives: not provided */
+#define PROVIDES_JACOBIAN 0
 #define NX 0 /* Model Exchange: a function of time, no continuous states (its window edges are time events) */
 
 typedef struct {
