@@ -172,7 +172,7 @@ def main(argv=None):
         print("building the FMUs ...", flush=True)
         ref = build_fmus(tmp / "ref", verbose=False, ssp=False, standalone=True)
         fine = SmartBeamConfig.from_parameters({**reference_config(2).to_parameters(), "n_elements": 64})
-        fine_fmus = build_fmus(tmp / "fine", fine, verbose=False, ssp=False, standalone=True)
+        fine_fmus = build_fmus(tmp / "fine", fine, verbose=False, ssp=False, standalone=True, fmi_versions=("2.0",))
         null = (null_fmu(ref["standalone/SmartBeam"], tmp), null_fmu(ref["standalone/AvcController"], tmp))
 
         pairs = {"pythonfmu pair": (ref["SmartBeam"], ref["AvcController"]),

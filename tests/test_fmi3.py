@@ -30,10 +30,11 @@ MODELS = ("SmartBeam", "AvcController", "TipForce")
 H = 1e-3
 
 
-@pytest.fixture(scope="module", params=[2, 4], ids=["element2", "element4"])
-def built(request, tmp_path_factory):
-    return build_standalone(tmp_path_factory.mktemp(f"fmi3_{request.param}"),
-                            build_records(reference_config(request.param)), verbose=False)
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """Both standards of the reference case's three FMUs (the other patch position shares every line of C:
+    tests/test_model_exchange.py runs both through Model Exchange)."""
+    return build_standalone(tmp_path_factory.mktemp("fmi3"), build_records(reference_config(2)), verbose=False)
 
 
 def _slave(path: Path, name: str, tmp: Path):

@@ -46,7 +46,7 @@ BUILD = textwrap.dedent("""
     from smartbeam.cosim.master import write_results_csv
     from smartbeam.runtime.interface import RESULT_COLUMNS
     out = sys.argv[1]
-    built = build_fmus(out, check=False, verbose=False, ssp=True, standalone=True)
+    built = build_fmus(out, check=False, verbose=False, ssp=True, standalone=True, fmi_versions=("2.0",))
     r = np.zeros(2, dtype=[(n, float) for n in ("time", *RESULT_COLUMNS)])
     write_results_csv(out + "/result.csv", r)
     print(json.dumps({k: str(v) for k, v in built.items()}))

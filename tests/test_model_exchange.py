@@ -33,7 +33,7 @@ H, STOP, RTOL = 1e-3, 10.0, 1e-10
 
 
 @pytest.fixture(scope="module", params=[2, 4], ids=["element2", "element4"])
-def built(request, tmp_path_factory):
+def both_patches(request, tmp_path_factory):
     """The standalone FMUs with the patch on element 2 (the reference) or 4 of the 4-element beam, and their
     Co-Simulation runs (closed and open loop) by our master."""
     records = build_records(reference_config(request.param))
@@ -45,26 +45,32 @@ def built(request, tmp_path_factory):
     return {**fmus, "closed": closed, "open": open_}
 
 
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The reference case's FMUs, for the checks that do not depend on the patch position."""
+    return build_standalone(tmp_path_factory.mktemp("me_ref"), build_records(), verbose=False, standards=("2.0",))
+
+
 def _deviation(a, b, signals=SIGNALS) -> float:
     return max(float(np.max(np.abs(a[s] - b[s]))) / (float(np.ptp(b[s])) or 1.0) for s in signals)
 
 
-def test_open_loop_in_fmpy_model_exchange_equals_cosimulation(built):
+def test_open_loop_in_fmpy_model_exchange_equals_cosimulation(both_patches):
     """FMPy's simulate_fmu(fmi_type="ModelExchange") with CVode: the 1 cm release within 1e-7 of range."""
-    r = simulate_fmu(str(built["SmartBeam"]), fmi_type="ModelExchange", stop_time=STOP, output_interval=H,
+    r = simulate_fmu(str(both_patches["SmartBeam"]), fmi_type="ModelExchange", stop_time=STOP, output_interval=H,
                      relative_tolerance=RTOL, output=list(SIGNALS[:3]))
-    ref = built["open"]
+    ref = both_patches["open"]
     np.testing.assert_allclose(r["time"], ref["time"], rtol=0, atol=1e-9)
     assert _deviation(r, ref, SIGNALS[:3]) <= 1e-7
     assert np.ptp(ref["tip_displacement"]) > 0.019  # the release itself: +-1 cm
 
 
-def test_closed_loop_in_model_exchange_equals_cosimulation(built):
+def test_closed_loop_in_model_exchange_equals_cosimulation(both_patches):
     """CVode integrates the beam, the controller's samples are its time events: the closed loop within 1e-7
     of range (the controller sees the same samples, so no saturation switches elsewhere)."""
-    r = run_model_exchange(built["SmartBeam"], built["AvcController"], stop_time=STOP, output_interval=H,
+    r = run_model_exchange(both_patches["SmartBeam"], both_patches["AvcController"], stop_time=STOP, output_interval=H,
                            relative_tolerance=RTOL)
-    ref = built["closed"]
+    ref = both_patches["closed"]
     assert np.abs(ref["actuator_voltage"]).max() > 1.0
     assert _deviation(r, ref) <= 1e-7
 

@@ -143,7 +143,7 @@ def test_finer_meshes_and_both_patches_equal_the_python_fmus(tmp_path, element, 
     """Patch on element 2 or 4 of the reference beam (as 4 of 16 or 16 of 64 elements): within 1e-9 of range."""
     base = reference_config(element)
     config = SmartBeamConfig.from_parameters({**base.to_parameters(), "n_elements": n_elements})
-    built = build_fmus(tmp_path, config, verbose=False, ssp=False, standalone=True)
+    built = build_fmus(tmp_path, config, verbose=False, ssp=False, standalone=True, fmi_versions=("2.0",))
     py = _runs(built["SmartBeam"], built["AvcController"])
     c = _runs(built["standalone/SmartBeam"], built["standalone/AvcController"])
     for a, b in zip(py, c):
@@ -151,7 +151,8 @@ def test_finer_meshes_and_both_patches_equal_the_python_fmus(tmp_path, element, 
 
 
 def test_element4_reference_case_equals_the_python_fmus(tmp_path):
-    built = build_fmus(tmp_path, reference_config(4), verbose=False, ssp=False, standalone=True)
+    built = build_fmus(tmp_path, reference_config(4), verbose=False, ssp=False, standalone=True,
+                       fmi_versions=("2.0",))
     py = _runs(built["SmartBeam"], built["AvcController"])
     c = _runs(built["standalone/SmartBeam"], built["standalone/AvcController"])
     for a, b in zip(py, c):
