@@ -10,6 +10,10 @@ What differs between the kinds -- the model identifier, the GUID, the
 capability flags, the log categories and the source files -- is passed in.
 For a pythonfmu FMU these come from the description pythonfmu wrote
 (:func:`pythonfmu_facts`), which is otherwise replaced.
+
+The standalone C FMUs' FMI 3.0 variants get theirs from
+:func:`model_description_fmi3` (the same variables in FMI 3.0's types) and
+their ``sources/buildDescription.xml`` from :func:`build_description_fmi3`.
 """
 from __future__ import annotations
 

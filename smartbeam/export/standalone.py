@@ -597,17 +597,29 @@ def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | 
     RuntimeError
         If no C compiler is found, or compiling fails (with the command and the compiler's messages).
     """
+    return _compile_all([_compile_command(sources, model, out, cc, extra, fmi_version)], model)[0]
+
+
+def _compile_command(sources: Path, model: str, out: Path, cc: str | list[str] | None, extra: list[str] | None,
+                     fmi_version: str) -> list[str]:
     cmd0 = [cc] if isinstance(cc, str) else (cc or find_compiler())
     if not cmd0:
         raise RuntimeError("no C compiler found (set CC, or install cc/gcc/clang) to build the standalone FMUs")
     out.parent.mkdir(parents=True, exist_ok=True)
     flags = _FLAGS if out.suffix != ".dll" else [f for f in _FLAGS if f not in ("-fPIC", "-fvisibility=hidden")]
     units = (C_SOURCES_FMI3 if fmi_version == "3.0" else C_SOURCES)[model]
-    cmd = [*cmd0, *flags, *(extra or []), f"-I{sources}", *(str(sources / f) for f in units), "-o", str(out), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"compiling {model}'s standalone FMU failed:\n{' '.join(cmd)}\n{proc.stderr}")
-    return out
+    return [*cmd0, *flags, *(extra or []), f"-I{sources}", *(str(sources / f) for f in units), "-o", str(out), "-lm"]
+
+
+def _compile_all(commands: list[list[str]], model: str) -> list[Path]:
+    """Run the compiler commands side by side (one per platform); their outputs, or RuntimeError with the
+    first failing command and its messages."""
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for cmd in commands]
+    results = [(cmd, *proc.communicate(), proc.returncode) for cmd, proc in zip(commands, procs)]
+    for cmd, _, err, rc in results:
+        if rc != 0:
+            raise RuntimeError(f"compiling {model}'s standalone FMU failed:\n{' '.join(cmd)}\n{err}")
+    return [Path(cmd[cmd.index("-o") + 1]) for cmd in commands]
 
 
 def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[str] | None) -> Path:
@@ -636,12 +648,14 @@ def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[
         (root / "resources").mkdir()
         (root / "resources" / "build.json").write_text(json.dumps(rec, indent=1))
         plat, suffix = platform_binary_fmi3() if fmi3 else platform_binary()
-        compile_sources(src, model, root / "binaries" / plat / (ident + suffix), cc, fmi_version=rec["fmi_version"])
+        commands = [_compile_command(src, model, root / "binaries" / plat / (ident + suffix), cc, None,
+                                     rec["fmi_version"])]
         mingw = shutil.which("x86_64-w64-mingw32-gcc")
         win = "x86_64-windows" if fmi3 else "win64"
         if mingw and plat != win:
-            compile_sources(src, model, root / "binaries" / win / (ident + ".dll"), mingw,
-                            fmi_version=rec["fmi_version"])
+            commands.append(_compile_command(src, model, root / "binaries" / win / (ident + ".dll"), mingw, None,
+                                             rec["fmi_version"]))
+        _compile_all(commands, model)  # both platforms at once
         tmp_fmu = root / fmu.name  # written whole, then moved into place
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
             for p in sorted(root.rglob("*")):
