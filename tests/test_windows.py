@@ -165,3 +165,32 @@ def test_wine_runs_every_fmi_check(built, tmp_path):
     last = p.stdout.strip().splitlines()[-1]
     n = re.fullmatch(r"fmucheck: (\d+) of (\d+) checks passed", last)
     assert n and n.group(1) == n.group(2) and int(n.group(1)) > 100, last
+
+
+@needs_wine
+def test_wine_runs_the_fmi3_checks_and_gives_the_linux_numbers(built, tmp_path):
+    """tests/chost/fmi3check.c, cross-compiled, on the FMI 3.0 FMUs' x86_64-windows DLLs under Wine: every
+    check passes (Co-Simulation and Model Exchange loops, refusals, serialised states), and the printed tip
+    displacements at 1 s equal the x86_64-linux run's to 1e-12 of the release (bit for bit here)."""
+    from test_hosts import build_chost
+
+    exe = _cross_compile(CHOST / "fmi3check.c", tmp_path / "fmi3check.exe")
+    dirs = [extract(built[f"fmi3/{m}"], tmp_path / m) for m in ("SmartBeam", "AvcController")]
+    p_win = subprocess.run([WINE, str(exe), *(_z(d) for d in dirs)], env=_wine_env(tmp_path), capture_output=True,
+                           text=True, timeout=300)
+    assert p_win.returncode == 0, p_win.stdout[-3000:] + p_win.stderr[-3000:]
+    assert "FAIL" not in p_win.stdout
+    native = build_chost(tmp_path, CHOST / "fmi3check.c", ("-rdynamic",))
+    p_lin = subprocess.run([str(native), *map(str, dirs)], env={}, capture_output=True, text=True, timeout=300)
+    assert p_lin.returncode == 0, p_lin.stdout[-3000:]
+
+    def numbers(out: str) -> dict[str, float]:
+        return {line.split(":")[0]: float(line.split(":")[1]) for line in out.splitlines()
+                if line.startswith(("cs tip_displacement", "me tip_displacement"))}
+
+    win, lin = numbers(p_win.stdout), numbers(p_lin.stdout)
+    assert set(win) == set(lin) == {"cs tip_displacement at 1 s", "me tip_displacement at 1 s"}
+    for k in lin:
+        assert abs(win[k] - lin[k]) <= 1e-12 * 0.02, (k, win[k], lin[k])
+    checked = [line for line in p_win.stdout.splitlines() if line.startswith("ok ")]
+    assert len(checked) >= 15 and p_win.stdout.strip().splitlines()[-1].startswith("fmi3check: ")

@@ -2,6 +2,9 @@
  *
  *   fmi3check BEAM_DIR CTRL_DIR
  *
+ * Also cross-compiled for Windows (MinGW-w64) and run under Wine on the x86_64-windows DLLs
+ * (tests/test_windows.py): the same checks but the allocation counts, and the same printed results.
+ *
  * BEAM_DIR and CTRL_DIR are extracted FMI 3.0 standalone FMUs (standalone/fmi3/). Every check prints one
  * line "ok ..." or "FAIL ..."; the program exits 0 only if every check passed. What is checked:
  *   - the closed loop in Co-Simulation over 1 s, and in Model Exchange (RK4 on the beam's derivatives,
@@ -19,10 +22,30 @@
 #include <stdlib.h>
 #include <string.h>
 
-#ifdef _WIN32
-#error "fmi3check is a Linux host"
-#endif
+#ifdef _WIN32 /* cross-compiled with MinGW-w64 and run under Wine: the FMUs' x86_64-windows DLLs */
+#include <windows.h>
+#define FMU3_PLATFORM "x86_64-windows"
+#define FMU3_SUFFIX ".dll"
+#define RTLD_NOW 0
+#define RTLD_LOCAL 0
+static void *dlopen(const char *path, int flags) {
+    (void)flags;
+    return (void *)LoadLibraryA(path);
+}
+static void *dlsym(void *lib, const char *name) {
+    FARPROC p = GetProcAddress((HMODULE)lib, name);
+    void *q;
+    memcpy(&q, &p, sizeof q);
+    return q;
+}
+static int dlclose(void *lib) { return FreeLibrary((HMODULE)lib) ? 0 : 1; }
+static const char *dlerror(void) { return "LoadLibrary failed"; }
+#define SANITIZED 1 /* no malloc interposition on Windows: the allocation checks are the Linux run's */
+#else
 #include <dlfcn.h>
+#define FMU3_PLATFORM "x86_64-linux"
+#define FMU3_SUFFIX ".so"
+#endif
 
 #include "fmi3Functions.h"
 
@@ -129,7 +152,7 @@ static void load3(Fmu3 *m, const char *dir, const char *name, int me) {
     snprintf(m->dir, sizeof m->dir, "%s", dir);
     attribute(dir, "modelIdentifier=\"", m->id, sizeof m->id);
     attribute(dir, "instantiationToken=\"", m->token, sizeof m->token);
-    snprintf(path, sizeof path, "%s/binaries/x86_64-linux/%s.so", dir, m->id);
+    snprintf(path, sizeof path, "%s/binaries/" FMU3_PLATFORM "/%s" FMU3_SUFFIX, dir, m->id);
     m->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!m->lib) { fprintf(stderr, "dlopen %s: %s\n", path, dlerror()); exit(1); }
 #define SYM(field, fn) m->field = (fn##TYPE *)need(m->lib, #fn)
@@ -278,6 +301,7 @@ int main(int argc, char **argv) {
         w_cs[k + 1] = get1(&b, bt);
     }
     check(ok, "1000 closed-loop steps in Co-Simulation");
+    printf("cs tip_displacement at 1 s: %.17g\n", w_cs[1000]);
     if (COUNTING) check(allocations == before, "no heap allocation in the Co-Simulation loop");
 
     /* FMU states: the same 200 steps twice */
@@ -325,6 +349,7 @@ int main(int argc, char **argv) {
     if (COUNTING) check(allocations == before, "no heap allocation in the Model Exchange loop");
     for (k = 0; k <= 1000; k++)
         if (fabs(w_me[k] - w_cs[k]) > worst) worst = fabs(w_me[k] - w_cs[k]);
+    printf("me tip_displacement at 1 s: %.17g\n", w_me[1000]);
     printf("worst difference ME (RK4) - CS: %.3g m\n", worst);
     check(worst <= 1e-6 * 0.01, "Model Exchange and Co-Simulation agree within 1e-6 of the release");
     quiet = 1;
