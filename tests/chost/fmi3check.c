@@ -12,9 +12,10 @@
  *     of the 1 cm release;
  *   - no heap allocation in either loop (FMI 3.0 has no memory callbacks: the host's malloc family is
  *     interposed and counted; not under the sanitizers, which own malloc);
- *   - refusals with fmi3Error and the state kept: a NaN state, a structural parameter, an unknown value
- *     reference, nValues that does not match, setting `time`, a type the FMU has none of, calls of the
- *     other interface; fmi3Discard for a controller step that passes a sample off its grid;
+ *   - refusals with fmi3Error and the state kept: a structural parameter, an unknown value reference,
+ *     nValues that does not match, setting `time`, a type the FMU has none of, calls of the other
+ *     interface, a 4-byte foreign FMU state, eventModeUsed without event mode; fmi3Discard for a NaN
+ *     state and for a controller step that passes a sample off its grid;
  *   - FMU states: get, serialise, deserialise, set: the same 200 steps again bit for bit; reset;
  *   - everything freed, the libraries closed. */
 #include <math.h>
@@ -282,6 +283,20 @@ int main(int argc, char **argv) {
     check(b.setF(b.c, &vr, 1, &v, 1) == fmi3Error, "setting time refused");
     check(b.getF32(b.c, &bt, 1, &f32, 1) == fmi3Error, "a Float32 get refused (no such variable)");
     check(b.setX(b.c, x, 0) == fmi3Error, "a Model Exchange call on a Co-Simulation instance refused");
+    {   /* another FMU's state, smaller than our tag: refused, read only up to its first byte that differs from
+         * our tag (here the first; under ASan a read beyond its 4 bytes would be reported) */
+        char *tiny = (char *)malloc(4);
+        fmi3FMUState foreign = tiny;
+        memcpy(tiny, "FMU", 4);
+        check(tiny != NULL && b.getState(b.c, &foreign) == fmi3Error && foreign == tiny,
+              "a 4-byte foreign state refused for reuse");
+        free(tiny);
+    }
+    {   /* eventModeUsed = true: this FMU has no event mode, so instantiation is refused */
+        fmi3Instance e = b.instCS("event", b.token, "", fmi3False, fmi3False, fmi3True, fmi3False, NULL, 0, NULL, logger,
+                                  NULL);
+        check(e == NULL, "eventModeUsed = true refused (hasEventMode = false)");
+    }
     quiet = 0;
 
     /* Co-Simulation closed loop */
@@ -356,7 +371,7 @@ int main(int argc, char **argv) {
     ok = bm.getX(bm.c, x, nx) == fmi3OK;
     v = x[0];
     x[0] = NAN;
-    check(ok && bm.setX(bm.c, x, nx) == fmi3Error, "a NaN state refused");
+    check(ok && bm.setX(bm.c, x, nx) == fmi3Discard, "a NaN state discarded (a smaller step)");
     check(bm.getX(bm.c, x, nx) == fmi3OK && x[0] == v, "the states are kept");
     check(step_cs(&bm, 1.0, T) == fmi3Error, "doStep on a Model Exchange instance refused");
     quiet = 0;

@@ -9,11 +9,12 @@
  *     loop of the same FMUs to 1e-6 of the release over 1 s (RK4's error; the exact comparison with
  *     CVode is the Python tests');
  *   - the controller's next event times are exactly k T (a product, bit for bit), the source's are its
- *     window edges, and its force is the burst's value after each event;
+ *     window edges, its force keeps its left limit at an edge until the edge's event and is the burst's
+ *     value after it;
  *   - no allocateMemory call in the loop (derivatives, states, events, time);
- *   - refusals keep the state: non-finite or overflowing continuous states (fmi2Error), a load that is
- *     not finite (fmi2GetDerivatives: fmi2Discard), calls of the other interface or out of order
- *     (fmi2Error), a wrong nx; the next good call works;
+ *   - refusals keep the state: non-finite or overflowing continuous states and a load that is not finite
+ *     (fmi2Discard: a smaller step), calls of the other interface or out of order (fmi2Error), a wrong nx;
+ *     the next good call works;
  *   - FMU states in Model Exchange restore a run bit for bit; a Co-Simulation instance's state is refused;
  *   - everything is freed and the libraries closed. */
 #include <math.h>
@@ -304,10 +305,10 @@ int main(int argc, char **argv) {
     check(b.getContinuousStates(b.c, x0, L.nx) == fmi2OK, "getContinuousStates");
     memcpy(xs, x0, sizeof(double) * L.nx);
     xs[0] = NAN;
-    check(b.setContinuousStates(b.c, xs, L.nx) == fmi2Error, "a NaN state refused");
+    check(b.setContinuousStates(b.c, xs, L.nx) == fmi2Discard, "a NaN state discarded (a smaller step, FMI says)");
     xs[0] = 1e308;
     for (i = 1; i < (int)L.nx; i++) xs[i] = 1e308;
-    check(b.setContinuousStates(b.c, xs, L.nx) == fmi2Error, "states whose outputs overflow refused");
+    check(b.setContinuousStates(b.c, xs, L.nx) == fmi2Discard, "states whose outputs overflow discarded");
     check(b.setContinuousStates(b.c, x0, L.nx + 1) == fmi2Error, "a wrong nx refused");
     check(b.getContinuousStates(b.c, xs, L.nx) == fmi2OK && memcmp(xs, x0, sizeof(double) * L.nx) == 0,
           "the states are kept");
@@ -336,12 +337,15 @@ int main(int argc, char **argv) {
         edges_ok &= s2.setupExperiment(s2.c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK;
         edges_ok &= s2.enterInit(s2.c) == fmi2OK && s2.exitInit(s2.c) == fmi2OK;
         edges_ok &= s2.newDiscreteStates(s2.c, &e) == fmi2OK && e.nextEventTimeDefined && e.nextEventTime == 0.25;
+        edges_ok &= s2.enterContinuousTimeMode(s2.c) == fmi2OK && s2.setTime(s2.c, 0.25) == fmi2OK;
+        edges_ok &= get1(&s2, L.s_force) == 0.0; /* at the edge, before its event: still the left limit */
+        edges_ok &= s2.enterEventMode(s2.c) == fmi2OK;
+        edges_ok &= s2.newDiscreteStates(s2.c, &e) == fmi2OK && e.nextEventTimeDefined && e.nextEventTime == 0.75;
         edges_ok &= s2.enterContinuousTimeMode(s2.c) == fmi2OK && s2.setTime(s2.c, 0.3) == fmi2OK;
         f = get1(&s2, L.s_force);
         edges_ok &= f == 2.0 * sin(2.0 * 3.141592653589793 * 5.0 * (0.3 - 0.25)); /* the burst's arithmetic */
-        edges_ok &= s2.setTime(s2.c, 0.25) == fmi2OK && s2.enterEventMode(s2.c) == fmi2OK;
-        edges_ok &= s2.newDiscreteStates(s2.c, &e) == fmi2OK && e.nextEventTimeDefined && e.nextEventTime == 0.75;
-        edges_ok &= s2.enterContinuousTimeMode(s2.c) == fmi2OK && s2.setTime(s2.c, 0.75) == fmi2OK;
+        edges_ok &= s2.setTime(s2.c, 0.75) == fmi2OK;
+        edges_ok &= get1(&s2, L.s_force) == 2.0 * sin(2.0 * 3.141592653589793 * 5.0 * (0.75 - 0.25)); /* left limit */
         edges_ok &= s2.enterEventMode(s2.c) == fmi2OK && s2.newDiscreteStates(s2.c, &e) == fmi2OK
                     && !e.nextEventTimeDefined && get1(&s2, L.s_force) == 0.0;
         check(edges_ok, "the source's events are its window edges; its force is the burst's");

@@ -411,8 +411,14 @@ typedef struct {
  * check (a state of another FMU or build has another size). */
 static int own_state(const void *s) {
     char tag[TAG_SIZE];
+    const unsigned char *p = (const unsigned char *)s;
+    int i;
     state_tag(tag);
-    return memcmp(s, tag, TAG_SIZE) == 0;
+    /* byte by byte, stopping at the first mismatch: a foreign state smaller than the tag (of another
+     * vendor's FMU) is read only up to its first byte that differs from ours (memcmp may read it all) */
+    for (i = 0; i < TAG_SIZE; i++)
+        if (p[i] != (unsigned char)tag[i]) return 0;
+    return 1;
 }
 
 static SbStatus refuse_foreign(Instance *in, const char *call, const char *what) {
@@ -596,16 +602,18 @@ SbStatus sb_set_x(Instance *in, const double x[], size_t nx, const char *call) {
     char msg[1024];
     size_t i;
     if (sb_require(in, ME_RUNNING, SB_MODEL_EXCHANGE, call) || check_nx(in, x, nx, call)) return SB_ERROR;
+    /* states outside the model's domain are what a diverging solver step gives: fmi2Discard/fmi3Discard (FMI:
+     * "perform a smaller step"), the states kept */
     for (i = 0; i < nx; i++) {
         if (!isfinite(x[i])) {
-            sb_log(in, SB_ERROR, "logStatusError", "%s refused, states kept: x[%lu] = %g is not a finite number",
+            sb_log(in, SB_DISCARD, "logStatusDiscard", "%s refused, states kept: x[%lu] = %g is not a finite number",
                    call, (unsigned long)i, x[i]);
-            return SB_ERROR;
+            return SB_DISCARD;
         }
     }
     if (nx > 0 && model_set_x(in, x, msg, sizeof msg)) {
-        sb_log(in, SB_ERROR, "logStatusError", "%s refused, states kept: %s", call, msg);
-        return SB_ERROR;
+        sb_log(in, SB_DISCARD, "logStatusDiscard", "%s refused, states kept: %s", call, msg);
+        return SB_DISCARD;
     }
     return SB_OK;
 }
@@ -682,7 +690,12 @@ SbStatus sb_directional_derivative(Instance *in, const unsigned int unknowns[], 
                                    const unsigned int knowns[], size_t n_knowns, const double seed[],
                                    double sensitivity[], const char *call) {
     size_t i, j;
-    if (sb_require(in, 1 << SB_INITIALIZATION | 1 << SB_RUNNING, -1, call)) return SB_ERROR;
+    if (sb_require(in, 1 << SB_INITIALIZATION | 1 << SB_RUNNING | 1 << SB_TERMINATED, -1, call)) return SB_ERROR;
+    if (in->st.mode == SB_INITIALIZATION) { /* the initial unknowns' partials (by the parameters) are not provided */
+        sb_log(in, SB_ERROR, "logStatusError", "%s: not provided in initialization mode (only the partials of "
+               "the derivatives and outputs by the states and inputs, after it)", call);
+        return SB_ERROR;
+    }
     if (!PROVIDES_JACOBIAN) {
         sb_log(in, SB_ERROR, "logStatusError", "%s is not provided by this FMU (providesDirectionalDerivative = "
                "false)", call);

@@ -79,11 +79,16 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
     (void)resourcePath;
     (void)visible;
-    (void)eventModeUsed; /* hasEventMode = false: the FMU never asks for event mode */
     (void)earlyReturnAllowed; /* it never returns early */
     (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables;
     (void)intermediateUpdate;
+    if (eventModeUsed) { /* FMI 3.0: only for an FMU with hasEventMode = true, which this one is not */
+        if (logMessage != NULL)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError", "fmi3InstantiateCoSimulation: "
+                       "eventModeUsed = true, but this FMU has no event mode (hasEventMode = false)");
+        return NULL;
+    }
     return instantiate(instanceName, SB_COSIMULATION, instantiationToken, loggingOn, instanceEnvironment, logMessage,
                        "fmi3InstantiateCoSimulation");
 }

@@ -17,12 +17,23 @@
 
 #define PI 3.141592653589793 /* Python's math.pi */
 
-static double burst(const State *st, double t) {
-    double a = st->v[VR_amplitude], f = st->v[VR_frequency], t0 = st->v[VR_start_time], d = st->v[VR_duration];
-    if (!(t0 <= t && t < t0 + d)) return 0.0;
+/* the force inside the window (whatever t) */
+static double inside(const State *st, double t) {
+    double a = st->v[VR_amplitude], f = st->v[VR_frequency], t0 = st->v[VR_start_time];
     if (f == 0.0) return a;
     return a * sin(2.0 * PI * f * (t - t0));
 }
+
+static int phase_at(const State *st, double t) {
+    double t0 = st->v[VR_start_time], d = st->v[VR_duration];
+    return t < t0 ? 0 : t < t0 + d ? 1 : 2;
+}
+
+static double burst(const State *st, double t) { return phase_at(st, t) == 1 ? inside(st, t) : 0.0; }
+
+/* Model Exchange: the force by the phase the last event set, so that an edge switches at its event (the
+ * left limit holds until then) */
+static double held_burst(const State *st, double t) { return st->m.phase == 1 ? inside(st, t) : 0.0; }
 
 void model_reset(Instance *in) {
     memset(&in->st.m, 0, sizeof in->st.m);
@@ -44,6 +55,7 @@ int model_initialize(Instance *in, char *msg, size_t n) {
     in->st.m.ts = in->st.time;
     in->st.m.h = 0.0;
     in->st.m.n = 0.0;
+    in->st.m.phase = phase_at(&in->st, in->st.time);
     in->st.v[VR_tip_force] = burst(&in->st, in->st.time);
     return 0;
 }
@@ -65,7 +77,8 @@ int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
     const ModelState *m = &s->m;
     (void)in;
     if (!isfinite(m->ts) || fabs(m->ts) > STEP_MAX || !isfinite(m->h) || m->h < 0.0 || m->h > STEP_MAX
-        || !isfinite(m->n) || m->n < 0.0 || m->n != floor(m->n) || m->n > 9e15 || (m->h == 0.0 && m->n != 0.0)) {
+        || !isfinite(m->n) || m->n < 0.0 || m->n != floor(m->n) || m->n > 9e15 || (m->h == 0.0 && m->n != 0.0)
+        || m->phase < 0 || m->phase > 2) {
         snprintf(msg, n, "the state's time grid is invalid");
         return 1;
     }
@@ -91,14 +104,17 @@ int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
 void model_nominals(double *x) { (void)x; }
 
 void model_time_changed(Instance *in) {
-    if (in->st.interface == SB_MODEL_EXCHANGE || in->st.mode <= SB_INITIALIZATION)
+    if (in->st.interface == SB_MODEL_EXCHANGE && in->st.mode == SB_RUNNING)
+        in->st.v[VR_tip_force] = held_burst(&in->st, in->st.time);
+    else if (in->st.mode <= SB_INITIALIZATION)
         in->st.v[VR_tip_force] = burst(&in->st, in->st.time);
 }
 
 SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *msg, size_t n) {
     double t = in->st.time, t0 = in->st.v[VR_start_time], t1 = t0 + in->st.v[VR_duration];
     (void)msg; (void)n;
-    in->st.v[VR_tip_force] = burst(&in->st, t); /* the value after the event */
+    in->st.m.phase = phase_at(&in->st, t); /* an edge at t switches now */
+    in->st.v[VR_tip_force] = held_burst(&in->st, t); /* the value after the event */
     *next_defined = t < t0 || t < t1;
     *next_time = t < t0 ? t0 : t1;
     return SB_OK;

@@ -8,6 +8,7 @@
 
 typedef struct {
     double ts, h, n; /* Co-Simulation: the points are ts + n h over steps of one size h (h = 0: none yet) */
+    int phase;       /* Model Exchange: 0 before the window, 1 in it, 2 after; changed at its edges' events only */
 } ModelState;
 
 typedef struct {
