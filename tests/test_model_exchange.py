@@ -266,3 +266,55 @@ def test_beam_directional_derivatives_are_its_jacobian(built):
     finally:
         fmu.freeInstance()
     assert not read_model_description(str(built["AvcController"])).modelExchange.providesDirectionalDerivative
+
+
+def test_controller_samples_once_per_period_at_large_times(built, fmus):
+    """From t = 1e6 s (10^9 samples of 1 ms, where a sample tolerance relative to t alone would reach a whole
+    sample): the Model Exchange events are one period apart and Co-Simulation steps of one period give the
+    same commands in both kinds of controller FMU."""
+    from smartbeam.cosim.master import FMUInstance
+
+    t0, T, n = 1e6, 1e-3, 200
+    y = [0.05 * math.cos(30.0 * k * T) for k in range(n)]
+    md = read_model_description(str(built["AvcController"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = extract(built["AvcController"], Path(str(built["AvcController"]) + ".late"))
+    me = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
+                   instanceName="ctrl")
+    me.instantiate()
+    try:
+        me.setupExperiment(startTime=t0)
+        me.enterInitializationMode()
+        me.exitInitializationMode()
+        times, commands, t = [], [], t0
+        for k in range(n):
+            if k > 0:
+                me.setTime(t)
+                me.enterEventMode()
+            me.setReal([vr["sensor_voltage"]], [y[k]])
+            *_, defined, t = me.newDiscreteStates()
+            times.append(t)
+            commands.append(me.getReal([vr["actuator_voltage"]])[0])
+            me.enterContinuousTimeMode()
+    finally:
+        me.freeInstance()
+    k0 = round(t0 / T)
+    assert times == [(k0 + k + 1) * T for k in range(n)]
+    runs = []
+    for fmu in (built["AvcController"], fmus["AvcController"]):
+        inst = FMUInstance(fmu, "ctrl-cs")
+        try:
+            inst.fmu.setupExperiment(startTime=t0)
+            inst.fmu.enterInitializationMode()
+            inst.fmu.exitInitializationMode()
+            out = [inst.get_real(["actuator_voltage"])[0]]
+            for k in range(n - 1):
+                inst.set("sensor_voltage", y[k])
+                inst.fmu.doStep((k0 + k) * T, T)
+                out.append(inst.get_real(["actuator_voltage"])[0])
+            runs.append(out)
+        finally:
+            inst.free()
+    assert runs[0] == commands
+    assert np.max(np.abs(np.array(runs[1]) - np.array(runs[0]))) <= 1e-9 * max(1.0, np.ptp(runs[0]))
+    assert np.ptp(runs[0]) > 1.0

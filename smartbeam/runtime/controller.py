@@ -40,9 +40,17 @@ import numpy as np
 
 from .bounds import DIRECT_GAIN_MAX
 from .laws import DirectFeedback, ObserverCompensator, saturate
-from .slave import STEP_MAX, TIME_RTOL, SafeSlave
+from .slave import STEP_FRACTION, STEP_MAX, TIME_RTOL, SafeSlave
 
 __all__ = ["ControllerSlave", "DIRECT_GAIN_MAX"]
+
+
+def _sample_tol(e: float) -> float:
+    """The tolerance of a time ``e`` (in sample periods) being a sample instant: the time check's relative
+    TIME_RTOL, but never more than STEP_FRACTION of a sample (beyond ~5e8 samples the relative one would
+    reach half a sample and put samples in the wrong step)."""
+    tol = TIME_RTOL * max(1.0, abs(e))
+    return tol if tol < STEP_FRACTION else STEP_FRACTION
 
 
 def _dropped_warning(law: str, method: str, dropped) -> str:
@@ -161,7 +169,7 @@ class ControllerSlave(SafeSlave):
         self._last_u = law.output()
         self._values["actuator_voltage"] = self._command(self._last_u)
         e = self._time / self._params["sample_period"]
-        self._on_grid = abs(e - round(e)) <= TIME_RTOL * max(1.0, abs(e))
+        self._on_grid = abs(e - round(e)) <= _sample_tol(e)
 
     # --- stepping ----------------------------------------------------------
 
@@ -191,7 +199,7 @@ class ControllerSlave(SafeSlave):
             # samples first..stop-1 lie in [t, t + h); sample indices compared with the time check's own
             # relative tolerance (an absolute one would put samples in the wrong step after ~1e4 s of t += h)
             e0, e1 = current_time / T, end / T
-            tol0, tol1 = TIME_RTOL * max(1.0, abs(e0)), TIME_RTOL * max(1.0, abs(e1))
+            tol0, tol1 = _sample_tol(e0), _sample_tol(e1)
             first = math.ceil(e0 - tol0)
             stop = math.ceil(e1 - tol1)
             at_sample = abs(e1 - round(e1)) <= tol1

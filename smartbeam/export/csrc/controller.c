@@ -37,6 +37,13 @@
 /* Most samples stepped one by one before a regime is certain (then the step is discarded). */
 #define TRANSIENT_MAX 1000000L
 
+/* the tolerance of a time e (in sample periods) being a sample instant: TIME_RTOL relative, at most
+ * STEP_FRACTION of a sample (as smartbeam.runtime.controller._sample_tol) */
+static double sample_tol(double e) {
+    double tol = TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0);
+    return tol < STEP_FRACTION ? tol : STEP_FRACTION;
+}
+
 static double saturate(double v, double limit) {
     if (v > limit) return limit;
     if (v < -limit) return -limit;
@@ -122,8 +129,8 @@ int model_initialize(Instance *in, char *msg, size_t n) {
     if (m->law == 1) law_set_state(in, m, x0);
     m->last_u = m->u;
     st->v[VR_actuator_voltage] = command(st, m->last_u);
-    m->on_grid = fabs(e - round(e)) <= TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0);
-    m->next_sample = ceil(e - TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0)); /* the first instant at or after t */
+    m->on_grid = fabs(e - round(e)) <= sample_tol(e);
+    m->next_sample = ceil(e - sample_tol(e)); /* the first instant at or after t */
     return 0;
 }
 
@@ -293,7 +300,7 @@ SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
     State *st = &in->st;
     ModelState *m = &st->m;
     double T = st->v[VR_sample_period], e0 = t / T, e1 = (t + h) / T, applied, u;
-    double tol0 = TIME_RTOL * (fabs(e0) > 1.0 ? fabs(e0) : 1.0), tol1 = TIME_RTOL * (fabs(e1) > 1.0 ? fabs(e1) : 1.0);
+    double tol0 = sample_tol(e0), tol1 = sample_tol(e1);
     /* samples first..stop-1 lie in [t, t + h), compared with the time check's relative tolerance */
     long long first = (long long)ceil(e0 - tol0), stop = (long long)ceil(e1 - tol1);
     long long after = first + (fabs(e0 - round(e0)) <= tol0); /* the first sample instant after t */
@@ -377,7 +384,7 @@ SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *m
     State *st = &in->st;
     ModelState *m = &st->m;
     double T = st->v[VR_sample_period], e = st->time / T, applied;
-    double tol = TIME_RTOL * (fabs(e) > 1.0 ? fabs(e) : 1.0);
+    double tol = sample_tol(e);
     if (m->law != 0 && e >= m->next_sample - tol) { /* a sample instant (or one missed): one sample */
         double pending = m->u;
         if (law_run(in, st->v[VR_sensor_voltage], 1, &applied, msg, n)) return SB_DISCARD;
