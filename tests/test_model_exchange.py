@@ -55,6 +55,25 @@ def _deviation(a, b, signals=SIGNALS) -> float:
     return max(float(np.max(np.abs(a[s] - b[s]))) / (float(np.ptp(b[s])) or 1.0) for s in signals)
 
 
+def _initialised(fmu: Path, name: str, tag: str, start_time: float = 0.0):
+    """``fmu`` extracted beside itself (``.tag``) and instantiated for Model Exchange through FMPy, out of
+    initialization mode (in the initial event mode): the instance, its model description and value
+    references by name."""
+    md = read_model_description(str(fmu))
+    d = extract(fmu, Path(f"{fmu}.{tag}"))
+    m = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
+                  instanceName=name)
+    m.instantiate()
+    try:
+        m.setupExperiment(startTime=start_time)
+        m.enterInitializationMode()
+        m.exitInitializationMode()
+    except Exception:
+        m.freeInstance()
+        raise
+    return m, md, {v.name: v.valueReference for v in md.modelVariables}
+
+
 def test_open_loop_in_fmpy_model_exchange_equals_cosimulation(both_patches):
     """FMPy's simulate_fmu(fmi_type="ModelExchange") with CVode: the 1 cm release within 1e-7 of range."""
     r = simulate_fmu(str(both_patches["SmartBeam"]), fmi_type="ModelExchange", stop_time=STOP, output_interval=H,
@@ -92,16 +111,8 @@ def test_source_burst_in_model_exchange_equals_cosimulation(built):
 def test_controller_time_events_are_exactly_its_sample_instants(built):
     """nextEventTime is k T bit for bit (a product, no running sum) for 10^4 samples, an event that is no
     sample instant changes nothing, and the command is the Co-Simulation one at every instant."""
-    md = read_model_description(str(built["AvcController"]))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    d = extract(built["AvcController"], Path(str(built["AvcController"]) + ".x"))
-    fmu = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
-                    instanceName="ctrl")
-    fmu.instantiate()
+    fmu, md, vr = _initialised(built["AvcController"], "ctrl", "x")
     try:
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
         T = fmu.getReal([vr["sample_period"]])[0]
         y = lambda t: 0.05 * math.cos(30.0 * t)  # noqa: E731 - a sensor signal
         commands = []
@@ -196,16 +207,8 @@ def test_state_and_derivative_variables_read_what_the_solver_gets(built):
     fmi2GetContinuousStates and fmi2GetDerivatives give, after the importer set states and inputs."""
     import ctypes
 
-    md = read_model_description(str(built["SmartBeam"]))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    d = extract(built["SmartBeam"], Path(str(built["SmartBeam"]) + ".vars"))
-    fmu = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
-                    instanceName="beam")
-    fmu.instantiate()
+    fmu, md, vr = _initialised(built["SmartBeam"], "beam", "vars")
     try:
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
         fmu.newDiscreteStates()
         fmu.enterContinuousTimeMode()
         nx = len(md.derivatives)
@@ -229,17 +232,9 @@ def test_beam_directional_derivatives_are_its_jacobian(built):
     declare them."""
     import ctypes
 
-    md = read_model_description(str(built["SmartBeam"]))
+    fmu, md, vr = _initialised(built["SmartBeam"], "beam", "jac")
     assert md.modelExchange.providesDirectionalDerivative and md.coSimulation.providesDirectionalDerivative
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    d = extract(built["SmartBeam"], Path(str(built["SmartBeam"]) + ".jac"))
-    fmu = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
-                    instanceName="beam")
-    fmu.instantiate()
     try:
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
         fmu.newDiscreteStates()
         fmu.enterContinuousTimeMode()
         nx = len(md.derivatives)
@@ -276,16 +271,8 @@ def test_controller_samples_once_per_period_at_large_times(built, fmus):
 
     t0, T, n = 1e6, 1e-3, 200
     y = [0.05 * math.cos(30.0 * k * T) for k in range(n)]
-    md = read_model_description(str(built["AvcController"]))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    d = extract(built["AvcController"], Path(str(built["AvcController"]) + ".late"))
-    me = FMU2Model(guid=md.guid, unzipDirectory=str(d), modelIdentifier=md.modelExchange.modelIdentifier,
-                   instanceName="ctrl")
-    me.instantiate()
+    me, md, vr = _initialised(built["AvcController"], "ctrl", "late", start_time=t0)
     try:
-        me.setupExperiment(startTime=t0)
-        me.enterInitializationMode()
-        me.exitInitializationMode()
         times, commands, t = [], [], t0
         for k in range(n):
             if k > 0:

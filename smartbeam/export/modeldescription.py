@@ -22,7 +22,7 @@ from typing import Any
 from xml.etree import ElementTree as ET
 
 from smartbeam import __version__
-from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, initial_dependencies
+from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value
 
 __all__ = ["model_description", "model_description_fmi3", "build_description_fmi3", "pythonfmu_facts", "format_value",
            "start_value"]
@@ -109,6 +109,61 @@ def pythonfmu_facts(xml: bytes) -> dict[str, Any]:
     }
 
 
+def _unit_definitions(root: ET.Element, spec: Sequence[Variable]) -> None:
+    """The ``UnitDefinitions`` element: every unit a Real variable of ``spec`` uses, in first-use order."""
+    used: list[str] = []
+    for v in spec:
+        if v.unit and v.type == "Real" and v.unit not in used:
+            used.append(v.unit)
+    ud = ET.SubElement(root, "UnitDefinitions")
+    for name in used:
+        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+
+
+def _value_attributes(v: Variable, start_values: Mapping[str, Any]) -> dict[str, str]:
+    """``v``'s start, unit and bounds as both FMI versions write them (a choice's range is ``1..len(items)``)."""
+    attrs = {}
+    if v.causality == "parameter":
+        attrs["start"] = format_value(start_value(v, start_values))
+    elif v.causality == "input":
+        attrs["start"] = format_value(0.0)
+    if v.type == "Real":
+        attrs["unit"] = v.unit or "1"
+    if v.type == "Enumeration":
+        attrs["min"], attrs["max"] = "1", str(len(v.items or ()))
+    elif v.bounds is not None and v.type in ("Real", "Integer"):
+        lo, hi, _ = v.bounds
+        attrs["min"] = format_value(int(lo) if v.type == "Integer" else float(lo))
+        attrs["max"] = format_value(int(hi) if v.type == "Integer" else float(hi))
+    return attrs
+
+
+def _structure(spec: Sequence[Variable], local_variables: Sequence[Mapping[str, Any]]) -> dict[str, list]:
+    """The model structure by variable names, for either FMI version to write with its own references:
+    ``outputs``, ``derivatives`` and ``initial`` as ``(name, dependency names)`` pairs. An output depends on
+    the states it is made from (tip displacement on the displacements, the others on the velocities); a
+    state's initial value on the parameters the outputs' initial values depend on, a derivative's also on
+    the loads and the damping."""
+    states = [v["name"] for v in local_variables if v["derivative_of"] is None]
+    half = len(states) // 2
+
+    def on_states(v: Variable) -> list[str]:
+        return [] if not states else states[:half] if v.name == "tip_displacement" else states[half:]
+
+    names = {v.name for v in spec}
+    outputs = [v for v in spec if v.causality == "output"]
+    shape = sorted({d for v in outputs for d in v.initial_depends_on})
+    initial = [(v.name, list(v.initial_depends_on)) for v in outputs]
+    for local in local_variables:
+        extra = () if local["derivative_of"] is None else ("actuator_voltage", "tip_force", "rayleigh_alpha",
+                                                           "rayleigh_beta")
+        initial.append((local["name"], [*shape, *(e for e in extra if e in names)]))
+    return {"outputs": [(v.name, [*v.depends_on, *on_states(v)]) for v in outputs],
+            "derivatives": [(d["name"], list(d["depends_on"])) for d in local_variables
+                            if d["derivative_of"] is not None],
+            "initial": initial}
+
+
 def model_description(model: str, *, guid: str, description: str, cosimulation: Mapping[str, str],
                       start_values: Mapping[str, Any], default_step: float, generation_tool: str,
                       log_categories: Sequence[tuple[str, str]], generation_date: str | None = None,
@@ -162,13 +217,7 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
             files = ET.SubElement(element, "SourceFiles")
             for name in source_files:
                 ET.SubElement(files, "File", name=name)
-    used: list[str] = []
-    for v in spec:
-        if v.unit and v.type == "Real" and v.unit not in used:
-            used.append(v.unit)
-    ud = ET.SubElement(root, "UnitDefinitions")
-    for name in used:
-        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    _unit_definitions(root, spec)
     cats = ET.SubElement(root, "LogCategories")
     for name, text in log_categories:
         ET.SubElement(cats, "Category", name=name, description=text)
@@ -180,20 +229,8 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
         if v.initial:
             sv_attrs["initial"] = v.initial
         sv = ET.SubElement(mv, "ScalarVariable", sv_attrs)
-        el = ET.SubElement(sv, {"Enumeration": "Integer"}.get(v.type, v.type))
-        if v.causality == "parameter":
-            el.set("start", format_value(start_value(v, start_values)))
-        elif v.causality == "input":
-            el.set("start", format_value(0.0))
-        if v.type == "Real":
-            el.set("unit", v.unit or "1")
-        if v.type == "Enumeration":  # an Integer choice (libcosim ignores FMI Enumerations)
-            el.set("min", "1")
-            el.set("max", str(len(v.items or ())))
-        elif v.bounds is not None and v.type in ("Real", "Integer"):
-            lo, hi, _ = v.bounds
-            el.set("min", format_value(int(lo) if v.type == "Integer" else float(lo)))
-            el.set("max", format_value(int(hi) if v.type == "Integer" else float(hi)))
+        # a choice is an Integer here (libcosim ignores FMI 2.0 Enumerations)
+        ET.SubElement(sv, {"Enumeration": "Integer"}.get(v.type, v.type), _value_attributes(v, start_values))
     for vr, local in enumerate(local_variables, start=len(spec)):
         sv = ET.SubElement(mv, "ScalarVariable", {"name": local["name"], "valueReference": str(vr),
                                                    "description": local["description"], "causality": "local",
@@ -204,38 +241,22 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
                 local["derivative_of"])))
     index = {v.name: i for i, v in enumerate(spec, start=1)}
     index.update({v["name"]: i for i, v in enumerate(local_variables, start=len(spec) + 1)})
-    states = [v["name"] for v in local_variables if v["derivative_of"] is None]
-    derivatives = [v for v in local_variables if v["derivative_of"] is not None]
-
-    def on_states(v: Variable) -> list[str]:  # which states an output is made from
-        if not states:
-            return []
-        half = len(states) // 2
-        return states[:half] if v.name == "tip_displacement" else states[half:]
+    structure = _structure(spec, local_variables)
 
     def joined(names) -> str:
         return " ".join(str(i) for i in sorted(index[d] for d in names))
 
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")
-    for v in spec:
-        if v.causality == "output":  # no input among the dependencies: no direct feedthrough
-            ET.SubElement(outs, "Unknown", index=str(index[v.name]), dependencies=joined([*v.depends_on,
-                                                                                       *on_states(v)]))
-    if derivatives:
+    for name, deps in structure["outputs"]:  # no input among the dependencies: no direct feedthrough
+        ET.SubElement(outs, "Unknown", index=str(index[name]), dependencies=joined(deps))
+    if structure["derivatives"]:
         ders = ET.SubElement(ms, "Derivatives")
-        for d in derivatives:
-            ET.SubElement(ders, "Unknown", index=str(index[d["name"]]), dependencies=joined(d["depends_on"]))
+        for name, deps in structure["derivatives"]:
+            ET.SubElement(ders, "Unknown", index=str(index[name]), dependencies=joined(deps))
     init = ET.SubElement(ms, "InitialUnknowns")
-    for v in spec:
-        if v.causality == "output":
-            ET.SubElement(init, "Unknown", index=str(index[v.name]), dependencies=initial_dependencies(v, index))
-    shape = sorted({d for v in spec if v.causality == "output" for d in v.initial_depends_on})
-    for local in local_variables:  # the initial shape's parameters; a derivative also the loads and damping
-        extra = () if local["derivative_of"] is None else ("actuator_voltage", "tip_force", "rayleigh_alpha",
-                                                           "rayleigh_beta")
-        ET.SubElement(init, "Unknown", index=str(index[local["name"]]),
-                      dependencies=joined({*shape, *(e for e in extra if e in index)}))
+    for name, deps in structure["initial"]:
+        ET.SubElement(init, "Unknown", index=str(index[name]), dependencies=joined(deps))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -281,13 +302,7 @@ def model_description_fmi3(model: str, *, token: str, description: str, cosimula
         "variableNamingConvention": "structured"})
     ET.SubElement(root, "ModelExchange", dict(model_exchange))
     ET.SubElement(root, "CoSimulation", dict(cosimulation))
-    used: list[str] = []
-    for v in spec:
-        if v.unit and v.type == "Real" and v.unit not in used:
-            used.append(v.unit)
-    ud = ET.SubElement(root, "UnitDefinitions")
-    for name in used:
-        ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    _unit_definitions(root, spec)
     choices = [v for v in spec if v.type == "Enumeration"]
     if choices:
         types = ET.SubElement(root, "TypeDefinitions")
@@ -311,19 +326,7 @@ def model_description_fmi3(model: str, *, token: str, description: str, cosimula
             attrs["declaredType"] = v.name
         if v.initial:
             attrs["initial"] = v.initial
-        if v.causality == "parameter":
-            attrs["start"] = format_value(start_value(v, start_values))
-        elif v.causality == "input":
-            attrs["start"] = format_value(0.0)
-        if v.type == "Real":
-            attrs["unit"] = v.unit or "1"
-        if v.type == "Enumeration":
-            attrs["min"], attrs["max"] = "1", str(len(v.items or ()))
-        elif v.bounds is not None and v.type in ("Real", "Integer"):
-            lo, hi, _ = v.bounds
-            attrs["min"] = format_value(int(lo) if v.type == "Integer" else float(lo))
-            attrs["max"] = format_value(int(hi) if v.type == "Integer" else float(hi))
-        ET.SubElement(mv, tag, attrs)
+        ET.SubElement(mv, tag, {**attrs, **_value_attributes(v, start_values)})
     vrs = {v.name: i for i, v in enumerate(spec)}
     vrs.update({v["name"]: i for i, v in enumerate(local_variables, start=len(spec))})
     for local in local_variables:
@@ -333,34 +336,16 @@ def model_description_fmi3(model: str, *, token: str, description: str, cosimula
         if local["derivative_of"] is not None:
             attrs["derivative"] = str(vrs[local["derivative_of"]])
         ET.SubElement(mv, "Float64", attrs)
-    states = [v["name"] for v in local_variables if v["derivative_of"] is None]
-    derivatives = [v for v in local_variables if v["derivative_of"] is not None]
+    structure = _structure(spec, local_variables)
 
     def joined(names) -> str:
         return " ".join(str(i) for i in sorted(vrs[d] for d in names))
 
-    def on_states(v: Variable) -> list[str]:
-        half = len(states) // 2
-        return [] if not states else states[:half] if v.name == "tip_displacement" else states[half:]
-
     ms = ET.SubElement(root, "ModelStructure")
-    for v in spec:
-        if v.causality == "output":
-            ET.SubElement(ms, "Output", valueReference=str(vrs[v.name]),
-                          dependencies=joined([*v.depends_on, *on_states(v)]))
-    for d in derivatives:
-        ET.SubElement(ms, "ContinuousStateDerivative", valueReference=str(vrs[d["name"]]),
-                      dependencies=joined(d["depends_on"]))
-    shape = sorted({d for v in spec if v.causality == "output" for d in v.initial_depends_on})
-    for v in spec:
-        if v.causality == "output":
-            ET.SubElement(ms, "InitialUnknown", valueReference=str(vrs[v.name]),
-                          dependencies=joined(v.initial_depends_on))
-    for local in local_variables:
-        extra = () if local["derivative_of"] is None else ("actuator_voltage", "tip_force", "rayleigh_alpha",
-                                                           "rayleigh_beta")
-        ET.SubElement(ms, "InitialUnknown", valueReference=str(vrs[local["name"]]),
-                      dependencies=joined({*shape, *(e for e in extra if e in vrs)}))
+    for tag, key in (("Output", "outputs"), ("ContinuousStateDerivative", "derivatives"),
+                     ("InitialUnknown", "initial")):
+        for name, deps in structure[key]:
+            ET.SubElement(ms, tag, valueReference=str(vrs[name]), dependencies=joined(deps))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

@@ -49,6 +49,7 @@ static const char *dlerror(void) { return "LoadLibrary failed"; }
 #endif
 
 #include "fmi3Functions.h"
+#include "mdread.h"
 
 static int failures = 0, checks = 0, quiet = 0;
 static long allocations = 0;
@@ -108,39 +109,6 @@ typedef struct {
     fmi3DeserializeFMUStateTYPE *deserialize;
 } Fmu3;
 
-static const char *md_text(const char *dir) {
-    static char buf[1 << 20];
-    char path[4200];
-    size_t n;
-    FILE *f;
-    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
-    f = fopen(path, "rb");
-    if (!f) { fprintf(stderr, "cannot open %s\n", path); exit(1); }
-    n = fread(buf, 1, sizeof buf - 1, f);
-    fclose(f);
-    buf[n] = 0;
-    return buf;
-}
-
-static void attribute(const char *dir, const char *attr, char *out, size_t size) {
-    const char *p = strstr(md_text(dir), attr);
-    size_t k;
-    if (!p) { fprintf(stderr, "no %s in %s\n", attr, dir); exit(1); }
-    p += strlen(attr);
-    k = strcspn(p, "\"");
-    snprintf(out, size, "%.*s", (int)(k < size ? k : size - 1), p);
-}
-
-static fmi3ValueReference vref(const char *dir, const char *name) {
-    char pat[256];
-    const char *p;
-    snprintf(pat, sizeof pat, "name=\"%s\"", name);
-    p = strstr(md_text(dir), pat);
-    if (!p) { fprintf(stderr, "%s has no variable %s\n", dir, name); exit(1); }
-    p = strstr(p, "valueReference=\"");
-    return (fmi3ValueReference)strtoul(p + 16, NULL, 10);
-}
-
 static void *need(void *lib, const char *name) {
     void *p = dlsym(lib, name);
     if (!p) { fprintf(stderr, "missing %s\n", name); exit(1); }
@@ -151,8 +119,8 @@ static void load3(Fmu3 *m, const char *dir, const char *name, int me) {
     char path[4600];
     memset(m, 0, sizeof *m);
     snprintf(m->dir, sizeof m->dir, "%s", dir);
-    attribute(dir, "modelIdentifier=\"", m->id, sizeof m->id);
-    attribute(dir, "instantiationToken=\"", m->token, sizeof m->token);
+    md_attribute(dir, "modelIdentifier=\"", m->id, sizeof m->id);
+    md_attribute(dir, "instantiationToken=\"", m->token, sizeof m->token);
     snprintf(path, sizeof path, "%s/binaries/" FMU3_PLATFORM "/%s" FMU3_SUFFIX, dir, m->id);
     m->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!m->lib) { fprintf(stderr, "dlopen %s: %s\n", path, dlerror()); exit(1); }

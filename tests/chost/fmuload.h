@@ -36,6 +36,7 @@ static const char *dlerror(void) {
 static void *dlopen_(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
 #endif
 #include "fmi2Functions.h"
+#include "mdread.h"
 
 typedef struct {
     void *lib;
@@ -77,41 +78,6 @@ static void *sym(void *lib, const char *name, int required) {
     void *p = dlsym(lib, name);
     if (!p && required) { fprintf(stderr, "missing symbol %s\n", name); exit(1); }
     return p;
-}
-
-/* modelDescription.xml of an extracted FMU, read once per call into a static buffer */
-static const char *model_description(const char *dir) {
-    static char buf[1 << 20];
-    char path[4096];
-    size_t n;
-    FILE *f;
-    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
-    f = fopen(path, "rb");
-    if (!f) { fprintf(stderr, "cannot open %s\n", path); exit(1); }
-    n = fread(buf, 1, sizeof buf - 1, f);
-    fclose(f);
-    buf[n] = 0;
-    return buf;
-}
-
-/* the value of attribute `attr` ("name=\"") in the model description, into out */
-static void md_attribute(const char *dir, const char *attr, char *out, size_t size) {
-    const char *p = strstr(model_description(dir), attr);
-    size_t k;
-    if (!p) { fprintf(stderr, "%s/modelDescription.xml has no %s\n", dir, attr); exit(1); }
-    p += strlen(attr);
-    k = strcspn(p, "\"");
-    snprintf(out, size, "%.*s", (int)(k < size ? k : size - 1), p);
-}
-
-static fmi2ValueReference vref(const char *dir, const char *name) {
-    char pat[256];
-    const char *p;
-    snprintf(pat, sizeof pat, "name=\"%s\"", name);
-    p = strstr(model_description(dir), pat);
-    if (!p) { fprintf(stderr, "%s has no variable %s\n", dir, name); exit(1); }
-    p = strstr(p, "valueReference=\"");
-    return (fmi2ValueReference)strtoul(p + 16, NULL, 10);
 }
 
 /* load the FMU in `dir` (binaries/linux64/<modelIdentifier>.so, or win64/....dll) and instantiate it for

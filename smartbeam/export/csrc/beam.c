@@ -255,23 +255,26 @@ int model_set_x(Instance *in, const double *x, char *msg, size_t n) {
     return 0;
 }
 
-/* eta_i' = eta'_i,  eta''_i = -(alpha + beta w2_i) eta'_i - w2_i eta_i + b_act_i V_a + b_tip_i F_tip */
-int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
-    const State *st = &in->st;
-    const double *s = st->m.s[st->m.cur];
+/* the derivatives [eta'; eta''] of the state s into dx: eta_i' = eta'_i,
+ * eta''_i = -(alpha + beta w2_i) eta'_i - w2_i eta_i + b_act_i V_a + b_tip_i F_tip; -1, or the first mode whose
+ * load is not finite (dx is written in full either way) */
+static int derivatives(const State *st, const double *s, double *dx) {
     double va = st->v[VR_actuator_voltage], ft = st->v[VR_tip_force];
     double alpha = st->v[VR_rayleigh_alpha], beta = st->v[VR_rayleigh_beta];
-    int i;
+    int i, bad = -1;
     for (i = 0; i < NM; i++) {
         double f = B_ACT[i] * va + B_TIP[i] * ft;
-        if (f - f != 0.0) {
-            load_refused(i, va, ft, msg, n);
-            return 1;
-        }
+        if (f - f != 0.0 && bad < 0) bad = i;
         dx[i] = s[NM + i];
         dx[NM + i] = -(alpha + beta * W2[i]) * s[NM + i] - W2[i] * s[i] + f;
     }
-    return 0;
+    return bad;
+}
+
+int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
+    int bad = derivatives(&in->st, in->st.m.s[in->st.m.cur], dx);
+    if (bad >= 0) load_refused(bad, in->st.v[VR_actuator_voltage], in->st.v[VR_tip_force], msg, n);
+    return bad >= 0;
 }
 
 void model_nominals(double *x) { memcpy(x, NOMINAL, sizeof(double) * NX); }
@@ -288,15 +291,9 @@ SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *m
 void model_values(Instance *in) {
     State *st = &in->st;
     const double *s = st->m.s[st->m.cur];
-    double va = st->v[VR_actuator_voltage], ft = st->v[VR_tip_force];
-    double alpha = st->v[VR_rayleigh_alpha], beta = st->v[VR_rayleigh_beta];
     int i;
     for (i = 0; i < NX; i++) st->v[VR_STATES + i] = s[i];
-    for (i = 0; i < NM; i++) { /* model_derivatives' arithmetic; a load that is not finite shows as such */
-        double f = B_ACT[i] * va + B_TIP[i] * ft;
-        st->v[VR_DERIVATIVES + i] = s[NM + i];
-        st->v[VR_DERIVATIVES + NM + i] = -(alpha + beta * W2[i]) * s[NM + i] - W2[i] * s[i] + f;
-    }
+    derivatives(st, s, st->v + VR_DERIVATIVES); /* a load that is not finite shows as such */
 }
 
 /* d unknown / d known: the modal equations' and the outputs' coefficients (the model is linear) */
