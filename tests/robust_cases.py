@@ -413,6 +413,9 @@ def fuzzed_states(blob: bytes, rng, flips: int, randoms: int):
             yield (text[:m.start()] + repr(v) + text[m.end():]).encode()
 
 
+FEEDTHROUGH = ("clamp_force", "clamp_moment")
+
+
 def state_fuzzing(beam, ctrl, other):
     """Through FMPy's low-level API, for the three Python FMUs: every fuzzed serialised state is refused or
     gives finite outputs after a step; the host survives; a good state then restores the run bit for bit."""
@@ -437,7 +440,10 @@ def state_fuzzing(beam, ctrl, other):
             t = json.loads(blob)["time"]
             status = call(a.fmu.doStep, t, 1e-3)[0]
             y = a.get_real(names)
-            if status not in ("ok", "discard") or not all(math.isfinite(v) for v in y):
+            # the loads on the support follow the inputs directly: at inputs whose step is refused (a modal load
+            # not finite, the "discard") they need not be finite either; every other output must be
+            checked = [v for n, v in zip(names, y) if status != "discard" or n not in FEEDTHROUGH]
+            if status not in ("ok", "discard") or not all(math.isfinite(v) for v in checked):
                 kept = False
                 msgs.append(f"{path}: accepted state {blob[:200]!r} gave {status}, {y}")
         statuses.append((accepted > 0, refused > 0))

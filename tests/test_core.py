@@ -103,8 +103,8 @@ def test_patch_spanning_several_elements_and_sensor_actuator_placement():
 def test_state_space_names_and_static_gain():
     cfg = reference_config(2)
     sys = state_space(cfg)
-    assert sys.input_labels == ["actuator_voltage", "tip_force"]
-    assert sys.output_labels == ["sensor_voltage", "tip_displacement", "tip_velocity"]
+    assert sys.input_labels == ["actuator_voltage", "tip_force", "base_acceleration"]
+    assert sys.output_labels == ["sensor_voltage", "tip_displacement", "tip_velocity", "clamp_force", "clamp_moment"]
     # DC gain tip_force -> tip_displacement is the static compliance e_tipᵀ K⁻¹ e_tip.
     dc = control.dcgain(sys[1, 1])
     np.testing.assert_allclose(dc, static_deflection(assemble(cfg), 1.0)[-2], rtol=1e-8)

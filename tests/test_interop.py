@@ -251,8 +251,9 @@ def _initial_unknowns(fmu):
         out[svs[int(u.get("index")) - 1].get("name")] = \
             None if deps is None else [svs[int(i) - 1].get("name") for i in deps.split()]
         assert deps is None or deps.split() == sorted(deps.split(), key=int)  # ascending, as FMI asks
-    # FMI 2.0: the outputs, and Model Exchange's continuous states and derivatives (all initial="calculated")
-    outputs = {sv.get("name") for sv in svs if sv.get("causality") == "output"
+    # FMI 2.0: the outputs, the calculated parameters, and Model Exchange's continuous states and derivatives
+    # (all initial="calculated")
+    outputs = {sv.get("name") for sv in svs if sv.get("causality") in ("output", "calculatedParameter")
                or (sv.get("causality") == "local" and sv.get("initial") == "calculated")}
     assert set(out) == outputs
     return out
@@ -267,20 +268,28 @@ def test_every_fmu_declares_its_initial_unknowns_dependencies(fmus, container, s
 
     def expected(key):
         model = key.split("/")[-1]
-        out = {v.name: list(v.initial_depends_on) for v in INTERFACES[model] if v.causality == "output"}
+        out = {v.name: list(v.initial_depends_on) for v in INTERFACES[model]
+               if v.causality in ("output", "calculatedParameter")}
         if key == "standalone/SmartBeam":  # Model Exchange: 8 modes' states from the initial shape; their
             # derivatives also from the loads and the damping (in interface order)
             for kind in ("modal_displacement", "modal_velocity"):
                 for i in range(1, 9):
                     out[f"{kind}[{i}]"] = ["initial_tip_displacement"]
                     out[f"der({kind}[{i}])"] = ["rayleigh_alpha", "rayleigh_beta", "initial_tip_displacement",
-                                                "actuator_voltage", "tip_force"]
+                                                "actuator_voltage", "tip_force", "base_acceleration"]
+        if key == "standalone/Support":  # Model Exchange: z and z' start at rest; their derivatives follow the
+            # parameters and the inputs
+            out["z"] = out["z_velocity"] = []
+            out["der(z)"] = out["der(z_velocity)"] = ["support_mass", "support_stiffness", "support_damping",
+                                                      "attached_mass", "drive_force", "ground_acceleration",
+                                                      "beam_force"]
         return out
 
     built = {"SmartBeam": fmus["SmartBeam"], "AvcController": fmus["AvcController"], "TipForce": fmus["TipForce"],
              "standalone/SmartBeam": standalone_pair["SmartBeam"],
              "standalone/AvcController": standalone_pair["AvcController"],
-             "standalone/TipForce": standalone_pair["TipForce"]}
+             "standalone/TipForce": standalone_pair["TipForce"], "Support": fmus["Support"],
+             "standalone/Support": standalone_pair["Support"]}
     for key, fmu in built.items():
         assert validate(fmu) == [], key
         assert _initial_unknowns(fmu) == expected(key), key
@@ -291,20 +300,22 @@ def test_every_fmu_declares_its_initial_unknowns_dependencies(fmus, container, s
     assert expected("SmartBeam")["tip_displacement"] == ["initial_tip_displacement"]
 
 
-@pytest.mark.parametrize("model, start_time", [("SmartBeam", 0.0), ("AvcController", 0.0), ("TipForce", 0.01)])
+@pytest.mark.parametrize("model, start_time", [("SmartBeam", 0.0), ("AvcController", 0.0), ("TipForce", 0.01),
+                                              ("Support", 0.0)])
 def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, start_time):
     """In Initialization Mode each known (every input and every parameter, all initial="exact") is changed in
     turn: an output changes exactly when the interface lists that known among its initial dependencies
     ("changes": by more than 1e-12 of itself; the beam's initial tip displacement is w0 whatever the beam,
     up to the modal transformation's round-off, measured 1.6e-15 of it). TipForce starts at 0.01 s inside
-    a burst: at its start time a sine burst is 0 whatever its amplitude."""
+    a burst: at its start time a sine burst is 0 whatever its amplitude. The beam's inputs start away from zero:
+    its loads on the support feed them through, with coefficients that depend on the actuator's data."""
     from smartbeam.runtime.config import SmartBeamConfig, reference_config
     from smartbeam.runtime.interface import INTERFACES
     from smartbeam.cosim.master import FMUInstance
 
     spec = INTERFACES[model]
-    outs = [v.name for v in spec if v.causality == "output"]
-    declared = {v.name: set(v.initial_depends_on) for v in spec if v.causality == "output"}
+    outs = [v.name for v in spec if v.causality in ("output", "calculatedParameter")]
+    declared = {v.name: set(v.initial_depends_on) for v in spec if v.name in outs}
     # a valid change of each known that is not a plain 1 % (patch ends on element nodes; a burst of 0.05 N at
     # 4.738 Hz from 0 s for 2 s set first, then each of its parameters changed so that it shows at 0.01 s)
     change = {"n_elements": 8, "beam_length": 0.15, "piezo_start": 0.15, "piezo_length": 0.15,
@@ -312,6 +323,10 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
               "control_law": "lqg", "reduction_method": "modal", "enabled": False,
               "amplitude": 0.06, "frequency": 5.0, "start_time": 0.002, "duration": 0.005}
     burst = {"amplitude": 0.05, "frequency": 4.738, "duration": 2.0} if model == "TipForce" else {}
+    if model == "SmartBeam":  # inputs away from zero, so that every feedthrough shows (the loads on the support)
+        burst = {"actuator_voltage": 10.0, "tip_force": 0.1, "base_acceleration": 2.0}
+    if model == "Support":  # forces on it, so that its acceleration shows its masses
+        burst = {"drive_force": 0.2, "beam_force": 0.1}
     reference = reference_config(2).to_parameters()
     inst = FMUInstance(fmus[model], "probe")
     try:
@@ -326,7 +341,7 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
         assert model != "TipForce" or base[0] != 0.0
         seen, roundoff = {o: set() for o in outs}, 0.0
         for v in spec:
-            if v.causality == "output" or v.structural:  # a structural parameter has one allowed value
+            if v.name in outs or v.structural:  # a structural parameter has one allowed value
                 continue
             var = inst.variables[v.name]
             old = burst.get(v.name, var.start if v.causality == "parameter" else 0.0)

@@ -16,6 +16,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 
 from smartbeam.runtime.config import SmartBeamConfig, reference_config
+from smartbeam.runtime.interface import by_name
 from smartbeam.cosim.master import CoSimulation, FMUInstance
 from smartbeam.export.pythonfmus import build_fmus, build_records
 from smartbeam.export.standalone import (C_SOURCES, MODEL_IDENTIFIERS, build_standalone, compile_flags,
@@ -34,6 +35,10 @@ def standalone(fmus, tmp_path_factory):
     (the FMI 3.0 variants: tests/test_fmi3.py)."""
     return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False,
                             standards=("2.0",))
+
+
+#: The outputs that depend on inputs directly: the beam's loads on its support, the support's acceleration.
+FEEDTHROUGH = ("clamp_force", "clamp_moment", "clamp_force_dynamic", "acceleration")
 
 
 def _deviation(a, b) -> float:
@@ -124,7 +129,12 @@ def test_interface_is_the_python_fmus(fmus, standalone):
             assert o_c.variable.name == o_py.variable.name
             assert [d.name for d in o_c.dependencies if d.causality != "local"] == \
                    [d.name for d in o_py.dependencies]
-            assert not inputs & {d.name for d in o_c.dependencies}  # no direct feedthrough in either interface
+            # direct feedthrough only where the interface declares it (the beam's loads on its support), the same
+            # in both kinds
+            declared = set(by_name(model)[o_c.variable.name].depends_on)
+            assert inputs & {d.name for d in o_c.dependencies} == declared
+            assert declared <= inputs
+            assert bool(declared) == (o_c.variable.name in FEEDTHROUGH)
 
 
 # --- the numbers ------------------------------------------------------------------------------------

@@ -4,6 +4,8 @@
   ``SmartBeamAVC.ssp`` or from the two FMUs wired by hand.
 * :func:`run_fmpy_ssp` -- ``fmpy.ssp.simulation.simulate_ssp`` on ``SmartBeamAVC.ssp``.
 * :func:`run_container` -- ``fmpy.simulate_fmu`` on the container ``SmartBeamAVC.fmu``.
+* :func:`run_mounted_ssp` -- ``SmartBeamOnSupport.ssp`` in our master
+  (:func:`smartbeam.cosim.mounted.run_mounted`), ``simulate_ssp`` or libcosim.
 
 Each returns a structured array with ``time`` and the fields of our master's
 result (:meth:`smartbeam.cosim.master.CoSimulation.run`): ``tip_displacement``,
@@ -44,12 +46,13 @@ from fmpy.ssp.ssd import Parameter, ParameterSet
 
 # Before any FMU is loaded (see smartbeam.cosim.master).
 from smartbeam.cosim.master import CosimError, CoSimulation  # (imports numpy, scipy, control, pythonfmu first)
+from smartbeam.cosim.mounted import MOUNTED_COLUMNS, run_mounted
 from smartbeam.export.archives import check_archive, safe_extract
 from smartbeam.export.ssp import COMPONENTS, read_base_step, read_parameter_sets, validate_ssp
 from smartbeam.runtime.interface import RESULT_COLUMNS, component_connections
 from smartbeam.runtime.source import burst
 
-__all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "FIELDS"]
+__all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "run_mounted_ssp", "FIELDS"]
 
 FIELDS = RESULT_COLUMNS  # from the interface description
 _SOURCE = {"tip_displacement": "beam", "tip_velocity": "beam", "sensor_voltage": "beam",
@@ -293,6 +296,103 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
     raw = raw[:n]  # it may take one step past stop_time (time accumulated as time += h)
     cols = {f: raw[f"{_SOURCE[f]}.{f}"] for f in FIELDS}
     return _result((np.arange(n) + 1) * step_size, cols)
+
+
+# --- the mounted beam's SSP -------------------------------------------------------
+
+def _mounted_name(comp: str, var: str) -> str:
+    return var if comp in ("beam", "controller") else f"{comp}_{var}"
+
+
+def run_mounted_ssp(ssp: str | Path, stop_time: float, step_size: float, engine: str = "master") -> np.ndarray:
+    """``SmartBeamOnSupport.ssp`` run by ``engine``: ``master`` (our master on its FMUs and parameter sets),
+    ``fmpy`` (``simulate_ssp``) or ``libcosim``; the result at ``t_1 .. t_n``.
+
+    The engines exchange differently: ours reads every output at the communication point, after the inputs
+    it depends on were set there (the support's acceleration after the beam's force of the same instant);
+    ``simulate_ssp`` and libcosim read each FMU's outputs after its step, with the inputs of the step's start,
+    and pass them on for the next step. Both are first order in the step, and they differ at that order.
+
+    Parameters
+    ----------
+    ssp : path-like
+        The archive (checked with :func:`~smartbeam.export.ssp.validate_ssp` first).
+    stop_time, step_size : float
+        [s]; a whole number of steps (of nanoseconds, for libcosim).
+    engine : str
+        ``master``, ``fmpy`` or ``libcosim``.
+
+    Returns
+    -------
+    numpy structured array
+        Fields ``time`` and :data:`~smartbeam.cosim.mounted.MOUNTED_COLUMNS` (the support's as ``support_<name>``).
+
+    Raises
+    ------
+    ValueError
+        For an unknown engine or a step that does not divide the stop time.
+    CosimError
+        If the archive fails its checks or the engine fails.
+    """
+    ssp = _checked_ssp(ssp)
+    n = _steps(stop_time, step_size)
+    sets = read_parameter_sets(ssp)
+    names = [_mounted_name(c, v) for c, v in MOUNTED_COLUMNS]
+    out = np.zeros(n, dtype=[("time", float)] + [(f, float) for f in names])
+    out["time"] = (np.arange(n) + 1) * step_size
+    if engine == "master":
+        with tempfile.TemporaryDirectory(prefix="smartbeam_ssp_") as tmp:
+            safe_extract(ssp, tmp, f"SSP {ssp.name}")
+            res = Path(tmp) / "resources"
+
+            def values(comp):
+                return {k: (float(v) if t == "Real" else int(v) if t == "Integer" else v.lower() == "true")
+                        for k, (t, v) in sets[comp].items()}
+
+            r = run_mounted(res / "SmartBeam.fmu", res / "Support.fmu", stop_time, step_size,
+                            controller_fmu=res / "AvcController.fmu",
+                            drive_force=burst(**{k: float(v) for k, (_, v) in sets["disturbance"].items()}),
+                            beam_parameters=values("beam"), support_parameters=values("support"))
+        for f in names:
+            out[f] = r[f][1:]
+        return out
+    if engine == "fmpy":
+        raw = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size, parameter_set=_fmpy_parameter_set(sets))
+        if len(raw) < n:
+            raise CosimError(f"simulate_ssp returned {len(raw)} rows, expected {n}")
+        for (c, v), f in zip(MOUNTED_COLUMNS, names):
+            out[f] = raw[f"{c}.{v}"][:n]
+        return out
+    if engine != "libcosim":
+        raise ValueError(f"engine = {engine!r} is invalid: must be master, fmpy or libcosim")
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    base = read_base_step(ssp)
+    if base is not None and abs(base - step_size) > 1e-15:
+        raise ValueError(f"step_size = {step_size!r} s differs from the SSP's OSP baseStepSize = {base!r} s")
+    log_output_level(CosimLogLevel.WARNING)
+    try:
+        ex = CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
+    except AssertionError:
+        raise CosimError(f"libcosim could not load {Path(ssp).name}: {get_last_error_message()}") from None
+    index = {s.name.decode(): s.index for s in ex.slave_infos()}
+    vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for name, i in index.items()}
+    obs = CosimObserver.create_time_series()
+    ex.add_observer(obs)
+    for c, v in MOUNTED_COLUMNS:
+        obs.start_time_series(index[c], vr[c][v], CosimVariableType.REAL)
+    if not ex.step(n):
+        raise CosimError(f"libcosim step failed: {get_last_error_message()}")
+    for (c, v), f in zip(MOUNTED_COLUMNS, names):
+        _, steps, values_ = obs.time_series_real_samples(index[c], vr[c][v], 1, n)
+        if len(values_) != n:
+            raise CosimError(f"libcosim returned {len(values_)} samples of {c}.{v}, expected {n}")
+        out[f] = np.asarray(values_, dtype=float)
+    return out
 
 
 # --- container FMU --------------------------------------------------------------

@@ -3,8 +3,16 @@ object, and the ZOH the design uses (scipy).
 
 ``ẋ = A x + B u``, ``y = C x + D u`` with ``x = [q; q̇]``::
 
-    A = [[0, I], [−M⁻¹K, −M⁻¹C]],   B = [[0, 0], [M⁻¹h, M⁻¹e_tip]],
-    C = [[0, pᵀ], [e_tipᵀ, 0], [0, e_tipᵀ]],   D = 0.
+    A = [[0, I], [−M⁻¹K, −M⁻¹C]],   B = [[0, 0, 0], [M⁻¹h, M⁻¹e_tip, −M⁻¹m_f]],
+    C = [[0, pᵀ], [e_tipᵀ, 0], [0, e_tipᵀ], [−m_fᵀ A₂], [−n_fᵀ A₂]],
+
+with inputs :data:`INPUTS` (the base acceleration loads the beam with
+``−m_f a_b``, :class:`~smartbeam.runtime.model.ClampInertia`) and outputs
+:data:`OUTPUTS` then the loads on the support: ``clamp_force = −(m a_b + m_fᵀ q̈
+− F_tip)`` and ``clamp_moment = −(S a_b + n_fᵀ q̈ − L F_tip − μ V_a)``, with ``q̈ =
+A₂ x + B₂ u`` (the lower halves), which puts the feedthrough into ``D``. These
+are formed from the physical matrices, apart from the modal form's
+:attr:`~smartbeam.runtime.model.ModalModel.C_clamp` that the FMUs use.
 
 :func:`zoh` (Van Loan's augmented matrix exponential, scipy ``expm``)
 discretises the reduced design models and, in the analysis, the full
@@ -21,8 +29,13 @@ import numpy as np
 import scipy.linalg
 
 from ..runtime.fem import FEModel, assemble
-from ..runtime.model import INPUTS, OUTPUTS, ModalModel, modal_model, sensor_actuator_vectors, tip_vector
+from ..runtime.model import (CLAMP_OUTPUTS, INPUTS, ModalModel, clamp_inertia, modal_model, sensor_actuator_vectors,
+                             tip_vector)
+from ..runtime.model import OUTPUTS as STATE_OUTPUTS
 from ..runtime.zoh import modal_zoh
+
+#: The state space's outputs, in row order of ``C``: the state's outputs, then the loads on the support.
+OUTPUTS = STATE_OUTPUTS + CLAMP_OUTPUTS
 
 __all__ = ["StateSpaceMatrices", "state_space_matrices", "state_space", "zoh", "INPUTS", "OUTPUTS",
            "SampledPlant", "sampled_plant", "full_modal_model"]
@@ -68,19 +81,25 @@ def state_space_matrices(config_or_model) -> StateSpaceMatrices:
     n = model.n_dof
     p, h = sensor_actuator_vectors(model)
     L = np.linalg.cholesky(model.M)
-    rhs = np.column_stack([model.K, model.C, h, tip_vector(model)])
+    inertia = clamp_inertia(model)
+    rhs = np.column_stack([model.K, model.C, h, tip_vector(model), -inertia.m_f])
     sol = np.linalg.solve(L.T, np.linalg.solve(L, rhs))
     A = np.zeros((2 * n, 2 * n))
     A[:n, n:] = np.eye(n)
     A[n:, :n] = -sol[:, :n]
     A[n:, n:] = -sol[:, n : 2 * n]
-    B = np.zeros((2 * n, 2))
+    B = np.zeros((2 * n, 3))
     B[n:, :] = sol[:, 2 * n :]
-    C = np.zeros((3, 2 * n))
+    C = np.zeros((5, 2 * n))
     C[0, n:] = p
     C[1, model.tip_dof] = 1.0
     C[2, n + model.tip_dof] = 1.0
-    D = np.zeros((3, 2))
+    D = np.zeros((5, 3))
+    length = float(model.x_nodes[-1])
+    C[3] = -inertia.m_f @ A[n:]
+    D[3] = -inertia.m_f @ B[n:] - np.array([0.0, -1.0, inertia.mass])
+    C[4] = -inertia.n_f @ A[n:]
+    D[4] = -inertia.n_f @ B[n:] - np.array([-inertia.actuator_moment, -length, inertia.first_moment])
     return StateSpaceMatrices(A, B, C, D, model)
 
 

@@ -109,12 +109,14 @@ def pythonfmu_facts(xml: bytes) -> dict[str, Any]:
     }
 
 
-def _unit_definitions(root: ET.Element, spec: Sequence[Variable]) -> None:
-    """The ``UnitDefinitions`` element: every unit a Real variable of ``spec`` uses, in first-use order."""
+def _unit_definitions(root: ET.Element, spec: Sequence[Variable], extra: Sequence[str] = ()) -> None:
+    """The ``UnitDefinitions`` element: every unit a Real variable of ``spec`` uses, in first-use order, then
+    ``extra``'s."""
     used: list[str] = []
     for v in spec:
         if v.unit and v.type == "Real" and v.unit not in used:
             used.append(v.unit)
+    used += [u for u in extra if u not in used]
     ud = ET.SubElement(root, "UnitDefinitions")
     for name in used:
         ET.SubElement(ET.SubElement(ud, "Unit", name=name), "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
@@ -141,22 +143,30 @@ def _value_attributes(v: Variable, start_values: Mapping[str, Any]) -> dict[str,
 def _structure(spec: Sequence[Variable], local_variables: Sequence[Mapping[str, Any]]) -> dict[str, list]:
     """The model structure by variable names, for either FMI version to write with its own references:
     ``outputs``, ``derivatives`` and ``initial`` as ``(name, dependency names)`` pairs. An output depends on
-    the states it is made from (tip displacement on the displacements, the others on the velocities); a
-    state's initial value on the parameters the outputs' initial values depend on, a derivative's also on
-    the loads and the damping."""
+    the states it is made from (tip displacement on the displacements, the loads on the support on all, the
+    others on the velocities) and on the inputs it feeds through; a
+    state's initial value on the parameters the tip displacement's initial value depends on, a derivative's
+    also on the loads and the damping."""
     states = [v["name"] for v in local_variables if v["derivative_of"] is None]
     half = len(states) // 2
 
     def on_states(v: Variable) -> list[str]:
-        return [] if not states else states[:half] if v.name == "tip_displacement" else states[half:]
+        if not states:
+            return []
+        if v.name.startswith("clamp_") or v.name == "acceleration":  # elastic and damping forces
+            return states
+        return states[:half] if v.name in ("tip_displacement", "displacement") else states[half:]
 
     names = {v.name for v in spec}
     outputs = [v for v in spec if v.causality == "output"]
-    shape = sorted({d for v in outputs for d in v.initial_depends_on})
-    initial = [(v.name, list(v.initial_depends_on)) for v in outputs]
+    # the modal states start in the initial shape, the build's shape scaled by the initial tip displacement
+    shape = sorted({d for v in outputs if v.name == "tip_displacement" for d in v.initial_depends_on})
+    initial = [(v.name, list(v.initial_depends_on)) for v in spec if v.causality in ("output", "calculatedParameter")]
     for local in local_variables:
-        extra = () if local["derivative_of"] is None else ("actuator_voltage", "tip_force", "rayleigh_alpha",
-                                                           "rayleigh_beta")
+        extra = () if local["derivative_of"] is None else ("actuator_voltage", "tip_force", "base_acceleration",
+                                                           "rayleigh_alpha", "rayleigh_beta", "support_mass",
+                                                           "support_stiffness", "support_damping", "attached_mass",
+                                                           "drive_force", "beam_force", "ground_acceleration")
         initial.append((local["name"], [*shape, *(e for e in extra if e in names)]))
     return {"outputs": [(v.name, [*v.depends_on, *on_states(v)]) for v in outputs],
             "derivatives": [(d["name"], list(d["depends_on"])) for d in local_variables
@@ -302,7 +312,7 @@ def model_description_fmi3(model: str, *, token: str, description: str, cosimula
         "variableNamingConvention": "structured"})
     ET.SubElement(root, "ModelExchange", dict(model_exchange))
     ET.SubElement(root, "CoSimulation", dict(cosimulation))
-    _unit_definitions(root, spec)
+    _unit_definitions(root, spec, ("s",))  # time's
     choices = [v for v in spec if v.type == "Enumeration"]
     if choices:
         types = ET.SubElement(root, "TypeDefinitions")

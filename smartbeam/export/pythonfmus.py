@@ -42,10 +42,11 @@ from smartbeam.design.reduction import DroppedModeWarning, check_order, reduce_m
 from smartbeam.export.container import build_container_fmu
 from smartbeam.export.modeldescription import model_description, pythonfmu_facts
 from smartbeam.export.records import read_build_info, record_stamp, require_valid, rewrite_zip, sources_digest, validate
-from smartbeam.export.ssp import write_ssp
+from smartbeam.export.ssp import write_mounted_ssp, write_ssp
 from smartbeam.export.standalone import build_standalone
 from smartbeam.runtime.bounds import DESIGN_ELEMENTS_MAX
 from smartbeam.runtime.config import REDUCTION_METHODS, ControllerSettings, SmartBeamConfig
+from smartbeam.runtime.model import modal_model
 from smartbeam.runtime.interface import INTERFACES, start_values
 from smartbeam.runtime.slave import BUILD_FILE
 
@@ -56,10 +57,13 @@ __all__ = ["build_fmus", "build_records", "complete_model_description", "runtime
 FMU_NAMES = ("SmartBeam", "AvcController")
 #: The disturbance source, built with the SSP (one of its components).
 SOURCE_NAME = "TipForce"
+#: The support of the mounted beam, built with the SSPs (a component of SmartBeamOnSupport.ssp).
+SUPPORT_NAME = "Support"
 _RUNTIME_DIR = Path(__file__).resolve().parents[1] / "runtime"
 _SLAVE_TEMPLATES = {"SmartBeam": ("smartbeam_beam_slave.py", "smartbeam_beam"),
                     "AvcController": ("smartbeam_avc_slave.py", "smartbeam_avc"),
-                    "TipForce": ("smartbeam_source_slave.py", "smartbeam_source")}
+                    "TipForce": ("smartbeam_source_slave.py", "smartbeam_source"),
+                    "Support": ("smartbeam_support_slave.py", "smartbeam_support")}
 
 
 def _runtime_sources() -> list[Path]:
@@ -227,9 +231,19 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     ctrl["direct_max_closed_loop_pole"] = _direct_max_pole(config, settings, ctrl_start["direct_gain"])
     source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
               "start_values": start_values("TipForce")}
-    for rec in (beam, ctrl, source):
+    support = {"model": "Support", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
+               "start_values": start_values("Support")}
+    for rec in (beam, ctrl, source, support):
         rec["stamp"] = record_stamp(rec)
-    return {"SmartBeam": beam, "AvcController": ctrl, "TipForce": source}
+    return {"SmartBeam": beam, "AvcController": ctrl, "TipForce": source, "Support": support}
+
+
+def _mounted(config: SmartBeamConfig, settings: ControllerSettings) -> tuple[float, float, float]:
+    """SmartBeamOnSupport.ssp's step (a tenth of the sample period: the coupling's error is first order in it,
+    3 % of range at 0.25 ms for the reference pair), the beam's clamp_mass and its first natural frequency
+    (the drive's)."""
+    mm = modal_model(config)
+    return settings.sample_period / 10, mm.clamp_mass, float(np.sqrt(mm.w2[0]) / (2 * np.pi))
 
 
 def _pythonfmu_sources() -> list[Path]:
@@ -390,7 +404,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     built = {}
     with tempfile.TemporaryDirectory(prefix="smartbeam_build_") as tmp_name:
         tmp = Path(tmp_name)
-        for model in FMU_NAMES + ((SOURCE_NAME,) if ssp else ()):
+        for model in FMU_NAMES + ((SOURCE_NAME, SUPPORT_NAME) if ssp else ()):
             record = records[model]
             template, prefix = _SLAVE_TEMPLATES[model]
             work = tmp / model
@@ -419,6 +433,11 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
             print("writing SmartBeamAVC.ssp ...", flush=True)
         built["ssp"] = write_ssp(out / "SmartBeamAVC.ssp", built["SmartBeam"], built["AvcController"],
                                  built[SOURCE_NAME], settings.sample_period)
+        if verbose:
+            print("writing SmartBeamOnSupport.ssp ...", flush=True)
+        built["mounted_ssp"] = write_mounted_ssp(out / "SmartBeamOnSupport.ssp", built["SmartBeam"],
+                                                 built["AvcController"], built[SUPPORT_NAME], built[SOURCE_NAME],
+                                                 *_mounted(config, settings))
     if container:
         if verbose:
             print("building the container SmartBeamAVC.fmu ...", flush=True)
@@ -433,6 +452,10 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
         built["standalone/ssp"] = write_ssp(out / "standalone" / "SmartBeamAVC.ssp", built["standalone/SmartBeam"],
                                             built["standalone/AvcController"], built["standalone/TipForce"],
                                             settings.sample_period)
+        built["standalone/mounted_ssp"] = write_mounted_ssp(
+            out / "standalone" / "SmartBeamOnSupport.ssp", built["standalone/SmartBeam"],
+            built["standalone/AvcController"], built["standalone/Support"], built["standalone/TipForce"],
+            *_mounted(config, settings))
         if container:  # the closed loop with no Python at all (the pythonfmu container inherits their exit path)
 
             if verbose:

@@ -1,4 +1,4 @@
-"""The closed loop as an SSP 1.0 system: ``SmartBeamAVC.ssp``.
+"""The closed loop as an SSP 1.0 system, ``SmartBeamAVC.ssp``, and the mounted beam, ``SmartBeamOnSupport.ssp``.
 
 The archive holds three FMUs under ``resources/`` and one
 ``SystemStructure.ssd`` with
@@ -17,6 +17,12 @@ The archive holds three FMUs under ``resources/`` and one
   ``osp:FixedStepAlgorithm baseStepSize`` (libcosim) and OpenModelica's
   ``oms:SimulationInformation/oms:FixedStepMaster`` (OMSimulator).
 
+``SmartBeamOnSupport.ssp`` (:data:`SYSTEMS`) adds the component ``support``
+(Support.fmu) under the beam: ``support.acceleration -> beam.base_acceleration``,
+``beam.clamp_force_dynamic -> support.beam_force`` (with the support's
+``attached_mass`` set to the beam's ``clamp_mass``: no algebraic loop), and
+the source drives the support (``disturbance.tip_force -> support.drive_force``).
+
 The same archive loads as it is in libcosim, FMPy's ``simulate_ssp`` and
 OMSimulator. libcosim's SSD reader is not namespace-aware: it looks for the
 literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` and ``osp:``, so exactly those
@@ -27,6 +33,7 @@ from __future__ import annotations
 
 import re
 import tempfile
+from typing import Any
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -35,12 +42,14 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 
 from smartbeam.export.archives import ArchiveError, check_archive, member_name_problem, safe_extract
-from smartbeam.runtime.interface import COMPONENT_NAMES, UNITS, component_connections
+from smartbeam.runtime.interface import COMPONENT_NAMES, MOUNT, UNITS, component_connections
 
-__all__ = ["write_ssp", "validate_ssp", "read_parameter_sets", "read_base_step",
-           "SSP_NAME", "COMPONENTS", "CONNECTIONS", "LOOP", "NS"]
+__all__ = ["write_ssp", "write_mounted_ssp", "validate_ssp", "read_parameter_sets", "read_base_step",
+           "SSP_NAME", "MOUNTED_SSP_NAME", "COMPONENTS", "CONNECTIONS", "LOOP", "NS", "SYSTEMS"]
 
 SSP_NAME = "SmartBeamAVC"
+#: The mounted beam: beam, controller, support and the source driving the support.
+MOUNTED_SSP_NAME = "SmartBeamOnSupport"
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -51,12 +60,31 @@ NS = {
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
-#: component name -> FMU file name inside resources/
-COMPONENTS = {component: f"{model}.fmu" for model, component in COMPONENT_NAMES.items()}
+#: component name -> FMU file name inside resources/ (the closed loop's)
+COMPONENTS = {COMPONENT_NAMES[m]: f"{m}.fmu" for m in ("SmartBeam", "AvcController", "TipForce")}
 #: The feedback loop: without both of these the system is not the closed loop.
 LOOP = component_connections(feedback_only=True)
 #: (start component, start connector, end component, end connector): the interface's loop wiring
 CONNECTIONS = component_connections()
+_MOUNT = tuple((COMPONENT_NAMES[a], av, COMPONENT_NAMES[b], bv) for a, av, b, bv in MOUNT)
+
+#: Each system we write: its components (component -> FMU file), connections, the connections without which it
+#: would run as another system in silence, and its descriptions.
+SYSTEMS: dict[str, dict[str, Any]] = {
+    SSP_NAME: {"components": COMPONENTS, "connections": CONNECTIONS, "required": LOOP,
+               "description": "Smart cantilever beam (piezo sensor/actuator) with its active vibration controller, "
+                              "closed loop",
+               "wiring": "beam.sensor_voltage -> controller -> beam.actuator_voltage; "
+                         "disturbance.tip_force -> beam.tip_force"},
+    MOUNTED_SSP_NAME: {"components": {COMPONENT_NAMES[m]: f"{m}.fmu" for m in ("SmartBeam", "AvcController", "Support",
+                                                                               "TipForce")},
+                       "connections": _MOUNT, "required": _MOUNT[:4],
+                       "description": "The smart beam and its controller clamped to a support (a mass on a spring "
+                                      "and damper), the support driven by a force",
+                       "wiring": "closed loop; support.acceleration -> beam.base_acceleration; "
+                                 "beam.clamp_force_dynamic -> support.beam_force (the support carries "
+                                 "beam.clamp_mass); disturbance.tip_force -> support.drive_force"},
+}
 
 
 #: The system structure every SSP holds at its root.
@@ -114,10 +142,11 @@ def _model_variables(fmu: Path):
     return read_model_description(str(fmu)).modelVariables
 
 
-def _connectors(parent, variables, units: dict):
+def _connectors(parent, variables, units: dict, fed: set[str]):
+    """Every output, and the inputs in ``fed`` (those a connection feeds)."""
     conns = _sub(parent, "ssd", "Connectors")
     for v in variables:
-        if v.causality not in ("input", "output"):
+        if v.causality not in ("input", "output") or (v.causality == "input" and v.name not in fed):
             continue
         c = _sub(conns, "ssd", "Connector", name=v.name, kind=v.causality)
         kwargs = {"unit": v.unit} if v.unit else {}
@@ -126,7 +155,8 @@ def _connectors(parent, variables, units: dict):
             units.setdefault(v.unit, None)
 
 
-def _parameter_binding(parent, variables, set_name: str, description: str):
+def _parameter_binding(parent, variables, set_name: str, description: str, values_: dict[str, float]):
+    """The inline parameter set: every parameter at its FMU's start value, or at ``values_``'s."""
     bindings = _sub(parent, "ssd", "ParameterBindings")
     binding = _sub(bindings, "ssd", "ParameterBinding")
     values = _sub(binding, "ssd", "ParameterValues")
@@ -137,7 +167,7 @@ def _parameter_binding(parent, variables, set_name: str, description: str):
             continue
         p = _sub(params, "ssv", "Parameter", name=v.name)
         if v.type == "Real":
-            _sub(p, "ssv", "Real", value=_fmt(v.start), **({"unit": v.unit} if v.unit else {}))
+            _sub(p, "ssv", "Real", value=_fmt(values_.get(v.name, v.start)), **({"unit": v.unit} if v.unit else {}))
         elif v.type == "Boolean":
             _sub(p, "ssv", "Boolean", value=str(v.start).lower())
         else:  # Integer, and Enumeration as its Integer value (libcosim and OMSimulator read
@@ -150,39 +180,42 @@ def _parameter_binding(parent, variables, set_name: str, description: str):
             _sub(_sub(ud, "ssc", "Unit", name=unit), "ssc", "BaseUnit", **UNITS[unit])
 
 
-def system_structure(fmus: dict[str, Path], step_size: float, stop_time: float = 10.0) -> bytes:
+def system_structure(fmus: dict[str, Path], step_size: float, stop_time: float = 10.0,
+                     name: str = SSP_NAME, parameters: dict[str, dict[str, float]] | None = None) -> bytes:
     """The ``SystemStructure.ssd`` document (bytes, UTF-8) for the FMUs ``{component: path}``.
 
     Parameters
     ----------
     fmus : dict of str to Path
-        The component FMUs (``beam``, ``controller``, ``disturbance``).
+        The component FMUs (for :data:`SSP_NAME`: ``beam``, ``controller``, ``disturbance``).
     step_size : float
         The fixed master step [s] the annotations ask for.
     stop_time : float, optional
         Default experiment stop time [s].
+    name : str, optional
+        Which of :data:`SYSTEMS`.
+    parameters : dict, optional
+        ``{component: {parameter: value}}``: values that replace the FMUs' start values in the parameter sets.
 
     Returns
     -------
     bytes
     """
-    root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=SSP_NAME,
-                      description="Smart cantilever beam (piezo sensor/actuator) with its active vibration "
-                                  "controller, closed loop",
-                      generationTool="smartbeam")
-    system = _sub(root, "ssd", "System", name=SSP_NAME,
-                  description="beam.sensor_voltage -> controller -> beam.actuator_voltage; "
-                              "disturbance.tip_force -> beam.tip_force")
+    system_spec = SYSTEMS[name]
+    root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name,
+                      description=system_spec["description"], generationTool="smartbeam")
+    system = _sub(root, "ssd", "System", name=name, description=system_spec["wiring"])
     units: dict[str, None] = {}
     elements = _sub(system, "ssd", "Elements")
-    for name, fmu_name in COMPONENTS.items():
-        variables = _model_variables(fmus[name])
-        comp = _sub(elements, "ssd", "Component", name=name, type="application/x-fmu-sharedlibrary",
+    for comp_name, fmu_name in system_spec["components"].items():
+        variables = _model_variables(fmus[comp_name])
+        comp = _sub(elements, "ssd", "Component", name=comp_name, type="application/x-fmu-sharedlibrary",
                     source=f"resources/{fmu_name}", implementation="CoSimulation")
-        _connectors(comp, variables, units)
-        _parameter_binding(comp, variables, "reference", f"the parameters {fmu_name} was built with")
+        _connectors(comp, variables, units, {c for _, _, e, c in system_spec["connections"] if e == comp_name})
+        _parameter_binding(comp, variables, "reference", f"the parameters {fmu_name} was built with",
+                           (parameters or {}).get(comp_name, {}))
     connections = _sub(system, "ssd", "Connections")
-    for start_el, start_c, end_el, end_c in CONNECTIONS:
+    for start_el, start_c, end_el, end_c in system_spec["connections"]:
         _sub(connections, "ssd", "Connection", startElement=start_el, startConnector=start_c,
              endElement=end_el, endConnector=end_c)
     # OpenModelica (OMSimulator): fixed-step master at the controller's sample period.
@@ -199,6 +232,22 @@ def system_structure(fmus: dict[str, Path], step_size: float, stop_time: float =
     _sub(_sub(ann, "osp", "Algorithm"), "osp", "FixedStepAlgorithm", baseStepSize=_fmt(step_size))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _write(path: Path, name: str, fmus: dict[str, Path], step_size: float, stop_time: float,
+           parameters: dict[str, dict[str, float]] | None = None) -> Path:
+    ssd = system_structure(fmus, step_size, stop_time, name, parameters)
+    tmp = path.with_suffix(".ssp.tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", ssd)
+        for comp_name, fmu_name in SYSTEMS[name]["components"].items():
+            z.write(fmus[comp_name], f"resources/{fmu_name}")
+    problems = validate_ssp(tmp)
+    if problems:
+        tmp.unlink()
+        raise RuntimeError(f"{path.name} failed SSP validation: " + "; ".join(problems))
+    tmp.replace(path)
+    return path
 
 
 def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path, source_fmu: str | Path,
@@ -226,20 +275,50 @@ def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path
     RuntimeError
         If the archive fails :func:`validate_ssp`.
     """
-    path = Path(path)
     fmus = {"beam": Path(beam_fmu), "controller": Path(controller_fmu), "disturbance": Path(source_fmu)}
-    ssd = system_structure(fmus, step_size, stop_time)
-    tmp = path.with_suffix(".ssp.tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ssd)
-        for name, fmu_name in COMPONENTS.items():
-            z.write(fmus[name], f"resources/{fmu_name}")
-    problems = validate_ssp(tmp)
-    if problems:
-        tmp.unlink()
-        raise RuntimeError(f"{path.name} failed SSP validation: " + "; ".join(problems))
-    tmp.replace(path)
-    return path
+    return _write(Path(path), SSP_NAME, fmus, step_size, stop_time)
+
+
+def write_mounted_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path, support_fmu: str | Path,
+                      source_fmu: str | Path, step_size: float, clamp_mass: float, drive_frequency: float,
+                      stop_time: float = 2.0) -> Path:
+    """Write ``SmartBeamOnSupport.ssp``: the closed loop clamped to the support, the source's force driving the
+    support, and validate it.
+
+    The parameter sets differ from the FMUs' start values in: the support's ``attached_mass`` = the beam's
+    ``clamp_mass`` (the clamp's force reaches the support as ``clamp_force_dynamic``, without an algebraic
+    loop); the beam at rest (``initial_tip_displacement`` = 0: every connector starts at 0, as FMPy's
+    ``simulate_ssp`` assumes); the source a 0.1 N sine burst at ``drive_frequency`` for 1 s.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.ssp`` file to write.
+    beam_fmu, controller_fmu, support_fmu, source_fmu : path-like
+        The built FMUs.
+    step_size : float
+        The fixed master step [s] the annotations ask for.
+    clamp_mass : float
+        The beam's ``clamp_mass`` [kg].
+    drive_frequency : float
+        The burst's frequency [Hz] (the reference: the beam's first natural frequency).
+    stop_time : float
+        Default experiment stop time [s].
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    RuntimeError
+        If the archive fails :func:`validate_ssp`.
+    """
+    fmus = {"beam": Path(beam_fmu), "controller": Path(controller_fmu), "support": Path(support_fmu),
+            "disturbance": Path(source_fmu)}
+    return _write(Path(path), MOUNTED_SSP_NAME, fmus, step_size, stop_time,
+                  {"support": {"attached_mass": float(clamp_mass)}, "beam": {"initial_tip_displacement": 0.0},
+                   "disturbance": {"amplitude": 0.1, "frequency": float(drive_frequency), "duration": 1.0}})
 
 
 def validate_ssp(path: str | Path) -> list[str]:
@@ -257,8 +336,11 @@ def validate_ssp(path: str | Path) -> list[str]:
     causality, every connection must name existing connectors, every input
     connector must be fed by exactly one connection (two would leave it to
     the engine which one wins: FMPy's ``simulate_ssp`` runs such a file, in
-    silence, as an open loop when the feedback loses), and both loop connections (:data:`LOOP`)
-    must be there -- without them an engine runs an open loop in silence.
+    silence, as an open loop when the feedback loses; none, and FMPy 0.3.32's
+    ``simulate_ssp`` feeds it from the connection it resolved before), and the loop's
+    connections (:data:`LOOP`) must be there -- without them an engine runs an open
+    loop in silence. An input the system does not feed is therefore no connector
+    (the beam's ``base_acceleration`` in the clamped loop: it keeps its start value).
 
     Parameters
     ----------
@@ -337,12 +419,12 @@ def validate_ssp(path: str | Path) -> list[str]:
                                 f"{c.endConnector}: no connector {el or ssd.system.name}.{con}")
     for el, con in sorted(inputs):
         n = len(feeds.get((el, con), []))
-        if n == 0:
+        if n == 0:  # FMPy's simulate_ssp would feed it from the connection it resolved last
             problems.append(f"input {el}.{con} is connected to nothing")
         elif n > 1:
             problems.append(f"input {el}.{con} is fed by {n} connections ({', '.join(feeds[el, con])}); "
                             "an input must be fed by exactly one")
-    for loop in LOOP:
+    for loop in SYSTEMS.get(ssd.system.name, SYSTEMS[SSP_NAME])["required"]:
         if loop not in present:
             problems.append(f"the loop connection {loop[0]}.{loop[1]} -> {loop[2]}.{loop[3]} is missing "
                             "(the system would run open loop)")

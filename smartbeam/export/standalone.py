@@ -56,16 +56,20 @@ __all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODELS", "MODEL_
 
 #: Subfolder of the build folder that holds the standalone FMUs.
 STANDALONE_DIR = "standalone"
-MODELS = ("SmartBeam", "AvcController", "TipForce")
+MODELS = ("SmartBeam", "AvcController", "TipForce", "Support")
 MODEL_IDENTIFIERS = {"SmartBeam": "SmartBeam_standalone", "AvcController": "AvcController_standalone",
-                     "TipForce": "TipForce_standalone"}
+                     "TipForce": "TipForce_standalone", "Support": "Support_standalone"}
 #: Beam parameters the standalone beam honours (the others are the build's).
 TUNABLE_BEAM = ("rayleigh_alpha", "rayleigh_beta", "initial_tip_displacement")
 CSRC = Path(__file__).resolve().parent / "csrc"
-_MODEL_FILES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "source"}
+_MODEL_FILES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "source", "Support": "support"}
+#: The models that step damped oscillators (oscillator.c, oscillator.h).
+_OSCILLATORS = ("SmartBeam", "Support")
 #: The C translation units of each model's FMU, as its model description lists them: the FMI 2.0 layer,
-#: the shared core, the model file and the generated tables (``model_data.c``).
-C_SOURCES = {model: ("fmi2.c", "core.c", f"{stem}.c", "model_data.c") for model, stem in _MODEL_FILES.items()}
+#: the shared core, the model file (with the oscillator's, for the beam and the support) and the generated
+#: tables (``model_data.c``).
+C_SOURCES = {model: ("fmi2.c", "core.c", f"{stem}.c", *(("oscillator.c",) if model in _OSCILLATORS else ()),
+                     "model_data.c") for model, stem in _MODEL_FILES.items()}
 #: The same for the FMI 3.0 variants (listed in their ``sources/buildDescription.xml``).
 C_SOURCES_FMI3 = {model: ("fmi3.c", *units[1:]) for model, units in C_SOURCES.items()}
 #: Subfolder of :data:`STANDALONE_DIR` that holds the FMI 3.0 variants.
@@ -98,7 +102,8 @@ def hand_written_sources(model: str, fmi_version: str = "2.0") -> list[str]:
     """
     stem = _MODEL_FILES[model]
     layer = "fmi3.c" if fmi_version == "3.0" else "fmi2.c"
-    return [*_C_HEADERS, f"{stem}.h", layer, "core.c", f"{stem}.c"]
+    osc = ["oscillator.h", "oscillator.c"] if model in _OSCILLATORS else []
+    return [*_C_HEADERS, f"{stem}.h", layer, "core.c", f"{stem}.c", *osc]
 
 
 def compile_flags() -> list[str]:
@@ -210,8 +215,11 @@ def _c_string(text: str) -> str:
 
 
 def _me_states(model: str, nm: int) -> list[tuple[str, str]]:
-    """Model Exchange's continuous states of ``model`` (``(name, description)``; the beam's only), in the
-    order of the C state vector: the modal displacements, then the modal velocities."""
+    """Model Exchange's continuous states of ``model`` (``(name, description)``; the beam's and the support's),
+    in the order of the C state vector: the displacements, then the velocities."""
+    if model == "Support":
+        return [("z", "displacement z of the support from the ground (m)"),
+                ("z_velocity", "velocity dz/dt of the support relative to the ground (m/s)")]
     if model != "SmartBeam":
         return []
     unit = "mass-normalised mode shapes: m kg^0.5"
@@ -237,16 +245,20 @@ def state_variables(model: str, record: dict) -> list[dict]:
         ``name``, ``description``, ``derivative_of`` (the state's name, for a derivative) and ``depends_on``
         (the names a derivative depends on, as the model structure lists them).
     """
-    if model != "SmartBeam":
+    if model not in ("SmartBeam", "Support"):
         return []
-    nm = int(modal_model(SmartBeamConfig.from_parameters(record["start_values"])).w2.shape[0])
+    loads: tuple[str, ...] = ("drive_force", "beam_force", "ground_acceleration")
+    nm = 1
+    if model == "SmartBeam":
+        nm = int(modal_model(SmartBeamConfig.from_parameters(record["start_values"])).w2.shape[0])
+        loads = ("actuator_voltage", "tip_force", "base_acceleration")
     states = _me_states(model, nm)
     out: list[dict] = [{"name": n, "description": d, "derivative_of": None, "depends_on": ()} for n, d in states]
     for i, (name, _) in enumerate(states):
         if i < nm:  # d(eta_i)/dt = eta'_i
             deps: tuple[str, ...] = (states[nm + i][0],)
-        else:  # the modal equation: both of the mode's states and both loads
-            deps = (states[i - nm][0], name, "actuator_voltage", "tip_force")
+        else:  # the equation of motion: both of the mode's states and the three loads
+            deps = (states[i - nm][0], name, *loads)
         out.append({"name": f"der({name})", "description": f"derivative of {name}", "derivative_of": name,
                     "depends_on": deps})
     return out
@@ -293,8 +305,10 @@ def _beam_arrays(config: SmartBeamConfig) -> dict[str, np.ndarray]:
     n = modal.w2.shape[0]
     unit = SmartBeamConfig.from_parameters({**config.to_parameters(), "initial_tip_displacement": 1.0})
     eta0 = modal.to_modal(initial_state(modal_model(unit).model))[:n]
-    return {"W2": modal.w2, "B_ACT": modal.b[:, 0], "B_TIP": modal.b[:, 1], "C_SENSOR": modal.C[0, n:],
-            "C_TIP": modal.C[1, :n], "ETA0": eta0, "NOMINAL": state_nominals(modal.w2, modal.b, eta0)}
+    return {"W2": modal.w2, "B_ACT": modal.b[:, 0], "B_TIP": modal.b[:, 1], "B_BASE": modal.b[:, 2],
+            "C_SENSOR": modal.C[0, n:], "C_TIP": modal.C[1, :n], "L_FORCE": modal.l_force,
+            "L_MOMENT": modal.l_moment, "D_CLAMP": modal.D_clamp.ravel(), "ETA0": eta0,
+            "NOMINAL": state_nominals(modal.w2, modal.b, eta0)}
 
 
 def state_nominals(w2: np.ndarray, b: np.ndarray, eta0: np.ndarray) -> np.ndarray:
@@ -388,7 +402,7 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str
         sizes = f"#define NM {arrays['W2'].shape[0]}\n"
         data = "".join(_c_array(k, v).replace("static const", "const", 1) for k, v in arrays.items())
         return {"model_data.h": head + sizes + macros + "\n#endif\n", "model_data.c": body + table + "\n" + data}
-    if model == "TipForce":
+    if model in ("TipForce", "Support"):
         return {"model_data.h": head + macros + "\n#endif\n", "model_data.c": body + table}
     laws = DESIGNED_LAWS
     if tuple(laws) != CONTROL_LAWS[:len(laws)]:
@@ -712,7 +726,9 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
                     "AvcController": "Vibration controller of the smart beam: pole placement with an observer, LQG, "
                                      "PPF or direct feedback (discrete time, saturated; exported as C)",
                     "TipForce": "Tip-force disturbance: a sine burst or a constant force over a time window "
-                                "(exported as C)"}
+                                "(exported as C)",
+                    "Support": "Support of a mounted beam: a mass on a spring and damper to a (moving) ground "
+                               "(exported as C)"}
     built = {}
 
     for model in models:

@@ -18,6 +18,8 @@ from .slave import STEP_MAX, SafeSlave
 __all__ = ["BeamSlave"]
 
 _OUTPUTS = ("sensor_voltage", "tip_displacement", "tip_velocity")  # the plant's output order
+# the loads on the support, made on demand from state and inputs (row of clamp_loads; 2: clamp_force_dynamic)
+_CLAMP = {"clamp_force": 0, "clamp_moment": 1, "clamp_force_dynamic": 2}
 
 
 class BeamSlave(SafeSlave):
@@ -29,6 +31,7 @@ class BeamSlave(SafeSlave):
         Passed to pythonfmu's ``Fmi2Slave`` (``instance_name``, ``resources``, ...).
     """
     MODEL = "SmartBeam"
+    DERIVED = frozenset([*_CLAMP, "clamp_mass"])
     description = "Smart flexible cantilever beam with piezoelectric sensor/actuator pair (Euler-Bernoulli FEM)"
 
     def __init__(self, **kwargs):
@@ -47,6 +50,23 @@ class BeamSlave(SafeSlave):
 
     def _output_getter(self, name):
         values = self._values
+        row = _CLAMP.get(name)
+        if row is not None:
+            def get_load():
+                if self._stale and self._mode == "initialization":
+                    self._initial_outputs()
+                if self._plant is None:
+                    return 0.0
+                a = values["base_acceleration"]
+                loads = self._plant.clamp_loads(values["actuator_voltage"], values["tip_force"], a)
+                return loads[row] if row < 2 else loads[0] + self._plant.modal.clamp_mass * a
+            return get_load
+        if name == "clamp_mass":
+            def get_mass():
+                if self._stale and self._mode in ("instantiated", "initialization"):
+                    self._initial_outputs()
+                return 0.0 if self._plant is None else self._plant.modal.clamp_mass
+            return get_mass
 
         def get():
             if self._stale and self._mode == "initialization":
@@ -95,7 +115,7 @@ class BeamSlave(SafeSlave):
                 if -tol <= current_time - t <= tol and -STEP_MAX <= t + step_size <= STEP_MAX:
                     v = self._values
                     v["sensor_voltage"], v["tip_displacement"], v["tip_velocity"] = self._plant.step(
-                        step_size, v["actuator_voltage"], v["tip_force"])
+                        step_size, v["actuator_voltage"], v["tip_force"], v["base_acceleration"])
                     self._time = current_time + step_size
                     return True
             return self._step(current_time, step_size)
@@ -108,7 +128,7 @@ class BeamSlave(SafeSlave):
             self._error(f"step refused, state kept at t = {self._time!r} s: {msg}")
             return False
         v = self._values
-        self._set_outputs(self._plant.step(step_size, v["actuator_voltage"], v["tip_force"]))
+        self._set_outputs(self._plant.step(step_size, v["actuator_voltage"], v["tip_force"], v["base_acceleration"]))
         self._time = current_time + step_size
         self._last_h = step_size
         return True
@@ -149,6 +169,11 @@ class BeamSlave(SafeSlave):
         if len(x) != plant.n_states:
             raise ValueError(f"the state's plant state has {len(x)} values; the plant has {plant.n_states}")
         xs = np.array(x, dtype=float)
+        m = plant.modal
+        with np.errstate(over="ignore", invalid="ignore"):
+            y = np.concatenate([m.C @ xs, m.C_clamp @ xs])
+        if not np.all(np.isfinite(y)):
+            raise ValueError("the state's outputs would not be finite (its modal state is too large)")
 
         def commit():
             plant.state = xs

@@ -59,4 +59,8 @@ BOUNDS: dict[tuple[str, str], tuple[float, float, str]] = {
     ("TipForce", "frequency"): (0.0, 1e6, "0 (a constant force) to 1 MHz"),
     ("TipForce", "start_time"): (-1e9, 1e9, "within the FMUs' times, |t| <= 1e9 s"),
     ("TipForce", "duration"): (0.0, 1e9, "up to 1e9 s (the default: for good)"),
+    ("Support", "support_mass"): (1e-9, 1e9, "from 1 µg to 1e6 t"),
+    ("Support", "support_stiffness"): (0.0, 1e15, "0 (a free mass) to 1e15 N/m"),
+    ("Support", "support_damping"): (0.0, 1e12, "0 to 1e12 N s/m"),
+    ("Support", "attached_mass"): (0.0, 1e9, "0 to 1e6 t (the bodies' clamp_mass, added to the support's)"),
 }

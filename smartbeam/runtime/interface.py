@@ -43,8 +43,9 @@ class Variable:
     not as an FMI ``Enumeration``, which libcosim ignores (an SSP could then
     not set it there). ``structural``: a controller design
     parameter that the build fixed (the FMU refuses any other value).
-    ``depends_on``: for an output, the inputs it depends on directly (none
-    here: neither FMU has direct feedthrough). ``initial_depends_on``: for an
+    ``depends_on``: for an output, the inputs it depends on directly (the
+    beam's loads on its support depend on every input; no other output has
+    direct feedthrough). ``initial_depends_on``: for an
     output, the knowns of Initialization Mode (inputs and the variables with
     initial = "exact": here the parameters) that its value there depends on
     (its ``InitialUnknowns`` dependencies; without the attribute an importer
@@ -66,7 +67,8 @@ class Variable:
     type : str
         ``Real``, ``Integer``, ``Boolean`` or ``Enumeration``.
     causality : str
-        ``parameter``, ``input`` or ``output``.
+        ``parameter``, ``input``, ``output`` or ``calculatedParameter`` (a value the FMU computes from its
+        parameters).
     variability : str
         ``fixed``, ``tunable``, ``continuous`` or ``discrete``.
     description : str
@@ -108,8 +110,9 @@ class Variable:
 
     @property
     def initial(self) -> str | None:
-        """The FMI ``initial`` attribute: ``exact`` for parameters, ``calculated`` for outputs, else None."""
-        return {"parameter": "exact", "output": "calculated"}.get(self.causality)
+        """The FMI ``initial`` attribute: ``exact`` for parameters, ``calculated`` for outputs and calculated
+        parameters, else None."""
+        return {"parameter": "exact", "output": "calculated", "calculatedParameter": "calculated"}.get(self.causality)
 
 
 def _bounds_key(owner: str, field: str | None, name: str) -> tuple[str, str]:
@@ -137,6 +140,16 @@ def _c(*args, **kw):
 def _s(*args, **kw):
     return _p("TipForce", *args, **kw)
 
+
+def _m(*args, **kw):
+    return _p("Support", *args, **kw)
+
+
+_INPUTS = ("actuator_voltage", "tip_force", "base_acceleration")
+#: the beam parameters its initial shape depends on (all but the damping)
+_SHAPE = ("n_elements", "beam_length", "beam_width", "beam_thickness", "beam_youngs_modulus", "beam_density",
+          "piezo_start", "piezo_length", "piezo_thickness", "piezo_youngs_modulus", "piezo_density", "d31",
+          "initial_tip_displacement", "actuator_model")
 
 BEAM: tuple[Variable, ...] = (
     _b("n_elements", "number of equal beam finite elements (1..1000)", "1", type="Integer", field="mesh.n_elements",
@@ -174,6 +187,31 @@ BEAM: tuple[Variable, ...] = (
     Variable("tip_displacement", "Real", "output", "continuous", "transverse displacement of the free end", "m",
              initial_depends_on=("initial_tip_displacement",)),
     Variable("tip_velocity", "Real", "output", "continuous", "transverse velocity of the free end", "m/s"),
+    # The mounted beam's variables come last: no value reference of the clamped beam's moved.
+    Variable("base_acceleration", "Real", "input", "continuous",
+             "transverse acceleration of the clamp (the support's motion; the displacement outputs are relative "
+             "to the clamp)", "m/s2"),
+    # The loads on the support close the beam's momentum balances (model.ModalModel): they depend directly on
+    # every input (the base acceleration through the clamp node's mass, ModalModel.clamp_mass), and in
+    # initialization on the initial shape, hence on every parameter that shapes the beam.
+    Variable("clamp_force", "Real", "output", "continuous",
+             "transverse force of the beam on its support (positive along the displacement)", "N",
+             depends_on=_INPUTS, initial_depends_on=_SHAPE + _INPUTS),
+    Variable("clamp_moment", "Real", "output", "continuous",
+             "moment of the beam on its support about the clamp (positive in the sense of the slope)", "N.m",
+             depends_on=_INPUTS, initial_depends_on=_SHAPE + _INPUTS),
+    # For coupling without iteration: clamp_force = clamp_force_dynamic - clamp_mass * base_acceleration, where
+    # clamp_force_dynamic does not depend on base_acceleration directly; a support adds clamp_mass to its own.
+    Variable("clamp_force_dynamic", "Real", "output", "continuous",
+             "clamp_force + clamp_mass * base_acceleration: the force on the support without its direct "
+             "feedthrough of base_acceleration (a support that adds clamp_mass to its own mass couples to it "
+             "without an algebraic loop)", "N",
+             depends_on=_INPUTS[:2], initial_depends_on=_SHAPE + _INPUTS[:2]),
+    Variable("clamp_mass", "Real", "calculatedParameter", "fixed",
+             "the mass the support carries directly: d clamp_force / d base_acceleration = -clamp_mass (the clamp "
+             "node's mass, condensed; it falls with the element length)", "kg",
+             initial_depends_on=("n_elements", "beam_length", "beam_width", "beam_thickness", "beam_density",
+                                 "piezo_start", "piezo_length", "piezo_thickness", "piezo_density")),  # the mass
 )
 
 CONTROLLER: tuple[Variable, ...] = (
@@ -212,7 +250,33 @@ SOURCE: tuple[Variable, ...] = (
              initial_depends_on=("amplitude", "frequency", "start_time", "duration")),  # and the start time
 )
 
-INTERFACES = {"SmartBeam": BEAM, "AvcController": CONTROLLER, "TipForce": SOURCE}
+#: The support the mounted beam is clamped to: a mass on a spring and damper to the ground (SmartBeamOnSupport.ssp).
+#: ``(m + m_a) a = drive_force + beam_force - c z' - k z`` with ``z`` relative to the ground, ``a = z'' + a_g``
+#: absolute; ``m_a`` (attached_mass) is the attached bodies' directly carried mass (the beam's clamp_mass), whose
+#: force ``-m_a a`` their ``beam_force`` leaves out (the beam's clamp_force_dynamic).
+SUPPORT: tuple[Variable, ...] = (
+    _m("support_mass", "mass m of the support", "kg", default=0.05),
+    _m("support_stiffness", "stiffness k of the spring from the support to the ground (0: a free mass)", "N/m",
+       default=500.0),
+    _m("support_damping", "damping c of the damper from the support to the ground", "N.s/m", default=0.1),
+    _m("attached_mass", "mass m_a the attached bodies load the support with directly (the beam's clamp_mass; "
+       "their beam_force must then leave out -m_a * acceleration, as the beam's clamp_force_dynamic does)", "kg",
+       default=0.0),
+    Variable("drive_force", "Real", "input", "continuous", "external force on the support", "N"),
+    Variable("ground_acceleration", "Real", "input", "continuous",
+             "acceleration of the ground the spring and damper stand on", "m/s2"),
+    Variable("beam_force", "Real", "input", "continuous",
+             "force of the attached bodies on the support, less -attached_mass * acceleration (connect the "
+             "beam's clamp_force_dynamic)", "N"),
+    Variable("acceleration", "Real", "output", "continuous",
+             "absolute acceleration of the support (connect to the beam's base_acceleration)", "m/s2",
+             depends_on=("drive_force", "beam_force"),
+             initial_depends_on=("support_mass", "attached_mass", "drive_force", "beam_force")),
+    Variable("displacement", "Real", "output", "continuous", "displacement z of the support from the ground", "m"),
+    Variable("velocity", "Real", "output", "continuous", "velocity of the support relative to the ground", "m/s"),
+)
+
+INTERFACES = {"SmartBeam": BEAM, "AvcController": CONTROLLER, "TipForce": SOURCE, "Support": SUPPORT}
 
 #: FMI unit definitions: name -> SI base-unit exponents.
 UNITS = {
@@ -223,7 +287,12 @@ UNITS = {
     "Hz": {"s": -1},
     "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
     "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "m/s2": {"m": 1, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
     "Pa": {"kg": 1, "m": -1, "s": -2},
+    "kg": {"kg": 1},
     "kg/m3": {"kg": 1, "m": -3},
     "m/V": {"kg": -1, "m": -1, "s": 3, "A": 1},
     "1": {},
@@ -242,7 +311,19 @@ LOOP: tuple[tuple[str, str, str, str], ...] = (
 )
 
 #: The name of each FMU as a component of the closed loop (in the SSP, the container and libcosim).
-COMPONENT_NAMES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "disturbance"}
+COMPONENT_NAMES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "disturbance",
+                   "Support": "support"}
+
+#: The mounted beam's wiring in SmartBeamOnSupport.ssp, ``(from FMU, its output, to FMU, its input)``: the closed
+#: loop, the support's motion to the clamp and the clamp's force back (without its feedthrough, which the support
+#: carries as attached_mass: no algebraic loop), and the source's force driving the support.
+MOUNT: tuple[tuple[str, str, str, str], ...] = (
+    ("SmartBeam", "sensor_voltage", "AvcController", "sensor_voltage"),
+    ("AvcController", "actuator_voltage", "SmartBeam", "actuator_voltage"),
+    ("Support", "acceleration", "SmartBeam", "base_acceleration"),
+    ("SmartBeam", "clamp_force_dynamic", "Support", "beam_force"),
+    ("TipForce", "tip_force", "Support", "drive_force"),
+)
 
 
 def component_connections(feedback_only: bool = False) -> tuple[tuple[str, str, str, str], ...]:

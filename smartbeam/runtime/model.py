@@ -1,7 +1,10 @@
 """Sensor, actuator, state space and modal model of the smart beam (numpy only).
 
-Inputs ``actuator_voltage`` [V] and ``tip_force`` [N]; outputs
-``sensor_voltage`` [V], ``tip_displacement`` [m] and ``tip_velocity`` [m/s].
+Inputs ``actuator_voltage`` [V], ``tip_force`` [N] and ``base_acceleration``
+[m/s²] (the clamp's transverse acceleration); outputs ``sensor_voltage`` [V],
+``tip_displacement`` [m] and ``tip_velocity`` [m/s] (relative to the clamp),
+and the loads on the support ``clamp_force`` [N] and ``clamp_moment`` [N·m]
+(:func:`clamp_inertia`, :class:`ModalModel`).
 :func:`modal_model` gives the plant in mass-normalised modal coordinates, in
 which Rayleigh damping decouples it exactly into one damped oscillator per
 mode (what the FMU steps); the physical state space ``x = [q; q̇]`` for the
@@ -19,19 +22,33 @@ __all__ = [
     "INPUTS",
     "OUTPUTS",
     "ModalModel",
+    "CLAMP_OUTPUTS",
     "sensor_actuator_vectors",
+    "ClampInertia",
+    "clamp_inertia",
     "modal_model",
     "initial_state",
 ]
 
 #: Input names, in column order of ``B``.
-INPUTS = ("actuator_voltage", "tip_force")
-#: Output names, in row order of ``C``.
+INPUTS = ("actuator_voltage", "tip_force", "base_acceleration")
+#: Output names, in row order of ``C`` (the outputs of the state alone).
 OUTPUTS = ("sensor_voltage", "tip_displacement", "tip_velocity")
+#: The clamp's loads on the support, in row order of ``C_clamp`` and ``D_clamp`` (they depend on the inputs too).
+CLAMP_OUTPUTS = ("clamp_force", "clamp_moment")
 
 
 def _model(config_or_model) -> FEModel:
     return config_or_model if isinstance(config_or_model, FEModel) else assemble(config_or_model)
+
+
+def _patch_gains(model: FEModel):
+    cfg = model.config
+    patch, beam = cfg.patch, cfg.beam
+    assert patch is not None  # patch_nodes is None without a patch
+    z_s = beam.thickness / 2 + patch.thickness
+    z_a = (beam.thickness + patch.thickness) / 2
+    return patch.signal_gain * patch.e31 * z_s * beam.width, patch.youngs_modulus * patch.d31 * beam.width * z_a
 
 
 def sensor_actuator_vectors(model: FEModel):
@@ -57,12 +74,7 @@ def sensor_actuator_vectors(model: FEModel):
     if nodes is None:
         return p, h
     i, j = nodes
-    patch, beam = cfg.patch, cfg.beam
-    assert patch is not None  # patch_nodes is None without a patch
-    z_s = beam.thickness / 2 + patch.thickness
-    z_a = (beam.thickness + patch.thickness) / 2
-    sensor_gain = patch.signal_gain * patch.e31 * z_s * beam.width
-    actuator_gain = patch.youngs_modulus * patch.d31 * beam.width * z_a
+    sensor_gain, actuator_gain = _patch_gains(model)
     dof = model.w_dof if cfg.actuator_model == "force_pair" else model.theta_dof
     for node, sign in ((i, -1.0), (j, 1.0)):
         t = model.theta_dof(node)
@@ -91,14 +103,92 @@ def tip_vector(model: FEModel) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class ClampInertia:
+    """The beam's inertia as the moving clamp sees it (consistent mass, all DOFs).
+
+    With ``r`` the rigid translation (``w = 1``, ``θ = 0`` at every node) and
+    ``s`` the rigid rotation about the clamp (``w = x``, ``θ = 1``), both exact
+    in the Hermite interpolation, and ``M_all`` the unclamped mass matrix:
+
+    Attributes
+    ----------
+    mass : float
+        ``rᵀ M_all r = ∫ ρA dx`` [kg], the beam's total mass.
+    first_moment : float
+        ``rᵀ M_all s = ∫ ρA x dx`` [kg m], its first moment about the clamp.
+    m_f, n_f : ndarray, shape (n_dof,)
+        ``(M_all r)`` and ``(M_all s)`` on the free DOFs: the transverse momentum is
+        ``P = mass v_b + m_fᵀ q̇`` and the angular momentum about the clamp
+        ``H = first_moment v_b + n_fᵀ q̇``; a base acceleration ``a_b`` loads the
+        free DOFs with ``−m_f a_b`` (the consistent load of ``−ρA a_b``).
+    actuator_moment : float
+        The net moment of the actuator's loads per volt [N m/V] about any point:
+        ``E_p d31 b z̄ (x_j − x_i)`` for ``force_pair`` (its two equal and opposite
+        transverse forces are not self-equilibrated in moment, so the clamp must
+        react it), 0 for ``moment_pair``. Their net force is zero in both models.
+    """
+
+    mass: float
+    first_moment: float
+    m_f: np.ndarray
+    n_f: np.ndarray
+    actuator_moment: float
+
+
+def clamp_inertia(model: FEModel) -> ClampInertia:
+    """The beam's :class:`ClampInertia`.
+
+    Parameters
+    ----------
+    model : FEModel
+
+    Returns
+    -------
+    ClampInertia
+    """
+    n_all = model.M_free.shape[0]
+    x = np.repeat(model.x_nodes, 2)
+    r = np.zeros(n_all)
+    r[0::2] = 1.0
+    s = np.where(np.arange(n_all) % 2 == 0, x, 1.0)
+    Mr, Ms = model.M_free @ r, model.M_free @ s
+    cfg = model.config
+    moment = 0.0
+    if cfg.patch_nodes is not None and cfg.actuator_model == "force_pair":
+        i, j = cfg.patch_nodes
+        moment = _patch_gains(model)[1] * float(model.x_nodes[j] - model.x_nodes[i])
+    return ClampInertia(float(r @ Mr), float(s @ Mr), Mr[2:].copy(), Ms[2:].copy(), moment)
+
+
+@dataclass(frozen=True)
 class ModalModel:
     """The plant in mass-normalised modal coordinates ``q = Φ η``.
 
     With ``K φ = ω² M φ``, ``Φᵀ M Φ = I`` and ``C = αM + βK`` each mode is
 
-        ``η̈_i + c_i η̇_i + ω_i² η_i = b_iᵀ [V_a, F_tip]``,   ``c_i = α + β ω_i²``,
+        ``η̈_i + c_i η̇_i + ω_i² η_i = b_iᵀ [V_a, F_tip, a_b]``,   ``c_i = α + β ω_i²``,
 
-    exactly (Rayleigh damping is classical). The modal state is ``[η; η̇]``.
+    exactly (Rayleigh damping is classical). The modal state is ``[η; η̇]``;
+    ``q`` is the displacement relative to the clamp, which moves with the base
+    acceleration ``a_b`` (its load on mode ``i`` is ``−l_i a_b``,
+    ``l = Φᵀ m_f``, :class:`ClampInertia`; ``l_i²`` is the mode's effective
+    mass).
+
+    The loads on the support, ``[clamp_force, clamp_moment] = C_clamp [η; η̇] +
+    D_clamp [V_a, F_tip, a_b]``, close the beam's momentum balances: the
+    support's force on the beam is ``R = dP/dt − F_tip`` and its moment about
+    the clamp ``M_c = dH/dt − L F_tip − μ V_a`` (``μ``: the actuator's net moment),
+    and the loads on the support are ``−R`` and ``−M_c`` (force positive along
+    ``w``, moment positive in the sense of ``θ``). With ``η̈`` from the modal
+    equations,
+
+        ``clamp_force = lᵀ(c∘η̇ + ω²∘η) − (m − lᵀl) a_b − lᵀb_act V_a − (lᵀb_tip − 1) F_tip``
+
+    and the moment alike with ``k = Φᵀ n_f``, the first moment and ``L``. The
+    damping forces act between the beam and its support (the model's frame
+    is the clamp's), so the beam and the support together conserve momentum.
+    ``m − lᵀl`` is the direct feedthrough of ``a_b``: the clamp node's mass
+    condensed, ``M_00 − M_0fᵀ M⁻¹ M_0f`` (:attr:`clamp_mass`).
 
     Attributes
     ----------
@@ -106,11 +196,18 @@ class ModalModel:
         Mode shapes (columns), ascending frequency.
     w2, c : ndarray (n_dof,)
         ``ω²`` [1/s²] and modal damping ``c`` [1/s].
-    b : ndarray (n_dof, 2)
-        ``Φᵀ [h, e_tip]``.
+    b : ndarray (n_dof, 3)
+        ``Φᵀ [h, e_tip, −m_f]`` (columns :data:`INPUTS`).
     C : ndarray (3, 2 n_dof)
         Output matrix for the modal state (rows :data:`OUTPUTS`).
     model : FEModel
+    C_clamp : ndarray (2, 2 n_dof)
+        The loads on the support from the modal state (rows :data:`CLAMP_OUTPUTS`).
+    D_clamp : ndarray (2, 3)
+        Their direct feedthrough of the inputs.
+    l_force, l_moment : ndarray (n_dof,)
+        ``l = Φᵀ m_f`` and ``k = Φᵀ n_f``: each mode's share of the transverse and the angular momentum.
+    inertia : ClampInertia
     """
 
     Phi: np.ndarray
@@ -119,6 +216,16 @@ class ModalModel:
     b: np.ndarray
     C: np.ndarray
     model: FEModel
+    C_clamp: np.ndarray
+    D_clamp: np.ndarray
+    l_force: np.ndarray
+    l_moment: np.ndarray
+    inertia: ClampInertia
+
+    @property
+    def clamp_mass(self) -> float:
+        """The direct feedthrough mass [kg]: ``clamp_force = (terms without a_b) − clamp_mass a_b``."""
+        return float(-self.D_clamp[0, 2])
 
     @property
     def n_states(self) -> int:
@@ -171,12 +278,20 @@ def modal_model(config_or_model) -> ModalModel:
     c = d.alpha + d.beta * w2
     n = model.n_dof
     p, h = sensor_actuator_vectors(model)
-    b = Phi.T @ np.column_stack([h, tip_vector(model)])
+    inertia = clamp_inertia(model)
+    b = Phi.T @ np.column_stack([h, tip_vector(model), -inertia.m_f])
     Cm = np.zeros((3, 2 * n))
     Cm[0, n:] = p @ Phi
     Cm[1, :n] = Phi[model.tip_dof]
     Cm[2, n:] = Phi[model.tip_dof]
-    return ModalModel(Phi, w2, c, b, Cm, model)
+    lf, lm = Phi.T @ inertia.m_f, Phi.T @ inertia.n_f
+    L = float(model.x_nodes[-1])
+    C_clamp = np.vstack([np.concatenate([lf * w2, lf * c]), np.concatenate([lm * w2, lm * c])])
+    D_clamp = np.array([
+        [-(lf @ b[:, 0]), -(lf @ b[:, 1] - 1.0), -(inertia.mass - lf @ lf)],
+        [-(lm @ b[:, 0] - inertia.actuator_moment), -(lm @ b[:, 1] - L), -(inertia.first_moment - lm @ lf)],
+    ])
+    return ModalModel(Phi, w2, c, b, Cm, model, C_clamp, D_clamp, lf, lm, inertia)
 
 
 def initial_state(config_or_model) -> np.ndarray:

@@ -20,8 +20,8 @@ __all__ = ["DiscretePlant", "load_error"]
 _DBL_MAX = float(np.finfo(float).max)
 
 
-def load_error(b: np.ndarray, actuator_voltage: float, tip_force: float) -> str | None:
-    """Why held inputs cannot be stepped (a modal load ``b_act·V + b_tip·F`` is not finite), or None.
+def load_error(b: np.ndarray, actuator_voltage: float, tip_force: float, base_acceleration: float = 0.0) -> str | None:
+    """Why held inputs cannot be stepped (a modal load ``b_act·V + b_tip·F + b_base·a`` is not finite), or None.
 
     The rule of both kinds of FMU (the standalone beam.c checks the same loads, in the same
     arithmetic, with the same message): a step is refused when it would form a non-finite
@@ -29,9 +29,9 @@ def load_error(b: np.ndarray, actuator_voltage: float, tip_force: float) -> str 
 
     Parameters
     ----------
-    b : ndarray, shape (n_modes, 2)
-        The modal input matrix (columns: actuator voltage, tip force).
-    actuator_voltage, tip_force : float
+    b : ndarray, shape (n_modes, 3)
+        The modal input matrix (columns: actuator voltage, tip force, base acceleration).
+    actuator_voltage, tip_force, base_acceleration : float
         The held inputs.
 
     Returns
@@ -40,8 +40,8 @@ def load_error(b: np.ndarray, actuator_voltage: float, tip_force: float) -> str 
         The message of the refusal, naming the input and the mode.
     """
     with np.errstate(over="ignore", invalid="ignore"):
-        pa, pt = b[:, 0] * actuator_voltage, b[:, 1] * tip_force
-        f = pa + pt
+        pa, pt, pb = b[:, 0] * actuator_voltage, b[:, 1] * tip_force, b[:, 2] * base_acceleration
+        f = pa + pt + pb
     bad = np.flatnonzero(~np.isfinite(f))
     if bad.size == 0:
         return None
@@ -50,16 +50,20 @@ def load_error(b: np.ndarray, actuator_voltage: float, tip_force: float) -> str 
         what = f"input actuator_voltage = {actuator_voltage!r}"
     elif not math.isfinite(pt[i]):
         what = f"input tip_force = {tip_force!r}"
+    elif not math.isfinite(pb[i]):
+        what = f"input base_acceleration = {base_acceleration!r}"
     else:
-        what = f"inputs actuator_voltage = {actuator_voltage!r} and tip_force = {tip_force!r}"
+        what = (f"inputs actuator_voltage = {actuator_voltage!r}, tip_force = {tip_force!r} and "
+                f"base_acceleration = {base_acceleration!r}")
     return f"{what} refused for this step: the modal load of mode {i + 1} would not be a finite number"
 
 
 class DiscretePlant:
     """Exact sampled-data plant over held inputs.
 
-    ``step(h, actuator_voltage, tip_force)`` advances the modal state and
-    returns the outputs ``[sensor_voltage, tip_displacement, tip_velocity]``.
+    ``step(h, actuator_voltage, tip_force, base_acceleration)`` advances the modal
+    state and returns the outputs ``[sensor_voltage, tip_displacement, tip_velocity]``;
+    :meth:`clamp_loads` gives the loads on the support at the current state and inputs.
     The step data of the last :attr:`CACHE_SIZE` step sizes are cached.
     Up to :attr:`DENSE_MAX` states a step is one fused mat-vec
     ``[s⁺; y⁺] = [[Φ, Γ], [CΦ, CΓ]] [s; u]`` into preallocated buffers
@@ -87,7 +91,7 @@ class DiscretePlant:
         self._cache: dict[float, object] = {}
         self._h: float | None = None
         self._step_data: Any = None  # dense: one matrix; modal: modal_zoh's tuple
-        # Two buffers [state; actuator_voltage; tip_force; spare]: a dense step maps one into the other's
+        # Two buffers [state; actuator_voltage; tip_force; base_acceleration]: a dense step maps one into the other's
         # [state⁺; y⁺] and swaps them (no copy, and a refused step leaves the state where it was).
         self._bufs = (np.zeros(n + 3), np.zeros(n + 3))
         self._cur = 0
@@ -95,7 +99,7 @@ class DiscretePlant:
         self._w = np.zeros(n + 3)
         self._t1 = np.zeros(n)
         self._t2 = np.zeros(n)
-        # Inputs up to _u_safe in magnitude cannot make a modal load b_act·V + b_tip·F overflow
+        # Inputs up to _u_safe in magnitude cannot make a modal load b_act·V + b_tip·F + b_base·a overflow
         # (each product at most DBL_MAX/4); beyond it the loads are computed and checked.
         bmax = float(np.abs(modal.b).max()) if modal.b.size else 0.0
         self._u_safe = _DBL_MAX / (4.0 * bmax) if bmax > 0.0 else math.inf
@@ -138,8 +142,8 @@ class DiscretePlant:
         Returns
         -------
         Phi : ndarray, shape (n_states, n_states)
-        Gamma : ndarray, shape (n_states, 2)
-            For the inputs ``[actuator_voltage, tip_force]``.
+        Gamma : ndarray, shape (n_states, 3)
+            For the inputs ``[actuator_voltage, tip_force, base_acceleration]``.
         """
         m = self.modal
         Eq, Ev, Gam = modal_zoh(m.w2, m.c, m.b, h)
@@ -156,7 +160,7 @@ class DiscretePlant:
                 self._cache.pop(next(iter(self._cache)))
             if self._dense:  # [s⁺; y⁺] = [[Φ, Γ], [CΦ, CΓ]] [s; u]
                 Phi, Gam = self.discretisation(h)
-                top = np.hstack([Phi, Gam, np.zeros((Phi.shape[0], 1))])  # the spare slot: a zero column
+                top = np.hstack([Phi, Gam])
                 data = np.vstack([top, self.C @ top])
             else:
                 m = self.modal
@@ -176,7 +180,24 @@ class DiscretePlant:
         """
         return self.C @ self.state
 
-    def step(self, h: float, actuator_voltage: float, tip_force: float) -> list:
+    def clamp_loads(self, actuator_voltage: float, tip_force: float, base_acceleration: float) -> list:
+        """``[clamp_force, clamp_moment]`` [N, N m] on the support at the current state and these inputs.
+
+        Parameters
+        ----------
+        actuator_voltage, tip_force, base_acceleration : float
+            The inputs now (the loads depend on them directly).
+
+        Returns
+        -------
+        list of float
+        """
+        m = self.modal
+        with np.errstate(over="ignore", invalid="ignore"):
+            return (m.C_clamp @ self.state + m.D_clamp @ np.array([actuator_voltage, tip_force,
+                                                                   base_acceleration])).tolist()
+
+    def step(self, h: float, actuator_voltage: float, tip_force: float, base_acceleration: float = 0.0) -> list:
         """Advance by ``h`` with the inputs held; return the new outputs as a list of floats.
 
         Parameters
@@ -187,6 +208,8 @@ class DiscretePlant:
             [V], held over the step.
         tip_force : float
             [N], held over the step.
+        base_acceleration : float, optional
+            [m/s²], the clamp's acceleration, held over the step (default 0).
 
         Returns
         -------
@@ -201,8 +224,9 @@ class DiscretePlant:
             the outputs are formed from the new state, and every mode of a cantilever moves
             its tip, so a non-finite state shows in them.)
         """
-        if abs(actuator_voltage) > self._u_safe or abs(tip_force) > self._u_safe:
-            msg = load_error(self.modal.b, actuator_voltage, tip_force)
+        if abs(actuator_voltage) > self._u_safe or abs(tip_force) > self._u_safe or \
+                abs(base_acceleration) > self._u_safe:
+            msg = load_error(self.modal.b, actuator_voltage, tip_force, base_acceleration)
             if msg is not None:
                 raise FloatingPointError(msg)
         data = self._step_data if h == self._h else self._prepare(h)
@@ -211,6 +235,7 @@ class DiscretePlant:
         n, z, cur = self.n_states, self._z, self._cur
         z[n] = actuator_voltage
         z[n + 1] = tip_force
+        z[n + 2] = base_acceleration
         if self._dense:
             nxt = self._bufs[1 - cur]
             np.dot(data, z, out=nxt)
@@ -229,7 +254,7 @@ class DiscretePlant:
         np.multiply(Eq, s[:m], out=t1.reshape(2, m))
         np.multiply(Ev, s[m:], out=t2.reshape(2, m))
         t1 += t2
-        np.dot(Gam, z[n : n + 2], out=t2)
+        np.dot(Gam, z[n : n + 3], out=t2)
         t1 += t2
         w = self._w
         np.dot(self.C, t1, out=w[n:])

@@ -52,7 +52,7 @@ STEP_MAX = 1e9
 _VARIABILITY = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
                 "continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete}
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
-              "output": Fmi2Causality.output}
+              "output": Fmi2Causality.output, "calculatedParameter": Fmi2Causality.calculatedParameter}
 _KIND = {"Real": Real, "Integer": Integer, "Enumeration": Integer, "Boolean": Boolean}
 _FMI_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}
 
@@ -172,6 +172,8 @@ class SafeSlave(Fmi2Slave):
     """
 
     MODEL = ""
+    #: Outputs made on demand by their getters (never read from the value store).
+    DERIVED: frozenset[str] = frozenset()
     author = "smartbeam developers"
     description = ""
 
@@ -200,7 +202,8 @@ class SafeSlave(Fmi2Slave):
             self._register(var)
         # the hot path's lookups: value reference -> name of the Real inputs, and of all Real inputs/outputs
         self._input_vr = {vr: v.name for vr, v in self.vars.items() if self._vars[v.name].causality == "input"}
-        self._value_vr = {vr: v.name for vr, v in self.vars.items() if v.name in self._values}
+        self._value_vr = {vr: v.name for vr, v in self.vars.items()
+                          if v.name in self._values and v.name not in self.DERIVED}
         self._real_getters = {vr: v.getter for vr, v in self.vars.items() if isinstance(v, Real)}
 
     # --- registration ------------------------------------------------------

@@ -154,7 +154,10 @@ def oscillator_zoh(w2, c, h):
         # ∫g: from the two exponentials while the slow one has hardly decayed (Φ₁₁ ≥ 1/2, where
         # 1 − Φ₁₁ would cancel), else (1 − Φ₁₁)/ω² (where the exponentials' difference would, for
         # modes barely over critical damping over long steps)
-        G[far] = np.where(P11 >= 0.5, (np.expm1(l1 * h) / l1 - np.expm1(l2 * h) / l2) / d, (1.0 - P11) / ww2)
+        # (a free mass, ω = 0, has l1 = 0: its slow part integrates to h)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slow = np.where(l1 != 0.0, np.expm1(l1 * h) / np.where(l1 != 0.0, l1, 1.0), h)
+            G[far] = np.where(P11 >= 0.5, (slow - np.expm1(l2 * h) / l2) / d, (1.0 - P11) / ww2)
     return g, dg, G, p11
 
 

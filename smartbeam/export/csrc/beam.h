@@ -6,6 +6,10 @@
 #define PROVIDES_JACOBIAN 1
 /* Model Exchange's continuous states: [eta; eta'], the modal displacements and velocities */
 #define NX (2 * NM)
+/* values made on demand by model_values: the loads on the support (they follow the inputs directly) and the
+ * mass the support carries directly (never read from a restored state) */
+#define DERIVED_OUTPUT(vr) ((vr) == VR_clamp_force || (vr) == VR_clamp_moment || (vr) == VR_clamp_force_dynamic \
+                            || (vr) == VR_clamp_mass)
 
 typedef struct {
     int cur;              /* which buffer holds the state */
@@ -23,6 +27,10 @@ typedef struct {
 #define W2 SB_NAME(W2)
 #define B_ACT SB_NAME(B_ACT)
 #define B_TIP SB_NAME(B_TIP)
+#define B_BASE SB_NAME(B_BASE)
+#define L_FORCE SB_NAME(L_FORCE)
+#define L_MOMENT SB_NAME(L_MOMENT)
+#define D_CLAMP SB_NAME(D_CLAMP)
 #define C_SENSOR SB_NAME(C_SENSOR)
 #define C_TIP SB_NAME(C_TIP)
 #define ETA0 SB_NAME(ETA0)
@@ -30,6 +38,10 @@ typedef struct {
 extern const double W2[NM];       /* omega_i^2 of the mass-normalised modes [1/s^2] */
 extern const double B_ACT[NM];    /* modal load per volt of actuator voltage */
 extern const double B_TIP[NM];    /* modal load per newton of tip force */
+extern const double B_BASE[NM];   /* modal load per m/s^2 of base acceleration (-l_i) */
+extern const double L_FORCE[NM];  /* each mode's share l_i of the transverse momentum [kg^0.5] */
+extern const double L_MOMENT[NM]; /* and k_i of the angular momentum about the clamp */
+extern const double D_CLAMP[6];   /* the loads' feedthrough: rows force, moment; columns V_a, F_tip, a_b */
 extern const double C_SENSOR[NM]; /* sensor voltage per unit modal velocity */
 extern const double C_TIP[NM];    /* tip displacement per unit modal displacement */
 extern const double ETA0[NM];     /* the initial (static tip-load) shape per metre of tip displacement */

@@ -93,8 +93,9 @@ static int check_bounds(const VarInfo *var, double value, char *msg, size_t n) {
 static int check_value(const Instance *in, unsigned int vr, double value, char *msg, size_t n) {
     const VarInfo *var = &VARS[vr];
     char a[32], b[32], c[32];
-    if (var->causality == 'o' || var->causality == 'l') {
-        snprintf(msg, n, "%s %s cannot be set", var->causality == 'o' ? "output" : "variable", var->name);
+    if (var->causality == 'o' || var->causality == 'l' || var->causality == 'c') {
+        snprintf(msg, n, "%s %s cannot be set", var->causality == 'o' ? "output" : var->causality == 'c'
+                 ? "calculated parameter" : "variable", var->name);
         return 1;
     }
     if (var->type == 'I' && !(value >= var->min && value <= var->max)) {
@@ -163,6 +164,9 @@ SbStatus sb_begin_get(Instance *in, const unsigned int vr[], size_t nvr, const v
             return SB_ERROR;
         }
         derived |= VARS[vr[i]].causality == 'l';
+#ifdef DERIVED_OUTPUT
+        derived |= DERIVED_OUTPUT(vr[i]);
+#endif
     }
     if (derived) model_values(in); /* only when asked for: a host reading outputs pays nothing for them */
     return SB_OK;

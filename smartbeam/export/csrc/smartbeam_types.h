@@ -39,7 +39,8 @@ enum { SB_COSIMULATION = 0, SB_MODEL_EXCHANGE = 1 };
 typedef struct {
     const char *name;
     char type;        /* R(eal), I(nteger: also the choices), B(oolean) */
-    char causality;   /* p(arameter), i(nput), o(utput), l(ocal: Model Exchange's states and derivatives) */
+    char causality;   /* p(arameter), i(nput), o(utput), c(alculated parameter), l(ocal: Model Exchange's
+                       * states and derivatives) */
     char variability; /* f(ixed), t(unable), c(ontinuous), d(iscrete) */
     int structural;   /* fixed to its start value by this build */
     double start, min, max;
