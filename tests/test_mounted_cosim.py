@@ -143,3 +143,89 @@ def test_mounted_ssp_in_libcosim_equals_fmpy_simulate_ssp(fmus):
     b = run_mounted_ssp(fmus["mounted_ssp"], 0.2, 1e-4, engine="libcosim")
     for f in OUTPUTS:
         np.testing.assert_allclose(b[f], a[f], rtol=0, atol=1e-12 * np.ptp(a[f]))
+
+
+# --- refusals: the new inputs and the support's parameters, in both kinds ----------------------------------
+
+def _started(path, **params):
+    from smartbeam.cosim.master import FMUInstance
+
+    inst = FMUInstance(path, "probe")
+    inst.fmu.setupExperiment(startTime=0.0)
+    inst.fmu.enterInitializationMode()
+    for k, v in params.items():
+        inst.set(k, v)
+    inst.fmu.exitInitializationMode()
+    return inst
+
+
+def _status(f, *args):
+    from fmpy.fmi1 import FMICallException
+
+    try:
+        f(*args)
+        return "ok"
+    except FMICallException as exc:
+        return {1: "warning", 2: "discard", 3: "error", 4: "fatal"}[exc.status]
+
+
+@pytest.mark.parametrize("kind", ["python", "standalone"])
+def test_base_acceleration_refusals_keep_the_state(fmus, standalone, kind):
+    """A non-finite base_acceleration is refused, logged with its name and value, the previous value kept (the C
+    FMU refuses the set, the pythonfmu one -- whose setters cannot return a status -- the steps until the input is
+    set again); the run then goes on as a clean one. A huge finite one is taken: the beam is linear and no load or
+    state overflows (1e300 m/s2 gives 1e300 times the response to 1 m/s2)."""
+    path = fmus["SmartBeam"] if kind == "python" else standalone["SmartBeam"]
+    names = ["tip_displacement", "tip_velocity", "sensor_voltage", "clamp_force", "clamp_moment"]
+
+    def run(a_values, release=0.0):
+        inst = _started(path, initial_tip_displacement=release)
+        try:
+            rows, statuses = [], []
+            for k, a in enumerate(a_values):
+                statuses.append(_status(inst.fmu.setReal, [inst.vr("base_acceleration")], [a]))
+                before = inst.get_real(names)
+                statuses.append(_status(inst.fmu.doStep, k * 1e-3, 1e-3))
+                if statuses[-1] != "ok":
+                    assert inst.get_real(names) == before  # the state and outputs kept
+                    # (the pythonfmu FMU refuses steps while the refusal is pending: the input set again)
+                    inst.fmu.setReal([inst.vr("base_acceleration")], [1.0])
+                    statuses.append(_status(inst.fmu.doStep, k * 1e-3, 1e-3))
+                rows.append(inst.get_real(names))
+            return rows, statuses, " | ".join(m for _, m in inst.messages)
+        finally:
+            inst.free()
+
+    clean, ok, _ = run([1.0, 1.0, 1.0], 0.01)
+    assert set(ok) == {"ok"}
+    rows, statuses, log = run([1.0, float("nan"), 1.0], 0.01)
+    refused = statuses[2] if kind == "standalone" else statuses[3]  # the set's status, or the next step's
+    assert refused in ("error", "discard") and "base_acceleration = nan" in log, (statuses, log)
+    assert rows == clean  # the previous value (1.0) was kept
+    unit, _, _ = run([1.0, 1.0])
+    huge, statuses, _ = run([1e300, 1e300])
+    assert set(statuses) == {"ok"}
+    np.testing.assert_allclose(np.array(huge) / 1e300, unit, rtol=1e-12, atol=1e-300)
+
+
+@pytest.mark.parametrize("kind", ["python", "standalone"])
+@pytest.mark.parametrize("name, value", [("support_mass", 0.0), ("support_stiffness", -1.0),
+                                         ("support_damping", float("inf")), ("attached_mass", -1e-3)])
+def test_support_parameters_are_bounded(fmus, standalone, kind, name, value):
+    from smartbeam.cosim.master import CosimError, FMUInstance
+
+    inst = FMUInstance(fmus["Support"] if kind == "python" else standalone["Support"], "probe")
+    try:
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.fmu.enterInitializationMode()
+        before = inst.get_real([name])
+        try:  # the C FMU refuses the set; the pythonfmu one (whose setters return no status) logs the refusal
+            inst.set(name, value)
+            assert kind == "python"
+            assert [m for st, m in inst.messages if st >= 3]
+        except CosimError as exc:
+            assert kind == "standalone" and name in str(exc)
+        assert inst.get_real([name]) == before
+        assert f"parameter {name} = " in " ".join(m for _, m in inst.messages)
+    finally:
+        inst.free()
