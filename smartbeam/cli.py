@@ -32,7 +32,7 @@ from smartbeam.studies.configfile import load_config_file
 from smartbeam.studies.info import reference_info
 from smartbeam.studies.regress import regress, source_checkout
 from smartbeam.studies.report import run_report
-from smartbeam.studies.simulate import simulate
+from smartbeam.studies.simulate import parse_signal, simulate
 from smartbeam.studies.sweep import MAX_SAMPLES, load_grid, sweep_study
 
 __all__ = ["main", "UserError", "build_parser"]
@@ -233,9 +233,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     beam_p, design_p, ctrl_p = _split_assignments(args.param)
     if args.open_loop and (design_p or ctrl_p):
         raise UserError(f"--open-loop runs no controller: {', '.join([*design_p, *ctrl_p])} would have no effect")
+    signals = {}
+    for flag, value, source in (("--tip-force", args.tip_force, "TipForce"),
+                                ("--base-acceleration", args.base_acceleration, "BaseExcitation")):
+        if value is not None:
+            try:
+                signals[flag] = parse_signal(value, source)
+            except ValueError as exc:
+                raise _user(flag, exc) from None
     try:
         sim = simulate(element, args.open_loop, beam_p, design_p, ctrl_p, args.stop_time, args.step,
-                       args.fmu_dir, out)
+                       args.fmu_dir, out, tip_force=signals.get("--tip-force"),
+                       base_acceleration=signals.get("--base-acceleration"))
     except CosimError as exc:
         raise UserError(str(exc)) from None
     except ValueError as exc:  # a beam parameter or design setting, or the design for this beam
@@ -359,6 +368,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir",
                    help="folder with SmartBeam.fmu and AvcController.fmu (default: build/fmus, built if missing)")
     p.add_argument("--out", default="results", help="output folder for the CSV (default: results)")
+    p.add_argument("--tip-force", metavar="KIND:NAME=VALUE,...",
+                   help="a tip force [N]: burst, sweep or noise with TipForce.fmu's parameters, e.g. "
+                        "burst:amplitude=0.05,frequency=4.74,duration=2")
+    p.add_argument("--base-acceleration", metavar="KIND:NAME=VALUE,...",
+                   help="the clamp's acceleration [m/s2] (base excitation; displacements relative to the clamp): "
+                        "burst, sweep or noise with BaseExcitation.fmu's parameters, e.g. "
+                        "sweep:amplitude=0.5,frequency=1,frequency_end=100,duration=20 or "
+                        "noise:amplitude=0.2,frequency=100,seed=7")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("regress", help="re-run the reference runs and compare with the committed references",

@@ -153,11 +153,12 @@ def test_report_writes_every_figure_and_csv(report):
     names = {p.name for p in report["figures"]}
     assert names == {"bode_full_vs_reduced.png", "bode_full_reduced_closed.png", "free_response.png",
                      "controlled_vs_uncontrolled_element2.png", "controlled_vs_uncontrolled_element4.png",
-                     "actuator_voltage.png", "bode_element4.png", "laws.png"}
+                     "actuator_voltage.png", "bode_element4.png", "laws.png", "transmissibility.png"}
     for p in report["figures"]:
         img = matplotlib.image.imread(p)
         assert img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0
-    csvs = {p.name for p in report["out"].glob("*.csv")}
+    csvs = {p.name for p in report["out"].glob("*.csv")} - {"transmissibility.csv"}  # the one that is no run
+    assert (report["out"] / "transmissibility.csv").is_file()
     ran = [r for c in report["cases"] for r in c.laws if r.result is not None]
     # the study's 8 runs, and one per control law that ran, except the pole_placement rows: those are the
     # study's closed-loop runs, bit for bit, and point at their files
@@ -252,6 +253,9 @@ def test_report_csv_headers_carry_units(report):
     for p in report["out"].glob("*.csv"):
         header = p.read_text().split("\n", 1)[0]
         cols = [h.strip('"') for h in header.split(",")]
+        if p.name == "transmissibility.csv":  # no run: the frequency responses, each column with its unit
+            assert cols[0] == "frequency [Hz]" and cols[1:] and all(c.endswith(" [s^2]") for c in cols[1:])
+            continue
         names = [c.split(" [")[0] for c in cols]
         assert names[0] == "time" and cols == [f"{n} [{units[n]}]" for n in names], (p.name, header)
     c = report["cases"][1]
@@ -294,6 +298,13 @@ CLI_MISTAKES = [
     (["simulate", "--param", "target_damping_ratio=1.5"], "target_damping_ratio = 1.5 is invalid: must lie in (0, 1)"),
     (["simulate", "--param", "actuator_model=bimorph"], "must be one of force_pair, moment_pair"),
     (["simulate", "--param", "rayleigh_beta"], "expected NAME=VALUE"),
+    (["simulate", "--base-acceleration", "swep:amplitude=1"], "--base-acceleration: signal 'swep' is invalid: must be "
+     "one of burst, sweep, noise"),
+    (["simulate", "--base-acceleration", "noise:amplitude=1,seed=-3"], "seed = -3 is invalid: must lie in "
+     "[0, 2147483647]"),
+    (["simulate", "--tip-force", "burst:amplitude=1,amplitud=2"], "'amplitud=2' is invalid: must be NAME=VALUE with "
+     "NAME one of amplitude"),
+    (["simulate", "--tip-force", "burst:amplitude=1,amplitude=2"], "amplitude is given twice"),
     (["simulate", "--out", "{file}"], "--out {file}: exists and is not a folder"),
     (["simulate", "--open-loop", "--param", "voltage_limit=5"], "--open-loop runs no controller"),
     (["simulate", "--stop-time", "1e12"], "--stop-time 1000000000000.0: must lie in [--step, 1e6] s"),

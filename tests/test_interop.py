@@ -309,7 +309,7 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
     up to the modal transformation's round-off, measured 1.6e-15 of it). TipForce starts at 0.01 s inside
     a burst: at its start time a sine burst is 0 whatever its amplitude. The beam's inputs start away from zero:
     its loads on the support feed them through, with coefficients that depend on the actuator's data."""
-    from smartbeam.runtime.config import SmartBeamConfig, reference_config
+    from smartbeam.runtime.config import reference_config
     from smartbeam.runtime.interface import INTERFACES
     from smartbeam.cosim.master import FMUInstance
 
@@ -319,7 +319,7 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
     # a valid change of each known that is not a plain 1 % (patch ends on element nodes; a burst of 0.05 N at
     # 4.738 Hz from 0 s for 2 s set first, then each of its parameters changed so that it shows at 0.01 s)
     change = {"n_elements": 8, "beam_length": 0.15, "piezo_start": 0.15, "piezo_length": 0.15,
-              "actuator_model": "moment_pair",
+              "actuator_model": "moment_pair", "signal": "sweep", "frequency_end": 20.0, "seed": 3,
               "control_law": "lqg", "reduction_method": "modal", "enabled": False,
               "amplitude": 0.06, "frequency": 5.0, "start_time": 0.002, "duration": 0.005}
     burst = {"amplitude": 0.05, "frequency": 4.738, "duration": 2.0} if model == "TipForce" else {}
@@ -328,39 +328,58 @@ def test_initial_outputs_depend_on_exactly_the_declared_knowns(fmus, model, star
     if model == "Support":  # forces on it, so that its acceleration shows its masses
         burst = {"drive_force": 0.2, "beam_force": 0.1}
     reference = reference_config(2).to_parameters()
-    inst = FMUInstance(fmus[model], "probe")
-    try:
-        inst.fmu.setupExperiment(startTime=start_time)
-        inst.fmu.enterInitializationMode()
-        for name, value in burst.items():
-            inst.set(name, value)
-        base = inst.get_real(outs)
-        # zero velocity, the reference w0 (as a number: its last bit depends on the numpy build,
-        # 0.009999999999999997 with numpy 2.5)
-        assert model != "SmartBeam" or (base[0] == base[2] == 0.0 and abs(base[1] - 0.01) <= 1e-12 * 0.01)
-        assert model != "TipForce" or base[0] != 0.0
-        seen, roundoff = {o: set() for o in outs}, 0.0
-        for v in spec:
-            if v.name in outs or v.structural:  # a structural parameter has one allowed value
-                continue
-            var = inst.variables[v.name]
-            old = burst.get(v.name, var.start if v.causality == "parameter" else 0.0)
+    # a source's signal kinds each show their own parameters (a sweep its end frequency, noise its seed): the
+    # probe runs from each kind, and what any of them shows is seen
+    presets = [burst] if model != "TipForce" else [burst, {**burst, "signal": "sweep", "frequency_end": 10.0},
+                                                    {**burst, "signal": "noise"}]
+    seen, roundoff = {o: set() for o in outs}, 0.0
+    for preset in presets:
+        inst = FMUInstance(fmus[model], "probe")
+        try:
+            roundoff = max(roundoff, _probe(inst, model, spec, outs, declared, preset, change, reference, start_time,
+                                            seen))
+        finally:
+            inst.free()
+    assert seen == declared, roundoff
+    print(f"{model}: largest change of an output by a known it does not depend on: {roundoff:.1e} of it")
+
+
+def _probe(inst, model, spec, outs, declared, preset, change, reference, start_time, seen) -> float:
+    """One probe of test_initial_outputs_depend_on_exactly_the_declared_knowns from the values ``preset``: adds
+    to ``seen`` each known whose change changes an output; returns the largest undeclared change (round-off)."""
+    from smartbeam.runtime.config import SmartBeamConfig
+
+    inst.fmu.setupExperiment(startTime=start_time)
+    inst.fmu.enterInitializationMode()
+    for name, value in preset.items():
+        inst.set(name, value)
+    base = inst.get_real(outs)
+    # zero velocity, the reference w0 (as a number: its last bit depends on the numpy build,
+    # 0.009999999999999997 with numpy 2.5)
+    assert model != "SmartBeam" or (base[0] == base[2] == 0.0 and abs(base[1] - 0.01) <= 1e-12 * 0.01)
+    assert model != "TipForce" or base[0] != 0.0
+    roundoff = 0.0
+    for v in spec:
+        if v.name in outs or v.structural:  # a structural parameter has one allowed value
+            continue
+        var = inst.variables[v.name]
+        old = preset.get(v.name, var.start if v.causality == "parameter" else 0.0)
+        if v.name == "signal":
+            new = "noise" if preset.get("signal") == "sweep" else "sweep"
+        else:
             new = change[v.name] if v.name in change else float(old) * 1.01 if float(old) else 1e-3
-            if model == "SmartBeam" and v.causality == "parameter":  # a consistent beam (else no outputs)
-                SmartBeamConfig.from_parameters({**reference, v.name: new})
-            inst.set(v.name, new)
-            now = inst.get_real(outs)
-            assert all(np.isfinite(now)) and not [m for st, m in inst.messages if st >= 2], (v.name, now)
-            for o, a, b in zip(outs, base, now):
-                if abs(a - b) > 1e-12 * abs(a):  # beyond the modal transformation's round-off (seen: 1e-15)
-                    seen[o].add(v.name)
-                roundoff = max(roundoff, abs(a - b) / abs(a) if a and v.name not in declared[o] else 0.0)
-            inst.set(v.name, old)
-            assert inst.get_real(outs) == base, v.name
-        assert seen == declared, roundoff
-        print(f"{model}: largest change of an output by a known it does not depend on: {roundoff:.1e} of it")
-    finally:
-        inst.free()
+        if model == "SmartBeam" and v.causality == "parameter":  # a consistent beam (else no outputs)
+            SmartBeamConfig.from_parameters({**reference, v.name: new})
+        inst.set(v.name, new)
+        now = inst.get_real(outs)
+        assert all(np.isfinite(now)) and not [m for st, m in inst.messages if st >= 2], (v.name, now)
+        for o, a, b in zip(outs, base, now):
+            if abs(a - b) > 1e-12 * abs(a):  # beyond the modal transformation's round-off (seen: 1e-15)
+                seen[o].add(v.name)
+            roundoff = max(roundoff, abs(a - b) / abs(a) if a and v.name not in declared[o] else 0.0)
+        inst.set(v.name, old)
+        assert inst.get_real(outs) == base, v.name
+    return roundoff
 
 
 # --- the SSP of the standalone FMUs: no Python anywhere ------------------------------------------------

@@ -51,19 +51,22 @@ def test_support_fmu_declares_its_feedthrough_and_the_beam_its_clamp_mass(fmus):
     assert beam_deps["clamp_force"] == ["actuator_voltage", "base_acceleration", "tip_force"]
 
 
-def test_cosimulation_converges_to_the_monolithic_model_at_first_order(fmus):
-    """The beam at rest on the support, a constant 0.1 N drive from t = 0 (the same input at every step size):
+@pytest.mark.parametrize("drive", ["force", "ground"])
+def test_cosimulation_converges_to_the_monolithic_model_at_first_order(fmus, drive):
+    """The beam at rest on the support, a constant 0.1 N drive on the support, or the ground under it
+    accelerating at a constant 1 m/s2 (a prescribed motion), from t = 0 (the same input at every step size):
     the co-simulation's deviation from the exactly assembled model halves with the step (first order: the
     exchanged acceleration and force are held over each step)."""
     cfg = SmartBeamConfig()
     cm = coupled_model(cfg, *SUPPORT)
     x0 = np.zeros(cm.A.shape[0])
     T, errs = 0.3, []
+    u = [0.0, 0.0, 0.1, 0.0] if drive == "force" else [0.0, 0.0, 0.0, 1.0]
     for h in (1e-3, 5e-4, 2.5e-4):
-        r = run_mounted(fmus["SmartBeam"], fmus["Support"], T, h, drive_force=lambda t: 0.1,
-                        beam_parameters={"initial_tip_displacement": 0.0})
+        r = run_mounted(fmus["SmartBeam"], fmus["Support"], T, h, drive_force=lambda t: u[2],
+                        ground_acceleration=lambda t: u[3], beam_parameters={"initial_tip_displacement": 0.0})
         n = round(T / h)
-        m = simulate_coupled(cm, x0, np.tile([0.0, 0.0, 0.1, 0.0], (n, 1)), h)
+        m = simulate_coupled(cm, x0, np.tile(u, (n, 1)), h)
         errs.append(_errors(r, m))
     errs = np.array(errs)
     ratios = errs[:-1] / errs[1:]
@@ -229,3 +232,46 @@ def test_support_parameters_are_bounded(fmus, standalone, kind, name, value):
         assert f"parameter {name} = " in " ".join(m for _, m in inst.messages)
     finally:
         inst.free()
+
+
+def _algebraic_loops(ssp_connections, fmus_by_component):
+    """The cycles an importer finds as OMSimulator does: a connection feeds an input from an output, and a declared
+    output dependency feeds an output from an input of the same FMU; a cycle of those is an algebraic loop."""
+    edges: dict[tuple, set] = {}
+    for comp, path in fmus_by_component.items():
+        md = read_model_description(str(path))
+        for u in md.outputs:
+            for d in u.dependencies:
+                if d.causality == "input":
+                    edges.setdefault((comp, d.name), set()).add((comp, u.variable.name))
+    for a, av, b, bv in ssp_connections:
+        edges.setdefault((a, av), set()).add((b, bv))
+    loops, state = [], {}
+
+    def visit(node, path):
+        state[node] = 1
+        for nxt in edges.get(node, ()):
+            if state.get(nxt) == 1:
+                loops.append(path[path.index(nxt):] + [nxt])
+            elif nxt not in state:
+                visit(nxt, path + [nxt])
+        state[node] = 2
+
+    for node in list(edges):
+        if node not in state:
+            visit(node, [node])
+    return loops
+
+
+def test_mounted_ssp_has_no_algebraic_loop_but_the_real_one_is_declared(fmus):
+    """The SSP's wiring with the FMUs' declared dependencies has no cycle; wiring the beam's clamp_force (which
+    depends on base_acceleration directly) to a support instead is a real algebraic loop, and the declared
+    dependencies show it."""
+    from smartbeam.export.ssp import SYSTEMS
+
+    system = SYSTEMS["SmartBeamOnSupport"]
+    comps = {c: fmus[f.removesuffix(".fmu")] for c, f in system["components"].items()}
+    assert _algebraic_loops(system["connections"], comps) == []
+    wired = [(a, "clamp_force" if av == "clamp_force_dynamic" else av, b, bv) for a, av, b, bv in system["connections"]]
+    loops = _algebraic_loops(wired, comps)
+    assert loops and all({("beam", "base_acceleration"), ("support", "acceleration")} <= set(loop) for loop in loops)

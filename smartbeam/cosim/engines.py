@@ -50,7 +50,7 @@ from smartbeam.cosim.mounted import MOUNTED_COLUMNS, run_mounted
 from smartbeam.export.archives import check_archive, safe_extract
 from smartbeam.export.ssp import COMPONENTS, read_base_step, read_parameter_sets, validate_ssp
 from smartbeam.runtime.interface import RESULT_COLUMNS, component_connections
-from smartbeam.runtime.source import burst
+from smartbeam.runtime.source import SIGNALS, signal
 
 __all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "run_mounted_ssp", "FIELDS"]
 
@@ -233,13 +233,24 @@ def _fmpy_parameter_set(sets: dict):
     return pset
 
 
+def _source_signal(params: dict[str, tuple[str, str]]):
+    """The signal a source component's parameter set ``{name: (type, value)}`` gives, as a function of time."""
+    kw: dict = {}
+    for name, (typ, value) in params.items():
+        if name == "signal":
+            kw["kind"] = SIGNALS[int(value) - 1]
+        else:
+            kw[name] = int(value) if typ == "Integer" else float(value)
+    return signal(**kw)
+
+
 def _check_zero_start(sets: dict, resources: Path, step_size: float) -> None:
     """Raise unless the FMUs' initial sensor voltage, command and force are 0 (where simulate_ssp starts them)."""
     with CoSimulation(resources / COMPONENTS["beam"], resources / COMPONENTS["controller"]) as cs:
         r = cs.run(step_size, step_size, {k: v for k, (_, v) in sets["beam"].items()},
                    {k: v for k, (_, v) in sets["controller"].items()})  # one step: the t_0 values
     y0, u0 = r["sensor_voltage"][0], r["actuator_voltage"][0]
-    f0 = burst(**{k: float(v) for k, (_, v) in sets["disturbance"].items()})(0.0)
+    f0 = _source_signal(sets["disturbance"])(0.0)
     if y0 != 0.0 or u0 != 0.0 or f0 != 0.0:
         raise CosimError(f"simulate_ssp starts its connectors at 0, but the FMUs start at sensor_voltage = "
                          f"{y0!r} V, actuator_voltage = {u0!r} V, tip_force = {f0!r} N: its first step is not "
@@ -351,7 +362,8 @@ def run_mounted_ssp(ssp: str | Path, stop_time: float, step_size: float, engine:
 
             r = run_mounted(res / "SmartBeam.fmu", res / "Support.fmu", stop_time, step_size,
                             controller_fmu=res / "AvcController.fmu",
-                            drive_force=burst(**{k: float(v) for k, (_, v) in sets["disturbance"].items()}),
+                            drive_force=_source_signal(sets["disturbance"]),
+                            ground_acceleration=_source_signal(sets["ground"]),
                             beam_parameters=values("beam"), support_parameters=values("support"))
         for f in names:
             out[f] = r[f][1:]

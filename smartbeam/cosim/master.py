@@ -479,6 +479,7 @@ class CoSimulation:
         controller_parameters: Mapping[str, object] | None = None,
         tip_force: Callable[[float], float] | None = None,
         progress: bool = False,
+        base_acceleration: Callable[[float], float] | None = None,
     ) -> np.ndarray:
         """Run one co-simulation from t = 0 and return the structured result.
 
@@ -492,6 +493,9 @@ class CoSimulation:
             Disturbance ``F(t)`` [N] set into the plant at every ``t_k`` (held over the step).
         progress : bool
             Show a progress bar on stderr.
+        base_acceleration : callable, optional
+            The clamp's prescribed acceleration ``a_b(t)`` [m/s²] set into the plant at every ``t_k`` (held over
+            the step): base excitation, the displacements relative to the clamp.
 
         Returns
         -------
@@ -512,10 +516,10 @@ class CoSimulation:
         self._runs += 1
         with deferred_interrupt() as interrupted:
             return self._run(plant, ctrl, w, stop_time, step_size, plant_parameters, controller_parameters,
-                             tip_force, progress, interrupted)
+                             tip_force, progress, interrupted, base_acceleration)
 
     def _run(self, plant, ctrl, w, stop_time, step_size, plant_parameters, controller_parameters, tip_force,
-             progress, interrupted):
+             progress, interrupted, base_acceleration=None):
         current = plant
         try:
             for inst, params in ((plant, plant_parameters), (ctrl, controller_parameters)):
@@ -533,7 +537,8 @@ class CoSimulation:
             out = np.zeros(n + 1, dtype=[(c, float) for c in cols])
             rec_vrs = [plant.vr(r) for r in records]
             meas_vr, cmd_vr = plant.vr(w.plant_measurement), plant.vr(w.plant_command)
-            dist_vr = plant.vr(w.plant_disturbance) if tip_force is not None else None
+            dists = [(plant.vr(name), f) for name, f in ((w.plant_disturbance, tip_force),
+                                                         ("base_acceleration", base_acceleration)) if f is not None]
             pf = _HotCalls(plant.fmu)
             if ctrl is not None:
                 cf = _HotCalls(ctrl.fmu)
@@ -544,7 +549,7 @@ class CoSimulation:
             all_vrs = rec_vrs if meas_idx is not None else rec_vrs + [meas_vr]
             meas_idx = meas_idx if meas_idx is not None else len(rec_vrs)
             get_plant = pf.getter(all_vrs)
-            set_plant = pf.setter([cmd_vr, dist_vr] if dist_vr is not None else [cmd_vr])
+            set_plant = pf.setter([cmd_vr, *(vr for vr, _ in dists)])
             n_rec = len(records)
             data = np.empty((n + 1, len(cols)))
             for k in range(n + 1):
@@ -560,8 +565,8 @@ class CoSimulation:
                     current = ctrl
                     c_meas(y[meas_idx])
                 current = plant
-                if dist_vr is not None:
-                    set_plant(u, float(tip_force(t)))
+                if dists:
+                    set_plant(u, *(float(f(t)) for _, f in dists))
                 else:
                     set_plant(u)
                 pf.do_step(t, step_size)

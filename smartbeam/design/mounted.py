@@ -29,8 +29,10 @@ from ..runtime.config import SmartBeamConfig
 from ..runtime.model import ModalModel, modal_model
 from ..runtime.support import SupportModel
 from ..runtime.zoh import modal_zoh
+from .statespace import sampled_plant
 
-__all__ = ["CoupledModel", "coupled_model", "coupling_spectral_radius", "simulate_coupled"]
+__all__ = ["CoupledModel", "coupled_model", "coupling_spectral_radius", "simulate_coupled", "transmissibility",
+           "resonance_peaks"]
 
 #: The coupled model's inputs, in column order of ``B``.
 INPUTS = ("actuator_voltage", "tip_force", "drive_force", "ground_acceleration")
@@ -185,3 +187,88 @@ def coupling_spectral_radius(config: SmartBeamConfig, support_mass: float, suppo
     T[2 * n:, 2 * n:] = Ps
     T[2 * n:, : 2 * n] += np.outer(Gs[:, 0], f)
     return float(np.abs(np.linalg.eigvals(T)).max())
+
+
+def transmissibility(config: SmartBeamConfig, frequencies, sample_period: float,
+                     compensator=None) -> np.ndarray:
+    """The tip displacement per base acceleration [m per m/s², i.e. s²] at ``frequencies`` [Hz].
+
+    Sampled as the co-simulation runs it: the base acceleration held over each ``sample_period`` (zero-order
+    hold, the beam's exact step), the tip displacement at the sample instants, ``H(e^{jωT})``; open loop, or
+    closed by ``compensator`` (an observer compensator of :mod:`smartbeam.design.compensator`, unsaturated: the
+    small-amplitude response). The displacement is relative to the clamp.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+    frequencies : array_like
+        [Hz], below the Nyquist frequency ``1 / (2 T)``.
+    sample_period : float
+        ``T`` [s] (the compensator's, when one is given).
+    compensator : ObserverCompensator, optional
+        Closes the loop from the sensor voltage to the actuator voltage.
+
+    Returns
+    -------
+    ndarray of complex
+        Of the shape of ``frequencies``.
+    """
+    f = np.asarray(frequencies, dtype=float)
+    T = float(sample_period)
+    mm = modal_model(config)
+    n = mm.w2.size
+    _, _, Ga = modal_zoh(mm.w2, mm.c, mm.b[:, 2:3], T)
+    p = sampled_plant(config, T)
+    Ct = mm.C[1]
+    if compensator is None:
+        A, B, C = p.Phi, Ga, Ct
+    else:
+        c = compensator
+        top = np.hstack([p.Phi, -p.Gamma @ c.K])
+        bottom = np.hstack([c.L @ p.C, c.Phi - c.Gamma @ c.K - c.L @ c.C])
+        A = np.vstack([top, bottom])
+        B = np.vstack([Ga, np.zeros((c.Phi.shape[0], 1))])
+        C = np.concatenate([Ct, np.zeros(c.Phi.shape[0])])
+    eye = np.eye(A.shape[0])
+    out = np.empty(f.shape, dtype=complex)
+    for idx, fk in np.ndenumerate(f):
+        z = np.exp(2j * np.pi * fk * T)
+        out[idx] = C @ np.linalg.solve(z * eye - A, B[:, 0])
+    assert n == Ct.size // 2
+    return out
+
+
+def resonance_peaks(config: SmartBeamConfig, sample_period: float, compensator=None, modes: int = 3,
+                    band: float = 0.1, points: int = 801) -> list[tuple[float, float]]:
+    """The transmissibility's peaks near the first ``modes`` natural frequencies: ``(frequency [Hz], |H| [s²])``.
+
+    Each is the largest ``|H|`` on a grid of ``points`` over ``f_i (1 ± band)`` (open loop: the resonance;
+    closed loop: what the controller leaves of it).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+    sample_period : float
+        [s].
+    compensator : ObserverCompensator, optional
+        Closes the loop (None: open loop).
+    modes : int, optional
+        How many modes.
+    band : float, optional
+        The relative half-width of each search band.
+    points : int, optional
+        Grid points per band.
+
+    Returns
+    -------
+    list of (float, float)
+    """
+    mm = modal_model(config)
+    out = []
+    for w2 in mm.w2[:modes]:
+        fi = float(np.sqrt(w2) / (2 * np.pi))
+        grid = np.linspace(fi * (1 - band), fi * (1 + band), points)
+        mag = np.abs(transmissibility(config, grid, sample_period, compensator))
+        k = int(np.argmax(mag))
+        out.append((float(grid[k]), float(mag[k])))
+    return out

@@ -59,11 +59,14 @@ FMU_NAMES = ("SmartBeam", "AvcController")
 SOURCE_NAME = "TipForce"
 #: The support of the mounted beam, built with the SSPs (a component of SmartBeamOnSupport.ssp).
 SUPPORT_NAME = "Support"
+#: The base-excitation source (a shaker's table), built with the SSPs.
+BASE_NAME = "BaseExcitation"
 _RUNTIME_DIR = Path(__file__).resolve().parents[1] / "runtime"
 _SLAVE_TEMPLATES = {"SmartBeam": ("smartbeam_beam_slave.py", "smartbeam_beam"),
                     "AvcController": ("smartbeam_avc_slave.py", "smartbeam_avc"),
                     "TipForce": ("smartbeam_source_slave.py", "smartbeam_source"),
-                    "Support": ("smartbeam_support_slave.py", "smartbeam_support")}
+                    "Support": ("smartbeam_support_slave.py", "smartbeam_support"),
+                    "BaseExcitation": ("smartbeam_base_slave.py", "smartbeam_base")}
 
 
 def _runtime_sources() -> list[Path]:
@@ -233,9 +236,11 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
               "start_values": start_values("TipForce")}
     support = {"model": "Support", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
                "start_values": start_values("Support")}
-    for rec in (beam, ctrl, source, support):
+    base = {"model": "BaseExcitation", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
+            "start_values": start_values("BaseExcitation")}
+    for rec in (beam, ctrl, source, support, base):
         rec["stamp"] = record_stamp(rec)
-    return {"SmartBeam": beam, "AvcController": ctrl, "TipForce": source, "Support": support}
+    return {"SmartBeam": beam, "AvcController": ctrl, "TipForce": source, "Support": support, "BaseExcitation": base}
 
 
 def _mounted(config: SmartBeamConfig, settings: ControllerSettings) -> tuple[float, float, float]:
@@ -404,7 +409,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     built = {}
     with tempfile.TemporaryDirectory(prefix="smartbeam_build_") as tmp_name:
         tmp = Path(tmp_name)
-        for model in FMU_NAMES + ((SOURCE_NAME, SUPPORT_NAME) if ssp else ()):
+        for model in FMU_NAMES + ((SOURCE_NAME, SUPPORT_NAME, BASE_NAME) if ssp else ()):
             record = records[model]
             template, prefix = _SLAVE_TEMPLATES[model]
             work = tmp / model
@@ -437,7 +442,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
             print("writing SmartBeamOnSupport.ssp ...", flush=True)
         built["mounted_ssp"] = write_mounted_ssp(out / "SmartBeamOnSupport.ssp", built["SmartBeam"],
                                                  built["AvcController"], built[SUPPORT_NAME], built[SOURCE_NAME],
-                                                 *_mounted(config, settings))
+                                                 built[BASE_NAME], *_mounted(config, settings))
     if container:
         if verbose:
             print("building the container SmartBeamAVC.fmu ...", flush=True)
@@ -455,7 +460,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
         built["standalone/mounted_ssp"] = write_mounted_ssp(
             out / "standalone" / "SmartBeamOnSupport.ssp", built["standalone/SmartBeam"],
             built["standalone/AvcController"], built["standalone/Support"], built["standalone/TipForce"],
-            *_mounted(config, settings))
+            built["standalone/BaseExcitation"], *_mounted(config, settings))
         if container:  # the closed loop with no Python at all (the pythonfmu container inherits their exit path)
 
             if verbose:

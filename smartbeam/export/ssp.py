@@ -21,7 +21,8 @@ The archive holds three FMUs under ``resources/`` and one
 (Support.fmu) under the beam: ``support.acceleration -> beam.base_acceleration``,
 ``beam.clamp_force_dynamic -> support.beam_force`` (with the support's
 ``attached_mass`` set to the beam's ``clamp_mass``: no algebraic loop), and
-the source drives the support (``disturbance.tip_force -> support.drive_force``).
+the sources drive the support (``disturbance.tip_force -> support.drive_force``, and
+``ground.base_acceleration -> support.ground_acceleration`` from BaseExcitation.fmu).
 
 The same archive loads as it is in libcosim, FMPy's ``simulate_ssp`` and
 OMSimulator. libcosim's SSD reader is not namespace-aware: it looks for the
@@ -77,13 +78,14 @@ SYSTEMS: dict[str, dict[str, Any]] = {
                "wiring": "beam.sensor_voltage -> controller -> beam.actuator_voltage; "
                          "disturbance.tip_force -> beam.tip_force"},
     MOUNTED_SSP_NAME: {"components": {COMPONENT_NAMES[m]: f"{m}.fmu" for m in ("SmartBeam", "AvcController", "Support",
-                                                                               "TipForce")},
+                                                                               "TipForce", "BaseExcitation")},
                        "connections": _MOUNT, "required": _MOUNT[:4],
                        "description": "The smart beam and its controller clamped to a support (a mass on a spring "
-                                      "and damper), the support driven by a force",
+                                      "and damper), the support driven by a force and by the ground's motion",
                        "wiring": "closed loop; support.acceleration -> beam.base_acceleration; "
                                  "beam.clamp_force_dynamic -> support.beam_force (the support carries "
-                                 "beam.clamp_mass); disturbance.tip_force -> support.drive_force"},
+                                 "beam.clamp_mass); disturbance.tip_force -> support.drive_force; "
+                                 "ground.base_acceleration -> support.ground_acceleration"},
 }
 
 
@@ -280,22 +282,23 @@ def write_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path
 
 
 def write_mounted_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: str | Path, support_fmu: str | Path,
-                      source_fmu: str | Path, step_size: float, clamp_mass: float, drive_frequency: float,
-                      stop_time: float = 2.0) -> Path:
+                      source_fmu: str | Path, ground_fmu: str | Path, step_size: float, clamp_mass: float,
+                      drive_frequency: float, stop_time: float = 2.0) -> Path:
     """Write ``SmartBeamOnSupport.ssp``: the closed loop clamped to the support, the source's force driving the
     support, and validate it.
 
     The parameter sets differ from the FMUs' start values in: the support's ``attached_mass`` = the beam's
     ``clamp_mass`` (the clamp's force reaches the support as ``clamp_force_dynamic``, without an algebraic
     loop); the beam at rest (``initial_tip_displacement`` = 0: every connector starts at 0, as FMPy's
-    ``simulate_ssp`` assumes); the source a 0.1 N sine burst at ``drive_frequency`` for 1 s.
+    ``simulate_ssp`` assumes); the source a 0.1 N sine burst at ``drive_frequency`` for 1 s. The ground
+    (BaseExcitation.fmu) stays still (amplitude 0): set its parameters for a prescribed motion of the ground.
 
     Parameters
     ----------
     path : path-like
         The ``.ssp`` file to write.
-    beam_fmu, controller_fmu, support_fmu, source_fmu : path-like
-        The built FMUs.
+    beam_fmu, controller_fmu, support_fmu, source_fmu, ground_fmu : path-like
+        The built FMUs (the ground: BaseExcitation.fmu).
     step_size : float
         The fixed master step [s] the annotations ask for.
     clamp_mass : float
@@ -315,7 +318,7 @@ def write_mounted_ssp(path: str | Path, beam_fmu: str | Path, controller_fmu: st
         If the archive fails :func:`validate_ssp`.
     """
     fmus = {"beam": Path(beam_fmu), "controller": Path(controller_fmu), "support": Path(support_fmu),
-            "disturbance": Path(source_fmu)}
+            "disturbance": Path(source_fmu), "ground": Path(ground_fmu)}
     return _write(Path(path), MOUNTED_SSP_NAME, fmus, step_size, stop_time,
                   {"support": {"attached_mass": float(clamp_mass)}, "beam": {"initial_tip_displacement": 0.0},
                    "disturbance": {"amplitude": 0.1, "frequency": float(drive_frequency), "duration": 1.0}})

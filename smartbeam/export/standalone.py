@@ -56,13 +56,17 @@ __all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODELS", "MODEL_
 
 #: Subfolder of the build folder that holds the standalone FMUs.
 STANDALONE_DIR = "standalone"
-MODELS = ("SmartBeam", "AvcController", "TipForce", "Support")
+MODELS = ("SmartBeam", "AvcController", "TipForce", "Support", "BaseExcitation")
 MODEL_IDENTIFIERS = {"SmartBeam": "SmartBeam_standalone", "AvcController": "AvcController_standalone",
-                     "TipForce": "TipForce_standalone", "Support": "Support_standalone"}
+                     "TipForce": "TipForce_standalone", "Support": "Support_standalone",
+                     "BaseExcitation": "BaseExcitation_standalone"}
 #: Beam parameters the standalone beam honours (the others are the build's).
 TUNABLE_BEAM = ("rayleigh_alpha", "rayleigh_beta", "initial_tip_displacement")
 CSRC = Path(__file__).resolve().parent / "csrc"
-_MODEL_FILES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "source", "Support": "support"}
+_MODEL_FILES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "source", "Support": "support",
+                "BaseExcitation": "source"}
+#: The signal sources' outputs (source.c's VR_OUTPUT).
+_SOURCE_OUTPUTS = {"TipForce": "tip_force", "BaseExcitation": "base_acceleration"}
 #: The models that step damped oscillators (oscillator.c, oscillator.h).
 _OSCILLATORS = ("SmartBeam", "Support")
 #: The C translation units of each model's FMU, as its model description lists them: the FMI 2.0 layer,
@@ -402,7 +406,10 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str
         sizes = f"#define NM {arrays['W2'].shape[0]}\n"
         data = "".join(_c_array(k, v).replace("static const", "const", 1) for k, v in arrays.items())
         return {"model_data.h": head + sizes + macros + "\n#endif\n", "model_data.c": body + table + "\n" + data}
-    if model in ("TipForce", "Support"):
+    if model in _SOURCE_OUTPUTS:
+        out = f"#define VR_OUTPUT VR_{_SOURCE_OUTPUTS[model]}\n"
+        return {"model_data.h": head + macros + out + "\n#endif\n", "model_data.c": body + table}
+    if model == "Support":
         return {"model_data.h": head + macros + "\n#endif\n", "model_data.c": body + table}
     laws = DESIGNED_LAWS
     if tuple(laws) != CONTROL_LAWS[:len(laws)]:
@@ -725,10 +732,12 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
                                  "(modal model exported as C)",
                     "AvcController": "Vibration controller of the smart beam: pole placement with an observer, LQG, "
                                      "PPF or direct feedback (discrete time, saturated; exported as C)",
-                    "TipForce": "Tip-force disturbance: a sine burst or a constant force over a time window "
-                                "(exported as C)",
+                    "TipForce": "Tip-force disturbance: a sine burst, a swept sine or band-limited noise over a "
+                                "time window (exported as C)",
                     "Support": "Support of a mounted beam: a mass on a spring and damper to a (moving) ground "
-                               "(exported as C)"}
+                               "(exported as C)",
+                    "BaseExcitation": "Base excitation: a sine burst, a swept sine or band-limited noise of the "
+                                      "clamp's acceleration (exported as C)"}
     built = {}
 
     for model in models:

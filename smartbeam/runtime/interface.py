@@ -238,17 +238,34 @@ CONTROLLER: tuple[Variable, ...] = (
     Variable("actuator_voltage", "Real", "output", "discrete", "actuator command, held between samples", "V"),
 )
 
-SOURCE: tuple[Variable, ...] = (
-    _s("amplitude", "force amplitude A (0: no disturbance)", "N", default=0.0),
-    _s("frequency", "burst frequency f (0: a constant force A over the burst)", "Hz", default=0.0),
-    _s("start_time", "burst start t0", "s", default=0.0),
-    _s("duration", "burst duration d: tip_force = A sin(2 pi f (t - t0)) for t0 <= t < t0 + d, else 0", "s",
-       default=1e9),
-    Variable("tip_force", "Real", "output", "continuous",
-             "disturbance force (Co-Simulation: its value at the communication points, to be held over each step)",
-             "N",
-             initial_depends_on=("amplitude", "frequency", "start_time", "duration")),  # and the start time
-)
+def _source(model: str, output: str, unit: str, what: str) -> tuple[Variable, ...]:
+    """A signal source's variables (TipForce, BaseExcitation): the signal's parameters and its output."""
+    def p(*args, **kw):
+        return _p(model, *args, **kw)
+
+    return (
+        p("amplitude", f"{what} amplitude A (0: none; the RMS for noise)", unit, default=0.0),
+        p("frequency", "burst frequency f (0: a constant A over the window); a sweep's start frequency; the "
+          "noise's upper band edge", "Hz", default=0.0),
+        p("start_time", "window start t0", "s", default=0.0),
+        p("duration", "window duration d: the signal for t0 <= t < t0 + d, else 0", "s", default=1e9),
+        Variable(output, "Real", "output", "continuous",
+                 f"{what} (Co-Simulation: its value at the communication points, to be held over each step)", unit,
+                 initial_depends_on=("amplitude", "frequency", "start_time", "duration", "signal", "frequency_end",
+                                     "seed")),  # and the start time
+        # the signal kinds came later: after the output, no value reference moved
+        p("signal", "signal: 1 = burst (A sin(2 pi f (t - t0)), or A for f = 0), 2 = sweep (linear swept sine from "
+          "frequency to frequency_end over the window), 3 = noise (band-limited, RMS A up to frequency, a "
+          "random-phase multisine of 64 lines)", type="Enumeration", items=("burst", "sweep", "noise"),
+          default="burst"),
+        p("frequency_end", "a sweep's end frequency (at t0 + d)", "Hz", default=0.0),
+        p("seed", "the noise's seed (its phases: splitmix64)", "1", type="Integer", default=0),
+    )
+
+
+SOURCE: tuple[Variable, ...] = _source("TipForce", "tip_force", "N", "disturbance force")
+#: The sources' signals as the clamp's prescribed acceleration (a shaker table; to the beam's base_acceleration).
+BASE_SOURCE: tuple[Variable, ...] = _source("BaseExcitation", "base_acceleration", "m/s2", "base acceleration")
 
 #: The support the mounted beam is clamped to: a mass on a spring and damper to the ground (SmartBeamOnSupport.ssp).
 #: ``(m + m_a) a = drive_force + beam_force - c z' - k z`` with ``z`` relative to the ground, ``a = z'' + a_g``
@@ -276,7 +293,8 @@ SUPPORT: tuple[Variable, ...] = (
     Variable("velocity", "Real", "output", "continuous", "velocity of the support relative to the ground", "m/s"),
 )
 
-INTERFACES = {"SmartBeam": BEAM, "AvcController": CONTROLLER, "TipForce": SOURCE, "Support": SUPPORT}
+INTERFACES = {"SmartBeam": BEAM, "AvcController": CONTROLLER, "TipForce": SOURCE, "Support": SUPPORT,
+              "BaseExcitation": BASE_SOURCE}
 
 #: FMI unit definitions: name -> SI base-unit exponents.
 UNITS = {
@@ -312,17 +330,19 @@ LOOP: tuple[tuple[str, str, str, str], ...] = (
 
 #: The name of each FMU as a component of the closed loop (in the SSP, the container and libcosim).
 COMPONENT_NAMES = {"SmartBeam": "beam", "AvcController": "controller", "TipForce": "disturbance",
-                   "Support": "support"}
+                   "Support": "support", "BaseExcitation": "ground"}
 
 #: The mounted beam's wiring in SmartBeamOnSupport.ssp, ``(from FMU, its output, to FMU, its input)``: the closed
 #: loop, the support's motion to the clamp and the clamp's force back (without its feedthrough, which the support
-#: carries as attached_mass: no algebraic loop), and the source's force driving the support.
+#: carries as attached_mass: no algebraic loop), and the sources driving the support: a force on it, and the motion
+#: of the ground it stands on (a prescribed motion).
 MOUNT: tuple[tuple[str, str, str, str], ...] = (
     ("SmartBeam", "sensor_voltage", "AvcController", "sensor_voltage"),
     ("AvcController", "actuator_voltage", "SmartBeam", "actuator_voltage"),
     ("Support", "acceleration", "SmartBeam", "base_acceleration"),
     ("SmartBeam", "clamp_force_dynamic", "Support", "beam_force"),
     ("TipForce", "tip_force", "Support", "drive_force"),
+    ("BaseExcitation", "base_acceleration", "Support", "ground_acceleration"),
 )
 
 

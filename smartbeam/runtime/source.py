@@ -1,7 +1,16 @@
-"""The slave of ``TipForce.fmu``: a tip-force disturbance source for the closed-loop SSP.
+"""The slaves of ``TipForce.fmu`` and ``BaseExcitation.fmu``: signal sources (a tip force, a base acceleration).
 
-``tip_force(t) = A sin(2π f (t − t0))`` for ``t0 <= t < t0 + d`` (``A`` for
-``f = 0``), else 0, evaluated at the communication points and meant to be
+Inside the window ``t0 <= t < t0 + d`` (else 0), with ``τ = t − t0``, by ``signal``:
+
+* ``burst``: ``A sin(2π f τ)`` (``A`` for ``f = 0``);
+* ``sweep``: a linear swept sine ``A sin(2π (f τ + (f_end − f) τ² / (2 d)))``, from ``f`` at ``t0`` to
+  ``f_end`` at ``t0 + d``;
+* ``noise``: band-limited noise of RMS ``A``, a random-phase multisine
+  ``A √(2/N) Σ_k sin(2π k f τ / N + φ_k)`` over ``N`` = :data:`NOISE_LINES` lines up to ``f``, the phases
+  from ``seed`` (splitmix64, the same numbers in both kinds of FMU): flat up to ``f``, nothing above it,
+  periodic with period ``N / f``, and any time can be evaluated.
+
+Each is evaluated at the communication points and meant to be
 held over each step, as the study's master does with its disturbance. Over
 steps of one size ``h`` from a point ``t_s``, the points are taken as
 ``t_s + n h`` (a product, not the master's running sum ``t += h``): a
@@ -14,14 +23,44 @@ from __future__ import annotations
 
 import math
 
-from .interface import SOURCE
+from .interface import INTERFACES
 from .slave import SafeSlave
 
-__all__ = ["SourceSlave", "burst"]
+__all__ = ["SourceSlave", "BaseExcitationSlave", "burst", "sweep", "noise", "signal", "noise_phases", "NOISE_LINES",
+           "SIGNALS"]
 
-#: name -> (min, max, unit, reason): the parameters' bounds (smartbeam.runtime.bounds, as the C source's)
-_LIMITS = {v.name: (*v.bounds[:2], v.unit, v.bounds[2]) for v in SOURCE if v.causality == "parameter"
-           and v.bounds is not None}
+#: model -> name -> (min, max, unit, reason): the parameters' bounds (smartbeam.runtime.bounds, as the C source's)
+_LIMITS = {model: {v.name: (*v.bounds[:2], v.unit, v.bounds[2]) for v in INTERFACES[model]
+                   if v.causality == "parameter" and v.bounds is not None} for model in ("TipForce", "BaseExcitation")}
+#: The signals, in the order of the ``signal`` parameter's values 1, 2, 3.
+SIGNALS = ("burst", "sweep", "noise")
+#: The noise's lines: ``k f / N`` for ``k = 1 .. N``.
+NOISE_LINES = 64
+_MASK = (1 << 64) - 1
+
+
+def noise_phases(seed: int) -> list[float]:
+    """The noise's phases ``φ_k = 2π u_k`` [rad], ``u_k`` from splitmix64 started at ``seed`` (53-bit fractions).
+
+    Parameters
+    ----------
+    seed : int
+        Any integer in ``[0, 2^31 - 1]``.
+
+    Returns
+    -------
+    list of float
+        :data:`NOISE_LINES` phases.
+    """
+    state, out = seed & _MASK, []
+    for _ in range(NOISE_LINES):
+        state = (state + 0x9E3779B97F4A7C15) & _MASK
+        z = state
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
+        z ^= z >> 31
+        out.append(2.0 * math.pi * ((z >> 11) * (1.0 / 9007199254740992.0)))
+    return out
 
 
 def burst(amplitude: float, frequency: float = 0.0, start_time: float = 0.0, duration: float = 1e9):
@@ -52,8 +91,101 @@ def burst(amplitude: float, frequency: float = 0.0, start_time: float = 0.0, dur
     return f
 
 
+def sweep(amplitude: float, frequency: float, frequency_end: float, start_time: float = 0.0,
+          duration: float = 1.0):
+    """The linear swept sine from ``frequency`` to ``frequency_end`` over the window (module docstring).
+
+    Parameters
+    ----------
+    amplitude : float
+        ``A``.
+    frequency, frequency_end : float
+        [Hz] at the window's start and end.
+    start_time, duration : float, optional
+        The window [s].
+
+    Returns
+    -------
+    callable
+        ``f(t: float) -> float``.
+    """
+    rate = (frequency_end - frequency) / (2.0 * duration) if duration > 0.0 else 0.0
+
+    def f(t: float) -> float:
+        if not start_time <= t < start_time + duration:
+            return 0.0
+        tau = t - start_time
+        return amplitude * math.sin(2.0 * math.pi * (frequency * tau + rate * tau * tau))
+    return f
+
+
+def noise(amplitude: float, frequency: float, seed: int = 0, start_time: float = 0.0, duration: float = 1e9):
+    """Band-limited noise of RMS ``amplitude`` up to ``frequency`` (module docstring).
+
+    Parameters
+    ----------
+    amplitude : float
+        The RMS ``A``.
+    frequency : float
+        The band's upper edge ``f`` [Hz].
+    seed : int, optional
+        The phases' seed.
+    start_time, duration : float, optional
+        The window [s].
+
+    Returns
+    -------
+    callable
+        ``f(t: float) -> float``.
+    """
+    phases = noise_phases(seed)
+    scale = amplitude * math.sqrt(2.0 / NOISE_LINES)
+    w = [2.0 * math.pi * frequency * (k + 1) / NOISE_LINES for k in range(NOISE_LINES)]
+
+    def f(t: float) -> float:
+        if not start_time <= t < start_time + duration:
+            return 0.0
+        tau = t - start_time
+        total = 0.0
+        for wk, pk in zip(w, phases):
+            total += math.sin(wk * tau + pk)
+        return scale * total
+    return f
+
+
+def signal(kind: str = "burst", amplitude: float = 0.0, frequency: float = 0.0, start_time: float = 0.0,
+           duration: float = 1e9, frequency_end: float = 0.0, seed: int = 0):
+    """The source's signal ``kind`` (:data:`SIGNALS`) as a function of time, as the FMUs compute it.
+
+    Parameters
+    ----------
+    kind : str
+        ``burst``, ``sweep`` or ``noise``.
+    amplitude, frequency, start_time, duration, frequency_end, seed
+        The sources' parameters (module docstring).
+
+    Returns
+    -------
+    callable
+        ``f(t: float) -> float``.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is none of :data:`SIGNALS`.
+    """
+    if kind == "burst":
+        return burst(amplitude, frequency, start_time, duration)
+    if kind == "sweep":
+        return sweep(amplitude, frequency, frequency_end, start_time, duration)
+    if kind == "noise":
+        return noise(amplitude, frequency, int(seed), start_time, duration)
+    raise ValueError(f"signal = {kind!r} is invalid: must be one of {', '.join(SIGNALS)}")
+
+
 class SourceSlave(SafeSlave):
-    """The slave of ``TipForce.fmu`` (see the module docstring).
+    """The slave of ``TipForce.fmu`` (see the module docstring); :class:`BaseExcitationSlave` is the same with
+    the output ``base_acceleration``.
 
     Parameters
     ----------
@@ -61,25 +193,30 @@ class SourceSlave(SafeSlave):
         Passed to pythonfmu's ``Fmi2Slave`` (``instance_name``, ``resources``, ...).
     """
     MODEL = "TipForce"
-    description = "Tip-force disturbance: a sine burst or a constant force over a time window"
+    OUTPUT = "tip_force"
+    description = "Tip-force disturbance: a sine burst, a swept sine or band-limited noise over a time window"
 
     def _apply_parameter(self, name, value):
-        lo, hi, unit, why = _LIMITS[name]
+        limits = _LIMITS[self.MODEL]
+        if name not in limits:  # the choice (checked by the base)
+            return
+        lo, hi, unit, why = limits[name]
         if not (math.isfinite(value) and lo <= value <= hi):
             raise ValueError(f"parameter {name} = {value!r} is invalid: must lie in [{lo:g}, {hi:g}] {unit} ({why})")
 
     def _signal(self):
         p = self._params
-        return burst(p["amplitude"], p["frequency"], p["start_time"], p["duration"])
+        return signal(p["signal"], p["amplitude"], p["frequency"], p["start_time"], p["duration"],
+                      p["frequency_end"], p["seed"])
 
     def _parameters_changed(self):
-        if self._mode == "initialization" and all(k in self._params for k in _LIMITS):
-            self._values["tip_force"] = self._signal()(self._time)
+        if self._mode == "initialization" and all(k in self._params for k in _LIMITS[self.MODEL]):
+            self._values[self.OUTPUT] = self._signal()(self._time)
 
     def _initialize(self):
         self._f = self._signal()
         self._grid = (self._time, None, 0)  # (t_s, h, n): the points are t_s + n h
-        self._values["tip_force"] = self._f(self._time)
+        self._values[self.OUTPUT] = self._f(self._time)
 
     def do_step(self, current_time, step_size):
         try:
@@ -93,7 +230,7 @@ class SourceSlave(SafeSlave):
             force = self._f(ts + (n + 1) * h)  # first: nothing changes if it fails
             self._grid = (ts, h, n + 1)
             self._time = current_time + step_size
-            self._values["tip_force"] = force
+            self._values[self.OUTPUT] = force
             return True
         except Exception as exc:  # noqa: BLE001 - never into pythonfmu
             return self._step_failed(exc)
@@ -123,3 +260,17 @@ class SourceSlave(SafeSlave):
             self._f = self._signal()
             self._grid = None if grid is None else tuple(grid)
         return commit
+
+
+class BaseExcitationSlave(SourceSlave):
+    """The slave of ``BaseExcitation.fmu``: the sources' signals as a base acceleration [m/s²] (a shaker's table,
+    to the beam's ``base_acceleration``).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to pythonfmu's ``Fmi2Slave`` (``instance_name``, ``resources``, ...).
+    """
+    MODEL = "BaseExcitation"
+    OUTPUT = "base_acceleration"
+    description = "Base excitation: a sine burst, a swept sine or band-limited noise of the clamp's acceleration"

@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, reference_config
+from smartbeam.runtime.interface import by_name
+from smartbeam.runtime.source import SIGNALS, signal
 from smartbeam.design.analysis import integrated_squared, settling_time
 from smartbeam.export.matched import matched_fmus
 from smartbeam.export.pythonfmus import check_design
@@ -21,7 +23,56 @@ from smartbeam.cosim.master import CoSimulation, write_results_csv
 from smartbeam.studies.report import fmt_t
 from smartbeam.studies.text import table
 
-__all__ = ["Simulation", "simulate", "result_file_name"]
+__all__ = ["Simulation", "simulate", "result_file_name", "parse_signal"]
+
+
+def parse_signal(spec: str, source: str = "TipForce") -> dict[str, Any]:
+    """A signal given as ``KIND:NAME=VALUE,...`` (``sweep:amplitude=1,frequency=1,frequency_end=50,duration=20``),
+    checked as the source FMU ``source`` (``TipForce`` or ``BaseExcitation``) checks its parameters.
+
+    Parameters
+    ----------
+    spec : str
+        ``KIND`` one of ``burst``, ``sweep``, ``noise``; the names those of the source's parameters
+        (``amplitude``, ``frequency``, ``start_time``, ``duration``, ``frequency_end``, ``seed``).
+    source : str
+        Whose parameters and bounds.
+
+    Returns
+    -------
+    dict
+        ``{"kind": KIND, name: value, ...}``: the keyword arguments of :func:`smartbeam.runtime.source.signal`.
+
+    Raises
+    ------
+    ValueError
+        Naming the part of ``spec`` that is wrong and what is allowed.
+    """
+    kind, _, rest = spec.partition(":")
+    kind = kind.strip()
+    if kind not in SIGNALS:
+        raise ValueError(f"signal {kind!r} is invalid: must be one of {', '.join(SIGNALS)} (as KIND:NAME=VALUE,...)")
+    params = {v.name: v for v in by_name(source).values() if v.causality == "parameter" and v.name != "signal"}
+    out: dict[str, Any] = {"kind": kind}
+    for item in filter(None, (x.strip() for x in rest.split(","))):
+        name, eq, value = item.partition("=")
+        var = params.get(name.strip())
+        if not eq or var is None:
+            raise ValueError(f"{item!r} is invalid: must be NAME=VALUE with NAME one of {', '.join(params)}")
+        if var.name in out:
+            raise ValueError(f"{var.name} is given twice")
+        try:
+            number = int(value) if var.type == "Integer" else float(value)
+        except ValueError:
+            raise ValueError(f"{var.name} = {value!r} is not a valid {var.type}") from None
+        if var.bounds is not None:
+            lo, hi, why = var.bounds
+            if not (lo <= number <= hi):
+                unit = "" if var.unit in (None, "1") else f" {var.unit}"
+                span = f"[{int(lo)}, {int(hi)}]" if var.type == "Integer" else f"[{lo:g}, {hi:g}]"
+                raise ValueError(f"{var.name} = {number!r} is invalid: must lie in {span}{unit} ({why})")
+        out[var.name] = number
+    return out
 
 
 @dataclass(frozen=True)
@@ -84,10 +135,15 @@ def result_file_name(open_loop: bool, element: int, given: dict) -> str:
     return "__".join(parts) + ".csv"
 
 
+def _spec_text(spec: dict[str, Any]) -> str:
+    return spec["kind"] + ":" + ",".join(f"{k}={v!r}" for k, v in spec.items() if k != "kind")
+
+
 def simulate(element: int, open_loop: bool, beam_parameters: dict[str, Any] | None = None,
              design_parameters: dict[str, Any] | None = None, runtime_parameters: dict[str, Any] | None = None,
              stop_time: float = 10.0, step: float = 1e-3, fmu_dir: str | Path | None = None,
-             out: str | Path = "results", progress: bool = True) -> Simulation:
+             out: str | Path = "results", progress: bool = True, tip_force: dict[str, Any] | None = None,
+             base_acceleration: dict[str, Any] | None = None) -> Simulation:
     """Co-simulate the reference case with the patch on ``element``, as the parameters change it.
 
     The controller is designed for this very beam and these settings: FMUs are taken from ``fmu_dir``
@@ -114,6 +170,9 @@ def simulate(element: int, open_loop: bool, beam_parameters: dict[str, Any] | No
         The folder the CSV is written to (made if missing).
     progress : bool, optional
         Show a progress bar on stderr.
+    tip_force, base_acceleration : dict, optional
+        A disturbance at the tip and the clamp's prescribed acceleration (base excitation), each as
+        :func:`parse_signal` gives it: sampled at every communication point and held, as the source FMUs do.
 
     Returns
     -------
@@ -139,9 +198,13 @@ def simulate(element: int, open_loop: bool, beam_parameters: dict[str, Any] | No
     # a controller designed for this very beam and these settings (built once per configuration)
     fmus = matched_fmus(config, settings, fmu_dir)
     with CoSimulation(fmus["SmartBeam"], False if open_loop else fmus["AvcController"]) as cs:
-        r = cs.run(stop_time, step, config.to_parameters(), ctrl_p, progress=progress)
+        r = cs.run(stop_time, step, config.to_parameters(), ctrl_p, progress=progress,
+                   tip_force=None if tip_force is None else signal(**tip_force),
+                   base_acceleration=None if base_acceleration is None else signal(**base_acceleration))
     out.mkdir(parents=True, exist_ok=True)
-    given = {**beam_p, **design_p, **ctrl_p}
+    excitation = {name: _spec_text(spec) for name, spec in (("tip_force", tip_force),
+                                                             ("base_acceleration", base_acceleration)) if spec}
+    given = {**beam_p, **design_p, **ctrl_p, **excitation}
     path = out / result_file_name(open_loop, element, given)
     write_results_csv(path, r)
     w0 = float(r["tip_displacement"][0])
@@ -159,7 +222,9 @@ def simulate(element: int, open_loop: bool, beam_parameters: dict[str, Any] | No
          + (" (open loop)" if open_loop else " (closed loop)")),
         *([] if open_loop else [("control law", f"{ctrl_p.get('control_law', settings.control_law)} on the "
                                  f"{ctrl_p.get('reduction_method', settings.reduction_method)} model")]),
-        ("parameters set", ", ".join(f"{k}={v}" for k, v in given.items()) or "none (the defaults)"),
+        ("parameters set", ", ".join(f"{k}={v}" for k, v in {**beam_p, **design_p, **ctrl_p}.items())
+         or "none (the defaults)"),
+        *((f"{name} (signal)", text) for name, text in excitation.items()),
         ("FMUs", str(fmus["SmartBeam"].parent)),
         ("initial tip displacement [m]", f"{figures['initial_tip_displacement']:.6g}"),
         ("2 % settling time [s]", fmt_t(figures["settling_time"])),

@@ -1,4 +1,4 @@
-/* smartbeam standalone TipForce FMU: the model's types (see source.c). */
+/* smartbeam standalone TipForce and BaseExcitation FMUs: the model's types (see source.c). */
 #ifndef SMARTBEAM_SOURCE_H
 #define SMARTBEAM_SOURCE_H
 
@@ -11,8 +11,11 @@ typedef struct {
     int phase;       /* Model Exchange: 0 before the window, 1 in it, 2 after; changed at its edges' events only */
 } ModelState;
 
+#define NOISE_LINES 64 /* smartbeam.runtime.source.NOISE_LINES */
+
 typedef struct {
-    int unused;
+    double seed;                /* the seed the phases were made for (-1: none yet) */
+    double phase[NOISE_LINES];  /* the noise's phases (splitmix64 of the seed) */
 } ModelWork;
 
 #endif

@@ -21,12 +21,12 @@ import matplotlib.pyplot  # noqa: E402,F401
 
 from smartbeam.runtime.config import ControllerSettings  # noqa: E402
 from smartbeam.cosim.master import atomic_write  # noqa: E402
-from smartbeam.studies.report.plots import law_plot, save_figure, study_plots  # noqa: E402
+from smartbeam.studies.report.plots import law_plot, save_figure, study_plots, transmissibility_study  # noqa: E402
 from smartbeam.studies.report.prose import conclusion, law_conclusion  # noqa: E402
 from smartbeam.studies.report.runs import (ELEMENTS, METHODS, CaseResult, CsvFiles, LawResult,  # noqa: E402
                                            ensure_fmus, run_case)
 from smartbeam.studies.report.tables import (fmt_t, key_path, law_table, round_to, study_tables,  # noqa: E402
-                                             summary_for_json, summary_numbers)
+                                             summary_for_json, summary_numbers, transmissibility_table)
 
 __all__ = ["CaseResult", "LawResult", "run_report", "ensure_fmus", "conclusion", "fmt_t", "key_path",
            "round_to", "summary_for_json", "save_figure", "ELEMENTS", "METHODS"]
@@ -89,6 +89,16 @@ def run_report(out_dir: str | Path = "results", fmu_dir: str | Path = "build/fmu
     if laws:
         figures.append(law_plot(cases, out))
         text += "\n" + law_table(cases) + "\n\n" + law_conclusion(cases) + "\n"
+    tr_figure, peaks, curves = transmissibility_study(cases, settings, out)
+    figures.append(tr_figure)
+    text += "\n" + transmissibility_table(peaks) + "\n"
+    with atomic_write(out / "transmissibility.csv", "w", encoding="utf-8") as f:
+        loops = ("open", *METHODS)
+        f.write("frequency [Hz]," + ",".join(f"element{e}_{loop} [s^2]" for e in curves for loop in loops) + "\n")
+        freq = next(iter(curves.values()))["frequency"]
+        for i, fi in enumerate(freq):
+            f.write(repr(float(fi)) + "," + ",".join(repr(float(curves[e][loop][i])) for e in curves for loop in loops)
+                    + "\n")
     with atomic_write(out / "report.txt", "w", encoding="utf-8") as f:
         f.write(text)
     summary = summary_numbers(cases, settings)

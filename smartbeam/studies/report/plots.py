@@ -19,6 +19,7 @@ from matplotlib.rcsetup import cycler  # noqa: E402 - matplotlib.cycler, which i
 
 from smartbeam.runtime.config import ControllerSettings, reference_config  # noqa: E402
 from smartbeam.runtime.laws import ObserverCompensator  # noqa: E402
+from smartbeam.design.mounted import resonance_peaks, transmissibility  # noqa: E402
 from smartbeam.design.statespace import state_space_matrices, zoh  # noqa: E402
 from smartbeam.cosim.master import atomic_write  # noqa: E402
 from smartbeam.studies.report.runs import LAWS, METHODS, OPEN_LOOP_LONG_RUN, SETTLING_BAND, CaseResult  # noqa: E402
@@ -27,7 +28,10 @@ from smartbeam.studies.report.tables import fmt_t  # noqa: E402
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType
 
-__all__ = ["study_plots", "law_plot", "save_figure"]
+__all__ = ["study_plots", "law_plot", "save_figure", "transmissibility_study", "TRANSMISSIBILITY_BAND"]
+
+#: The transmissibility's frequency band [Hz]: past the third mode of both patch positions.
+TRANSMISSIBILITY_BAND = (0.5, 150.0)
 
 
 @dataclass(frozen=True)
@@ -366,3 +370,62 @@ def save_figure(fig, path: Path) -> Path:
     finally:
         plt.close(fig)
     return path
+
+
+def transmissibility_study(cases: list[CaseResult], settings: ControllerSettings, out: Path):
+    """The base excitation's transmissibility (base acceleration → tip displacement, relative to the clamp), open
+    loop and closed by the study's law (pole placement) on each design model (from the build record), for each
+    patch position: ``transmissibility.png`` and the peaks of the first three resonances.
+
+    Sampled as the co-simulation runs it (:func:`smartbeam.design.mounted.transmissibility`: the acceleration
+    held over each sample period; unsaturated).
+
+    Parameters
+    ----------
+    cases : list of CaseResult
+        The report's cases (their designs from the controller FMUs' build records).
+    settings : ControllerSettings
+        The design settings (the sample period).
+    out : Path
+        The folder written to.
+
+    Returns
+    -------
+    figure : Path
+        ``transmissibility.png``.
+    peaks : dict
+        ``{element: {"open": [(f [Hz], |H| [s²]), ...], method: [...]}}`` for the first three resonances.
+    curves : dict
+        ``{element: {"frequency": f [Hz], "open": |H|, method: |H|}}``.
+    """
+    T = settings.sample_period
+    f = np.geomspace(*TRANSMISSIBILITY_BAND, 1500)
+    # every open-loop and closed-loop peak on the grid too, so that the curves reach their marks
+    f = np.unique(np.concatenate([f, *(np.array([p[0] for p in resonance_peaks(reference_config(c.element), T)])
+                                       for c in cases)]))
+    peaks: dict[int, dict[str, list[tuple[float, float]]]] = {}
+    curves: dict[int, dict[str, np.ndarray]] = {}
+    with plt.rc_context(_RC):
+        fig, axes = plt.subplots(1, len(cases), figsize=(5.2 * len(cases), 4.2), sharey=True, squeeze=False)
+        for ax, c in zip(axes[0], cases):
+            cfg = reference_config(c.element)
+            curves[c.element] = {"frequency": f, "open": np.abs(transmissibility(cfg, f, T))}
+            peaks[c.element] = {"open": resonance_peaks(cfg, T)}
+            ax.semilogx(f, 20 * np.log10(curves[c.element]["open"]), color=_OPEN, lw=1.8, label="open loop")
+            for m in METHODS:
+                comp = ObserverCompensator.from_design(c.designs[m]["laws"]["pole_placement"]["compensator"])
+                curves[c.element][m] = np.abs(transmissibility(cfg, f, T, comp))
+                peaks[c.element][m] = resonance_peaks(cfg, T, comp)
+                ax.semilogx(f, 20 * np.log10(curves[c.element][m]), lw=1.4,
+                            label=f"closed loop, pole placement on the {m} model", **_METHOD_STYLE[m])
+            for fo, ho in peaks[c.element]["open"]:
+                ax.plot([fo], [20 * np.log10(ho)], "v", color=_OPEN, ms=5)
+            ax.set_title(f"patch on element {c.element}")
+            ax.set_xlabel("frequency [Hz]")
+        axes[0][0].set_ylabel("|tip displacement / base acceleration| [dB re 1 s²]")
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False)
+        fig.suptitle("Base excitation: tip displacement (relative to the clamp) per base acceleration\n"
+                     f"sampled at {T * 1e3:g} ms; marks: the open loop's resonances (their reduction: report.txt)")
+        fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    return save_figure(fig, out / "transmissibility.png"), peaks, curves

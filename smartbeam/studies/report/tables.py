@@ -334,3 +334,29 @@ def summary_for_json(summary: dict) -> dict:
     out = walk(summary, ())
     out["keys"] = {k: {"meaning": m, "unit": u, "precision": p} for k, (m, u, p) in keys.items()}
     return out
+
+
+def transmissibility_table(peaks: dict) -> str:
+    """report.txt's table of the base excitation's resonance peaks, open and closed loop, and their reduction.
+
+    Parameters
+    ----------
+    peaks : dict
+        ``{element: {"open": [(f, |H|), ...], method: [...]}}`` (:func:`.plots.transmissibility_study`).
+
+    Returns
+    -------
+    str
+    """
+    rows = []
+    for element, by_loop in peaks.items():
+        for k, (fo, ho) in enumerate(by_loop["open"]):
+            row = [f"element {element}", str(k + 1), f"{fo:.2f}", f"{20 * np.log10(ho):.1f}"]
+            for m in METHODS:
+                fc, hc = by_loop[m][k]
+                row += [f"{20 * np.log10(hc):.1f}", f"{20 * np.log10(ho / hc):+.1f}"]
+            rows.append(tuple(row))
+    heads = ["case", "mode", "f [Hz]", "open [dB]"] + [h for m in METHODS for h in (f"{m} [dB]", f"{m} reduction [dB]")]
+    return ("Base excitation: transmissibility peaks, |tip displacement / base acceleration| in dB re 1 s^2, open loop "
+            "and closed by pole placement on each design model (transmissibility.png, transmissibility.csv)\n"
+            + table(heads, rows))
