@@ -1,10 +1,11 @@
 """The mounted beam: base excitation at the clamp and the loads on the support, against physics.
 
-Every reference here is independent of the finite-element code: closed forms of the unit-load method for a
-cantilever with piecewise-constant section under its own inertial load, the mass and first moment of the
-sections integrated by hand, the momentum balances of the beam along a run (finite differences of its
-momenta, from the physical state), and the physical state space's clamp rows (formed from ``M``, ``K``, ``C``)
-against the modal ones the FMUs use.
+References: closed forms of the unit-load method for a cantilever with piecewise-constant section under its own
+inertial load, the mass and first moment of the sections integrated by hand, the reactions of the unclamped
+finite-element equations at the clamp's two DOFs (assembled here from the element matrices, independent of the
+momentum vectors the loads are formed from), the momentum balances of the beam along a run (finite differences
+of its momenta), and the physical state space's clamp rows against the modal ones the FMUs use. The static
+reactions are identities of any modal form; the clamp-row test is what checks the vectors themselves.
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ def _sections(cfg: SmartBeamConfig):
 def _unit_load_tip(cfg: SmartBeamConfig, a: float) -> float:
     """Tip deflection under the distributed load ``-rhoA(x) a`` (the clamp accelerating at ``a``), by the unit-load
     method: ``w_tip = -a ∫ M(x) (L - x) / EI(x) dx`` with ``M(x) = ∫_x^L rhoA(ξ) (ξ - x) dξ``. ``M`` is
-    quadratic on each span, so 3-point Gauss-Legendre integrates each span's integrand (a quartic) exactly."""
+    quadratic on each span, so 3-point Gauss-Legendre integrates each span's integrand (a cubic) exactly."""
     spans = _sections(cfg)
     L = cfg.beam.length
 
@@ -164,3 +165,43 @@ def test_physical_and_modal_clamp_rows_agree(cfg):
     M_all = mm.model.M_free
     c0 = M_all[2:, 0]
     np.testing.assert_allclose(mm.clamp_mass, M_all[0, 0] - c0 @ np.linalg.solve(mm.model.M, c0), rtol=1e-9)
+
+
+@pytest.mark.parametrize("cfg", [reference_config(2), reference_config(2, actuator_model="moment_pair"),
+                                 reference_config(3, n_elements=8)], ids=["p2", "p2-moment", "p3-8"])
+def test_loads_are_the_unclamped_equations_reactions_at_the_clamp(cfg):
+    """At a random state and inputs, the clamp's two rows of the unclamped equations
+    ``M_all ü + C_all u̇ + K_all u = f_all + [R; M_c; 0]`` give the support's force and moment on the beam; with
+    the Rayleigh model's mass-proportional forces (relative to the clamp) taken by the support, the loads on the
+    support are ``−(R − α m_fᵀ q̇)`` and ``−(M_c − α n_fᵀ q̇)``. Element 1's matrices come from the element
+    routine, the accelerations from the clamped equations solved here: no momentum vector of the model is used."""
+    from smartbeam.runtime.fem import element_matrices
+    from smartbeam.runtime.model import sensor_actuator_vectors, tip_vector
+
+    mm = modal_model(cfg)
+    model = mm.model
+    n = mm.w2.size
+    rng = np.random.default_rng(24)
+    q, qd = rng.normal(size=n) * 1e-3, rng.normal(size=n) * 1e-2
+    V, F, a = 30.0, 0.2, 4.0
+    b = cfg.beam
+    Ke, Me = element_matrices(cfg.element_length, [b.bending_stiffness], [b.mass_per_length])  # element 1: bare
+    assert cfg.patch_nodes[0] >= 1
+    alpha, beta = cfg.damping.alpha, cfg.damping.beta
+    _, h = sensor_actuator_vectors(model)
+    # the clamped equations with the base's inertia: M (q'' + r a) + M_f0 a + C q' + K q = h V + e F
+    M_all = model.M_free
+    r_all = np.zeros(M_all.shape[0])
+    r_all[0::2] = 1.0
+    rhs = h * V + tip_vector(model) * F - M_all[2:] @ r_all * a - model.C @ qd - model.K @ q
+    qdd = np.linalg.solve(model.M, rhs)
+    u_dd = r_all * a + np.concatenate([[0.0, 0.0], qdd])  # absolute accelerations
+    u, u_d = np.concatenate([[0.0, 0.0], q]), np.concatenate([[0.0, 0.0], qd])  # (a rigid offset: no force)
+    K1, C1 = Ke[0][:2], alpha * Me[0][:2] + beta * Ke[0][:2]  # the clamp's rows: element 1 only
+    rows = M_all[:2] @ u_dd + K1 @ u[:4] + C1 @ u_d[:4]  # actuator loads at the clamp node: none (patch off it)
+    s_all = np.where(np.arange(M_all.shape[0]) % 2 == 0, np.repeat(model.x_nodes, 2), 1.0)  # rigid rotation
+    # the mass-proportional damping's net force and moment, alpha r^T M_all u', alpha s^T M_all u'
+    expected = [-(rows[0] - alpha * r_all @ M_all @ u_d), -(rows[1] - alpha * s_all @ M_all @ u_d)]
+    plant = DiscretePlant(mm)
+    plant.x = np.concatenate([q, qd])
+    np.testing.assert_allclose(plant.clamp_loads(V, F, a), expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())

@@ -187,6 +187,8 @@ def test_base_acceleration_refusals_keep_the_state(fmus, standalone, kind):
             rows, statuses = [], []
             for k, a in enumerate(a_values):
                 statuses.append(_status(inst.fmu.setReal, [inst.vr("base_acceleration")], [a]))
+                if a != a:  # refused: the input reads back as the previous value
+                    assert inst.get_real(["base_acceleration"]) == [a_values[k - 1]]
                 before = inst.get_real(names)
                 statuses.append(_status(inst.fmu.doStep, k * 1e-3, 1e-3))
                 if statuses[-1] != "ok":

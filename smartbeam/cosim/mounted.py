@@ -1,11 +1,12 @@
 """The mounted beam co-simulated: SmartBeam.fmu clamped to Support.fmu, with or without its controller (FMPy).
 
-At each communication point ``t_k = t_0 + k h`` the master reads the beam's
-``clamp_force_dynamic`` (no direct dependence on the base acceleration) into
-the support's ``beam_force``, then the support's ``acceleration`` (which
-depends on it directly) into the beam's ``base_acceleration``, exchanges the
-controller's loop as :class:`~smartbeam.cosim.master.CoSimulation` does, and
-steps every FMU over ``[t_k, t_k + h]`` with its inputs held. The support is
+At each communication point ``t_k = t_0 + k h`` the master exchanges the
+controller's loop as :class:`~smartbeam.cosim.master.CoSimulation` does, then
+reads the beam's ``clamp_force_dynamic`` (which depends on the command
+directly, not on the base acceleration) into the support's ``beam_force``,
+then the support's ``acceleration`` (which depends on it directly) into the
+beam's ``base_acceleration``, and steps every FMU over ``[t_k, t_k + h]``
+with its inputs held: every input at ``t_k`` is formed from values at ``t_k``. The support is
 given the beam's ``clamp_mass`` as its ``attached_mass``: the clamp's direct
 feedthrough is inside the support, so the exchange needs no iteration. The
 scheme's error is first order in ``h``; its stability condition is
@@ -96,16 +97,16 @@ def run_mounted(beam_fmu: str | Path, support_fmu: str | Path, stop_time: float,
         fd, ag = drive_force or zero, ground_acceleration or zero
         for k in range(n + 1):
             t = k * step_size
+            if ctrl is not None:  # first: the beam's force on the support depends on the command directly
+                ctrl.fmu.setReal([vr["controller"]["sensor_voltage"]],
+                                 beam.fmu.getReal([vr["beam"]["sensor_voltage"]]))
+                beam.fmu.setReal([vr["beam"]["actuator_voltage"]],
+                                 ctrl.fmu.getReal([vr["controller"]["actuator_voltage"]]))
             force = beam.fmu.getReal([vr["beam"]["clamp_force_dynamic"]])
             sup.fmu.setReal([vr["support"]["beam_force"], vr["support"]["drive_force"],
                              vr["support"]["ground_acceleration"]], [force[0], float(fd(t)), float(ag(t))])
             a = sup.fmu.getReal([vr["support"]["acceleration"]])
             beam.fmu.setReal([vr["beam"]["base_acceleration"]], a)
-            if ctrl is not None:
-                ctrl.fmu.setReal([vr["controller"]["sensor_voltage"]],
-                                 beam.fmu.getReal([vr["beam"]["sensor_voltage"]]))
-                beam.fmu.setReal([vr["beam"]["actuator_voltage"]],
-                                 ctrl.fmu.getReal([vr["controller"]["actuator_voltage"]]))
             row = [t]
             for c, v in MOUNTED_COLUMNS:
                 row.append(insts[c].fmu.getReal([vr[c][v]])[0] if c in insts else 0.0)

@@ -155,7 +155,10 @@ def coupling_spectral_radius(config: SmartBeamConfig, support_mass: float, suppo
     One communication step maps ``[η; η̇; z; ż]`` linearly: the support's acceleration is formed at ``t_k``
     from the beam's ``clamp_force_dynamic`` at ``t_k`` and held by the beam over the step; the force is held
     by the support. Each side steps exactly (as both kinds of FMU do), so the map is exact. With the
-    controller off (its loop with the beam is the closed loop's own matter).
+    controller off (its loop with the beam is the closed loop's own matter). It is close to 1 in any case (the
+    beam's first mode is lightly damped): the exchange's lag acts as a negative damping against the Rayleigh
+    damping, so the verdict shifts with the damping settings, and a radius below 1 means no growth, not
+    accuracy.
 
     Parameters
     ----------
