@@ -23,6 +23,8 @@ from smartbeam.export.standalone import (C_SOURCES, MODEL_IDENTIFIERS, build_sta
                                         compile_sources, find_compiler)
 from test_hosts import build_chost, extract
 
+ROOT = Path(__file__).resolve().parents[1]
+
 pytestmark = [pytest.mark.integration,
               pytest.mark.skipif(find_compiler() is None, reason="no C compiler to build the standalone FMUs")]
 CHOST_DIR = Path(__file__).resolve().parent / "chost"
@@ -644,3 +646,18 @@ def test_container_of_the_standalone_fmus_is_the_two_fmu_run(standalone, tmp_pat
     assert np.abs(ref["actuator_voltage"]).max() > 1.0
     for f in FIELDS:
         np.testing.assert_array_equal(r[f], ref[f])
+
+
+def test_the_benchmarks_c_builds_and_runs_on_the_fmus_sources(standalone, tmp_path):
+    """benchmarks/bench_cstep.c compiles as a unity build of the standalone beam's own sources (it broke
+    silently once when a translation unit was added) and runs a few steps of both loops."""
+    from smartbeam.export.standalone import find_compiler
+
+    d = extract(standalone["SmartBeam"], tmp_path / "beam")
+    exe = tmp_path / "bench_cstep"
+    subprocess.run([*find_compiler(), "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Werror",
+                    f"-I{d / 'sources'}", str(ROOT / "benchmarks" / "csrc" / "bench_cstep.c"), "-o", str(exe),
+                    "-lm"], check=True, capture_output=True, text=True)
+    out = subprocess.run([str(exe), "100", "1"], capture_output=True, text=True, check=True, timeout=60).stdout
+    values = {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}
+    assert values["modes"] == 8 and values["fmi_ns_per_step"] > 0 and values["bare_ns_per_step"] > 0

@@ -3,7 +3,7 @@
  *   bench_cstep STEPS REPEAT
  *
  * Compiled with an extracted standalone SmartBeam FMU's sources on the include path: it includes
- * the FMU's own translation units (fmi2.c, core.c, beam.c, model_data.c: one unity build, so both
+ * the FMU's own translation units (fmi2.c, core.c, beam.c, oscillator.c, model_data.c: one unity build, so both
  * loops run the same generated constants), calls the FMU through
  * function pointers as a host that dlopen'ed it would (set actuator_voltage, fmi2DoStep, get the
  * three outputs), and times the same step as a bare loop over the modes with the step
@@ -11,6 +11,7 @@
 #include "fmi2.c"
 #include "core.c"
 #include "beam.c"
+#include "oscillator.c"
 #include "model_data.c"
 
 #include <time.h>
@@ -63,7 +64,7 @@ int main(int argc, char **argv) {
     }
     for (i = 0; i < NM; i++) {
         double c = VARS[VR_rayleigh_alpha].start + VARS[VR_rayleigh_beta].start * W2[i];
-        osc_zoh(W2[i], c, h, &g[i], &dg[i], &G[i], &p11[i]);
+        sb_osc_zoh(W2[i], c, h, &g[i], &dg[i], &G[i], &p11[i]);
     }
     for (r = 0; r < repeat; r++) {
         double y0 = 0.0, t0, u = 0.0;
