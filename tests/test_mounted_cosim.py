@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
+from robust_cases import call, started
+
 from smartbeam.cosim.engines import run_mounted_ssp
 from smartbeam.cosim.mounted import run_mounted
 from smartbeam.design.mounted import coupled_model, coupling_spectral_radius, simulate_coupled
@@ -150,28 +152,6 @@ def test_mounted_ssp_in_libcosim_equals_fmpy_simulate_ssp(fmus):
 
 # --- refusals: the new inputs and the support's parameters, in both kinds ----------------------------------
 
-def _started(path, **params):
-    from smartbeam.cosim.master import FMUInstance
-
-    inst = FMUInstance(path, "probe")
-    inst.fmu.setupExperiment(startTime=0.0)
-    inst.fmu.enterInitializationMode()
-    for k, v in params.items():
-        inst.set(k, v)
-    inst.fmu.exitInitializationMode()
-    return inst
-
-
-def _status(f, *args):
-    from fmpy.fmi1 import FMICallException
-
-    try:
-        f(*args)
-        return "ok"
-    except FMICallException as exc:
-        return {1: "warning", 2: "discard", 3: "error", 4: "fatal"}[exc.status]
-
-
 @pytest.mark.parametrize("kind", ["python", "standalone"])
 def test_base_acceleration_refusals_keep_the_state(fmus, standalone, kind):
     """A non-finite base_acceleration is refused, logged with its name and value, the previous value kept (the C
@@ -182,20 +162,20 @@ def test_base_acceleration_refusals_keep_the_state(fmus, standalone, kind):
     names = ["tip_displacement", "tip_velocity", "sensor_voltage", "clamp_force", "clamp_moment"]
 
     def run(a_values, release=0.0):
-        inst = _started(path, initial_tip_displacement=release)
+        inst = started(path, "probe", initial_tip_displacement=release)
         try:
             rows, statuses = [], []
             for k, a in enumerate(a_values):
-                statuses.append(_status(inst.fmu.setReal, [inst.vr("base_acceleration")], [a]))
+                statuses.append(call(inst.fmu.setReal, [inst.vr("base_acceleration")], [a])[0])
                 if a != a:  # refused: the input reads back as the previous value
                     assert inst.get_real(["base_acceleration"]) == [a_values[k - 1]]
                 before = inst.get_real(names)
-                statuses.append(_status(inst.fmu.doStep, k * 1e-3, 1e-3))
+                statuses.append(call(inst.fmu.doStep, k * 1e-3, 1e-3)[0])
                 if statuses[-1] != "ok":
                     assert inst.get_real(names) == before  # the state and outputs kept
                     # (the pythonfmu FMU refuses steps while the refusal is pending: the input set again)
                     inst.fmu.setReal([inst.vr("base_acceleration")], [1.0])
-                    statuses.append(_status(inst.fmu.doStep, k * 1e-3, 1e-3))
+                    statuses.append(call(inst.fmu.doStep, k * 1e-3, 1e-3)[0])
                 rows.append(inst.get_real(names))
             return rows, statuses, " | ".join(m for _, m in inst.messages)
         finally:

@@ -46,7 +46,7 @@ from fmpy.ssp.ssd import Parameter, ParameterSet
 
 # Before any FMU is loaded (see smartbeam.cosim.master).
 from smartbeam.cosim.master import CosimError, CoSimulation  # (imports numpy, scipy, control, pythonfmu first)
-from smartbeam.cosim.mounted import MOUNTED_COLUMNS, run_mounted
+from smartbeam.cosim.mounted import MOUNTED_COLUMNS, column_name, run_mounted
 from smartbeam.export.archives import check_archive, safe_extract
 from smartbeam.export.ssp import COMPONENTS, read_base_step, read_parameter_sets, validate_ssp
 from smartbeam.runtime.interface import RESULT_COLUMNS, component_connections
@@ -87,6 +87,20 @@ def _checked_ssp(ssp: str | Path) -> Path:
     if problems:
         raise CosimError(f"{Path(ssp).name} is not the closed loop it should be: " + "; ".join(problems))
     return Path(ssp)
+
+
+def _libcosim_from_ssp(ssp: str | Path, step_size: float):
+    """libcosim's execution of the checked archive ``ssp``, whose OSP base step must be ``step_size``."""
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimExecution import CosimExecution
+
+    base = read_base_step(ssp)
+    if base is not None and abs(base - step_size) > 1e-15:
+        raise ValueError(f"step_size = {step_size!r} s differs from the SSP's OSP baseStepSize = {base!r} s")
+    try:
+        return CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
+    except AssertionError:
+        raise CosimError(f"libcosim could not load {Path(ssp).name}: {get_last_error_message()}") from None
 
 
 def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Path | None = None,
@@ -153,13 +167,7 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
                 raise ValueError("with ssp the disturbance is the SSP's own component: give its parameters as "
                                  "disturbance={...}, or wire the FMUs here (beam_fmu=, controller_fmu=)")
             _checked_ssp(ssp)  # first: nothing else reads a file that has not passed
-            base = read_base_step(ssp)
-            if base is not None and abs(base - step_size) > 1e-15:
-                raise ValueError(f"step_size = {step_size!r} s differs from the SSP's OSP baseStepSize = {base!r} s")
-            try:
-                ex = CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
-            except AssertionError:
-                raise CosimError(f"libcosim could not load {Path(ssp).name}: {get_last_error_message()}") from None
+            ex = _libcosim_from_ssp(ssp, step_size)
             index = {s.name.decode(): s.index for s in ex.slave_infos()}
         else:
             if beam_fmu is None or controller_fmu is None:
@@ -311,10 +319,6 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
 
 # --- the mounted beam's SSP -------------------------------------------------------
 
-def _mounted_name(comp: str, var: str) -> str:
-    return var if comp in ("beam", "controller") else f"{comp}_{var}"
-
-
 def run_mounted_ssp(ssp: str | Path, stop_time: float, step_size: float, engine: str = "master") -> np.ndarray:
     """``SmartBeamOnSupport.ssp`` run by ``engine``: ``master`` (our master on its FMUs and parameter sets),
     ``fmpy`` (``simulate_ssp``) or ``libcosim``; the result at ``t_1 .. t_n``.
@@ -348,7 +352,7 @@ def run_mounted_ssp(ssp: str | Path, stop_time: float, step_size: float, engine:
     ssp = _checked_ssp(ssp)
     n = _steps(stop_time, step_size)
     sets = read_parameter_sets(ssp)
-    names = [_mounted_name(c, v) for c, v in MOUNTED_COLUMNS]
+    names = [column_name(c, v) for c, v in MOUNTED_COLUMNS]
     out = np.zeros(n, dtype=[("time", float)] + [(f, float) for f in names])
     out["time"] = (np.arange(n) + 1) * step_size
     if engine == "master":
@@ -379,18 +383,11 @@ def run_mounted_ssp(ssp: str | Path, stop_time: float, step_size: float, engine:
         raise ValueError(f"engine = {engine!r} is invalid: must be master, fmpy or libcosim")
     from libcosimpy._internal import get_last_error_message
     from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
-    base = read_base_step(ssp)
-    if base is not None and abs(base - step_size) > 1e-15:
-        raise ValueError(f"step_size = {step_size!r} s differs from the SSP's OSP baseStepSize = {base!r} s")
     log_output_level(CosimLogLevel.WARNING)
-    try:
-        ex = CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
-    except AssertionError:
-        raise CosimError(f"libcosim could not load {Path(ssp).name}: {get_last_error_message()}") from None
+    ex = _libcosim_from_ssp(ssp, step_size)
     index = {s.name.decode(): s.index for s in ex.slave_infos()}
     vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for name, i in index.items()}
     obs = CosimObserver.create_time_series()

@@ -22,7 +22,7 @@ from fmpy.fmi1 import FMICallException
 
 from smartbeam.cosim.master import CosimError, FMUInstance
 
-__all__ = ["MOUNTED_COLUMNS", "run_mounted"]
+__all__ = ["MOUNTED_COLUMNS", "run_mounted", "column_name"]
 
 #: The result's columns after ``time``, ``(component, variable)``.
 MOUNTED_COLUMNS = (("beam", "tip_displacement"), ("beam", "tip_velocity"), ("beam", "sensor_voltage"),
@@ -30,7 +30,19 @@ MOUNTED_COLUMNS = (("beam", "tip_displacement"), ("beam", "tip_velocity"), ("bea
                    ("support", "displacement"), ("support", "velocity"), ("controller", "actuator_voltage"))
 
 
-def _column(comp: str, var: str) -> str:
+def column_name(comp: str, var: str) -> str:
+    """The result's column of ``comp``'s variable ``var``: the beam's and the controller's by their own names, the
+    others' as ``<comp>_<var>``.
+
+    Parameters
+    ----------
+    comp, var : str
+        A component of :data:`MOUNTED_COLUMNS` and its variable.
+
+    Returns
+    -------
+    str
+    """
     return var if comp in ("beam", "controller") else f"{comp}_{var}"
 
 
@@ -90,7 +102,7 @@ def run_mounted(beam_fmu: str | Path, support_fmu: str | Path, stop_time: float,
             inst.fmu.exitInitializationMode()
         vr = {c: {v: i.vr(v) for v in i.variables} for c, i in insts.items()}
         ctrl = insts.get("controller")
-        out = np.zeros(n + 1, dtype=[("time", float)] + [(_column(c, v), float) for c, v in MOUNTED_COLUMNS])
+        out = np.zeros(n + 1, dtype=[("time", float)] + [(column_name(c, v), float) for c, v in MOUNTED_COLUMNS])
         def zero(t: float) -> float:
             return 0.0
 

@@ -28,7 +28,6 @@ import scipy.linalg
 from ..runtime.config import SmartBeamConfig
 from ..runtime.model import ModalModel, modal_model
 from ..runtime.support import SupportModel
-from ..runtime.zoh import modal_zoh
 from .statespace import sampled_plant
 
 __all__ = ["CoupledModel", "coupled_model", "coupling_spectral_radius", "simulate_coupled", "transmissibility",
@@ -176,19 +175,15 @@ def coupling_spectral_radius(config: SmartBeamConfig, support_mass: float, suppo
     sup = _support(support_mass, support_stiffness, support_damping, mm)
     n = mm.w2.size
     M = sup.total_mass
-    Eq, Ev, Gb = modal_zoh(mm.w2, mm.c, mm.b[:, 2:3], step)
-    i = np.arange(n)
-    Pb = np.zeros((2 * n, 2 * n))
-    Pb[i, i], Pb[n + i, i], Pb[i, n + i], Pb[n + i, n + i] = Eq[0], Eq[1], Ev[0], Ev[1]
-    Es, Vs, Gs = modal_zoh(sup.w2, sup.c, np.array([[1.0 / M]]), step)
-    Ps = np.array([[Es[0, 0], Vs[0, 0]], [Es[1, 0], Vs[1, 0]]])
+    p = sampled_plant(config, step)  # the beam's exact step, as the FMUs take it
+    e00, e10, v00, v10, g0, g1 = sup.discretisation(step)  # the support's
     f = mm.C_clamp[0]  # the force the support is handed, from the beam's state
     a = np.concatenate([f / M, [-sup.stiffness / M, -sup.damping / M]])  # the acceleration the beam is handed
     T = np.zeros((2 * n + 2, 2 * n + 2))
-    T[: 2 * n, : 2 * n] = Pb
-    T[: 2 * n] += np.outer(Gb[:, 0], a)
-    T[2 * n:, 2 * n:] = Ps
-    T[2 * n:, : 2 * n] += np.outer(Gs[:, 0], f)
+    T[: 2 * n, : 2 * n] = p.Phi
+    T[: 2 * n] += np.outer(p.Gamma_base[:, 0], a)
+    T[2 * n:, 2 * n:] = [[e00, v00], [e10, v10]]
+    T[2 * n:, : 2 * n] += np.outer([g0[1], g1[1]], f)  # the held beam_force
     return float(np.abs(np.linalg.eigvals(T)).max())
 
 
@@ -220,8 +215,8 @@ def transmissibility(config: SmartBeamConfig, frequencies, sample_period: float,
     T = float(sample_period)
     mm = modal_model(config)
     n = mm.w2.size
-    _, _, Ga = modal_zoh(mm.w2, mm.c, mm.b[:, 2:3], T)
     p = sampled_plant(config, T)
+    Ga = p.Gamma_base
     Ct = mm.C[1]
     if compensator is None:
         A, B, C = p.Phi, Ga, Ct

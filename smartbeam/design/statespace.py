@@ -185,6 +185,8 @@ class SampledPlant:
         Of the sensor voltage.
     Eq, Ev : ndarray, shape (2, N)
         Each mode's columns of ``Phi`` acting on ``η`` and on ``η̇``.
+    Gamma_base : ndarray, shape (2N, 1)
+        Of the base acceleration (the mounted beam).
     """
 
     sample_period: float
@@ -193,6 +195,7 @@ class SampledPlant:
     C: np.ndarray  # (1, 2N): sensor voltage
     Eq: np.ndarray  # (2, N): each mode's Φ column acting on η
     Ev: np.ndarray  # (2, N): ... on η̇
+    Gamma_base: np.ndarray  # (2N, 1): base acceleration
 
     def frequency_response(self, theta) -> np.ndarray:
         """``C (e^{jθ} I − Φ)⁻¹ Γ`` at the normalised frequencies ``theta = ω T`` [rad] (mode by mode).
@@ -228,11 +231,12 @@ class SampledPlant:
 def sampled_plant(config, sample_period: float) -> SampledPlant:
     """The :class:`SampledPlant` of ``config`` at ``sample_period`` [s], computed once and cached."""
     mm = full_modal_model(config)
-    Eq, Ev, Gam = modal_zoh(mm.w2, mm.c, mm.b[:, :1], float(sample_period))
+    Eq, Ev, Gam2 = modal_zoh(mm.w2, mm.c, mm.b[:, ::2], float(sample_period))  # actuator, base acceleration
+    Gam, Gam_base = Gam2[:, :1].copy(), Gam2[:, 1:].copy()
     n = Eq.shape[1]
     i = np.arange(n)
     Phi = np.zeros((2 * n, 2 * n))
     Phi[i, i], Phi[n + i, i], Phi[i, n + i], Phi[n + i, n + i] = Eq[0], Eq[1], Ev[0], Ev[1]
     C = np.array(mm.C[:1, :])
-    _frozen(Phi, Gam, C, Eq, Ev)
-    return SampledPlant(float(sample_period), Phi, Gam, C, Eq, Ev)
+    _frozen(Phi, Gam, C, Eq, Ev, Gam_base)
+    return SampledPlant(float(sample_period), Phi, Gam, C, Eq, Ev, Gam_base)

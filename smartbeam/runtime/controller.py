@@ -93,10 +93,7 @@ class ControllerSlave(SafeSlave):
                     f"{name} = {build.get(name)!r} and is fixed (rebuild with `smartbeam build --config FILE` "
                     f"and `{name} = {value!r}` under [controller] for another design)")
         elif name == "voltage_limit":
-            lo, hi, why = var.bounds
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"parameter voltage_limit = {value!r} is invalid: must lie in [{lo:g}, {hi:g}] V "
-                                 f"({why})")
+            var.check_bounds(value)
         elif name == "direct_gain":
             if not (math.isfinite(value) and abs(value) <= DIRECT_GAIN_MAX):
                 raise ValueError(f"parameter direct_gain = {value!r} is invalid: must be a finite number with "

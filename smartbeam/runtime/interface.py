@@ -108,6 +108,30 @@ class Variable:
     bounds: tuple[float, float, str] | None = None
     design: bool = False
 
+    def check_bounds(self, value) -> None:
+        """Raise ValueError unless ``value`` is a finite number within :attr:`bounds` (any, without bounds).
+
+        The one message of every FMU's bounded parameters: ``parameter NAME = VALUE is invalid: must lie in
+        [LOW, HIGH] UNIT (REASON)`` (integers written in full, no unit for a number of unit ``1``).
+
+        Parameters
+        ----------
+        value : float or int
+            The value to check.
+
+        Raises
+        ------
+        ValueError
+            Naming the parameter, its value and what is allowed.
+        """
+        if self.bounds is None:
+            return
+        lo, hi, why = self.bounds
+        if not (value - value == 0 and lo <= value <= hi):  # (inf - inf and nan - nan are nan)
+            span = f"[{int(lo)}, {int(hi)}]" if self.type == "Integer" else f"[{lo:g}, {hi:g}]"
+            unit = "" if self.unit in (None, "1") else f" {self.unit}"
+            raise ValueError(f"parameter {self.name} = {value!r} is invalid: must lie in {span}{unit} ({why})")
+
     @property
     def initial(self) -> str | None:
         """The FMI ``initial`` attribute: ``exact`` for parameters, ``calculated`` for outputs and calculated

@@ -29,9 +29,9 @@ from .slave import SafeSlave
 __all__ = ["SourceSlave", "BaseExcitationSlave", "burst", "sweep", "noise", "signal", "noise_phases", "NOISE_LINES",
            "SIGNALS"]
 
-#: model -> name -> (min, max, unit, reason): the parameters' bounds (smartbeam.runtime.bounds, as the C source's)
-_LIMITS = {model: {v.name: (*v.bounds[:2], v.unit, v.bounds[2]) for v in INTERFACES[model]
-                   if v.causality == "parameter" and v.bounds is not None} for model in ("TipForce", "BaseExcitation")}
+#: model -> name -> parameter: the bounded parameters (smartbeam.runtime.bounds, as the C source's)
+_BOUNDED = {model: {v.name: v for v in INTERFACES[model] if v.causality == "parameter" and v.bounds is not None}
+            for model in ("TipForce", "BaseExcitation")}
 #: The signals, in the order of the ``signal`` parameter's values 1, 2, 3.
 SIGNALS = ("burst", "sweep", "noise")
 #: The noise's lines: ``k f / N`` for ``k = 1 .. N``.
@@ -197,12 +197,9 @@ class SourceSlave(SafeSlave):
     description = "Tip-force disturbance: a sine burst, a swept sine or band-limited noise over a time window"
 
     def _apply_parameter(self, name, value):
-        limits = _LIMITS[self.MODEL]
-        if name not in limits:  # the choice (checked by the base)
-            return
-        lo, hi, unit, why = limits[name]
-        if not (math.isfinite(value) and lo <= value <= hi):
-            raise ValueError(f"parameter {name} = {value!r} is invalid: must lie in [{lo:g}, {hi:g}] {unit} ({why})")
+        var = _BOUNDED[self.MODEL].get(name)
+        if var is not None:  # (the choice is checked by the base)
+            var.check_bounds(value)
 
     def _signal(self):
         p = self._params
@@ -210,7 +207,7 @@ class SourceSlave(SafeSlave):
                       p["frequency_end"], p["seed"])
 
     def _parameters_changed(self):
-        if self._mode == "initialization" and all(k in self._params for k in _LIMITS[self.MODEL]):
+        if self._mode == "initialization" and all(k in self._params for k in _BOUNDED[self.MODEL]):
             self._values[self.OUTPUT] = self._signal()(self._time)
 
     def _initialize(self):

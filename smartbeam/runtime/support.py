@@ -25,9 +25,8 @@ from .zoh import modal_zoh
 
 __all__ = ["SupportSlave", "SupportModel"]
 
-#: name -> (min, max, unit, reason): the parameters' bounds (smartbeam.runtime.bounds, as the C source's)
-_LIMITS = {v.name: (*v.bounds[:2], v.unit, v.bounds[2]) for v in SUPPORT if v.causality == "parameter"
-           and v.bounds is not None}
+#: name -> parameter: the bounded parameters (smartbeam.runtime.bounds, as the C source's)
+_BOUNDED = {v.name: v for v in SUPPORT if v.causality == "parameter" and v.bounds is not None}
 _INPUTS = ("drive_force", "beam_force", "ground_acceleration")
 
 
@@ -66,6 +65,27 @@ class SupportModel:
         """
         return (drive_force + beam_force - self.damping * zd - self.stiffness * z) / self.total_mass
 
+    def discretisation(self, h: float) -> tuple:
+        """The exact step map over ``h`` with held inputs (the last step size's, cached).
+
+        Parameters
+        ----------
+        h : float
+            The step [s].
+
+        Returns
+        -------
+        tuple
+            ``(e00, e10, v00, v10, g0, g1)``: ``z⁺ = e00 z + v00 ż + g0·u``, ``ż⁺ = e10 z + v10 ż + g1·u``, with
+            ``g0``, ``g1`` lists over ``u = (F_d, F_b, a_g)``.
+        """
+        if h != self._h:
+            Eq, Ev, Gam = modal_zoh(self.w2, self.c, self.b, h)
+            self._h, self._step = h, (float(Eq[0, 0]), float(Eq[1, 0]), float(Ev[0, 0]), float(Ev[1, 0]),
+                                      Gam[0].tolist(), Gam[1].tolist())
+        assert self._step is not None
+        return self._step
+
     def step(self, z: float, zd: float, h: float, u: tuple[float, float, float]) -> tuple[float, float]:
         """``(z, ż)`` after a step ``h`` with the inputs ``u = (F_d, F_b, a_g)`` held (exact).
 
@@ -83,12 +103,7 @@ class SupportModel:
         tuple of float
             ``(z, ż)`` at the step's end.
         """
-        if h != self._h:
-            Eq, Ev, Gam = modal_zoh(self.w2, self.c, self.b, h)
-            self._h, self._step = h, (float(Eq[0, 0]), float(Eq[1, 0]), float(Ev[0, 0]), float(Ev[1, 0]),
-                                      Gam[0].tolist(), Gam[1].tolist())
-        assert self._step is not None
-        e00, e10, v00, v10, g0, g1 = self._step
+        e00, e10, v00, v10, g0, g1 = self.discretisation(h)
         f0 = g0[0] * u[0] + g0[1] * u[1] + g0[2] * u[2]
         f1 = g1[0] * u[0] + g1[1] * u[1] + g1[2] * u[2]
         return e00 * z + v00 * zd + f0, e10 * z + v10 * zd + f1
@@ -112,9 +127,7 @@ class SupportSlave(SafeSlave):
         self._z = (0.0, 0.0)
 
     def _apply_parameter(self, name, value):
-        lo, hi, unit, why = _LIMITS[name]
-        if not (math.isfinite(value) and lo <= value <= hi):
-            raise ValueError(f"parameter {name} = {value!r} is invalid: must lie in [{lo:g}, {hi:g}] {unit} ({why})")
+        _BOUNDED[name].check_bounds(value)
 
     def _make_model(self) -> SupportModel:
         p = self._params

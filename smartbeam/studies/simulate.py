@@ -65,12 +65,7 @@ def parse_signal(spec: str, source: str = "TipForce") -> dict[str, Any]:
             number = int(value) if var.type == "Integer" else float(value)
         except ValueError:
             raise ValueError(f"{var.name} = {value!r} is not a valid {var.type}") from None
-        if var.bounds is not None:
-            lo, hi, why = var.bounds
-            if not (lo <= number <= hi):
-                unit = "" if var.unit in (None, "1") else f" {var.unit}"
-                span = f"[{int(lo)}, {int(hi)}]" if var.type == "Integer" else f"[{lo:g}, {hi:g}]"
-                raise ValueError(f"{var.name} = {number!r} is invalid: must lie in {span}{unit} ({why})")
+        var.check_bounds(number)  # the source FMU's own check and message
         out[var.name] = number
     return out
 

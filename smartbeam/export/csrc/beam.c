@@ -142,6 +142,18 @@ SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
     return SB_OK;
 }
 
+/* the loads' state part at the modal state x: sum_i l_i (w2_i eta_i + c_i eta'_i), and with k_i */
+static void clamp_state_part(const State *st, const double *x, double *f, double *m) {
+    double alpha = st->v[VR_rayleigh_alpha], beta = st->v[VR_rayleigh_beta];
+    int i;
+    *f = *m = 0.0;
+    for (i = 0; i < NM; i++) {
+        double e = W2[i] * x[i] + (alpha + beta * W2[i]) * x[NM + i]; /* the mode's elastic + damping force */
+        *f += L_FORCE[i] * e;
+        *m += L_MOMENT[i] * e;
+    }
+}
+
 int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
     int i;
     (void)in;
@@ -157,16 +169,13 @@ int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
     }
     {   /* its outputs (made from it on restore) must be finite too, the loads' state part with them */
         const double *x = s->m.s[s->m.cur];
-        double vs = 0.0, w = 0.0, wd = 0.0, f = 0.0, m = 0.0;
-        double alpha = s->v[VR_rayleigh_alpha], beta = s->v[VR_rayleigh_beta];
+        double vs = 0.0, w = 0.0, wd = 0.0, f, m;
         for (i = 0; i < NM; i++) {
-            double e = W2[i] * x[i] + (alpha + beta * W2[i]) * x[NM + i];
             vs += C_SENSOR[i] * x[NM + i];
             w += C_TIP[i] * x[i];
             wd += C_TIP[i] * x[NM + i];
-            f += L_FORCE[i] * e;
-            m += L_MOMENT[i] * e;
         }
+        clamp_state_part(s, x, &f, &m);
         if (!isfinite(vs) || !isfinite(w) || !isfinite(wd) || !isfinite(f) || !isfinite(m)) {
             snprintf(msg, n, "the state's outputs would not be finite (its modal state is too large)");
             return 1;
@@ -241,17 +250,11 @@ SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *m
 
 /* the loads on the support at the state s and the current inputs */
 static void clamp_loads(State *st, const double *s) {
-    double alpha = st->v[VR_rayleigh_alpha], beta = st->v[VR_rayleigh_beta];
-    double u[3], f = 0.0, m = 0.0;
-    int i;
+    double u[3], f, m;
     u[0] = st->v[VR_actuator_voltage];
     u[1] = st->v[VR_tip_force];
     u[2] = st->v[VR_base_acceleration];
-    for (i = 0; i < NM; i++) {
-        double e = W2[i] * s[i] + (alpha + beta * W2[i]) * s[NM + i]; /* the mode's elastic + damping force */
-        f += L_FORCE[i] * e;
-        m += L_MOMENT[i] * e;
-    }
+    clamp_state_part(st, s, &f, &m);
     f += D_CLAMP[0] * u[0] + D_CLAMP[1] * u[1]; /* clamp_force_dynamic: without the base acceleration */
     m += D_CLAMP[3] * u[0] + D_CLAMP[4] * u[1] + D_CLAMP[5] * u[2];
     st->v[VR_clamp_force_dynamic] = f;
