@@ -310,9 +310,9 @@ def test_balanced_truncation_equals_python_controls_on_the_same_realisation(n_el
     n = blocks.shape[0]
     A = sl.block_diag(*blocks)
     B = np.zeros((2 * n, 1))
-    B[1::2, 0] = b
+    B[1::2] = b
     C = np.zeros((1, 2 * n))
-    C[0, 1::2] = p
+    C[:, 1::2] = p.T
     modal = control.ss(A, B, C, 0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DroppedModeWarning)

@@ -9,6 +9,8 @@ reactions are identities of any modal form; the clamp-row test is what checks th
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -24,14 +26,14 @@ def _sections(cfg: SmartBeamConfig):
     b, tb = cfg.beam.width, cfg.beam.thickness
     EI_b, rhoA_b = cfg.beam.youngs_modulus * b * tb**3 / 12, cfg.beam.density * b * tb
     L = cfg.beam.length
-    if cfg.patch is None:
-        return [(0.0, L, EI_b, rhoA_b)]
-    p = cfg.patch
-    tp = p.thickness
-    I_p = b * tp**3 / 12 + b * tp * ((tp + tb) / 2) ** 2
-    EI_s, rhoA_s = EI_b + 2 * p.youngs_modulus * I_p, b * (cfg.beam.density * tb + 2 * p.density * tp)
-    xs, xe = p.start, p.start + p.length
-    spans = [(0.0, xs, EI_b, rhoA_b), (xs, xe, EI_s, rhoA_s), (xe, L, EI_b, rhoA_b)]
+    spans, x = [], 0.0
+    for p in sorted(cfg.patches, key=lambda p: p.start):
+        tp = p.thickness
+        I_p = b * tp**3 / 12 + b * tp * ((tp + tb) / 2) ** 2
+        EI_s, rhoA_s = EI_b + 2 * p.youngs_modulus * I_p, b * (cfg.beam.density * tb + 2 * p.density * tp)
+        spans += [(x, p.start, EI_b, rhoA_b), (p.start, p.start + p.length, EI_s, rhoA_s)]
+        x = p.start + p.length
+    spans.append((x, L, EI_b, rhoA_b))
     return [s for s in spans if s[1] > s[0]]
 
 
@@ -62,7 +64,7 @@ def _mass_and_moment(cfg: SmartBeamConfig):
 
 def _static_state(mm, a: float) -> np.ndarray:
     """The modal state at rest under a held base acceleration: ``ω² η = b_base a``."""
-    return np.concatenate([mm.b[:, 2] * a / mm.w2, np.zeros(mm.w2.size)])
+    return np.concatenate([mm.b[:, -1] * a / mm.w2, np.zeros(mm.w2.size)])
 
 
 CASES = [
@@ -74,12 +76,12 @@ CASES = [
 
 
 @pytest.mark.parametrize("cfg", CASES)
-def test_static_inertial_load_against_the_unit_load_closed_form(cfg):
+def test_static_inertial_load_against_the_unit_load_closed_form(cfg):  # (two pairs: tests/test_pairs.py)
     # Hermite elements are nodally exact for piecewise-constant sections: the FEM's tip equals the closed form
     # to round-off, for the bare beam and for the sandwich section alike.
     mm = modal_model(cfg)
     a = 9.81
-    tip = mm.C[1] @ _static_state(mm, a)
+    tip = mm.C[-2] @ _static_state(mm, a)
     np.testing.assert_allclose(tip, _unit_load_tip(cfg, a), rtol=1e-9)
     if cfg.patch is None:  # the uniform cantilever's closed form q L^4 / (8 EI), q = rhoA a
         b, t, L = cfg.beam.width, cfg.beam.thickness, cfg.beam.length
@@ -147,20 +149,29 @@ def test_momentum_balances_along_a_dynamic_run(actuator_model):
     np.testing.assert_allclose(dH, Mc + L * F + inertia.actuator_moment * V, atol=1e-4 * np.ptp(Mc + L * F))
 
 
+def _two_pairs(actuator_model: str = "force_pair", n_elements: int = 16) -> SmartBeamConfig:
+    """Two pairs of 7.5 cm patches, at the clamp and at 0.225..0.3 m, on the 16-element reference beam."""
+    cfg = reference_config(2, n_elements=n_elements, actuator_model=actuator_model)
+    p = cfg.patch
+    return replace(cfg, patch=(replace(p, start=0.0, length=0.075), replace(p, start=0.225, length=0.075)))
+
+
 @pytest.mark.parametrize("cfg", [reference_config(2), reference_config(4, actuator_model="moment_pair"),
-                                 reference_config(2, n_elements=16)], ids=["p2", "p4-moment", "p2-16"])
+                                 reference_config(2, n_elements=16), _two_pairs(), _two_pairs("moment_pair")],
+                         ids=["p2", "p4-moment", "p2-16", "two-pairs", "two-pairs-moment"])
 def test_physical_and_modal_clamp_rows_agree(cfg):
     # two derivations: the physical state space forms the loads from M, K, C (q'' solved by Cholesky), the modal
     # model from the modes' momentum shares; x = [q; q'] maps to [eta; eta'] by Phi^T M
     ss, mm = state_space_matrices(cfg), modal_model(cfg)
+    k = mm.n_channels + 2  # the clamp rows follow the sensors and the tip's two
     PtM = mm.Phi.T @ mm.model.M
     Z = np.zeros_like(PtM)
     T = np.block([[PtM, Z], [Z, PtM]])
-    np.testing.assert_allclose(mm.C_clamp @ T, ss.C[3:], atol=1e-10 * np.abs(ss.C[3:]).max())
+    np.testing.assert_allclose(mm.C_clamp @ T, ss.C[k:], atol=1e-10 * np.abs(ss.C[k:]).max())
     # each feedthrough is a small difference of terms of order 1 (the tip force's is l^T b_tip - 1 for the force,
     # k^T b_tip - L for the moment): compared to round-off of those terms
     scale = np.array([[1.0, 1.0, mm.inertia.mass], [1.0, cfg.beam.length, mm.inertia.first_moment]])
-    np.testing.assert_allclose(mm.D_clamp, ss.D[3:], rtol=1e-8, atol=1e-13 * scale.max())
+    np.testing.assert_allclose(mm.D_clamp, ss.D[k:], rtol=1e-8, atol=1e-13 * scale.max())
     # the base acceleration's feedthrough is the clamp node's condensed mass M_00 - M_0f^T M^-1 M_0f
     M_all = mm.model.M_free
     c0 = M_all[2:, 0]

@@ -28,8 +28,8 @@ import scipy.linalg
 
 from ..runtime.config import REDUCTION_METHODS, SmartBeamConfig
 from ..runtime.fem import assemble, modes
-from ..runtime.model import sensor_actuator_vectors
-from .statespace import full_modal_model, state_space_matrices
+from ..runtime.model import input_names, output_names, sensor_actuator_matrices
+from .statespace import full_modal_model
 
 __all__ = [
     "DroppedModeWarning",
@@ -75,12 +75,13 @@ class RetainedMode:
 
 @dataclass(frozen=True)
 class ReducedModel:
-    """A reduced SISO model ``actuator_voltage → sensor_voltage``.
+    """A reduced model of the actuator → sensor channel: ``actuator_voltage → sensor_voltage`` for one pair,
+    all actuators → all sensors (``p`` inputs and outputs) for ``p`` pairs.
 
     Attributes
     ----------
     A, B, C, D : ndarray
-        Continuous-time reduced matrices (``B`` one column, ``C`` one row).
+        Continuous-time reduced matrices (``B`` one column and ``C`` one row per pair).
     method : str
         ``balanced`` or ``modal``.
     retained : tuple of RetainedMode
@@ -110,13 +111,16 @@ class ReducedModel:
         return tuple(m.mode for m in self.retained)
 
     def as_statespace(self):
-        """The reduced model as a ``control.StateSpace`` (input ``actuator_voltage``, output ``sensor_voltage``).
+        """The reduced model as a ``control.StateSpace`` (inputs ``actuator_voltage``, outputs
+        ``sensor_voltage``; per pair ``actuator_voltage[k]``, ``sensor_voltage[k]`` for several).
 
         Returns
         -------
         control.StateSpace
         """
-        return control.ss(self.A, self.B, self.C, self.D, inputs=["actuator_voltage"], outputs=["sensor_voltage"])
+        p = self.B.shape[1]
+        return control.ss(self.A, self.B, self.C, self.D, inputs=list(input_names(p)[:p]),
+                          outputs=list(output_names(p)[:p]))
 
     def to_dict(self) -> dict:
         """JSON-ready description (the controller FMU's resource).
@@ -192,11 +196,6 @@ def _match_modes(A_r, omega, zeta) -> tuple[tuple, tuple]:
     return tuple(retained), dropped
 
 
-def _siso(config: SmartBeamConfig):
-    m = state_space_matrices(config)
-    return m.A, m.B[:, :1], m.C[:1, :], m.D[:1, :1]
-
-
 def _warn_dropped(reduced: ReducedModel, stacklevel: int = 3) -> None:
     if reduced.dropped_low_modes:
         warnings.warn(
@@ -212,22 +211,25 @@ def _energy_realisation(config: SmartBeamConfig):
     """The actuator → sensor channel in modal energy coordinates, modes interleaved.
 
     Mode ``i`` has the state ``(ω_i η_i, η̇_i)``: ``A_i = [[0, ω_i], [−ω_i, −c_i]]``, ``B_i = [0; b_i]``,
-    ``C_i = [0, p_i]`` (mass-normalised modes, Rayleigh damping ``c_i = α + β ω_i²``). ``A`` is
-    block-diagonal; the transfer function is the physical model's (a similarity transform of it).
-    Returns ``(blocks (N, 2, 2), b (N,), p (N,))``.
+    ``C_i = [0, p_i]`` (mass-normalised modes, Rayleigh damping ``c_i = α + β ω_i²``; with several pairs
+    ``b_i`` and ``p_i`` are rows, one entry per pair). ``A`` is block-diagonal; the transfer function is
+    the physical model's (a similarity transform of it). Returns ``(blocks (N, 2, 2), b (N, m), p (N, m))``.
     """
     mm = full_modal_model(config)
     n = mm.w2.shape[0]
+    m = mm.n_channels
     w = np.sqrt(mm.w2)
     blocks = np.zeros((n, 2, 2))
     blocks[:, 0, 1], blocks[:, 1, 0], blocks[:, 1, 1] = w, -w, -mm.c
-    return blocks, np.array(mm.b[:, 0]), np.array(mm.C[0, n:])
+    return blocks, np.array(mm.b[:, :m]), np.array(mm.C[:m, n:].T)
 
 
 def _block_lyapunov(blocks, u) -> np.ndarray:
-    """``W`` with ``A W + W Aᵀ + (e u)(e u)ᵀ = 0`` for block-diagonal ``A`` (2×2 ``blocks``) and an input
-    acting on each block's second state with weight ``u_i``: block ``(i, j)`` solves the 2×2 Sylvester
-    equation ``A_i X + X A_jᵀ = −u_i u_j e₂e₂ᵀ`` (a 4×4 linear system; O(N²) in all)."""
+    """``W`` with ``A W + W Aᵀ + (e u)(e u)ᵀ = 0`` for block-diagonal ``A`` (2×2 ``blocks``) and inputs
+    acting on each block's second state with weights ``u_i`` (a row: one per input): block ``(i, j)`` solves
+    the 2×2 Sylvester equation ``A_i X + X A_jᵀ = −(u_i · u_j) e₂e₂ᵀ`` (a 4×4 linear system; O(N²) in
+    all)."""
+    u = u.reshape(u.shape[0], -1)
     n = blocks.shape[0]
     eye = np.eye(2)
     W = np.empty((2 * n, 2 * n))
@@ -238,7 +240,7 @@ def _block_lyapunov(blocks, u) -> np.ndarray:
         # column-major vec: vec(A_i X + X A_jᵀ) = (I ⊗ A_i + A_j ⊗ I) vec(X)
         M = np.kron(eye, Ai)[:, None] + np.kron(blocks, eye)[None, :]  # (ni, n, 4, 4)
         rhs = np.zeros(M.shape[:2] + (4, 1))
-        rhs[..., 3, 0] = -u[i0:i1, None] * u[None, :]
+        rhs[..., 3, 0] = -(u[i0:i1] @ u.T)
         X = np.linalg.solve(M, rhs)[..., 0]  # vec = [x00, x10, x01, x11]
         blk = X.reshape(i1 - i0, n, 2, 2).transpose(0, 1, 3, 2)  # (i, j, row, col)
         W[2 * i0:2 * i1] = blk.transpose(0, 2, 1, 3).reshape(2 * (i1 - i0), 2 * n)
@@ -326,11 +328,11 @@ def balanced_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel
     n = blocks.shape[0]
     ATr = np.einsum("iab,ibk->iak", blocks, Tr.reshape(n, 2, order)).reshape(2 * n, order)  # A T_r, blockwise
     Ar = Tl @ ATr
-    Br = Tl[:, 1::2] @ b[:, None]
-    Cr = p[None, :] @ Tr[1::2]
+    Br = Tl[:, 1::2] @ b
+    Cr = p.T @ Tr[1::2]
     omega, zeta = full_modes(config)
     retained, dropped = _match_modes(Ar, omega, zeta)
-    out = ReducedModel(Ar, Br, Cr, np.zeros((1, 1)), "balanced", retained, dropped, np.array(sv))
+    out = ReducedModel(Ar, Br, Cr, np.zeros((b.shape[1], b.shape[1])), "balanced", retained, dropped, np.array(sv))
     _warn_dropped(out)
     return out
 
@@ -365,15 +367,16 @@ def modal_truncation(config: SmartBeamConfig, order: int = 6) -> ReducedModel:
     w = omega[:k]
     Phi_k = Phi[:, :k]
 
-    p, h = sensor_actuator_vectors(model)
+    P, H = sensor_actuator_matrices(model)
+    m = P.shape[1]
     Ar = np.zeros((order, order))
     Ar[:k, k:] = np.eye(k)
     Ar[k:, :k] = -np.diag(w**2)
     Ar[k:, k:] = -np.diag(d.alpha + d.beta * w**2)
-    Br = np.concatenate([np.zeros(k), Phi_k.T @ h])[:, None]
-    Cr = np.concatenate([np.zeros(k), Phi_k.T @ p])[None, :]
-    Dr = np.zeros((1, 1))
-    hsv = hankel_singular_values(config) if np.any(h) and np.any(p) else np.zeros(0)
+    Br = np.vstack([np.zeros((k, m)), Phi_k.T @ H])
+    Cr = np.hstack([np.zeros((m, k)), (Phi_k.T @ P).T])
+    Dr = np.zeros((m, m))
+    hsv = hankel_singular_values(config) if np.any(H) and np.any(P) else np.zeros(0)
     omega_all, zeta = full_modes(config)
     retained, dropped = _match_modes(Ar, omega_all, zeta)
     return ReducedModel(Ar, Br, Cr, Dr, "modal", retained, dropped, hsv)

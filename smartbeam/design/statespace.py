@@ -13,6 +13,10 @@ with inputs :data:`INPUTS` (the base acceleration loads the beam with
 A₂ x + B₂ u`` (the lower halves), which puts the feedthrough into ``D``. These
 are formed from the physical matrices, apart from the modal form's
 :attr:`~smartbeam.runtime.model.ModalModel.C_clamp` that the FMUs use.
+With ``p`` sensor/actuator pairs ``h`` and ``p`` become ``H = [h_1 … h_p]``
+and ``P``: one actuator column and one sensor row per pair, first
+(:func:`~smartbeam.runtime.model.input_names`), and ``μ`` a row of the pairs'
+actuator moments.
 
 :func:`zoh` (Van Loan's augmented matrix exponential, scipy ``expm``)
 discretises the reduced design models and, in the analysis, the full
@@ -29,8 +33,8 @@ import numpy as np
 import scipy.linalg
 
 from ..runtime.fem import FEModel, assemble
-from ..runtime.model import (CLAMP_OUTPUTS, INPUTS, ModalModel, clamp_inertia, modal_model, sensor_actuator_vectors,
-                             tip_vector)
+from ..runtime.model import (CLAMP_OUTPUTS, INPUTS, ModalModel, clamp_inertia, input_names, modal_model,
+                             output_names, sensor_actuator_matrices, tip_vector)
 from ..runtime.model import OUTPUTS as STATE_OUTPUTS
 from ..runtime.zoh import modal_zoh
 
@@ -45,7 +49,8 @@ __all__ = ["StateSpaceMatrices", "state_space_matrices", "state_space", "zoh", "
 class StateSpaceMatrices:
     """``ẋ = A x + B u``, ``y = C x + D u`` with ``x = [q; q̇]``.
 
-    Inputs :data:`INPUTS`, outputs :data:`OUTPUTS`.
+    Inputs :data:`INPUTS`, outputs :data:`OUTPUTS` (for ``p`` pairs: per pair an actuator column and a
+    sensor row, :attr:`input_names`, :attr:`output_names`).
 
     Parameters
     ----------
@@ -65,6 +70,19 @@ class StateSpaceMatrices:
     def n_states(self) -> int:
         return self.A.shape[0]
 
+    @property
+    def n_channels(self) -> int:
+        """The actuator columns (and sensor rows) ``m``: one per pair, one for a bare beam."""
+        return self.B.shape[1] - 2
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return input_names(self.model.config.n_pairs)
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return output_names(self.model.config.n_pairs) + CLAMP_OUTPUTS
+
 
 def state_space_matrices(config_or_model) -> StateSpaceMatrices:
     """The continuous-time state space (Cholesky solves with ``M``, no explicit inverse).
@@ -79,27 +97,28 @@ def state_space_matrices(config_or_model) -> StateSpaceMatrices:
     """
     model = config_or_model if isinstance(config_or_model, FEModel) else assemble(config_or_model)
     n = model.n_dof
-    p, h = sensor_actuator_vectors(model)
+    P, H = sensor_actuator_matrices(model)
+    m = P.shape[1]
     L = np.linalg.cholesky(model.M)
     inertia = clamp_inertia(model)
-    rhs = np.column_stack([model.K, model.C, h, tip_vector(model), -inertia.m_f])
+    rhs = np.column_stack([model.K, model.C, H, tip_vector(model), -inertia.m_f])
     sol = np.linalg.solve(L.T, np.linalg.solve(L, rhs))
     A = np.zeros((2 * n, 2 * n))
     A[:n, n:] = np.eye(n)
     A[n:, :n] = -sol[:, :n]
     A[n:, n:] = -sol[:, n : 2 * n]
-    B = np.zeros((2 * n, 3))
+    B = np.zeros((2 * n, m + 2))
     B[n:, :] = sol[:, 2 * n :]
-    C = np.zeros((5, 2 * n))
-    C[0, n:] = p
-    C[1, model.tip_dof] = 1.0
-    C[2, n + model.tip_dof] = 1.0
-    D = np.zeros((5, 3))
+    C = np.zeros((m + 4, 2 * n))
+    C[:m, n:] = P.T
+    C[m, model.tip_dof] = 1.0
+    C[m + 1, n + model.tip_dof] = 1.0
+    D = np.zeros((m + 4, m + 2))
     length = float(model.x_nodes[-1])
-    C[3] = -inertia.m_f @ A[n:]
-    D[3] = -inertia.m_f @ B[n:] - np.array([0.0, -1.0, inertia.mass])
-    C[4] = -inertia.n_f @ A[n:]
-    D[4] = -inertia.n_f @ B[n:] - np.array([-inertia.actuator_moment, -length, inertia.first_moment])
+    C[m + 2] = -inertia.m_f @ A[n:]
+    D[m + 2] = -inertia.m_f @ B[n:] - np.concatenate([np.zeros(m), [-1.0, inertia.mass]])
+    C[m + 3] = -inertia.n_f @ A[n:]
+    D[m + 3] = -inertia.n_f @ B[n:] - np.concatenate([-inertia.actuator_moments, [-length, inertia.first_moment]])
     return StateSpaceMatrices(A, B, C, D, model)
 
 
@@ -119,7 +138,8 @@ def state_space(config_or_model):
     m = config_or_model if isinstance(config_or_model, StateSpaceMatrices) else state_space_matrices(config_or_model)
     n = m.model.n_dof
     states = [f"q{k}" for k in range(n)] + [f"qdot{k}" for k in range(n)]
-    return control.ss(m.A, m.B, m.C, m.D, inputs=list(INPUTS), outputs=list(OUTPUTS), states=states, name="smartbeam")
+    return control.ss(m.A, m.B, m.C, m.D, inputs=list(m.input_names), outputs=list(m.output_names), states=states,
+                      name="smartbeam")
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float):
@@ -179,10 +199,10 @@ class SampledPlant:
     sample_period : float
         [s].
     Phi : ndarray, shape (2N, 2N)
-    Gamma : ndarray, shape (2N, 1)
-        Of the actuator voltage.
-    C : ndarray, shape (1, 2N)
-        Of the sensor voltage.
+    Gamma : ndarray, shape (2N, m)
+        Of the actuator voltage(s), one column per pair.
+    C : ndarray, shape (m, 2N)
+        Of the sensor voltage(s), one row per pair.
     Eq, Ev : ndarray, shape (2, N)
         Each mode's columns of ``Phi`` acting on ``η`` and on ``η̇``.
     Gamma_base : ndarray, shape (2N, 1)
@@ -191,8 +211,8 @@ class SampledPlant:
 
     sample_period: float
     Phi: np.ndarray  # (2N, 2N)
-    Gamma: np.ndarray  # (2N, 1): actuator voltage
-    C: np.ndarray  # (1, 2N): sensor voltage
+    Gamma: np.ndarray  # (2N, m): actuator voltage(s)
+    C: np.ndarray  # (m, 2N): sensor voltage(s)
     Eq: np.ndarray  # (2, N): each mode's Φ column acting on η
     Ev: np.ndarray  # (2, N): ... on η̇
     Gamma_base: np.ndarray  # (2N, 1): base acceleration
@@ -209,7 +229,14 @@ class SampledPlant:
         -------
         ndarray of complex
             Of the shape of ``theta``.
+
+        Raises
+        ------
+        ValueError
+            For a plant of several pairs (the channel is then a matrix).
         """
+        if self.Gamma.shape[1] != 1:
+            raise ValueError(f"frequency_response is of one pair's channel: the plant has {self.Gamma.shape[1]}")
         theta = np.asarray(theta, dtype=float)
         n = self.Eq.shape[1]
         a, c, b, d = self.Eq[0], self.Eq[1], self.Ev[0], self.Ev[1]  # Φ_i = [[a, b], [c, d]]
@@ -231,12 +258,14 @@ class SampledPlant:
 def sampled_plant(config, sample_period: float) -> SampledPlant:
     """The :class:`SampledPlant` of ``config`` at ``sample_period`` [s], computed once and cached."""
     mm = full_modal_model(config)
-    Eq, Ev, Gam2 = modal_zoh(mm.w2, mm.c, mm.b[:, ::2], float(sample_period))  # actuator, base acceleration
-    Gam, Gam_base = Gam2[:, :1].copy(), Gam2[:, 1:].copy()
+    m = mm.n_channels
+    cols = np.column_stack([mm.b[:, :m], mm.b[:, -1]])  # actuators, base acceleration
+    Eq, Ev, Gam2 = modal_zoh(mm.w2, mm.c, cols, float(sample_period))
+    Gam, Gam_base = Gam2[:, :m].copy(), Gam2[:, m:].copy()
     n = Eq.shape[1]
     i = np.arange(n)
     Phi = np.zeros((2 * n, 2 * n))
     Phi[i, i], Phi[n + i, i], Phi[i, n + i], Phi[n + i, n + i] = Eq[0], Eq[1], Ev[0], Ev[1]
-    C = np.array(mm.C[:1, :])
+    C = np.array(mm.C[:m, :])
     _frozen(Phi, Gam, C, Eq, Ev, Gam_base)
     return SampledPlant(float(sample_period), Phi, Gam, C, Eq, Ev, Gam_base)

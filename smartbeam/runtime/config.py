@@ -265,15 +265,20 @@ class SmartBeamConfig:
     """A complete smart-beam configuration.
 
     ``patch=None`` is a bare beam (no sensor, no actuator: their columns and
-    rows of the state space are zero). ``actuator_model`` is one of
-    :data:`ACTUATOR_MODELS`.
+    rows of the state space are zero). ``patch`` may also be a tuple of
+    patches, one collocated sensor/actuator pair each, on spans that do not
+    overlap: pair ``k`` (1-based) is the ``k``-th of the tuple, in the order
+    given. A tuple of one is stored as that patch, so that one pair is
+    exactly the single-patch beam (equal, same hash); :attr:`patches` is
+    always the tuple. ``actuator_model`` is one of :data:`ACTUATOR_MODELS`
+    and holds for every pair.
 
     Parameters
     ----------
     beam : BeamProperties
         The host beam.
-    patch : PiezoPatch or None
-        The sensor/actuator pair (None: a bare beam).
+    patch : PiezoPatch, tuple of PiezoPatch, or None
+        The sensor/actuator pair(s) (None or an empty tuple: a bare beam).
     mesh : Mesh
         The finite-element mesh.
     damping : Damping
@@ -286,12 +291,12 @@ class SmartBeamConfig:
     Raises
     ------
     ValueError
-        If the patch leaves the beam, if its ends do not fall on element nodes
-        (no silent snapping), or if the actuator model is unknown.
+        If a patch leaves the beam, if its ends do not fall on element nodes
+        (no silent snapping), if two patches overlap, or if the actuator model is unknown.
     """
 
     beam: BeamProperties = field(default_factory=BeamProperties)
-    patch: PiezoPatch | None = field(default_factory=PiezoPatch)
+    patch: PiezoPatch | tuple[PiezoPatch, ...] | None = field(default_factory=PiezoPatch)
     mesh: Mesh = field(default_factory=Mesh)
     damping: Damping = field(default_factory=Damping)
     experiment: Experiment = field(default_factory=Experiment)
@@ -303,8 +308,19 @@ class SmartBeamConfig:
                 f"SmartBeamConfig.actuator_model = {self.actuator_model!r} is invalid: "
                 f"must be one of {', '.join(ACTUATOR_MODELS)}"
             )
-        if self.patch is not None:
-            _ = self.patch_nodes  # validates the patch's ends against the mesh
+        patch = self.patch
+        if isinstance(patch, list):
+            patch = tuple(patch)
+        if isinstance(patch, tuple):
+            for k, p in enumerate(patch):
+                if not isinstance(p, PiezoPatch):
+                    raise ValueError(f"SmartBeamConfig.patch[{k + 1}] = {p!r} is invalid: must be a PiezoPatch")
+            patch = None if not patch else (patch[0] if len(patch) == 1 else patch)
+        elif patch is not None and not isinstance(patch, PiezoPatch):
+            raise ValueError(f"SmartBeamConfig.patch = {patch!r} is invalid: must be a PiezoPatch, a tuple of "
+                             "them, or None")
+        object.__setattr__(self, "patch", patch)
+        _ = self.pair_nodes  # validates every patch's ends against the mesh, and that none overlap
 
     @property
     def element_length(self) -> float:
@@ -312,16 +328,54 @@ class SmartBeamConfig:
         return self.beam.length / self.mesh.n_elements
 
     @property
-    def patch_nodes(self) -> tuple[int, int] | None:
-        """Indices ``(i, j)`` of the nodes at the patch's start and end (node 0 at the clamp)."""
+    def patches(self) -> tuple[PiezoPatch, ...]:
+        """The sensor/actuator pairs' patches, pair 1 first (empty for a bare beam)."""
         p = self.patch
-        if p is None:
-            return None
+        return () if p is None else (p if isinstance(p, tuple) else (p,))
+
+    @property
+    def n_pairs(self) -> int:
+        """The number of sensor/actuator pairs ``p`` (0 for a bare beam)."""
+        return len(self.patches)
+
+    @property
+    def pair_nodes(self) -> tuple[tuple[int, int], ...]:
+        """Per pair, the indices ``(i, j)`` of the nodes at its patch's start and end (node 0 at the clamp)."""
+        many = self.n_pairs > 1
+        nodes = tuple(self._nodes_of(p, f"patch[{k + 1}]: " if many else "") for k, p in enumerate(self.patches))
+        order = sorted(range(len(nodes)), key=lambda k: nodes[k])
+        for a, b in zip(order, order[1:]):
+            if nodes[b][0] < nodes[a][1]:
+                l = self.element_length
+                raise ValueError(
+                    f"SmartBeamConfig.patch[{a + 1}] ({nodes[a][0] * l:.6g}..{nodes[a][1] * l:.6g} m) and "
+                    f"patch[{b + 1}] ({nodes[b][0] * l:.6g}..{nodes[b][1] * l:.6g} m) overlap: the patches of "
+                    "different pairs must cover different elements"
+                )
+        return nodes
+
+    @property
+    def patch_nodes(self) -> tuple[int, int] | None:
+        """Indices ``(i, j)`` of the nodes at the patch's start and end (node 0 at the clamp); None for a bare
+        beam. For several pairs use :attr:`pair_nodes`.
+
+        Raises
+        ------
+        ValueError
+            If the beam has more than one pair.
+        """
+        nodes = self.pair_nodes
+        if len(nodes) > 1:
+            raise ValueError(f"SmartBeamConfig has {len(nodes)} sensor/actuator pairs: patch_nodes is of a "
+                             "single pair, use pair_nodes")
+        return nodes[0] if nodes else None
+
+    def _nodes_of(self, p: PiezoPatch, label: str) -> tuple[int, int]:
         L, n = self.beam.length, self.mesh.n_elements
         end = p.start + p.length
         if end > L * (1 + _NODE_TOL):
             raise ValueError(
-                f"PiezoPatch.start + PiezoPatch.length = {end!r} m leaves the beam: "
+                f"{label}PiezoPatch.start + PiezoPatch.length = {end!r} m leaves the beam: "
                 f"must be <= beam length {L!r} m"
             )
         nodes = []
@@ -331,13 +385,13 @@ class SmartBeamConfig:
             if abs(s - k) > _NODE_TOL * max(1.0, n):
                 nodes_txt = ", ".join(f"{i * self.element_length:.6g}" for i in range(n + 1))
                 raise ValueError(
-                    f"PiezoPatch.{name.replace(' ', '')} = {x!r} m does not fall on an element node: "
+                    f"{label}PiezoPatch.{name.replace(' ', '')} = {x!r} m does not fall on an element node: "
                     f"it must be one of the node positions {nodes_txt} m ({n} elements)"
                 )
             nodes.append(int(k))
         if nodes[1] <= nodes[0]:
             raise ValueError(
-                f"PiezoPatch.length = {p.length!r} m is invalid: the patch must cover at least one element "
+                f"{label}PiezoPatch.length = {p.length!r} m is invalid: the patch must cover at least one element "
                 f"(element length {self.element_length:.6g} m, {n} elements)"
             )
         return nodes[0], nodes[1]
@@ -355,10 +409,14 @@ class SmartBeamConfig:
         Raises
         ------
         ValueError
-            For a bare beam (``patch=None``), which has no FMU parameter set.
+            For a bare beam (``patch=None``), which has no FMU parameter set, or a beam of several pairs
+            (the single-pair FMU's parameters describe one patch).
         """
         if self.patch is None:
             raise ValueError("SmartBeamConfig.patch = None: a bare beam has no FMU parameter set")
+        if self.n_pairs > 1:
+            raise ValueError(f"SmartBeamConfig has {self.n_pairs} sensor/actuator pairs: the beam FMU's parameter "
+                             "set describes one patch")
         return start_values("SmartBeam", self)
 
     @classmethod
@@ -583,7 +641,7 @@ def reference_config(patch_element: int = 2, **changes: Any) -> SmartBeamConfig:
     if isinstance(patch_element, bool) or not isinstance(patch_element, int) or not 1 <= patch_element <= n:
         raise ValueError(f"patch_element = {patch_element!r} is invalid: must be an integer in 1..{n}")
     l = base.element_length
-    cfg = replace(base, patch=replace(base.patch or PiezoPatch(), start=(patch_element - 1) * l, length=l))
+    cfg = replace(base, patch=replace(base.patches[0], start=(patch_element - 1) * l, length=l))
     return SmartBeamConfig.from_parameters(changes, cfg) if changes else cfg
 
 

@@ -147,15 +147,13 @@ def _element_properties(config: SmartBeamConfig):
     EI = np.full(n, beam.bending_stiffness)
     rhoA = np.full(n, beam.mass_per_length)
     is_piezo = np.zeros(n, dtype=bool)
-    nodes = config.patch_nodes
-    if nodes is not None:
-        p = config.patch
-        assert p is not None  # patch_nodes is None without a patch
-        tb, tp, b = beam.thickness, p.thickness, beam.width
+    tb, b = beam.thickness, beam.width
+    for p, (i, j) in zip(config.patches, config.pair_nodes):
+        tp = p.thickness
         I_p = b * tp**3 / 12.0 + b * tp * ((tp + tb) / 2.0) ** 2
-        is_piezo[nodes[0] : nodes[1]] = True
-        EI[is_piezo] = beam.bending_stiffness + 2.0 * p.youngs_modulus * I_p
-        rhoA[is_piezo] = b * (beam.density * tb + 2.0 * p.density * tp)
+        is_piezo[i:j] = True
+        EI[i:j] = beam.bending_stiffness + 2.0 * p.youngs_modulus * I_p
+        rhoA[i:j] = b * (beam.density * tb + 2.0 * p.density * tp)
     return EI, rhoA, is_piezo
 
 

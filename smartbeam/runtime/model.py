@@ -21,6 +21,10 @@ from .fem import FEModel, assemble, generalized_eigh, initial_displacement
 __all__ = [
     "INPUTS",
     "OUTPUTS",
+    "input_names",
+    "output_names",
+    "n_channels",
+    "sensor_actuator_matrices",
     "ModalModel",
     "CLAMP_OUTPUTS",
     "sensor_actuator_vectors",
@@ -42,22 +46,105 @@ def _model(config_or_model) -> FEModel:
     return config_or_model if isinstance(config_or_model, FEModel) else assemble(config_or_model)
 
 
-def _patch_gains(model: FEModel):
+def _patch_gains(model: FEModel, patch=None):
     cfg = model.config
-    patch, beam = cfg.patch, cfg.beam
-    assert patch is not None  # patch_nodes is None without a patch
+    beam = cfg.beam
+    patch = cfg.patches[0] if patch is None else patch
     z_s = beam.thickness / 2 + patch.thickness
     z_a = (beam.thickness + patch.thickness) / 2
     return patch.signal_gain * patch.e31 * z_s * beam.width, patch.youngs_modulus * patch.d31 * beam.width * z_a
 
 
+def n_channels(config) -> int:
+    """The number of actuator columns and sensor rows of the models: one per pair, one (zero) for a bare beam.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+
+    Returns
+    -------
+    int
+    """
+    return max(config.n_pairs, 1)
+
+
+def input_names(n_pairs: int = 1) -> tuple[str, ...]:
+    """The inputs, in column order of ``B``: per pair ``actuator_voltage[k]`` (``actuator_voltage`` for one
+    pair or none), then ``tip_force`` and ``base_acceleration`` (:data:`INPUTS` for one pair).
+
+    Parameters
+    ----------
+    n_pairs : int
+        The number of sensor/actuator pairs.
+
+    Returns
+    -------
+    tuple of str
+    """
+    return _per_pair("actuator_voltage", n_pairs) + INPUTS[1:]
+
+
+def output_names(n_pairs: int = 1) -> tuple[str, ...]:
+    """The state's outputs, in row order of ``C``: per pair ``sensor_voltage[k]``, then the tip's
+    displacement and velocity (:data:`OUTPUTS` for one pair).
+
+    Parameters
+    ----------
+    n_pairs : int
+        The number of sensor/actuator pairs.
+
+    Returns
+    -------
+    tuple of str
+    """
+    return _per_pair("sensor_voltage", n_pairs) + OUTPUTS[1:]
+
+
+def _per_pair(name: str, n_pairs: int) -> tuple[str, ...]:
+    return (name,) if n_pairs <= 1 else tuple(f"{name}[{k}]" for k in range(1, n_pairs + 1))
+
+
+def sensor_actuator_matrices(model: FEModel):
+    """Per pair ``k``, the sensor vector ``p_k`` (``V_s,k = p_kᵀ q̇``) and the actuator vector ``h_k``
+    (``f = Σ h_k V_a,k``), as the columns of ``P`` and ``H``.
+
+    Each pair is :func:`sensor_actuator_vectors`'s on its own patch (nodes ``i_k, j_k``, its own piezo
+    data). A bare beam has one zero column each.
+
+    Parameters
+    ----------
+    model : FEModel
+
+    Returns
+    -------
+    P, H : ndarray, shape (n_dof, max(n_pairs, 1))
+    """
+    cfg = model.config
+    m = n_channels(cfg)
+    P = np.zeros((model.n_dof, m))
+    H = np.zeros((model.n_dof, m))
+    dof = model.w_dof if cfg.actuator_model == "force_pair" else model.theta_dof
+    for k, (patch, (i, j)) in enumerate(zip(cfg.patches, cfg.pair_nodes)):
+        sensor_gain, actuator_gain = _patch_gains(model, patch)
+        for node, sign in ((i, -1.0), (j, 1.0)):
+            t = model.theta_dof(node)
+            if t is not None:
+                P[t, k] += sign * sensor_gain
+            d = dof(node)
+            if d is not None:
+                H[d, k] += sign * actuator_gain
+    return P, H
+
+
 def sensor_actuator_vectors(model: FEModel):
-    """Sensor vector ``p`` (``V_s = pᵀ q̇``) and actuator vector ``h`` (``f = h V_a``).
+    """Sensor vector ``p`` (``V_s = pᵀ q̇``) and actuator vector ``h`` (``f = h V_a``) of the one pair.
 
     ``V_s = G_c e31 z b (θ̇_j − θ̇_i)`` with ``z = t_b/2 + t_p``; the actuator
     loads ``∓E_p d31 b z̄`` (``z̄ = (t_b + t_p)/2``) on ``w_i, w_j``
     (``force_pair``) or on ``θ_i, θ_j`` (``moment_pair``). Both vectors are
     zero for a bare beam; a patch end at the clamp contributes nothing.
+    Several pairs: :func:`sensor_actuator_matrices`.
 
     Parameters
     ----------
@@ -66,24 +153,17 @@ def sensor_actuator_vectors(model: FEModel):
     Returns
     -------
     p, h : ndarray, shape (n_dof,)
+
+    Raises
+    ------
+    ValueError
+        If the beam has more than one pair.
     """
-    cfg = model.config
-    p = np.zeros(model.n_dof)
-    h = np.zeros(model.n_dof)
-    nodes = cfg.patch_nodes
-    if nodes is None:
-        return p, h
-    i, j = nodes
-    sensor_gain, actuator_gain = _patch_gains(model)
-    dof = model.w_dof if cfg.actuator_model == "force_pair" else model.theta_dof
-    for node, sign in ((i, -1.0), (j, 1.0)):
-        t = model.theta_dof(node)
-        if t is not None:
-            p[t] += sign * sensor_gain
-        d = dof(node)
-        if d is not None:
-            h[d] += sign * actuator_gain
-    return p, h
+    if model.config.n_pairs > 1:
+        raise ValueError(f"the beam has {model.config.n_pairs} sensor/actuator pairs: use "
+                         "sensor_actuator_matrices")
+    P, H = sensor_actuator_matrices(model)
+    return P[:, 0], H[:, 0]
 
 
 def tip_vector(model: FEModel) -> np.ndarray:
@@ -121,8 +201,8 @@ class ClampInertia:
         ``P = mass v_b + m_fᵀ q̇`` and the angular momentum about the clamp
         ``H = first_moment v_b + n_fᵀ q̇``; a base acceleration ``a_b`` loads the
         free DOFs with ``−m_f a_b`` (the consistent load of ``−ρA a_b``).
-    actuator_moment : float
-        The net moment of the actuator's loads per volt [N m/V] about any point:
+    actuator_moments : ndarray, shape (max(n_pairs, 1),)
+        Per pair, the net moment of the actuator's loads per volt [N m/V] about any point:
         ``E_p d31 b z̄ (x_j − x_i)`` for ``force_pair`` (its two equal and opposite
         transverse forces are not self-equilibrated in moment, so the clamp must
         react it), 0 for ``moment_pair``. Their net force is zero in both models.
@@ -132,7 +212,14 @@ class ClampInertia:
     first_moment: float
     m_f: np.ndarray
     n_f: np.ndarray
-    actuator_moment: float
+    actuator_moments: np.ndarray
+
+    @property
+    def actuator_moment(self) -> float:
+        """The one pair's net actuator moment per volt [N m/V] (0 for a bare beam)."""
+        if self.actuator_moments.shape[0] > 1:
+            raise ValueError("the beam has several sensor/actuator pairs: use actuator_moments")
+        return float(self.actuator_moments[0])
 
 
 def clamp_inertia(model: FEModel) -> ClampInertia:
@@ -153,11 +240,11 @@ def clamp_inertia(model: FEModel) -> ClampInertia:
     s = np.where(np.arange(n_all) % 2 == 0, x, 1.0)
     Mr, Ms = model.M_free @ r, model.M_free @ s
     cfg = model.config
-    moment = 0.0
-    if cfg.patch_nodes is not None and cfg.actuator_model == "force_pair":
-        i, j = cfg.patch_nodes
-        moment = _patch_gains(model)[1] * float(model.x_nodes[j] - model.x_nodes[i])
-    return ClampInertia(float(r @ Mr), float(s @ Mr), Mr[2:].copy(), Ms[2:].copy(), moment)
+    moments = np.zeros(n_channels(cfg))
+    if cfg.actuator_model == "force_pair":
+        for k, (patch, (i, j)) in enumerate(zip(cfg.patches, cfg.pair_nodes)):
+            moments[k] = _patch_gains(model, patch)[1] * float(model.x_nodes[j] - model.x_nodes[i])
+    return ClampInertia(float(r @ Mr), float(s @ Mr), Mr[2:].copy(), Ms[2:].copy(), moments)
 
 
 @dataclass(frozen=True)
@@ -196,14 +283,15 @@ class ModalModel:
         Mode shapes (columns), ascending frequency.
     w2, c : ndarray (n_dof,)
         ``ω²`` [1/s²] and modal damping ``c`` [1/s].
-    b : ndarray (n_dof, 3)
-        ``Φᵀ [h, e_tip, −m_f]`` (columns :data:`INPUTS`).
-    C : ndarray (3, 2 n_dof)
-        Output matrix for the modal state (rows :data:`OUTPUTS`).
+    b : ndarray (n_dof, m + 2)
+        ``Φᵀ [h_1 … h_m, e_tip, −m_f]`` (columns :func:`input_names`: :data:`INPUTS` for one pair;
+        ``m`` = :attr:`n_channels`).
+    C : ndarray (m + 2, 2 n_dof)
+        Output matrix for the modal state (rows :func:`output_names`: :data:`OUTPUTS` for one pair).
     model : FEModel
     C_clamp : ndarray (2, 2 n_dof)
         The loads on the support from the modal state (rows :data:`CLAMP_OUTPUTS`).
-    D_clamp : ndarray (2, 3)
+    D_clamp : ndarray (2, m + 2)
         Their direct feedthrough of the inputs.
     l_force, l_moment : ndarray (n_dof,)
         ``l = Φᵀ m_f`` and ``k = Φᵀ n_f``: each mode's share of the transverse and the angular momentum.
@@ -225,7 +313,13 @@ class ModalModel:
     @property
     def clamp_mass(self) -> float:
         """The direct feedthrough mass [kg]: ``clamp_force = (terms without a_b) − clamp_mass a_b``."""
-        return float(-self.D_clamp[0, 2])
+        return float(-self.D_clamp[0, -1])
+
+    @property
+    def n_channels(self) -> int:
+        """``m``: the actuator columns of :attr:`b` and the sensor rows of :attr:`C` (one per pair, one for a
+        bare beam); the tip force is column ``m``, the base acceleration ``m + 1``."""
+        return self.b.shape[1] - 2
 
     @property
     def n_states(self) -> int:
@@ -277,19 +371,21 @@ def modal_model(config_or_model) -> ModalModel:
     d = model.config.damping
     c = d.alpha + d.beta * w2
     n = model.n_dof
-    p, h = sensor_actuator_vectors(model)
+    P, H = sensor_actuator_matrices(model)
+    m = P.shape[1]
     inertia = clamp_inertia(model)
-    b = Phi.T @ np.column_stack([h, tip_vector(model), -inertia.m_f])
-    Cm = np.zeros((3, 2 * n))
-    Cm[0, n:] = p @ Phi
-    Cm[1, :n] = Phi[model.tip_dof]
-    Cm[2, n:] = Phi[model.tip_dof]
+    b = Phi.T @ np.column_stack([H, tip_vector(model), -inertia.m_f])
+    Cm = np.zeros((m + 2, 2 * n))
+    Cm[:m, n:] = P.T @ Phi
+    Cm[m, :n] = Phi[model.tip_dof]
+    Cm[m + 1, n:] = Phi[model.tip_dof]
     lf, lm = Phi.T @ inertia.m_f, Phi.T @ inertia.n_f
     L = float(model.x_nodes[-1])
     C_clamp = np.vstack([np.concatenate([lf * w2, lf * c]), np.concatenate([lm * w2, lm * c])])
-    D_clamp = np.array([
-        [-(lf @ b[:, 0]), -(lf @ b[:, 1] - 1.0), -(inertia.mass - lf @ lf)],
-        [-(lm @ b[:, 0] - inertia.actuator_moment), -(lm @ b[:, 1] - L), -(inertia.first_moment - lm @ lf)],
+    D_clamp = np.vstack([
+        np.concatenate([-(lf @ b[:, :m]), [-(lf @ b[:, m] - 1.0), -(inertia.mass - lf @ lf)]]),
+        np.concatenate([-(lm @ b[:, :m] - inertia.actuator_moments),
+                        [-(lm @ b[:, m] - L), -(inertia.first_moment - lm @ lf)]]),
     ])
     return ModalModel(Phi, w2, c, b, Cm, model, C_clamp, D_clamp, lf, lm, inertia)
 

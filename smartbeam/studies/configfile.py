@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 try:
@@ -10,7 +10,7 @@ try:
 except ImportError:  # Python 3.10
     import tomli as tomllib
 
-from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig
+from smartbeam.runtime.config import ControllerSettings, PiezoPatch, SmartBeamConfig, flat_names
 
 __all__ = ["load_config_file"]
 
@@ -28,6 +28,23 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
         [controller]
         target_damping_ratio = 0.2
 
+    Several sensor/actuator pairs are ``[[beam.patch]]`` tables, one per pair
+    (pair 1 first), each with ``start`` and ``length`` [m] and, where it
+    differs, its own piezo data (the other :class:`~smartbeam.runtime.config.PiezoPatch`
+    fields: ``thickness``, ``youngs_modulus``, ``density``, ``d31``, ``e31``,
+    ``signal_gain``). The flat ``piezo_thickness``, ``d31`` etc. then give
+    every patch's defaults, and ``piezo_start``/``piezo_length`` are not
+    allowed::
+
+        [beam]
+        n_elements = 16
+        [[beam.patch]]
+        start = 0.0
+        length = 0.075
+        [[beam.patch]]
+        start = 0.225
+        length = 0.075
+
     Parameters
     ----------
     path : path-like
@@ -42,7 +59,8 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
     ------
     ValueError
         For another suffix, a file that does not parse, a top level that is no table, ``[beam]`` or
-        ``[controller]`` not tables, an unknown controller setting, or an invalid value.
+        ``[controller]`` not tables, an unknown controller setting or patch field, patches that overlap, or an
+        invalid value.
     """
     path = Path(path)
     text = path.read_text()
@@ -66,4 +84,42 @@ def load_config_file(path: str | Path) -> tuple[SmartBeamConfig, ControllerSetti
             raise ValueError(f"unknown controller setting {name!r} under [controller]: "
                              f"allowed are {', '.join(allowed)}")
     beam = {**data, **beam}
-    return SmartBeamConfig.from_parameters(beam), ControllerSettings(**ctrl)
+    tables = beam.pop("patch", None)
+    if tables is None:
+        return SmartBeamConfig.from_parameters(beam), ControllerSettings(**ctrl)
+    return _with_patches(path, beam, tables), ControllerSettings(**ctrl)
+
+
+def _with_patches(path: Path, beam: dict, tables) -> SmartBeamConfig:
+    """The beam of flat parameters ``beam`` with one pair per ``[[beam.patch]]`` table."""
+    where = f"config file {str(path)!r}"
+    if isinstance(tables, dict):
+        tables = [tables]
+    if not isinstance(tables, list) or not tables or not all(isinstance(t, dict) for t in tables):
+        raise ValueError(f"{where}: [[beam.patch]] must be one or more tables of start, length and piezo data")
+    for name in ("piezo_start", "piezo_length"):
+        if name in beam:
+            raise ValueError(f"{where}: {name} = {beam[name]!r} is not allowed with [[beam.patch]] tables: "
+                             "give every patch its start and length")
+    shared = {n: v for n, v in beam.items() if n.startswith("piezo_") or n in ("d31", "e31", "signal_gain")}
+    rest = {n: v for n, v in beam.items() if n not in shared}
+    base = SmartBeamConfig.from_parameters(rest, SmartBeamConfig(patch=None))
+    default = SmartBeamConfig.from_parameters(shared, SmartBeamConfig()).patches[0] if shared else PiezoPatch()
+    allowed = [f.name for f in fields(PiezoPatch)]
+    patches = []
+    for k, table in enumerate(tables, 1):
+        for name in ("start", "length"):
+            if name not in table:
+                raise ValueError(f"{where}: [[beam.patch]] {k} has no {name}: every patch needs start and length")
+        for name in table:
+            if name not in allowed:
+                raise ValueError(f"{where}: unknown field {name!r} in [[beam.patch]] {k}: allowed are "
+                                 f"{', '.join(allowed)}")
+        try:
+            patches.append(replace(default, **table))
+        except ValueError as exc:
+            raise ValueError(f"{where}: [[beam.patch]] {k}: {exc}") from None
+    try:
+        return replace(base, patch=tuple(patches))
+    except ValueError as exc:
+        raise ValueError(f"{where}: {flat_names(str(exc))}") from None

@@ -139,7 +139,7 @@ def format_info(cases, settings: ControllerSettings | None = None) -> str:
     for case in cases:
         cfg, f, zeta = case.config, case.frequencies_hz, case.damping_ratios
         parts.append(f"\nReference case, patch on element {case.element} of {cfg.mesh.n_elements} "
-                     f"({cfg.patch.start:g}..{cfg.patch.start + cfg.patch.length:g} m), actuator model "
+                     f"({cfg.patches[0].start:g}..{cfg.patches[0].start + cfg.patches[0].length:g} m), actuator model "
                      f"{cfg.actuator_model}")
         parts.append(table(["mode", "f [Hz]", "zeta [-]"],
                            [(i + 1, f"{f[i]:.4f}", f"{zeta[i]:.3e}") for i in range(len(f))]))

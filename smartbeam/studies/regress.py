@@ -170,8 +170,8 @@ def run_cases(fmu_dir: Path, plant_overrides: dict | None = None, fmus=None,
         fmus_e.update(given[element] if given else {})
         used[element] = fmus_e
         cfg = reference_config(element)
-        assert cfg.patch is not None  # the reference cases have a patch
-        params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length, **(plant_overrides or {})}
+        (patch,) = cfg.patches  # the reference cases have one pair
+        params = {"piezo_start": patch.start, "piezo_length": patch.length, **(plant_overrides or {})}
         with CoSimulation(fmus_e["SmartBeam"], fmus_e["AvcController"]) as cs:
             for name, (e, closed) in CASES.items():
                 if e == element and (given is None or closed or "SmartBeam" in given[element]):

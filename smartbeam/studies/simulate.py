@@ -209,8 +209,7 @@ def simulate(element: int, open_loop: bool, beam_parameters: dict[str, Any] | No
         "peak_voltage": float(np.abs(r["actuator_voltage"]).max()),
         "integral_w2": float(integrated_squared(r["time"], r["tip_displacement"])),
     }
-    patch = config.patch
-    assert patch is not None  # the beam parameters move the reference's patch, they cannot remove it
+    (patch,) = config.patches  # the beam parameters move the reference's patch, they cannot remove it
     text = table(["quantity", "value"], [
         ("case", (f"patch on element {element}" if patch == reference.patch else
                   f"patch {patch.start:g}..{patch.start + patch.length:g} m")

@@ -294,8 +294,8 @@ def run_case(element: int, fmu_dir: Path, settings: ControllerSettings, stop_tim
     retained, poles, maxpole, closed, t_closed, peak, ise_closed = {}, {}, {}, {}, {}, {}, {}
     omega, zeta = full_modes(cfg)
     decay = {}
-    assert cfg.patch is not None  # the reference cases have a patch
-    beam_params = {"piezo_start": cfg.patch.start, "piezo_length": cfg.patch.length}
+    (patch,) = cfg.patches  # the reference cases have one pair
+    beam_params = {"piezo_start": patch.start, "piezo_length": patch.length}
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         for method in METHODS:
             d = designs[method]
@@ -399,4 +399,4 @@ def cfg_element(cfg) -> int:
     int
         The element the patch starts on.
     """
-    return int(round(cfg.patch.start / cfg.element_length)) + 1
+    return int(round(cfg.patches[0].start / cfg.element_length)) + 1
