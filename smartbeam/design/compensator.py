@@ -29,6 +29,7 @@ __all__ = [
     "closed_loop_poles",
     "direct_gain_interval",
     "simulate",
+    "result_columns",
     "RESULT_COLUMNS",
 ]
 
@@ -83,7 +84,9 @@ def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverC
     Parameters
     ----------
     A_r, B_r, C_r : array_like
-        Continuous reduced model (SISO: ``B_r`` one column, ``C_r`` one row).
+        Continuous reduced model (``B_r`` one column and ``C_r`` one row per sensor/actuator pair; with
+        several, ``control.place`` assigns the poles with the inputs' freedom used for robustness and the
+        observer sees every sensor).
     settings : ControllerSettings
 
     Returns
@@ -91,8 +94,8 @@ def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverC
     ObserverCompensator
     """
     A_r = np.asarray(A_r, dtype=float)
-    B_r = np.asarray(B_r, dtype=float).reshape(A_r.shape[0], 1)
-    C_r = np.asarray(C_r, dtype=float).reshape(1, A_r.shape[0])
+    B_r = np.asarray(B_r, dtype=float).reshape(A_r.shape[0], -1)
+    C_r = np.asarray(C_r, dtype=float).reshape(-1, A_r.shape[0])
     T = settings.sample_period
     Phi, Gamma = zoh(A_r, B_r, T)
     s_reg, s_obs = design_poles(A_r, settings)
@@ -123,7 +126,7 @@ def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator 
     c = compensator
     key: tuple
     if isinstance(c, DirectFeedback):
-        key = (config, c.sample_period, "direct", float(c.gain))
+        key = (config, c.sample_period, "direct", np.ascontiguousarray(c.gain, dtype=float).tobytes())
     else:
         key = (config, c.sample_period, "observer",
                *(np.ascontiguousarray(a, dtype=float).tobytes() for a in (c.Phi, c.Gamma, c.C, c.K, c.L)))
@@ -132,8 +135,9 @@ def closed_loop_poles(config: SmartBeamConfig, compensator: ObserverCompensator 
         p = sampled_plant(config, c.sample_period)
         Phi, Gam, Cs = p.Phi, p.Gamma, p.C
         if isinstance(c, DirectFeedback):
+            m = Gam.shape[1]
             top = np.hstack([Phi, Gam])
-            bottom = np.hstack([-c.gain * Cs, np.zeros((1, 1))])
+            bottom = np.hstack([-np.reshape(c.gain, (-1, 1)) * Cs, np.zeros((m, m))])
         else:
             top = np.hstack([Phi, -Gam @ c.K])
             bottom = np.hstack([c.L @ Cs, c.Phi - c.Gamma @ c.K - c.L @ c.C])
@@ -287,7 +291,8 @@ def simulate(
 
     Returns
     -------
-    numpy structured array with fields ``time`` and :data:`RESULT_COLUMNS`.
+    numpy structured array with fields ``time`` and :func:`result_columns` (:data:`RESULT_COLUMNS` for one
+    pair).
 
     Raises
     ------
@@ -307,6 +312,9 @@ def simulate(
     modal = full_modal_model(config)
     plant = DiscretePlant(modal, initial_state(modal.model) if x0 is None else x0)
     n_steps = int(round(stop_time / step_size))
+    m = modal.n_channels
+    if m > 1:
+        return _simulate_pairs(plant, compensator, m, n_steps, step_size, tip_force)
     out = np.zeros(n_steps + 1, dtype=[("time", float)] + [(c, float) for c in RESULT_COLUMNS])
     y = plant.output().tolist()
     for k in range(n_steps + 1):
@@ -316,4 +324,37 @@ def simulate(
         if k == n_steps:
             break
         y = plant.step(step_size, u, tip_force(t) if tip_force is not None else 0.0)
+    return out
+
+
+def result_columns(n_pairs: int = 1) -> tuple[str, ...]:
+    """The result columns of :func:`simulate` (after ``time``): :data:`RESULT_COLUMNS` for one pair; for
+    several the tip's two, then ``sensor_voltage[k]`` and ``actuator_voltage[k]`` per pair.
+
+    Parameters
+    ----------
+    n_pairs : int
+        The number of sensor/actuator pairs.
+
+    Returns
+    -------
+    tuple of str
+    """
+    if n_pairs <= 1:
+        return tuple(RESULT_COLUMNS)
+    return ("tip_displacement", "tip_velocity", *(f"sensor_voltage[{k}]" for k in range(1, n_pairs + 1)),
+            *(f"actuator_voltage[{k}]" for k in range(1, n_pairs + 1)))
+
+
+def _simulate_pairs(plant, compensator, m: int, n_steps: int, step_size: float, tip_force):
+    out = np.zeros(n_steps + 1, dtype=[("time", float)] + [(c, float) for c in result_columns(m)])
+    y = plant.output()
+    zero = np.zeros(m)
+    for k in range(n_steps + 1):
+        t = k * step_size
+        u = np.asarray(compensator.step(np.asarray(y[:m])) if compensator is not None else zero, dtype=float)
+        out[k] = (t, y[m], y[m + 1], *y[:m], *u)
+        if k == n_steps:
+            break
+        y = np.asarray(plant.step(step_size, u, tip_force(t) if tip_force is not None else 0.0))
     return out

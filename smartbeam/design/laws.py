@@ -43,12 +43,13 @@ import numpy as np
 from ..runtime.config import ControllerSettings, SmartBeamConfig
 from ..runtime.fem import assemble
 from ..runtime.laws import ObserverCompensator
-from ..runtime.model import initial_state, sensor_actuator_vectors
+from ..runtime.model import initial_state, sensor_actuator_matrices
 from .compensator import closed_loop_poles, design_compensator, simulate
 from .reduction import DroppedModeWarning, reduce_model
 from .statespace import full_modal_model, zoh
 
 __all__ = ["energy_coordinates", "reference_energy", "lqg_gains", "design_lqg", "design_ppf", "ppf_gain_bound",
+           "ppf_gain_bounds",
            "ppf_continuous", "design_law", "DESIGNED_LAWS", "PPF_BACK_OFF_MAX"]
 
 #: The laws a build designs (``direct`` needs no design).
@@ -66,7 +67,9 @@ def energy_coordinates(A_r, B_r, config: SmartBeamConfig) -> np.ndarray:
     Parameters
     ----------
     A_r, B_r : array_like
-        The continuous-time reduced model (``B_r`` one column).
+        The continuous-time reduced model (``B_r`` one column per pair; with several, each mode's ``ξ`` is
+        scaled by the pair whose full-model modal input is the largest, and ``r B = 0`` holds for that
+        pair's column).
     config : SmartBeamConfig
         The plant's configuration.
 
@@ -81,25 +84,27 @@ def energy_coordinates(A_r, B_r, config: SmartBeamConfig) -> np.ndarray:
         If ``A_r`` has a real pole (no oscillatory mode to weigh).
     """
     A = np.asarray(A_r, dtype=float)
-    B = np.asarray(B_r, dtype=float).reshape(-1, 1)
+    B = np.asarray(B_r, dtype=float).reshape(A.shape[0], -1)
     lam, V = np.linalg.eig(A)
     if np.any(np.abs(lam.imag) <= 1e-12 * np.abs(lam)):
         raise ValueError("the reduced model has a real pole: energy coordinates need oscillatory modes only")
     Vinv = np.linalg.inv(V)
-    w_full = np.sqrt(full_modal_model(config).w2)
-    b_full = full_modal_model(config).b[:, 0]
+    mm = full_modal_model(config)
+    w_full = np.sqrt(mm.w2)
+    b_all = mm.b[:, :B.shape[1]]
     rows = []
     for i in np.argsort(np.abs(lam)):
         if lam[i].imag <= 0:
             continue
         P = np.vstack([2 * Vinv[i].real, -2 * Vinv[i].imag])  # block coordinates of x
         W = np.column_stack([V[:, i].real, V[:, i].imag])
-        Ak, Bk = P @ A @ W, P @ B
-        r = np.array([-Bk[1, 0], Bk[0, 0]])
-        beta = float(r @ Ak @ Bk[:, 0])
         w = abs(lam[i])
         k = int(np.argmin(np.abs(w_full - w)))
-        r = r * (b_full[k] / beta)
+        j = int(np.argmax(np.abs(b_all[k])))  # several pairs: scaled by the pair that drives the mode most
+        Ak, Bk = P @ A @ W, P @ B[:, j:j + 1]
+        r = np.array([-Bk[1, 0], Bk[0, 0]])
+        beta = float(r @ Ak @ Bk[:, 0])
+        r = r * (b_all[k, j] / beta)
         rows += [w * (r @ P), r @ Ak @ P]
     return np.array(rows)
 
@@ -122,10 +127,11 @@ def reference_energy(config: SmartBeamConfig) -> float:
     return float(0.5 * np.sum(mm.w2 * eta**2))
 
 
-def _peak_sensor_voltage(config: SmartBeamConfig, settings: ControllerSettings) -> float:
-    """Peak ``|V_s|`` of the free reference release over its first second."""
+def _peak_sensor_voltage(config: SmartBeamConfig, settings: ControllerSettings) -> np.ndarray:
+    """Peak ``|V_s|`` of the free reference release over its first second, per sensor."""
     r = simulate(config, None, stop_time=1.0, step_size=settings.sample_period)
-    return float(np.abs(r["sensor_voltage"]).max())
+    names = [c for c in r.dtype.names or () if c.startswith("sensor_voltage")]
+    return np.array([np.abs(r[c]).max() for c in names])
 
 
 def design_lqg(A_r, B_r, C_r, config: SmartBeamConfig, settings: ControllerSettings) -> ObserverCompensator:
@@ -134,7 +140,8 @@ def design_lqg(A_r, B_r, C_r, config: SmartBeamConfig, settings: ControllerSetti
     Parameters
     ----------
     A_r, B_r, C_r : array_like
-        The continuous-time reduced model.
+        The continuous-time reduced model (with several pairs: every actuator weighed alike by
+        ``r (u_k/V_max)²`` and every sensor's noise relative to its own peak).
     config : SmartBeamConfig
         The plant's configuration.
     settings : ControllerSettings
@@ -145,8 +152,9 @@ def design_lqg(A_r, B_r, C_r, config: SmartBeamConfig, settings: ControllerSetti
     ObserverCompensator
     """
     A = np.asarray(A_r, dtype=float)
-    B = np.asarray(B_r, dtype=float).reshape(-1, 1)
-    C = np.asarray(C_r, dtype=float).reshape(1, -1)
+    B = np.asarray(B_r, dtype=float).reshape(A.shape[0], -1)
+    C = np.asarray(C_r, dtype=float).reshape(-1, A.shape[0])
+    m = B.shape[1]
     S = energy_coordinates(A, B, config)
     Si = np.linalg.inv(S)
     T = settings.sample_period
@@ -159,7 +167,7 @@ def design_lqg(A_r, B_r, C_r, config: SmartBeamConfig, settings: ControllerSetti
     Q = settings.lqg_state_weight * 0.5 * np.eye(n) / E0 * settings.voltage_limit**2 / settings.lqg_input_weight
     sw = settings.lqg_process_noise * np.sqrt(2 * E0)
     sv = settings.lqg_sensor_noise * _peak_sensor_voltage(config, settings)
-    K, L = lqg_gains(Phi, Gam, Cz, Q, np.eye(1), sw**2 * np.eye(n), np.array([[sv**2]]))
+    K, L = lqg_gains(Phi, Gam, Cz, Q, np.eye(m), sw**2 * np.eye(n), np.diag(sv**2))
     return ObserverCompensator(Phi, Gam, Cz, K, L, T, settings.voltage_limit,
                                np.linalg.eigvals(Phi - Gam @ K), np.linalg.eigvals(Phi - L @ Cz))
 
@@ -175,7 +183,7 @@ def lqg_gains(Phi, Gam, C, Q, R, W, V):
     Parameters
     ----------
     Phi, Gam, C : ndarray
-        The discrete-time model (``Gam`` one column, ``C`` one row).
+        The discrete-time model (``Gam`` one column and ``C`` one row per pair).
     Q, R : ndarray
         The LQR weights of the state and the input.
     W, V : ndarray
@@ -183,8 +191,8 @@ def lqg_gains(Phi, Gam, C, Q, R, W, V):
 
     Returns
     -------
-    K : ndarray, shape (1, n)
-    L : ndarray, shape (n, 1)
+    K : ndarray, shape (m, n)
+    L : ndarray, shape (n, m)
     """
     K, _, _ = control.dlqr(Phi, Gam, Q, R, method="scipy")
     L, _, _ = control.dlqe(Phi, np.eye(np.shape(Phi)[0]), C, W, V, method="scipy")
@@ -213,11 +221,37 @@ def ppf_gain_bound(config: SmartBeamConfig) -> float:
     ValueError
         If ``P0 = 0`` (the patch neither senses nor actuates statically).
     """
+    bounds = ppf_gain_bounds(config)
+    if bounds.shape[0] > 1:
+        raise ValueError(f"the beam has {bounds.shape[0]} sensor/actuator pairs: use ppf_gain_bounds")
+    return float(bounds[0])
+
+
+def ppf_gain_bounds(config: SmartBeamConfig) -> np.ndarray:
+    """Per pair ``k``, ``1/P0_k`` with ``P0_k = p_kᵀ K⁻¹ h_k``: :func:`ppf_gain_bound` of each pair alone
+    (the decentralised PPF of several pairs gives pair ``k`` filters of total gain ``γ/P0_k``).
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The plant's configuration.
+
+    Returns
+    -------
+    ndarray, shape (max(n_pairs, 1),)
+
+    Raises
+    ------
+    ValueError
+        If a pair's ``P0 = 0`` (it neither senses nor actuates statically).
+    """
     model = assemble(config)
-    p, h = sensor_actuator_vectors(model)
-    P0 = float(p @ np.linalg.solve(model.K, h))
-    if P0 == 0.0:
-        raise ValueError("the patch neither senses nor actuates statically (P0 = 0): no PPF bound")
+    P, H = sensor_actuator_matrices(model)
+    P0 = np.array([float(P[:, k] @ np.linalg.solve(model.K, H[:, k])) for k in range(P.shape[1])])
+    for k, v in enumerate(P0):
+        if v == 0.0:
+            where = f"pair {k + 1}" if P0.size > 1 else "the patch"
+            raise ValueError(f"{where} neither senses nor actuates statically (P0 = 0): no PPF bound")
     return 1.0 / P0
 
 
@@ -245,30 +279,36 @@ def ppf_continuous(frequencies, config: SmartBeamConfig, settings: ControllerSet
     Returns
     -------
     A, B, Kc : ndarray
+        With several pairs block-diagonal: pair ``k``'s bank of filters is fed by its sensor and drives its
+        actuator, with total gain ``γ/P0_k`` (decentralised PPF).
     """
     w = np.asarray(frequencies, dtype=float)
     n = w.shape[0]
     zf = settings.ppf_damping
     gamma = settings.ppf_gain_fraction if gain_fraction is None else gain_fraction
-    g = gamma * ppf_gain_bound(config) / n
+    bounds = ppf_gain_bounds(config)
     off = 1 if washout else 0
-    N = off + 2 * n
-    A = np.zeros((N, N))
-    B = np.zeros((N, 1))
-    Kc = np.zeros((1, N))
-    if washout:
-        A[0, 0] = -settings.ppf_washout * w.min()
-        B[0, 0] = 1.0
-    for i, wi in enumerate(w):
-        a = off + 2 * i
-        A[a, a + 1] = 1.0
-        A[a + 1, a] = -wi**2
-        A[a + 1, a + 1] = -2 * zf * wi
+    N1 = off + 2 * n  # one pair's filter bank
+    m = bounds.shape[0]
+    A = np.zeros((m * N1, m * N1))
+    B = np.zeros((m * N1, m))
+    Kc = np.zeros((m, m * N1))
+    for k in range(m):
+        g = gamma * bounds[k] / n
+        o = k * N1
         if washout:
-            A[a + 1, 0] = wi**2
-        else:
-            B[a + 1, 0] = wi**2
-        Kc[0, a] = g
+            A[o, o] = -settings.ppf_washout * w.min()
+            B[o, k] = 1.0
+        for i, wi in enumerate(w):
+            a = o + off + 2 * i
+            A[a, a + 1] = 1.0
+            A[a + 1, a] = -wi**2
+            A[a + 1, a + 1] = -2 * zf * wi
+            if washout:
+                A[a + 1, o] = wi**2
+            else:
+                B[a + 1, k] = wi**2
+            Kc[k, a] = g
     return A, B, Kc
 
 
@@ -311,7 +351,8 @@ def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSetting
         Phi, Gam = zoh(A, B, T)
         N = A.shape[0]
         # x⁺ = Φ x + Γ_y y, u = Kc x: the observer form with Γ = 0, C = 0, L = Γ_y, K = −Kc
-        comp = ObserverCompensator(Phi, np.zeros((N, 1)), np.zeros((1, N)), -Kc, Gam, T, settings.voltage_limit,
+        m = Gam.shape[1]
+        comp = ObserverCompensator(Phi, np.zeros((N, m)), np.zeros((m, N)), -Kc, Gam, T, settings.voltage_limit,
                                    np.linalg.eigvals(Phi), np.zeros(0, dtype=complex), gain_fraction=gamma)
         if not back_off or np.abs(closed_loop_poles(config, comp)).max() < 1 or k == PPF_BACK_OFF_MAX:
             return comp

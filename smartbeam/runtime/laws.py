@@ -8,10 +8,53 @@ and only runs it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-__all__ = ["saturate", "ObserverCompensator", "DirectFeedback"]
+__all__ = ["saturate", "saturate_all", "ObserverCompensator", "DirectFeedback"]
+
+
+def _sup_power_norm(A: np.ndarray) -> float:
+    """A bound on ``sup_j ‖Aʲ‖₂`` (``inf`` where none can be certified).
+
+    ``cond₂(V)`` for ``A = V diag(λ) V⁻¹`` with all ``|λ| < 1`` (cheap at any sample period); the powers
+    themselves when ``A`` is not diagonalisable in a useful way.
+    """
+    lam, V = np.linalg.eig(A)
+    if lam.size == 0:
+        return 1.0
+    if np.abs(lam).max() >= 1.0:
+        return float("inf")
+    kappa = float(np.linalg.cond(V))
+    if np.isfinite(kappa) and kappa < 1e8:
+        return kappa
+    P, best = np.eye(A.shape[0]), 1.0
+    for _ in range(20_000):
+        P = P @ A
+        n = float(np.linalg.norm(P))
+        best = max(best, n)
+        if n < 1e-12:
+            return best
+    return float("inf")  # not contracting fast enough to certify a regime
+
+
+def saturate_all(v, limit: float) -> np.ndarray:
+    """:func:`saturate` of every entry of ``v`` (a NaN maps to 0).
+
+    Parameters
+    ----------
+    v : array_like
+        The commands before saturation.
+    limit : float
+        The saturation limit (non-negative).
+
+    Returns
+    -------
+    ndarray
+    """
+    v = np.asarray(v, dtype=float)
+    return np.where(np.isnan(v), 0.0, np.clip(v, -limit, limit))
 
 
 def saturate(v: float, limit: float) -> float:
@@ -50,6 +93,11 @@ class ObserverCompensator:
     is the PPF ``γ`` its design settled on (:func:`smartbeam.design.laws.design_ppf`;
     ``None`` for the other laws): a record of the design, not used to run it and
     not part of :meth:`to_design`.
+
+    With ``p`` sensor/actuator pairs ``Γ`` and ``L`` have ``p`` columns, ``C``
+    and ``K`` ``p`` rows, and ``y``, ``u`` are arrays of ``p``, saturated
+    channel by channel (:meth:`run`'s closed-form jump then certifies a sign
+    per channel); one pair keeps scalars.
 
     After construction, ``u`` is the command of the current sample (the
     attribute the FMU slaves' hot path reads) and ``W`` the fused update
@@ -92,18 +140,26 @@ class ObserverCompensator:
         # Hot path, one mat-vec per sample: with z = [x̂; u; y],
         #   [x̂⁺; v⁺] = W z,  W = [[F, G, L], [−K F, −K G, −K L]],  F = Φ − L C,
         # so v⁺ = −K x̂⁺ (the next command before saturation) comes with the update.
+        m = self.Gamma.shape[1]
         F = self.Phi - self.L @ self.C
-        top = np.hstack([F, self.Gamma[:, :1], self.L[:, :1]])
+        top = np.hstack([F, self.Gamma, self.L])
         r = self.Phi.shape[0]
-        # one zero row more, so that the product fills a whole buffer (no slicing on the hot path)
-        self.W = np.vstack([top, -self.K[:1] @ top, np.zeros((1, r + 2))])
+        # m zero rows more, so that the product fills a whole buffer (no slicing on the hot path)
+        self.W = np.vstack([top, -self.K @ top, np.zeros((m, r + 2 * m))])
         self._r = r
+        self._m = m
         # two buffers [x̂; u; y]: a sample maps one into the other's [x̂⁺; v⁺] and swaps them
-        self._bufs = (np.zeros(r + 2), np.zeros(r + 2))
+        self._bufs = (np.zeros(r + 2 * m), np.zeros(r + 2 * m))
         self._cur = 0
         self._z = self._bufs[0]
         self._Kv = -self.K[0].copy()
+        self.u: Any = 0.0  # the current command: a float for one pair, an array of one per pair for several
         self.set_state(np.zeros(r) if self.x_hat0 is None else self.x_hat0)
+
+    @property
+    def n_channels(self) -> int:
+        """The number of commands and measurements (one per sensor/actuator pair)."""
+        return self._m
 
     @property
     def x_hat(self) -> np.ndarray:
@@ -159,7 +215,7 @@ class ObserverCompensator:
 
     # --- running -------------------------------------------------------------
 
-    def set_state(self, x_hat, u: float | None = None) -> None:
+    def set_state(self, x_hat, u: Any = None) -> None:
         """Set the observer state ``x̂`` and its command ``u`` (default ``sat(−K x̂)``).
 
         Pass the ``u`` saved with ``x̂`` to restore a run exactly: the running
@@ -174,23 +230,28 @@ class ObserverCompensator:
             The command saved with ``x_hat`` [V].
         """
         self._z[: self._r] = np.asarray(x_hat, dtype=float)
-        self.u = saturate(float(self._Kv @ self.x_hat), self.voltage_limit) if u is None else float(u)
+        if self._m == 1:
+            self.u = saturate(float(self._Kv @ self.x_hat), self.voltage_limit) if u is None else float(u)
+        else:
+            self.u = saturate_all(-(self.K @ self.x_hat), self.voltage_limit) if u is None else \
+                np.array(u, dtype=float).reshape(self._m)
 
     def reset(self) -> None:
         """Set the observer state to zero (and the command to ``sat(0) = 0``)."""
         self.set_state(np.zeros(self._r))
 
-    def output(self) -> float:
-        """The saturated command ``u_k`` for the current state [V].
+    def output(self):
+        """The saturated command ``u_k`` for the current state [V] (one per channel for several).
 
         Returns
         -------
-        float
+        float or ndarray
         """
         return self.u
 
-    def step(self, y: float) -> float:
-        """Advance one sample with measurement ``y_k`` [V]; return the applied ``u_k`` [V].
+    def step(self, y: Any) -> Any:
+        """Advance one sample with measurement ``y_k`` [V]; return the applied ``u_k`` [V] (arrays of one per
+        pair for several pairs).
 
         Parameters
         ----------
@@ -207,6 +268,8 @@ class ObserverCompensator:
         FloatingPointError
             If the update would make the observer state non-finite (the state is then unchanged).
         """
+        if self._m != 1:
+            return self._step_channels(y)
         u, r, cur = self.u, self._r, self._cur
         z = self._z
         z[r] = u  # (numpy scalar access: see DiscretePlant.step on memoryviews)
@@ -222,6 +285,21 @@ class ObserverCompensator:
         self.u = lim if v > lim else (-lim if v < -lim else v)
         return u
 
+    def _step_channels(self, y) -> Any:
+        """:meth:`step` with ``m > 1`` channels: ``y`` and the returned ``u`` of shape ``(m,)``."""
+        u, r, m, cur = self.u, self._r, self._m, self._cur
+        z = self._z
+        z[r:r + m] = u
+        z[r + m:] = y
+        w = self._bufs[1 - cur]
+        np.dot(self.W, z, out=w)
+        v = w[r:r + m]
+        if not np.isfinite(v).all():
+            raise FloatingPointError(f"the observer state would become non-finite (commands {v.tolist()!r})")
+        self._cur = 1 - cur
+        self._z = w
+        self.u = np.clip(v, -self.voltage_limit, self.voltage_limit)
+        return u
 
     # --- many samples with the measurement held ------------------------------------
 
@@ -243,32 +321,13 @@ class ObserverCompensator:
         cache = getattr(self, "_regime_cache", None)
         if cache is not None:
             return cache
-        r = self._r
         F = self.Phi - self.L @ self.C
         A_u = F - np.outer(self.Gamma[:, 0], self.K[0])
-
-        def sup_power_norm(A):
-            # sup_j ||A^j||_2 <= cond_2(V) for A = V diag(λ) V⁻¹ with all |λ| < 1 (a bound, cheap at any
-            # sample period); the powers themselves when A is not diagonalisable in a useful way
-            lam, V = np.linalg.eig(A)
-            if np.abs(lam).max() >= 1.0:
-                return float("inf")
-            kappa = float(np.linalg.cond(V))
-            if np.isfinite(kappa) and kappa < 1e8:
-                return kappa
-            P, best = np.eye(r), 1.0
-            for _ in range(20_000):
-                P = P @ A
-                n = float(np.linalg.norm(P))
-                best = max(best, n)
-                if n < 1e-12:
-                    return best
-            return float("inf")  # not contracting fast enough to certify a regime
-
+        sup_power_norm = _sup_power_norm
         self._regime_cache = {"u": (A_u, sup_power_norm(A_u)), "s": (F, sup_power_norm(F))}
         return self._regime_cache
 
-    def run(self, y: float, m: int) -> float:
+    def run(self, y: Any, m: int) -> Any:
         """Advance ``m`` samples with the measurement ``y`` held; return the command of the last one.
 
         Up to :attr:`SEQUENTIAL_MAX` samples (and while no regime is certain)
@@ -299,10 +358,10 @@ class ObserverCompensator:
             If the state would become non-finite, or no regime is certain within
             :attr:`TRANSIENT_MAX` samples (the state is then unchanged).
         """
-        saved = (self._z[: self._r].copy(), self.u)
+        saved = (self._z[: self._r].copy(), np.copy(self.u) if self._m > 1 else self.u)
         try:
             if m > self.SEQUENTIAL_MAX:
-                return self._run_long(float(y), m)
+                return self._run_long(float(y), m) if self._m == 1 else self._run_long_channels(y, m)
             u = self.u
             for _ in range(m):
                 u = self.step(y)
@@ -356,81 +415,156 @@ class ObserverCompensator:
         return u_last
 
 
+    def _run_long_channels(self, y, m: int) -> Any:
+        """:meth:`_run_long` for ``p > 1`` channels: a regime is a sign per channel (saturated at ``+V_max``,
+        at ``−V_max``, or not), ``3^p`` of them, each affine ``x⁺ = A x + c`` with ``A = F − Γ_U K_U`` (``U``
+        the unsaturated channels); the certificate holds channel by channel."""
+        import itertools
+
+        r, p, lim = self._r, self._m, self.voltage_limit
+        y = np.asarray(y, dtype=float)
+        F = self.Phi - self.L @ self.C
+        Kn = np.linalg.norm(self.K, axis=1)
+        eye = np.eye(r)
+        cache = self.__dict__.setdefault("_regime_cache_channels", {})
+        pieces = []  # (signs, A, sup, x*, v*)
+        for signs in itertools.product((0.0, 1.0, -1.0), repeat=p):
+            sg = np.array(signs)
+            free = sg == 0.0
+            key = tuple(free)
+            if key not in cache:
+                A = F - self.Gamma[:, free] @ self.K[free]
+                cache[key] = (A, _sup_power_norm(A))
+            A, sup = cache[key]
+            if not np.isfinite(sup):
+                continue  # no certificate in this regime (nor a unique fixed point to solve for)
+            c = self.Gamma[:, ~free] @ (sg[~free] * lim) + self.L @ y
+            xs = np.linalg.solve(eye - A, c)
+            pieces.append((sg, A, sup, xs, -(self.K @ xs)))
+        done = 0
+        u_last: Any = np.copy(self.u)
+        while done < m:
+            if done % 64:
+                u_last = self.step(y)
+                done += 1
+                continue
+            x = self.x_hat.copy()
+            for sg, A, sup, xs, v_star in pieces:
+                spread = Kn * sup * float(np.linalg.norm(x - xs))
+                free = sg == 0.0
+                certain = np.where(free, np.abs(v_star) + spread < lim * (1 - 1e-9),
+                                   sg * v_star - spread > lim * (1 + 1e-9))
+                if certain.all():
+                    rest = m - done
+                    x_prev = np.linalg.matrix_power(A, rest - 1) @ (x - xs) + xs
+                    x_end = A @ (x_prev - xs) + xs
+                    if not (np.isfinite(x_end).all() and np.isfinite(x_prev).all()):
+                        raise FloatingPointError("the observer state would become non-finite")
+                    u_last = saturate_all(-(self.K @ x_prev), lim) if rest > 1 else np.copy(self.u)
+                    self.set_state(x_end)
+                    return u_last
+            if done >= self.TRANSIENT_MAX:
+                raise FloatingPointError(f"no regime of the saturated loop is certain after {done} samples of the "
+                                         "step (split the step)")
+            u_last = self.step(y)
+            done += 1
+        return u_last
+
+
 class DirectFeedback:
     """Direct output feedback ``u_{k+1} = sat(−g y_k)``: one sample of computation delay.
 
     The delay keeps the loop free of algebraic coupling, as for the observer
-    compensator. ``gain`` ``g`` [V/V].
+    compensator. ``gain`` ``g`` [V/V]; with several sensor/actuator pairs an
+    array, one gain per pair (decentralised: pair ``k``'s actuator is fed
+    from pair ``k``'s sensor alone), and ``y``, ``u`` arrays too.
 
     Parameters
     ----------
-    gain : float
-        ``g`` [V/V].
+    gain : float or array_like
+        ``g`` [V/V] (one per pair for several).
     sample_period : float
         [s].
     voltage_limit : float
         The saturation limit [V].
-    u_next : float, optional
+    u_next : float or array_like, optional
         The command of the current sample [V] (default 0).
     """
 
-    def __init__(self, gain: float, sample_period: float, voltage_limit: float, u_next: float = 0.0):
-        self.gain, self.sample_period, self.voltage_limit = gain, sample_period, voltage_limit
-        self.u = float(u_next)  # the command of the current sample (the name the slaves' hot path reads)
+    def __init__(self, gain, sample_period: float, voltage_limit: float, u_next=0.0):
+        self._m = 1 if np.ndim(gain) == 0 else int(np.size(gain))
+        self.gain = float(gain) if self._m == 1 and np.ndim(gain) == 0 else np.array(gain, dtype=float)
+        self.sample_period, self.voltage_limit = sample_period, voltage_limit
+        self._command = self._command_one if np.ndim(self.gain) == 0 else self._command_each
+        self.u_next = u_next  # the command of the current sample (``u``, the name the slaves' hot path reads)
 
     @property
-    def u_next(self) -> float:
+    def n_channels(self) -> int:
+        """The number of commands and measurements (one per sensor/actuator pair)."""
+        return self._m
+
+    @property
+    def u_next(self):
         return self.u
 
     @u_next.setter
-    def u_next(self, value: float) -> None:
-        self.u = float(value)
+    def u_next(self, value) -> None:
+        if np.ndim(self.gain) == 0:
+            self.u = float(value)
+        else:
+            self.u = np.broadcast_to(np.asarray(value, dtype=float), (self._m,)).copy()
+
+    def _command_one(self, y):
+        return saturate(-self.gain * y, self.voltage_limit)
+
+    def _command_each(self, y):
+        return saturate_all(-self.gain * np.asarray(y, dtype=float), self.voltage_limit)
 
     def reset(self) -> None:
         """Set the command of the current sample to 0."""
-        self.u = 0.0
+        self.u_next = 0.0
 
-    def output(self) -> float:
+    def output(self):
         """The command of the current sample [V].
 
         Returns
         -------
-        float
+        float or ndarray
         """
         return self.u
 
-    def step(self, y: float) -> float:
+    def step(self, y):
         """Advance one sample with measurement ``y_k`` [V]; return the command of this sample [V].
 
         Parameters
         ----------
-        y : float
+        y : float or array_like
             The measurement ``y_k`` [V].
 
         Returns
         -------
-        float
+        float or ndarray
             The command ``u_k``, computed from ``y_{k-1}``.
         """
         u = self.u
-        self.u = saturate(-self.gain * y, self.voltage_limit)
+        self.u = self._command(y)
         return u
 
-    def run(self, y: float, m: int) -> float:
+    def run(self, y, m: int):
         """``m`` samples with ``y`` held, in O(1): every command after the first is ``sat(−g y)``.
 
         Parameters
         ----------
-        y : float
+        y : float or array_like
             The held measurement [V].
         m : int
             The number of samples (at least 1).
 
         Returns
         -------
-        float
+        float or ndarray
             The command of the last sample [V].
         """
-        u = self.u if m == 1 else saturate(-self.gain * y, self.voltage_limit)
-        self.u = saturate(-self.gain * y, self.voltage_limit)
+        u = self.u if m == 1 else self._command(y)
+        self.u = self._command(y)
         return u

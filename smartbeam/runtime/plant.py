@@ -88,15 +88,16 @@ class DiscretePlant:
         self.n_states = n
         self.C = modal.C
         self._dense = n <= self.DENSE_MAX
+        self._m = m = modal.n_channels  # actuator inputs (and sensor outputs): one per pair
         self._cache: dict[float, object] = {}
         self._h: float | None = None
         self._step_data: Any = None  # dense: one matrix; modal: modal_zoh's tuple
         # Two buffers [state; actuator_voltage; tip_force; base_acceleration]: a dense step maps one into the other's
         # [state⁺; y⁺] and swaps them (no copy, and a refused step leaves the state where it was).
-        self._bufs = (np.zeros(n + 3), np.zeros(n + 3))
+        self._bufs = (np.zeros(n + m + 2), np.zeros(n + m + 2))
         self._cur = 0
         self._z = self._bufs[0]
-        self._w = np.zeros(n + 3)
+        self._w = np.zeros(n + m + 2)
         self._t1 = np.zeros(n)
         self._t2 = np.zeros(n)
         # Inputs up to _u_safe in magnitude cannot make a modal load b_act·V + b_tip·F + b_base·a overflow
@@ -193,9 +194,9 @@ class DiscretePlant:
         list of float
         """
         m = self.modal
+        u = np.concatenate([np.ravel(actuator_voltage), [tip_force, base_acceleration]])
         with np.errstate(over="ignore", invalid="ignore"):
-            return (m.C_clamp @ self.state + m.D_clamp @ np.array([actuator_voltage, tip_force,
-                                                                   base_acceleration])).tolist()
+            return (m.C_clamp @ self.state + m.D_clamp @ u).tolist()
 
     def step(self, h: float, actuator_voltage: float, tip_force: float, base_acceleration: float = 0.0) -> list:
         """Advance by ``h`` with the inputs held; return the new outputs as a list of floats.
@@ -224,6 +225,8 @@ class DiscretePlant:
             the outputs are formed from the new state, and every mode of a cantilever moves
             its tip, so a non-finite state shows in them.)
         """
+        if self._m != 1:
+            return self._step_channels(h, actuator_voltage, tip_force, base_acceleration)
         if abs(actuator_voltage) > self._u_safe or abs(tip_force) > self._u_safe or \
                 abs(base_acceleration) > self._u_safe:
             msg = load_error(self.modal.b, actuator_voltage, tip_force, base_acceleration)
@@ -264,3 +267,36 @@ class DiscretePlant:
             raise FloatingPointError(f"the step of {h!r} s would make the beam's outputs non-finite {y}")
         s[:] = t1
         return y
+
+    def _step_channels(self, h: float, actuator_voltage, tip_force: float, base_acceleration: float) -> list:
+        """:meth:`step` of a beam with ``m > 1`` pairs: ``actuator_voltage`` of shape ``(m,)``, the outputs
+        ``[sensor_voltage[1..m], tip_displacement, tip_velocity]``."""
+        n, m = self.n_states, self._m
+        u = np.concatenate([np.asarray(actuator_voltage, dtype=float).reshape(m), [tip_force, base_acceleration]])
+        with np.errstate(over="ignore", invalid="ignore"):
+            loads = self.modal.b @ u
+        if not np.isfinite(loads).all():
+            i = int(np.flatnonzero(~np.isfinite(loads))[0])
+            raise FloatingPointError(f"inputs {u.tolist()!r} refused for this step: the modal load of mode {i + 1} "
+                                     "would not be a finite number")
+        data = self._step_data if h == self._h else self._prepare(h)
+        z = self._z
+        z[n:] = u
+        if self._dense:
+            nxt = self._bufs[1 - self._cur]
+            np.dot(data, z, out=nxt)
+        else:
+            Eq, Ev, Gam = data
+            k = n // 2
+            s = z[:n]
+            nxt = self._bufs[1 - self._cur]
+            t = nxt[:n].reshape(2, k)
+            np.multiply(Eq, s[:k], out=t)
+            t += Ev * s[k:]
+            nxt[:n] += Gam @ u
+            nxt[n:] = self.C @ nxt[:n]
+        if not np.isfinite(nxt).all():
+            raise FloatingPointError(f"the step of {h!r} s would make the beam's state or outputs non-finite")
+        self._cur = 1 - self._cur
+        self._z = nxt
+        return nxt[n:].tolist()

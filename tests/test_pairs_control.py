@@ -1,0 +1,177 @@
+"""Two sensor/actuator pairs: the MIMO reduction, the laws and the monolithic closed loop.
+
+References: Glover's bounds for balanced truncation, ``σ_{r+1} ≤ ‖G − G_r‖∞ ≤ 2 Σ_{i>r} σ_i`` (Glover 1984),
+with ``G`` evaluated from the modal form and ``G_r`` from the reduced matrices; python-control's Hankel singular
+values (SLICOT) of the same realisation; the physical state space sampled by scipy's ``expm`` (an independent
+path to the modal closed-form ZOH the runtime steps); open loop from the same simulation for the settling ratio.
+"""
+from __future__ import annotations
+
+import warnings
+import numpy as np
+import pytest
+
+from smartbeam.design.analysis import settling_time
+from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, simulate
+from smartbeam.design.laws import design_law
+from smartbeam.design.reduction import DroppedModeWarning, balanced_truncation, hankel_singular_values
+from smartbeam.design.statespace import full_modal_model, state_space_matrices, zoh
+from smartbeam.runtime.config import ControllerSettings
+from smartbeam.runtime.laws import ObserverCompensator
+from smartbeam.runtime.model import initial_state, modal_model
+from smartbeam.runtime.plant import DiscretePlant
+
+from test_mounted import _two_pairs
+
+TWO = _two_pairs()  # 16 elements, 7.5 cm patches at the clamp and at 0.225..0.3 m
+
+
+def _modal_response(cfg, w):
+    """``G(jω)`` actuators → sensors, shape (len(w), m, m), summed mode by mode."""
+    mm = full_modal_model(cfg)
+    n, m = mm.w2.size, mm.n_channels
+    Cs, B = mm.C[:m, n:], mm.b[:, :m]  # (m, n), (n, m)
+    jw = 1j * np.asarray(w)[:, None]
+    h = jw / (mm.w2[None, :] + mm.c[None, :] * jw + jw**2)  # (len, n)
+    return np.einsum("in,fn,nj->fij", Cs, h, B)
+
+
+def _reduced_response(red, w):
+    eye = np.eye(red.order)
+    return np.array([red.C @ np.linalg.solve(1j * wi * eye - red.A, red.B) for wi in w])
+
+
+def _grid(cfg):
+    mm = full_modal_model(cfg)
+    w = np.sqrt(mm.w2)
+    half = np.maximum(mm.c / 2, 1e-9)  # each resonance's half-bandwidth
+    k = np.concatenate([[0.0], np.geomspace(1e-2, 1e2, 41)])
+    pts = [np.geomspace(1.0, 3 * w.max(), 4000)] + [wi + s * hi * k for wi, hi in zip(w, half) for s in (1, -1)]
+    return np.unique(np.clip(np.concatenate(pts), 1e-3, None))
+
+
+@pytest.mark.parametrize("order", [4, 6, 10])
+def test_mimo_balanced_truncation_meets_glovers_bounds(order):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedModeWarning)
+        red = balanced_truncation(TWO, order)
+    assert red.B.shape == (order, 2) and red.C.shape == (2, order)
+    sv = hankel_singular_values(TWO)
+    w = _grid(TWO)
+    E = _modal_response(TWO, w) - _reduced_response(red, w)
+    err = np.linalg.svd(E, compute_uv=False)[:, 0].max()
+    assert sv[order] * (1 - 1e-3) <= err <= 2 * sv[order:].sum() * (1 + 1e-9)
+
+
+def test_mimo_hankel_singular_values_match_python_control():
+    import control
+
+    cfg = _two_pairs(n_elements=8)
+    mm = modal_model(cfg)
+    n = mm.w2.size
+    A = np.block([[np.zeros((n, n)), np.diag(np.sqrt(mm.w2))], [-np.diag(np.sqrt(mm.w2)), -np.diag(mm.c)]])
+    B = np.vstack([np.zeros((n, 2)), mm.b[:, :2]])
+    C = np.hstack([np.zeros((2, n)), mm.C[:2, n:]])
+    ref = np.sort(np.asarray(control.hankel_singular_values(control.ss(A, B, C, 0))).real)[::-1]
+    ours = hankel_singular_values(cfg)
+    k = 8  # the rest sit near round-off in either
+    np.testing.assert_allclose(ours[:k], ref[:k], rtol=1e-6)
+
+
+def test_the_two_pair_plant_steps_as_the_physical_state_space_sampled_by_expm():
+    """Both paths of the runtime plant (dense up to 64 states, mode by mode above) against ``expm``."""
+    rng = np.random.default_rng(23)
+    # (expm of the physical model loses digits as the mesh grows: 40 elements span 1e5 rad/s)
+    for cfg, rtol in ((TWO, 1e-8), (_two_pairs(n_elements=40), 1e-6)):
+        ss = state_space_matrices(cfg)
+        m = ss.n_channels
+        h = 1e-3
+        Phi, Gam = zoh(ss.A, ss.B, h)
+        plant = DiscretePlant(modal_model(cfg), initial_state(cfg))
+        assert plant._dense == (ss.n_states <= DiscretePlant.DENSE_MAX)
+        x = initial_state(cfg)
+        for _ in range(50):
+            u = np.concatenate([rng.normal(size=m) * 50, rng.normal(size=2) * [0.1, 2.0]])
+            y = plant.step(h, u[:m], u[m], u[m + 1])
+            x = Phi @ x + Gam @ u
+            ref = ss.C[:m + 2] @ x
+            np.testing.assert_allclose(y, ref, rtol=rtol, atol=rtol * np.abs(ref).max())
+
+
+@pytest.fixture(scope="module")
+def open_loop_settling():
+    r = simulate(TWO, None, stop_time=150.0, step_size=ControllerSettings().sample_period)
+    return settling_time(r["time"], r["tip_displacement"], r["tip_displacement"][0])
+
+
+@pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf"])
+def test_each_law_with_two_pairs_is_stable_and_settles_ten_times_faster(law, open_loop_settling):
+    s = ControllerSettings()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedModeWarning)
+        comp = design_law(law, TWO, s)
+    assert comp.n_channels == 2
+    assert np.abs(closed_loop_poles(TWO, comp)).max() < 1.0
+    r = simulate(TWO, comp, stop_time=20.0, step_size=s.sample_period)
+    ts = settling_time(r["time"], r["tip_displacement"], r["tip_displacement"][0])
+    assert 10 * ts <= open_loop_settling, (ts, open_loop_settling)
+    for k in (1, 2):
+        u = r[f"actuator_voltage[{k}]"]
+        assert 0.01 * s.voltage_limit < np.abs(u).max() <= s.voltage_limit  # both pairs act, within the limit
+
+
+def test_decentralised_direct_feedback_poles_from_the_physical_state_space():
+    """The loop ``u_k[j+1] = −g_k V_s,k[j]`` per pair, formed here from scipy's ZOH of the physical model."""
+    T = 1e-3
+    g = np.array([8e7, 2e7])
+    ss = state_space_matrices(TWO)
+    Phi, Gam = zoh(ss.A, ss.B[:, :2], T)
+    Cs = ss.C[:2]
+    loop = np.block([[Phi, Gam], [-g[:, None] * Cs, np.zeros((2, 2))]])
+    ref = np.sort(np.abs(np.linalg.eigvals(loop)))
+    ours = np.abs(closed_loop_poles(TWO, DirectFeedback(g, T, 100.0)))
+    np.testing.assert_allclose(np.sort(ours), ref, rtol=1e-9, atol=1e-12)
+    assert ours.max() < 1.0
+    # a gain beyond the tip pair's own stable range makes the joint loop unstable
+    assert np.abs(closed_loop_poles(TWO, DirectFeedback([8e7, 3e8], T, 100.0))).max() > 1.0
+    r = simulate(TWO, DirectFeedback(g, T, 100.0), stop_time=2.0, step_size=T)
+    assert max(np.abs(r["actuator_voltage[1]"]).max(), np.abs(r["actuator_voltage[2]"]).max()) <= 100.0
+
+
+def test_a_long_held_step_of_the_mimo_compensator_equals_sample_by_sample():
+    s = ControllerSettings()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedModeWarning)
+        comp = design_law("pole_placement", TWO, s)
+    design = comp.to_design()
+    for y in ([0.0, 0.0], [3e-6, -1e-6], [2e-3, 1e-3]):  # unsaturated, mixed, both saturated
+        a, b = ObserverCompensator.from_design(design), ObserverCompensator.from_design(design)
+        a.set_state(np.full(comp.Phi.shape[0], 1e-6))
+        b.set_state(np.full(comp.Phi.shape[0], 1e-6))
+        m = 5 * ObserverCompensator.SEQUENTIAL_MAX
+        ua = a.run(np.array(y), m)
+        ub = None
+        for _ in range(m):
+            ub = b.step(np.array(y))
+        np.testing.assert_allclose(ua, ub, rtol=1e-9, atol=1e-9 * s.voltage_limit)
+        np.testing.assert_allclose(a.x_hat, b.x_hat, rtol=1e-7, atol=1e-9 * np.abs(b.x_hat).max())
+        np.testing.assert_allclose(a.u, b.u, rtol=1e-9, atol=1e-9 * s.voltage_limit)
+
+
+def test_one_pair_laws_are_unchanged_by_the_pairs_machinery():
+    """The single pair keeps the scalar hot path: commands are floats, the fused matrix is today's shape."""
+    from smartbeam.runtime.config import reference_config
+
+    cfg = reference_config(2)
+    s = ControllerSettings()
+    comp = design_law("pole_placement", cfg, s)
+    r = comp.Phi.shape[0]
+    assert comp.n_channels == 1 and comp.W.shape == (r + 2, r + 2) and isinstance(comp.u, float)
+    assert isinstance(comp.step(1e-3), float)
+    d = DirectFeedback(1e7, s.sample_period, s.voltage_limit)
+    assert d.n_channels == 1 and isinstance(d.step(1e-6), float)
+    from smartbeam.design.laws import ppf_gain_bound, ppf_gain_bounds
+
+    assert ppf_gain_bounds(cfg)[0] == ppf_gain_bound(cfg)
+    with pytest.raises(ValueError, match="the beam has 2 sensor/actuator pairs: use ppf_gain_bounds"):
+        ppf_gain_bound(TWO)
