@@ -169,7 +169,14 @@ def test_report_writes_every_figure_and_csv(report):
             if r.law == "pole_placement" and r.result is not None:
                 assert r.csv == c.csv[r.method]
                 np.testing.assert_array_equal(r.result, c.closed_loop[r.method])
-    assert len(csvs) == 8 + len([r for r in ran if r.law != "pole_placement"])
+    # rows that ran the same law bit for bit share a file (PID's design uses only the retained modes: element 2's
+    # balanced and modal models keep the same ones)
+    others = [r for r in ran if r.law != "pole_placement"]
+    assert len(csvs) == 8 + len({r.csv for r in others})
+    for a in others:
+        for b in others:
+            if a.csv == b.csv and a is not b:
+                np.testing.assert_array_equal(a.result, b.result)
     assert csvs == study | {r.csv for r in ran}  # every file is a run's, every run has its file
 
 
@@ -263,10 +270,10 @@ def test_report_csv_headers_carry_units(report):
 
 
 def test_report_compares_every_law_on_both_patches(report):
-    """7 rows per patch (3 designed laws x 2 design models + direct); a refused row is exactly a design the
+    """9 rows per patch (4 designed laws x 2 design models + direct); a refused row is exactly a design the
     build found unstable with the full plant; the conclusion names the fastest law."""
     for c in report["cases"]:
-        assert len(c.laws) == 7
+        assert len(c.laws) == 9
         for r in c.laws:
             assert (r.result is None) == (r.max_closed_loop_pole >= 1), r.label
             if r.result is not None:

@@ -105,7 +105,8 @@ def test_snippet_runs(block: Block, tmp_path):
                               f"--- stdout\n{r.stdout[-3000:]}\n--- stderr\n{r.stderr[-3000:]}"
 
 
-# A TOML block is a sweep grid when a table holds lists (or there are [[case]] tables), else a --config file.
+# A TOML block is a sweep grid when a table holds lists of values (or there are [[case]] tables), else a --config
+# file.
 TOML_CHECK = """
 import sys
 from pathlib import Path
@@ -116,7 +117,8 @@ except ImportError:
 text = sys.argv[1]
 data = tomllib.loads(text)
 Path("file.toml").write_text(text)
-grid = "case" in data or any(isinstance(v, list) for t in data.values() if isinstance(t, dict) for v in t.values())
+grid = "case" in data or any(isinstance(v, list) and not all(isinstance(x, dict) for x in v)  # ([[beam.patch]])
+                             for t in data.values() if isinstance(t, dict) for v in t.values())
 if grid:
     from smartbeam.studies.sweep import load_grid
     print(load_grid("file.toml"))

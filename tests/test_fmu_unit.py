@@ -225,7 +225,7 @@ def test_controller_slave_bad_and_structural_parameters(resources):
     set_values(c, voltage_limit=-1.0)
     assert "voltage_limit = -1.0 is invalid" in last_error(c)
     set_values(c, control_law=7)
-    assert "control_law = 7 is invalid: must be one of 1 = pole_placement, 2 = lqg, 3 = ppf, 4 = direct" \
+    assert "control_law = 7 is invalid: must be one of 1 = pole_placement, 2 = lqg, 3 = ppf, 4 = direct, 5 = pid" \
         in last_error(c)
     set_values(c, target_damping_ratio=0.2)
     assert "target_damping_ratio = 0.2 refused: this FMU's design was made at build time for" in last_error(c)

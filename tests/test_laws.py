@@ -19,10 +19,10 @@ import scipy.linalg as sl
 
 from smartbeam.design.analysis import settling_time
 from smartbeam.design.compensator import closed_loop_poles, design_compensator, simulate
-from smartbeam.design.laws import (design_lqg, design_ppf, energy_coordinates, lqg_gains, ppf_continuous,
-                                   ppf_gain_bound)
+from smartbeam.design.laws import (design_lqg, design_pid, design_ppf, energy_coordinates, lqg_gains,
+                                   pid_compensator, pid_gains, ppf_continuous, ppf_gain_bound)
 from smartbeam.design.reduction import DroppedModeWarning, reduce_model
-from smartbeam.design.statespace import state_space_matrices, zoh
+from smartbeam.design.statespace import full_modal_model, state_space_matrices, zoh
 from smartbeam.runtime.config import ControllerSettings, reference_config
 from smartbeam.runtime.model import modal_model
 
@@ -50,6 +50,8 @@ def _law(law, element, method):
         return design_compensator(red.A, red.B, red.C, SETTINGS)
     if law == "lqg":
         return design_lqg(red.A, red.B, red.C, cfg, SETTINGS)
+    if law == "pid":
+        return design_pid(red.retained_modes, cfg, SETTINGS)
     return design_ppf([2 * np.pi * m.reduced_frequency_hz for m in red.retained], cfg, SETTINGS)
 
 
@@ -184,7 +186,8 @@ def _open_loop_settling(element):
 @pytest.mark.parametrize("law, element, method", [
     ("pole_placement", 2, "balanced"), ("pole_placement", 2, "modal"), ("pole_placement", 4, "modal"),
     ("lqg", 2, "balanced"), ("lqg", 2, "modal"), ("lqg", 4, "modal"),
-    ("ppf", 2, "balanced"), ("ppf", 2, "modal"), ("ppf", 4, "modal")])
+    ("ppf", 2, "balanced"), ("ppf", 2, "modal"), ("ppf", 4, "modal"),
+    ("pid", 2, "balanced"), ("pid", 2, "modal")])
 def test_stable_laws_settle_ten_times_faster_within_the_voltage_limit(law, element, method):
     cfg = reference_config(element)
     comp = _law(law, element, method)
@@ -195,7 +198,7 @@ def test_stable_laws_settle_ten_times_faster_within_the_voltage_limit(law, eleme
     assert np.abs(r["actuator_voltage"]).max() <= SETTINGS.voltage_limit
 
 
-@pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf"])
+@pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf", "pid"])
 def test_balanced_designs_for_element4_drop_mode_1_and_do_not_settle(law):
     """The study's method on element 4: balanced truncation keeps modes 2-4, and no law on that model damps
     mode 1 (stable, but not settled in 10 s) -- what the report says."""
@@ -220,6 +223,76 @@ def test_ppf_rule_backs_off_on_the_non_collocated_reference_pair(element, method
     comp = design_ppf(w, cfg, SETTINGS)
     assert comp.gain_fraction < SETTINGS.ppf_gain_fraction
     assert np.abs(closed_loop_poles(cfg, comp)).max() < 1
+
+
+# --- PID ----------------------------------------------------------------------------------------------
+
+def test_pid_rule_assigns_the_target_damping_to_first_order():
+    """At a small fraction of its gains (where the first-order perturbation holds) the PID moves each design
+    mode's real part by that fraction of ``−(ζ_d − ζ_i) ω_i``: the exact closed-loop poles of the full plant,
+    matched to the modes by frequency, against the rule's target."""
+    cfg = reference_config(2)
+    modes = _reduced(2, "modal").retained_modes
+    gains, eps, Tf = pid_gains(modes, cfg, SETTINGS)
+    mm = full_modal_model(cfg)
+    w = np.sqrt(mm.w2)
+    fraction = 1e-2
+    z = closed_loop_poles(cfg, pid_compensator(gains, eps, Tf, SETTINGS, fraction))
+    s = np.log(z[np.abs(z) > 0.5].astype(complex)) / SETTINGS.sample_period
+    for i in np.asarray(modes) - 1:
+        pole = s[np.argmin(np.abs(s - (-mm.c[i] / 2 + 1j * w[i] * np.sqrt(1 - (mm.c[i] / (2 * w[i]))**2))))]
+        zeta = mm.c[i] / (2 * w[i])
+        moved = pole.real - (-mm.c[i] / 2)
+        target = -fraction * max(SETTINGS.target_damping_ratio - zeta, 0.0) * w[i]
+        assert moved == pytest.approx(target, rel=0.05), (i + 1, moved, target)
+
+
+def test_pid_on_the_reference_pair_is_stable_backs_off_and_states_its_fraction():
+    comp = _law("pid", 2, "balanced")
+    assert comp.gain_fraction in (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625)
+    assert comp.gain_fraction < 1.0  # the first-order gains are too strong for the full plant here
+    assert np.abs(closed_loop_poles(reference_config(2), comp)).max() < 1
+
+
+def test_pid_anti_windup_after_a_second_of_saturation():
+    """A resonant tip force of 0.01 N for 1 s drives the PID into saturation (longer than a second in all). With
+    the back-calculation the command before saturation stays nearer the limit, saturation ends sooner, and the
+    beam comes out of it with less vibration left than the same PID without it (T_t = inf); the command is within
+    the limit throughout and, once out of saturation, the vibration decays cycle by cycle (no wind-up overshoot)."""
+    from smartbeam.runtime.plant import DiscretePlant
+
+    cfg = reference_config(2)
+    modes = _reduced(2, "balanced").retained_modes
+    gains, eps, Tf = pid_gains(modes, cfg, SETTINGS)
+    fraction = design_pid(modes, cfg, SETTINGS).gain_fraction
+    f1 = np.sqrt(full_modal_model(cfg).w2[0]) / (2 * np.pi)
+    T, lim = SETTINGS.sample_period, SETTINGS.voltage_limit
+    runs = {}
+    for name, tt in (("aw", None), ("none", np.inf)):
+        comp = pid_compensator(gains, eps, Tf, SETTINGS, fraction, tracking_time=tt)
+        plant = DiscretePlant(full_modal_model(cfg))
+        y = plant.output().tolist()
+        u, v, w = [], [], []
+        for k in range(8000):
+            t = k * T
+            u.append(comp.step(y[0]))
+            v.append(float(-(comp.K @ comp.x_hat)[0]))  # the next command before saturation
+            w.append(y[1])
+            y = plant.step(T, u[-1], 0.01 * np.sin(2 * np.pi * f1 * t) if t < 1.0 else 0.0)
+        u, v, w = map(np.array, (u, v, w))
+        sat = np.flatnonzero(np.abs(u) >= lim * (1 - 1e-12))
+        runs[name] = {"u": u, "v": v, "w": w, "saturated": sat.size, "last": sat.max()}
+    aw, none = runs["aw"], runs["none"]
+    assert aw["saturated"] * T > 1.0  # it saturates for more than a second
+    assert np.abs(aw["u"]).max() <= lim and np.abs(none["u"]).max() <= lim
+    assert np.abs(aw["v"]).max() < 0.8 * np.abs(none["v"]).max()
+    assert aw["last"] < none["last"] and aw["saturated"] < none["saturated"]
+    after = slice(3000, None)
+    assert np.abs(aw["w"][after]).max() < 0.85 * np.abs(none["w"][after]).max()
+    # out of saturation: every cycle's peak below the one before (peaks of |w| per period of mode 1)
+    period = int(round(1 / (f1 * T)))
+    peaks = [np.abs(aw["w"][k:k + period]).max() for k in range(aw["last"] + 1, 8000 - period, period)]
+    assert len(peaks) > 3 and all(b < a for a, b in zip(peaks, peaks[1:]))
 
 
 # --- loop margins ---------------------------------------------------------------------------------------------
@@ -268,7 +341,7 @@ def test_gain_margin_is_where_the_beam_loop_loses_stability(law, element, method
 # --- through the FMUs ---------------------------------------------------------------------------------------
 
 @pytest.mark.integration
-@pytest.mark.parametrize("law", ["lqg", "pole_placement"])
+@pytest.mark.parametrize("law", ["lqg", "pole_placement", "pid"])
 def test_fmu_closed_loop_equals_the_monolithic_simulation(fmus, law):
     """control_law chosen on the controller FMU at run time: the co-simulation equals the monolithic discrete
     closed loop with the same design to round-off (bound 1e-9 of range)."""

@@ -104,7 +104,7 @@ def open_loop_settling():
     return settling_time(r["time"], r["tip_displacement"], r["tip_displacement"][0])
 
 
-@pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf"])
+@pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf", "pid"])
 def test_each_law_with_two_pairs_is_stable_and_settles_ten_times_faster(law, open_loop_settling):
     s = ControllerSettings()
     with warnings.catch_warnings():

@@ -146,7 +146,7 @@ def test_the_report_reads_its_designs_from_the_build_record_and_names_what_one_l
     record = {"direct_max_closed_loop_pole": 0.9, "designs": {m: {
         "retained_modes": [1, 2, 3], "dropped_low_modes": [], "reduced_model": {},
         "laws": {law: {"compensator": {}, "max_closed_loop_pole": 0.99, "first_mode_decay_per_s": 1.0}
-                 for law in ("pole_placement", "lqg", "ppf")}} for m in runs.METHODS}}
+                 for law in runs.LAWS[:-1]}} for m in runs.METHODS}}
     monkeypatch.setattr(runs, "read_build_info", lambda fmu: record)
     assert runs.design_record(tmp_path / "AvcController.fmu") is record
     del record["designs"]["modal"]["laws"]["lqg"]["first_mode_decay_per_s"]

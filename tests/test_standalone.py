@@ -202,7 +202,8 @@ def test_long_and_short_steps_equal_the_python_fmus(fmus, standalone, samples, m
     np.testing.assert_allclose(out["c"], out["py"], rtol=1e-12, atol=1e-300)
 
 
-SCRIPT_LAWS = [("pole_placement", 1), ("pole_placement", 2), ("lqg", 1), ("lqg", 2), ("ppf", 2), ("direct", 1)]
+SCRIPT_LAWS = [("pole_placement", 1), ("pole_placement", 2), ("lqg", 1), ("lqg", 2), ("ppf", 2), ("direct", 1),
+               ("pid", 1)]
 
 
 @pytest.mark.parametrize("law, method", SCRIPT_LAWS)

@@ -32,6 +32,33 @@ stable (:func:`design_ppf`: the washout, the sampling and a non-collocated pair
 move the bound). The continuous compensator is discretised by ZOH, exact for the
 sampled (held) sensor signal; like every law here it acts one sample after it
 measures.
+
+**PID** (``pid``; the lineage of the study applied PID control to this beam,
+Chegini et al. 2011; the tuning rule here is ours): per pair, on its own
+strain-rate signal ``y``, ``u = −(K_p y + K_i ζ + K_d ẏ_f)`` with a leaky
+integral ``ζ̇ = y − ε ζ`` (``ε`` = the lowest design mode ``ω₁``; a pure
+integral of a rate signal would hold the release's offset for ever, as for
+PPF) and a filtered derivative ``ẏ_f = s/(1 + s T_f) y``, ``T_f = 1/(2 ω_max)``.
+The rule is *first-order modal damping assignment* on the sampled loop: a
+lightly damped mode of the sampled plant, pole ``z_i`` and residue ``R_i``
+of the actuator → sensor channel, under ``u = −H(z) y`` (``H`` the discrete
+PID with its one-sample delay) moves by ``Δz_i ≈ −R_i H(z_i)`` (the root of
+``1 + G(z) H(z) = 0`` near ``z_i`` to first order), i.e.
+``Δs_i = Δz_i/(z_i T)``, which is linear in ``(K_p, K_i, K_d)``: the three
+gains put ``Re Δs = −(ζ_d − ζ) ω`` on the design model's retained modes
+(three for the default order 6; a least-squares fit for more, the smallest
+gains for fewer), ``ζ_d = target_damping_ratio``. The
+perturbation holds for small changes only, and the unmodelled modes are
+not in it, so the gains are then halved (at most :data:`PPF_BACK_OFF_MAX`
+times) until the loop with the full plant is stable; ``gain_fraction``
+records the fraction kept. Anti-windup by back-calculation (Åström &
+Hägglund, *Advanced PID Control*, ISA 2006): while the command saturates, the
+integral is corrected by ``(T/T_t)(u − v)`` (``v`` the command before
+saturation), so the command before saturation does not run away from the
+limit. The tracking time is the leaky integral's own, ``T_t = 1/ε`` (the
+deadbeat ``T_t = T`` locked the reference release into a saturated limit
+cycle). The leaky integral and the derivative filter are ZOH-discretised
+(exact for the held sample).
 """
 from __future__ import annotations
 
@@ -46,14 +73,14 @@ from ..runtime.laws import ObserverCompensator
 from ..runtime.model import initial_state, sensor_actuator_matrices
 from .compensator import closed_loop_poles, design_compensator, simulate
 from .reduction import DroppedModeWarning, reduce_model
-from .statespace import full_modal_model, zoh
+from .statespace import full_modal_model, sampled_plant, zoh
 
 __all__ = ["energy_coordinates", "reference_energy", "lqg_gains", "design_lqg", "design_ppf", "ppf_gain_bound",
-           "ppf_gain_bounds",
+           "ppf_gain_bounds", "pid_gains", "pid_compensator", "design_pid",
            "ppf_continuous", "design_law", "DESIGNED_LAWS", "PPF_BACK_OFF_MAX"]
 
 #: The laws a build designs (``direct`` needs no design).
-DESIGNED_LAWS = ("pole_placement", "lqg", "ppf")
+DESIGNED_LAWS = ("pole_placement", "lqg", "ppf", "pid")
 
 
 def energy_coordinates(A_r, B_r, config: SmartBeamConfig) -> np.ndarray:
@@ -360,6 +387,133 @@ def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSetting
     raise AssertionError("unreachable")
 
 
+def pid_gains(modes, config: SmartBeamConfig, settings: ControllerSettings):
+    """The PID rule's gains for each pair (see the module docstring).
+
+    Parameters
+    ----------
+    modes : sequence of int
+        The full-model modes (1-based) the gains assign damping to: the design model's retained modes.
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings (``target_damping_ratio``, ``sample_period``).
+
+    Returns
+    -------
+    gains : ndarray, shape (m, 3)
+        ``(K_p [V/V], K_i [V/(V s)], K_d [V s/V])`` per pair.
+    eps : float
+        The integral's leak ``ε`` [1/s].
+    Tf : float
+        The derivative filter's time constant [s].
+    """
+    mm = full_modal_model(config)
+    m = mm.n_channels
+    idx = np.asarray(sorted(modes), dtype=int) - 1
+    w, c = np.sqrt(mm.w2[idx]), mm.c[idx]
+    eps, Tf = float(w.min()), float(1.0 / (2.0 * w.max()))
+    T = settings.sample_period
+    plant = sampled_plant(config, T)
+    N = plant.Eq.shape[1]
+    a, cq, b, d = plant.Eq[0, idx], plant.Eq[1, idx], plant.Ev[0, idx], plant.Ev[1, idx]  # Φ_i = [[a, b], [c, d]]
+    tr, det = a + d, a * d - b * cq
+    z = tr / 2 + 1j * np.sqrt(np.maximum(det - tr**2 / 4, 0.0))  # each mode's sampled pole, upper half plane
+    # the unit PID terms' transfers H(z) = K (zI − A)⁻¹ L from y to v at the poles (A: the unsaturated PID)
+    unit = [pid_compensator(np.eye(3)[j], eps, Tf, settings, tracking_time=np.inf) for j in range(3)]
+    H = np.array([[(u.K @ np.linalg.solve(zi * np.eye(3) - u.Phi, u.L))[0, 0] for u in unit] for zi in z])
+    target = -np.maximum(settings.target_damping_ratio - c / (2 * w), 0.0) * w  # Re Δs per mode
+    gains = np.zeros((m, 3))
+    for k in range(m):
+        g0, g1, cs = plant.Gamma[idx, k], plant.Gamma[N + idx, k], plant.C[k, N + idx]
+        residue = cs * (cq * g0 + (z - a) * g1) / (z - np.conj(z))  # of the sampled mode i at z_i
+        rows = (-residue[:, None] * H / (z[:, None] * T)).real  # Re Δs_i per unit gain
+        scale = np.linalg.norm(rows, axis=0)
+        scale[scale == 0.0] = 1.0
+        sol, *_ = np.linalg.lstsq(rows / scale, target, rcond=None)
+        gains[k] = sol / scale
+    return gains, eps, Tf
+
+
+def pid_compensator(gains, eps: float, Tf: float, settings: ControllerSettings,
+                    gain_fraction: float = 1.0, tracking_time: float | None = None) -> ObserverCompensator:
+    """The discrete PID of :func:`pid_gains` in the compensator form the FMUs run.
+
+    Per pair the state is ``[y_k, ζ, x_f]`` (the last sample, the leaky integral and the derivative filter's
+    state, ``ẏ_f = (y − x_f)/T_f``), ``v = −(K_p + K_d/T_f) y_k − K_i ζ + (K_d/T_f) x_f``, and the
+    back-calculation ``ζ⁺ −= (T/(T_t K_i)) (u − v)`` enters as ``Γ`` and a term of ``Φ``: it vanishes while
+    the command does not saturate.
+
+    Parameters
+    ----------
+    gains : array_like, shape (m, 3)
+        ``(K_p, K_i, K_d)`` per pair.
+    eps, Tf : float
+        The integral's leak [1/s] and the derivative filter's time constant [s].
+    settings : ControllerSettings
+        The controller's settings (``sample_period``, ``voltage_limit``).
+    gain_fraction : float, optional
+        The gains are scaled by this (the rule's back-off); recorded on the result.
+    tracking_time : float, optional
+        The back-calculation's ``T_t`` [s] (default ``1/ε``; ``inf``: no anti-windup).
+
+    Returns
+    -------
+    ObserverCompensator
+    """
+    G = np.atleast_2d(np.asarray(gains, dtype=float)) * gain_fraction
+    m = G.shape[0]
+    T = settings.sample_period
+    Pc, Gc = zoh(np.diag([-eps, -1.0 / Tf]), np.array([[1.0], [1.0 / Tf]]), T)
+    Phi = np.zeros((3 * m, 3 * m))
+    Gam = np.zeros((3 * m, m))
+    K = np.zeros((m, 3 * m))
+    L = np.zeros((3 * m, m))
+    Tt = 1.0 / eps if tracking_time is None else float(tracking_time)
+    for k, (Kp, Ki, Kd) in enumerate(G):
+        o = 3 * k
+        Phi[o + 1:o + 3, o + 1:o + 3] = Pc
+        L[o, k], L[o + 1, k], L[o + 2, k] = 1.0, Gc[0, 0], Gc[1, 0]
+        K[k, o:o + 3] = [Kp + Kd / Tf, Ki, -Kd / Tf]
+        if Ki != 0.0 and np.isfinite(Tt):  # back-calculation: ζ⁺ −= a (u − v), v = −K x
+            a = T / (Tt * Ki)
+            Phi[o + 1] -= a * K[k]
+            Gam[o + 1, k] = -a
+    return ObserverCompensator(Phi, Gam, np.zeros((m, 3 * m)), K, L, T, settings.voltage_limit,
+                               np.linalg.eigvals(Phi), np.zeros(0, dtype=complex), gain_fraction=gain_fraction)
+
+
+def design_pid(modes, config: SmartBeamConfig, settings: ControllerSettings,
+               back_off: bool = True) -> ObserverCompensator:
+    """The discrete PID of every pair, tuned on ``modes`` and backed off until stable (module docstring).
+
+    Parameters
+    ----------
+    modes : sequence of int
+        The full-model modes (1-based) to damp: the design model's retained modes.
+    config : SmartBeamConfig
+        The plant's configuration.
+    settings : ControllerSettings
+        The controller's settings.
+    back_off : bool, optional
+        Halve the gains (at most :data:`PPF_BACK_OFF_MAX` times) until the loop with the full plant is stable;
+        the result's ``gain_fraction`` is the fraction kept (the last one tried if none is stable: the build
+        records it as unstable and the FMU refuses it).
+
+    Returns
+    -------
+    ObserverCompensator
+    """
+    gains, eps, Tf = pid_gains(modes, config, settings)
+    fraction = 1.0
+    for k in range(PPF_BACK_OFF_MAX + 1 if back_off else 1):
+        comp = pid_compensator(gains, eps, Tf, settings, fraction)
+        if not back_off or np.abs(closed_loop_poles(config, comp)).max() < 1 or k == PPF_BACK_OFF_MAX:
+            return comp
+        fraction *= 0.5
+    raise AssertionError("unreachable")
+
+
 def design_law(law: str, config: SmartBeamConfig, settings: ControllerSettings, reduced=None) -> ObserverCompensator:
     """The compensator of a designed ``law`` (:data:`DESIGNED_LAWS`) for ``config``: on ``reduced`` (a
     :class:`~.reduction.ReducedModel`), by default the reduction ``settings.reduction_method`` of order
@@ -395,4 +549,6 @@ def design_law(law: str, config: SmartBeamConfig, settings: ControllerSettings, 
         return design_lqg(reduced.A, reduced.B, reduced.C, config, settings)
     if law == "ppf":
         return design_ppf([2 * np.pi * m.reduced_frequency_hz for m in reduced.retained], config, settings)
+    if law == "pid":
+        return design_pid(reduced.retained_modes, config, settings)
     raise ValueError(f"control_law = {law!r} has no design: the designed laws are {', '.join(DESIGNED_LAWS)}")

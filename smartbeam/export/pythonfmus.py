@@ -167,8 +167,8 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
             radius = float(np.abs(closed_loop_poles(config, comp)).max())
             out[law] = {"compensator": comp.to_design(), "max_closed_loop_pole": radius, "stable": radius < 1.0,
                         "first_mode_decay_per_s": first_mode_decay(config, comp)}
-            if law == "ppf":
-                out[law]["gain_fraction"] = comp.gain_fraction  # after the back-off (design.laws.design_ppf)
+            if law in ("ppf", "pid"):
+                out[law]["gain_fraction"] = comp.gain_fraction  # after the back-off (design_ppf, design_pid)
         designs[method] = {
             "reduced_model": red.to_dict(),
             "retained_modes": list(red.retained_modes),

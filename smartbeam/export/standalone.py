@@ -412,13 +412,15 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str
     if model == "Support":
         return {"model_data.h": head + macros + "\n#endif\n", "model_data.c": body + table}
     laws = DESIGNED_LAWS
-    if tuple(laws) != CONTROL_LAWS[:len(laws)]:
-        raise ValueError(f"the designed laws {laws} are not the first control_law choices {CONTROL_LAWS}")
+    if tuple(laws) != tuple(c for c in CONTROL_LAWS if c != "direct"):
+        raise ValueError(f"the designed laws {laws} are not the control_law choices {CONTROL_LAWS} but direct, "
+                         "in their order")
     designs = [[(_design_arrays(record["designs"][m]["laws"][law]), record["designs"][m]["laws"][law])
                 for law in laws] for m in REDUCTION_METHODS]
     rmax = max(d["r"] for row in designs for d, _ in row)
     lo, hi = record["direct_gain_interval"]
-    sizes = (f"#define RMAX {rmax}\n#define NLAWS {len(laws)} /* the designed laws: control_law 1..NLAWS */\n"
+    sizes = (f"#define RMAX {rmax}\n#define NLAWS {len(laws)} /* the designed laws: every control_law but direct */\n"
+             f"#define LAW_DIRECT {CONTROL_LAWS.index('direct') + 1} /* control_law's value of direct feedback */\n"
              f"#define NMETHODS {len(REDUCTION_METHODS)}\n#define NCHOICES {len(CONTROL_LAWS)}\n"
              "/* the direct law's stable gains with the full plant (open interval) */\n"
              f"#define DIRECT_GAIN_MIN {'-HUGE_VAL' if lo is None else repr(float(lo))}\n"

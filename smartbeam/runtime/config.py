@@ -416,7 +416,8 @@ class SmartBeamConfig:
             raise ValueError("SmartBeamConfig.patch = None: a bare beam has no FMU parameter set")
         if self.n_pairs > 1:
             raise ValueError(f"SmartBeamConfig has {self.n_pairs} sensor/actuator pairs: the beam FMU's parameter "
-                             "set describes one patch")
+                             "set describes one patch (FMUs of several pairs are not built yet; the library "
+                             "designs and simulates them)")
         return start_values("SmartBeam", self)
 
     @classmethod

@@ -252,8 +252,9 @@ CONTROLLER: tuple[Variable, ...] = (
     _c("enabled", "controller on (true) or off (false: actuator_voltage = 0)", type="Boolean",
        variability="tunable", default=True),
     _c("control_law", "control law: 1 = pole_placement (+ observer, the study's), 2 = lqg (LQR + Kalman predictor), "
-       "3 = ppf (positive position feedback), 4 = direct (u[k+1] = sat(-g V_s[k]))",
-       type="Enumeration", items=("pole_placement", "lqg", "ppf", "direct"), field="control_law",
+       "3 = ppf (positive position feedback), 4 = direct (u[k+1] = sat(-g V_s[k])), 5 = pid (PID with a leaky "
+       "integral, a filtered derivative and anti-windup)",
+       type="Enumeration", items=("pole_placement", "lqg", "ppf", "direct", "pid"), field="control_law",
        default="pole_placement"),
     _c("reduction_method", "design model: 1 = balanced (the study's method), 2 = modal truncation",
        type="Enumeration", items=("balanced", "modal"), field="reduction_method", default="balanced"),

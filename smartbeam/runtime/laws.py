@@ -7,6 +7,7 @@ and only runs it.
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -419,8 +420,6 @@ class ObserverCompensator:
         """:meth:`_run_long` for ``p > 1`` channels: a regime is a sign per channel (saturated at ``+V_max``,
         at ``−V_max``, or not), ``3^p`` of them, each affine ``x⁺ = A x + c`` with ``A = F − Γ_U K_U`` (``U``
         the unsaturated channels); the certificate holds channel by channel."""
-        import itertools
-
         r, p, lim = self._r, self._m, self.voltage_limit
         y = np.asarray(y, dtype=float)
         F = self.Phi - self.L @ self.C

@@ -280,8 +280,8 @@ int main(int argc, char **argv) {
     }
     value = 2e-3;
     check(ctrl.setReal(ctrl.c, &vr_T, 1, &value) == fmi2Error, "structural sample_period refused");
-    i = 5;
-    check(ctrl.setInteger(ctrl.c, &vr_mode, 1, &i) == fmi2Error, "control_law = 5 refused");
+    i = 6; /* one past the last law (5 = pid) */
+    check(ctrl.setInteger(ctrl.c, &vr_mode, 1, &i) == fmi2Error, "control_law = 6 refused");
     check(beam.doStep(beam.c, 0.0, h, fmi2True) == fmi2Error, "doStep before initialisation refused");
     quiet_logger = 0;
     value = 1e-4;

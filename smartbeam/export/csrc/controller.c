@@ -2,7 +2,7 @@
  *
  * model_data.h (generated at build time by smartbeam from the designs python-control made) holds
  * every designed compensator (reduction_method 1 = balanced, 2 = modal truncation; control_law
- * 1 = pole_placement, 2 = lqg, 3 = ppf: all of the observer form) as the fused update W of
+ * 1 = pole_placement, 2 = lqg, 3 = ppf, 5 = pid: all of the observer form) as the fused update W of
  * smartbeam.runtime.laws.ObserverCompensator, with whether its closed loop with the full plant is
  * stable (an unstable one is refused on leaving initialization mode): with z = [x; u; y],
  *
@@ -11,7 +11,7 @@
  *
  * and, for steps of many samples with the measurement held, each saturation regime's affine map
  * x+ = A x + c with a bound on sup_j ||A^j|| (the certificate of smartbeam.runtime.laws). Direct
- * feedback (control_law 4) is u[k+1] = sat(-g y[k]). Samples fall at multiples of sample_period T
+ * feedback (control_law 4 = LAW_DIRECT) is u[k+1] = sat(-g y[k]). Samples fall at multiples of sample_period T
  * (within the relative TIME_RTOL, in units of T); a communication step runs the samples in [t, t + h)
  * with the input held at its value at t. It is accepted if it ends before the next sample instant
  * after t (it holds the command: any length, e.g. the 1e-13 s last step of a master that sums t += h
@@ -52,8 +52,10 @@ static double saturate(double v, double limit) {
 
 static const Design *design_of(const ModelState *m) { return &DESIGNS[m->method][m->kind]; }
 
-/* control_law 1..NLAWS are the designed compensators, NLAWS + 1 is direct feedback */
-static int is_direct(const State *st) { return st->v[VR_control_law] == NLAWS + 1; }
+/* control_law LAW_DIRECT is direct feedback; the others are the designed compensators, DESIGNS[.][kind]
+ * in the order of their choices */
+static int is_direct(const State *st) { return st->v[VR_control_law] == LAW_DIRECT; }
+static int design_kind(double choice) { int c = (int)choice; return c < LAW_DIRECT ? c - 1 : c - 2; }
 
 static double command(const State *st, double u) { return st->v[VR_enabled] != 0.0 ? u : 0.0; }
 
@@ -67,7 +69,7 @@ static int check_direct_gain(double g, char *msg, size_t n) {
 }
 
 int model_check_parameter(const Instance *in, unsigned int vr, double value, char *msg, size_t n) {
-    if (vr == VR_direct_gain && in->st.mode == SB_RUNNING && in->st.v[VR_control_law] == NLAWS + 1)
+    if (vr == VR_direct_gain && in->st.mode == SB_RUNNING && in->st.v[VR_control_law] == LAW_DIRECT)
         return check_direct_gain(value, msg, n);
     return 0;
 }
@@ -107,19 +109,20 @@ int model_initialize(Instance *in, char *msg, size_t n) {
     double T = st->v[VR_sample_period], e = st->time / T;
     double x0[RMAX];
     const char *const *methods = REDUCTION_METHOD_NAMES, *const *kinds = CONTROL_LAW_NAMES;
-    int method = st->v[VR_reduction_method] == 2.0 ? 1 : 0, kind = (int)st->v[VR_control_law] - 1;
+    int method = st->v[VR_reduction_method] == 2.0 ? 1 : 0, kind = design_kind(st->v[VR_control_law]);
+    const char *law_name = kinds[(int)st->v[VR_control_law] - 1];
     if (is_direct(st) && check_direct_gain(st->v[VR_direct_gain], msg, n)) return 1;
     if (!is_direct(st) && !DESIGNS[method][kind].stable) {
         snprintf(msg, n, "control_law = %s with reduction_method = %s is refused: its closed loop with the full "
                  "plant is unstable (largest pole modulus %.6f >= 1, spillover into modes the design does not "
-                 "model); choose another law or reduction_method", kinds[kind], methods[method],
+                 "model); choose another law or reduction_method", law_name, methods[method],
                  DESIGNS[method][kind].max_pole);
         return 1;
     }
     if (!is_direct(st) && DROPPED_LOW_MODES[method][0] != '\0')
         sb_log(in, SB_WARNING, "logStatusWarning", "control_law = %s with reduction_method = %s: the design "
                     "model drops mode(s) %s below the highest it keeps, so the law cannot damp them (it is stable, "
-                    "but may not beat open loop); reduction_method = modal keeps the lowest modes", kinds[kind],
+                    "but may not beat open loop); reduction_method = modal keeps the lowest modes", law_name,
                     methods[method], DROPPED_LOW_MODES[method]);
     memset(m, 0, sizeof *m);
     m->law = is_direct(st) ? 2 : 1;
@@ -331,9 +334,9 @@ int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
         snprintf(msg, n, "the state's control law fields are invalid");
         return 1;
     }
-    if (m->law != 0 && (m->law != (s->v[VR_control_law] == NLAWS + 1 ? 2 : 1)
+    if (m->law != 0 && (m->law != (s->v[VR_control_law] == LAW_DIRECT ? 2 : 1)
                         || m->method != (s->v[VR_reduction_method] == 2.0 ? 1 : 0)
-                        || (m->law == 1 && (m->kind != (int)s->v[VR_control_law] - 1 || !DESIGNS[m->method][m->kind].stable)))) {
+                        || (m->law == 1 && (m->kind != design_kind(s->v[VR_control_law]) || !DESIGNS[m->method][m->kind].stable)))) {
         snprintf(msg, n, "the state's control law is not the one its parameters choose");
         return 1;
     }

@@ -274,7 +274,7 @@ def _plots_styled(cases: list[CaseResult], settings: ControllerSettings, out: Pa
     return files
 
 
-_LAW_TITLES = {"pole_placement": "pole placement + observer", "lqg": "LQG", "ppf": "PPF",
+_LAW_TITLES = {"pole_placement": "pole placement + observer", "lqg": "LQG", "ppf": "PPF", "pid": "PID",
                "direct": "direct feedback"}
 
 
@@ -316,7 +316,7 @@ def _law_plot_styled(cases: list[CaseResult], out: Path) -> Path:
                 style = _METHOD_STYLE[r.method] if r.method else dict(color=_PURPLE, ls="-")
                 who = r.method or "no design model"
                 if r.gain_fraction is not None:
-                    who += f", γ {r.gain_fraction:g}"
+                    who += f", {'gains ×' if r.law == 'pid' else 'γ'} {r.gain_fraction:g}"
                 if r.result is None:
                     notes.append(f"{who}: refused (unstable)")
                     continue

@@ -29,7 +29,7 @@ __all__ = ["CaseResult", "LawResult", "CsvFiles", "ensure_fmus", "run_case", "ru
 ELEMENTS = (2, 4)
 METHODS = ("balanced", "modal")
 #: Every law the controller FMU carries, in the report's order.
-LAWS = ("pole_placement", "lqg", "ppf", "direct")
+LAWS = ("pole_placement", "lqg", "ppf", "pid", "direct")  # the designed laws, then direct
 # Open loop barely decays in 10 s (first-mode damping ratio ~1e-3): its settling
 # time comes from a longer run of the beam FMU alone (exact for any step size).
 OPEN_LOOP_LONG_RUN = (400.0, 2e-3)
@@ -141,14 +141,14 @@ class LawResult:
     settling: float = float("nan")
     ise: float = float("nan")
     peak_voltage: float = float("nan")
-    gain_fraction: float | None = None  # PPF: the γ its rule settled on
+    gain_fraction: float | None = None  # PPF: the γ its rule settled on; PID: the fraction of its gains kept
     csv: str | None = None  # the CSV file holding the run (shared with the study's run it equals)
 
     @property
     def label(self) -> str:
         extra = [self.method] if self.method else []
         if self.gain_fraction is not None:
-            extra.append(f"gamma {self.gain_fraction:g}")
+            extra.append(f"{'gains x' if self.law == 'pid' else 'gamma '}{self.gain_fraction:g}")
         return self.law + (f" ({', '.join(extra)})" if extra else "")
 
 

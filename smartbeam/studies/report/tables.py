@@ -194,7 +194,7 @@ def summary_keys() -> dict:
     k.update({
         f"{E}.laws": ("one row per control law and design model, each co-simulated through the FMUs over "
                       "stop_time_s (AvcController.fmu's control_law and reduction_method)", None, _EXACT),
-        f"{L}.law": ("control law: pole_placement | lqg | ppf | direct", None, _EXACT),
+        f"{L}.law": ("control law: pole_placement | lqg | ppf | pid | direct", None, _EXACT),
         f"{L}.reduction_method": ("design model: balanced | modal; null for direct (no model)", None, _EXACT),
         f"{L}.max_closed_loop_pole": (_POLE, "1", _DEC6),
         f"{L}.refused": ("true: the controller FMU refused the design as unstable with the full plant (no run; "
@@ -203,6 +203,8 @@ def summary_keys() -> dict:
         f"{L}.ise": ("∫ w² dt of the tip displacement over stop_time_s", "m^2 s", _SIG4),
         f"{L}.ppf_gain_fraction": ("PPF: the gain its rule settled on, fraction of the static bound 1/P0; null "
                                    "for the other laws", "1", "6 significant digits"),
+        f"{L}.pid_gain_fraction": ("PID: the fraction of its rule's first-order gains kept (halved until stable); "
+                                   "null for the other laws", "1", "6 significant digits"),
         f"{L}.peak_actuator_voltage_V": ("largest |actuator voltage| of the run", "V", _SIG4),
         f"{L}.csv": ("CSV file of the run; the pole_placement rows are the study's closed-loop runs and share "
                      "their files", None, _EXACT),
@@ -250,7 +252,8 @@ def summary_numbers(cases: list[CaseResult], settings: ControllerSettings) -> di
             **{f"{m}_closed_loop_csv": csv.get(m) for m in METHODS},
             "laws": [{"law": r.law, "reduction_method": r.method, "max_closed_loop_pole": r.max_closed_loop_pole,
                       "refused": r.result is None, "settling_s": r.settling, "ise": r.ise,
-                      "ppf_gain_fraction": r.gain_fraction,
+                      "ppf_gain_fraction": r.gain_fraction if r.law == "ppf" else None,
+                      "pid_gain_fraction": r.gain_fraction if r.law == "pid" else None,
                       "peak_actuator_voltage_V": r.peak_voltage, "csv": r.csv} for r in c.laws],
         }
     return summary
