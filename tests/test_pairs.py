@@ -47,6 +47,8 @@ def test_overlapping_and_misplaced_patches_are_refused_by_name():
         _ = _two_pairs().patch_nodes
     with pytest.raises(ValueError, match="describes one patch"):
         _two_pairs().to_parameters()
+    with pytest.raises(ValueError, match=r"parameter d31 = 1e-10 is invalid for a beam of 2 sensor/actuator pairs"):
+        SmartBeamConfig.from_parameters({"d31": 1e-10}, _two_pairs())
     # patches that touch at a node do not overlap, in either order
     touching = replace(cfg, patch=(replace(p, start=0.15, length=0.0375), p))
     assert touching.pair_nodes == ((4, 5), (2, 4))
@@ -152,13 +154,19 @@ def test_patch_tables_in_a_config_file(tmp_path):
     bad = {
         "start = 0.0\nlength = 0.075\nwidth = 1.0\n": r"unknown field 'width' in \[\[beam.patch\]\] 1",
         "start = 0.0\n": r"\[\[beam.patch\]\] 1 has no length",
-        "start = 0.0\nlength = 0.075\n[[beam.patch]]\nstart = 0.0375\nlength = 0.075\n": "overlap",
-        "start = 0.0\nlength = -0.075\n": r"\[\[beam.patch\]\] 1: PiezoPatch.length = -0.075 is invalid",
+        "start = 0.0\nlength = 0.075\n[[beam.patch]]\nstart = 0.0375\nlength = 0.075\n":
+            r"\[\[beam.patch\]\] 1 \(0\.\.0\.075 m\) and \[\[beam.patch\]\] 2 \(0\.0375\.\.0\.1125 m\) overlap",
+        "start = 0.0\nlength = -0.075\n": r"\[\[beam.patch\]\] 1: length = -0.075 is invalid: must be > 0",
+        "start = 0.01\nlength = 0.075\n": r"\[\[beam.patch\]\] 1: start = 0.01 m does not fall on an element node",
+        "start = 0.25\nlength = 0.075\n": r"\[\[beam.patch\]\] 1: start \+ length = 0.325 m leaves the beam",
     }
     for body, message in bad.items():
         f.write_text("[beam]\nn_elements = 16\n[[beam.patch]]\n" + body)
         with pytest.raises(ValueError, match=message):
             load_config_file(f)
+    f.write_text("[beam]\npiezo_thickness = -1.0\n[[beam.patch]]\nstart = 0.0\nlength = 0.075\n")
+    with pytest.raises(ValueError, match=r"two.toml': piezo_thickness = -1.0 is invalid: must be > 0"):
+        load_config_file(f)
     f.write_text("[beam]\npiezo_start = 0.0\n[[beam.patch]]\nstart = 0.0\nlength = 0.075\n")
     with pytest.raises(ValueError, match="piezo_start = 0.0 is not allowed with"):
         load_config_file(f)

@@ -104,6 +104,25 @@ def open_loop_settling():
     return settling_time(r["time"], r["tip_displacement"], r["tip_displacement"][0])
 
 
+def test_pid_rule_with_two_pairs_assigns_the_target_together():
+    """The pairs' first-order shifts add: at a hundredth of the joint gains the exact poles of the full plant move
+    by a hundredth of the target, not by twice it."""
+    from smartbeam.design.laws import pid_compensator, pid_gains
+
+    s = ControllerSettings()
+    mm = full_modal_model(TWO)
+    w = np.sqrt(mm.w2)
+    modes = (1, 2, 3)
+    gains, eps, Tf = pid_gains(modes, TWO, s)
+    assert gains.shape == (2, 3) and np.abs(gains).min() > 0  # both pairs take part
+    z = closed_loop_poles(TWO, pid_compensator(gains, eps, Tf, s, 1e-2))
+    sp = np.log(z[np.abs(z) > 0.5].astype(complex)) / s.sample_period
+    for i in np.asarray(modes) - 1:
+        pole = sp[np.argmin(np.abs(sp - (-mm.c[i] / 2 + 1j * w[i])))]
+        target = -1e-2 * max(s.target_damping_ratio - mm.c[i] / (2 * w[i]), 0.0) * w[i]
+        assert pole.real + mm.c[i] / 2 == pytest.approx(target, rel=0.05), i + 1
+
+
 @pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf", "pid"])
 def test_each_law_with_two_pairs_is_stable_and_settles_ten_times_faster(law, open_loop_settling):
     s = ControllerSettings()
@@ -139,27 +158,38 @@ def test_decentralised_direct_feedback_poles_from_the_physical_state_space():
 
 
 def test_a_long_held_step_of_the_mimo_compensator_equals_sample_by_sample():
+    """The closed-form jump of a held step (one saturation sign per channel) against stepping sample by sample:
+    ending unsaturated, with one channel saturated and the other not, and with both saturated; the jump must
+    have been taken (fewer samples stepped one by one than the step has)."""
     s = ControllerSettings()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DroppedModeWarning)
         comp = design_law("pole_placement", TWO, s)
     design = comp.to_design()
-    for y in ([0.0, 0.0], [3e-6, -1e-6], [2e-3, 1e-3]):  # unsaturated, mixed, both saturated
+    lim = s.voltage_limit
+    for y, pattern in (([0.0, 0.0], (0, 0)), ([-2e-5, -1e-5], (-1, 0)), ([2e-3, 1e-3], (1, -1))):
         a, b = ObserverCompensator.from_design(design), ObserverCompensator.from_design(design)
         a.set_state(np.full(comp.Phi.shape[0], 1e-6))
         b.set_state(np.full(comp.Phi.shape[0], 1e-6))
         m = 5 * ObserverCompensator.SEQUENTIAL_MAX
+        stepped = []
+        step = a.step
+        a.step = lambda yy, stepped=stepped, step=step: stepped.append(1) or step(yy)  # (run() calls self.step)
         ua = a.run(np.array(y), m)
         ub = None
         for _ in range(m):
             ub = b.step(np.array(y))
-        np.testing.assert_allclose(ua, ub, rtol=1e-9, atol=1e-9 * s.voltage_limit)
+        assert len(stepped) < m // 2, (y, len(stepped))
+        np.testing.assert_allclose(ua, ub, rtol=1e-9, atol=1e-9 * lim)
         np.testing.assert_allclose(a.x_hat, b.x_hat, rtol=1e-7, atol=1e-9 * np.abs(b.x_hat).max())
-        np.testing.assert_allclose(a.u, b.u, rtol=1e-9, atol=1e-9 * s.voltage_limit)
+        np.testing.assert_allclose(a.u, b.u, rtol=1e-9, atol=1e-9 * lim)
+        got = tuple(int(np.sign(u)) if abs(u) >= lim else 0 for u in b.u)
+        assert got == pattern, (y, b.u)
 
 
-def test_one_pair_laws_are_unchanged_by_the_pairs_machinery():
-    """The single pair keeps the scalar hot path: commands are floats, the fused matrix is today's shape."""
+def test_one_pair_keeps_the_scalar_hot_path():
+    """The single pair's commands stay floats and its fused matrix today's shape (that its numbers are unchanged
+    is what ``smartbeam regress`` and tests/test_regress.py check against the stored references)."""
     from smartbeam.runtime.config import reference_config
 
     cfg = reference_config(2)

@@ -532,6 +532,43 @@ def other_build(tmp_path_factory):
                             models=("SmartBeam",), standards=("2.0",))["SmartBeam"]
 
 
+def test_a_pid_state_restores_on_both_kinds(fmus, standalone):
+    """control_law = 5 (pid, the choice after direct): a serialized controller state restores its run exactly on
+    both kinds, and the two kinds agree."""
+    out = {}
+    for kind, pair in (("py", fmus), ("c", standalone)):
+        beam, ctrl = FMUInstance(pair["SmartBeam"], "b"), FMUInstance(pair["AvcController"], "c")
+        try:
+            ctrl.set("control_law", "pid")
+            for inst in (beam, ctrl):
+                _init(inst)
+
+            def step(k, beam=beam, ctrl=ctrl):
+                y, u = _get(beam, "sensor_voltage"), _get(ctrl, "actuator_voltage")
+                ctrl.set("sensor_voltage", y)
+                beam.set("actuator_voltage", u)
+                beam.fmu.doStep(k * 1e-3, 1e-3)
+                ctrl.fmu.doStep(k * 1e-3, 1e-3)
+
+            for k in range(300):
+                step(k)
+            blobs = [i.fmu.serializeFMUstate(i.fmu.getFMUstate()) for i in (beam, ctrl)]
+            for k in range(300, 600):
+                step(k)
+            first = (_get(beam, "tip_displacement"), _get(ctrl, "actuator_voltage"))
+            for inst, blob in zip((beam, ctrl), blobs):
+                inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
+            for k in range(300, 600):
+                step(k)
+            assert (_get(beam, "tip_displacement"), _get(ctrl, "actuator_voltage")) == first
+            out[kind] = first
+        finally:
+            beam.free()
+            ctrl.free()
+    np.testing.assert_allclose(out["c"], out["py"], rtol=1e-12, atol=1e-300)
+    assert out["py"][1] != 0.0
+
+
 def test_serialized_state_restores_a_run_exactly(standalone, other_build):
     with CoSimulation(standalone["SmartBeam"], standalone["AvcController"]) as cs:
         ref = cs.run(1.0, 1e-3)

@@ -34,7 +34,8 @@ sampled (held) sensor signal; like every law here it acts one sample after it
 measures.
 
 **PID** (``pid``; the lineage of the study applied PID control to this beam,
-Chegini et al. 2011; the tuning rule here is ours): per pair, on its own
+Chegini et al. 2011; the tuning rule here is ours): per pair (decentralised),
+on its own
 strain-rate signal ``y``, ``u = −(K_p y + K_i ζ + K_d ẏ_f)`` with a leaky
 integral ``ζ̇ = y − ε ζ`` (``ε`` = the lowest design mode ``ω₁``; a pure
 integral of a rate signal would hold the release's offset for ever, as for
@@ -47,7 +48,9 @@ PID with its one-sample delay) moves by ``Δz_i ≈ −R_i H(z_i)`` (the root of
 ``Δs_i = Δz_i/(z_i T)``, which is linear in ``(K_p, K_i, K_d)``: the three
 gains put ``Re Δs = −(ζ_d − ζ) ω`` on the design model's retained modes
 (three for the default order 6; a least-squares fit for more, the smallest
-gains for fewer), ``ζ_d = target_damping_ratio``. The
+gains for fewer; with several pairs the pairs' shifts add, and one
+assignment finds the smallest gains of all pairs together),
+``ζ_d = target_damping_ratio``. The
 perturbation holds for small changes only, and the unmodelled modes are
 not in it, so the gains are then halved (at most :data:`PPF_BACK_OFF_MAX`
 times) until the loop with the full plant is stable; ``gain_fraction``
@@ -390,6 +393,10 @@ def design_ppf(frequencies, config: SmartBeamConfig, settings: ControllerSetting
 def pid_gains(modes, config: SmartBeamConfig, settings: ControllerSettings):
     """The PID rule's gains for each pair (see the module docstring).
 
+    With several pairs the modes' first-order shifts add over the pairs (each pair's PID acts on its own
+    channel, but every pair moves every mode), so one assignment solves for all ``3p`` gains: the smallest
+    (in column-scaled norm) that put the target on the modes together.
+
     Parameters
     ----------
     modes : sequence of int
@@ -423,16 +430,16 @@ def pid_gains(modes, config: SmartBeamConfig, settings: ControllerSettings):
     unit = [pid_compensator(np.eye(3)[j], eps, Tf, settings, tracking_time=np.inf) for j in range(3)]
     H = np.array([[(u.K @ np.linalg.solve(zi * np.eye(3) - u.Phi, u.L))[0, 0] for u in unit] for zi in z])
     target = -np.maximum(settings.target_damping_ratio - c / (2 * w), 0.0) * w  # Re Δs per mode
-    gains = np.zeros((m, 3))
-    for k in range(m):
+    blocks = []
+    for k in range(m):  # the pairs' shifts add to first order: one assignment for all their gains
         g0, g1, cs = plant.Gamma[idx, k], plant.Gamma[N + idx, k], plant.C[k, N + idx]
-        residue = cs * (cq * g0 + (z - a) * g1) / (z - np.conj(z))  # of the sampled mode i at z_i
-        rows = (-residue[:, None] * H / (z[:, None] * T)).real  # Re Δs_i per unit gain
-        scale = np.linalg.norm(rows, axis=0)
-        scale[scale == 0.0] = 1.0
-        sol, *_ = np.linalg.lstsq(rows / scale, target, rcond=None)
-        gains[k] = sol / scale
-    return gains, eps, Tf
+        residue = cs * (cq * g0 + (z - a) * g1) / (z - np.conj(z))  # of pair k's sampled mode i at z_i
+        blocks.append((-residue[:, None] * H / (z[:, None] * T)).real)  # Re Δs_i per unit gain of pair k
+    rows = np.hstack(blocks)
+    scale = np.linalg.norm(rows, axis=0)
+    scale[scale == 0.0] = 1.0
+    sol, *_ = np.linalg.lstsq(rows / scale, target, rcond=None)
+    return (sol / scale).reshape(m, 3), eps, Tf
 
 
 def pid_compensator(gains, eps: float, Tf: float, settings: ControllerSettings,

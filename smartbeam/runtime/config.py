@@ -464,6 +464,11 @@ class SmartBeamConfig:
                 raise ValueError(f"unknown beam parameter {name!r}: allowed are {allowed}")
         for group, values in groups.items():
             current = getattr(base, group)
+            if group == "patch" and base.n_pairs > 1:
+                name = next(n for n, (g, a) in _PARAMETER_MAP.items() if g == "patch" and a in values)
+                raise ValueError(f"parameter {name} = {params[name]!r} is invalid for a beam of {base.n_pairs} "
+                                 "sensor/actuator pairs: the flat piezo parameters describe one patch; set each "
+                                 "pair's in its [[beam.patch]] table or in SmartBeamConfig.patch")
             if current is None:
                 current = PiezoPatch()
             kwargs[group] = replace(current, **values)

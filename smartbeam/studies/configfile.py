@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import fields, replace
 from pathlib import Path
 
@@ -10,7 +11,7 @@ try:
 except ImportError:  # Python 3.10
     import tomli as tomllib
 
-from smartbeam.runtime.config import ControllerSettings, PiezoPatch, SmartBeamConfig, flat_names
+from smartbeam.runtime.config import ControllerSettings, PiezoPatch, SmartBeamConfig
 
 __all__ = ["load_config_file"]
 
@@ -103,8 +104,11 @@ def _with_patches(path: Path, beam: dict, tables) -> SmartBeamConfig:
                              "give every patch its start and length")
     shared = {n: v for n, v in beam.items() if n.startswith("piezo_") or n in ("d31", "e31", "signal_gain")}
     rest = {n: v for n, v in beam.items() if n not in shared}
-    base = SmartBeamConfig.from_parameters(rest, SmartBeamConfig(patch=None))
-    default = SmartBeamConfig.from_parameters(shared, SmartBeamConfig()).patches[0] if shared else PiezoPatch()
+    try:
+        base = SmartBeamConfig.from_parameters(rest, SmartBeamConfig(patch=None))
+        default = SmartBeamConfig.from_parameters(shared, SmartBeamConfig()).patches[0] if shared else PiezoPatch()
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
     allowed = [f.name for f in fields(PiezoPatch)]
     patches = []
     for k, table in enumerate(tables, 1):
@@ -116,10 +120,19 @@ def _with_patches(path: Path, beam: dict, tables) -> SmartBeamConfig:
                 raise ValueError(f"{where}: unknown field {name!r} in [[beam.patch]] {k}: allowed are "
                                  f"{', '.join(allowed)}")
         try:
-            patches.append(replace(default, **table))
+            patch = replace(default, **table)
+            replace(base, patch=patch)  # on the mesh: its ends on nodes, within the beam
         except ValueError as exc:
-            raise ValueError(f"{where}: [[beam.patch]] {k}: {exc}") from None
+            raise ValueError(f"{where}: [[beam.patch]] {k}: {_table_names(str(exc))}") from None
+        patches.append(patch)
     try:
         return replace(base, patch=tuple(patches))
-    except ValueError as exc:
-        raise ValueError(f"{where}: {flat_names(str(exc))}") from None
+    except ValueError as exc:  # (only the overlap is left to find)
+        msg = re.sub(r"(SmartBeamConfig\.)?patch\[(\d+)\]", r"[[beam.patch]] \2", str(exc))
+        raise ValueError(f"{where}: {msg}") from None
+
+
+def _table_names(message: str) -> str:
+    """``message`` with the fields named as a ``[[beam.patch]]`` table names them (``start``, not
+    ``PiezoPatch.start``)."""
+    return re.sub(r"\bPiezoPatch\.(\w+)", r"\1", message).replace("start+length", "start + length")
