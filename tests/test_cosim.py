@@ -436,14 +436,14 @@ def test_cli_simulate_writes_csv(fmus, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection", "ssp_engines",
-                                  "placement_study"])
+                                  "placement_study", "two_patches"])
 def test_examples_run(fmus, name, tmp_path):
-    if name == "placement_study":
+    if name in ("placement_study", "two_patches"):
         pytest.importorskip("dask.distributed")
     spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    extra = {"quick": True} if name == "placement_study" else {}  # the 4-element beam only
+    extra = {"quick": True} if name in ("placement_study", "two_patches") else {}  # (a coarser study)
     result = mod.run(show_plot=True, fmu_dir=fmus["SmartBeam"].parent, out_dir=tmp_path, **extra)
     assert result is not None
     assert list(tmp_path.glob("*.png"))

@@ -205,3 +205,60 @@ def test_one_pair_keeps_the_scalar_hot_path():
     assert ppf_gain_bounds(cfg)[0] == ppf_gain_bound(cfg)
     with pytest.raises(ValueError, match="the beam has 2 sensor/actuator pairs: use ppf_gain_bounds"):
         ppf_gain_bound(TWO)
+
+
+# --- several pairs in sweeps and flat parameters ---------------------------------------------------------
+
+def test_per_pair_flat_parameters_round_trip_and_name_the_pair():
+    from smartbeam.runtime.config import SmartBeamConfig, reference_config
+
+    flat = TWO.to_parameters()
+    assert flat["piezo_start[2]"] == 0.225 and "piezo_start" not in flat
+    assert SmartBeamConfig.from_parameters(flat, reference_config(2)) == TWO
+    with pytest.raises(ValueError, match=r"piezo_start\[2\] = 0.03 m does not fall on an element node"):
+        SmartBeamConfig.from_parameters({**flat, "piezo_start[2]": 0.03}, reference_config(2))
+    with pytest.raises(ValueError, match=r"parameter signal_gain\[2\] = inf is invalid"):
+        from smartbeam.runtime.config import validate_parameter
+        validate_parameter("signal_gain[2]", float("inf"))
+
+
+def test_a_sweep_grid_over_two_pairs_runs_monolithic_and_names_overlaps(tmp_path):
+    from smartbeam.runtime.config import SmartBeamConfig, reference_config
+    from smartbeam.studies.sweep import expand, load_grid, run_case_monolithic
+    from smartbeam.studies.sweep.cases import build_configuration
+
+    g = tmp_path / "grid.toml"
+    g.write_text('stop_time = 1.0\n[beam]\nn_elements = [16]\n"piezo_start[1]" = [0.0]\n"piezo_length[1]" = [0.075]\n'
+                 '"piezo_start[2]" = [0.0375, 0.225]\n"piezo_length[2]" = [0.075]\n[controller]\n'
+                 'control_law = ["lqg"]\n')
+    grid = load_grid(g)
+    cases = expand(grid)
+    assert len(cases) == 2
+    # the overlapping combination is an invalid case (a row saying why, as in the sweep), the other runs
+    from smartbeam.studies.sweep.cases import Configurations
+
+    conf = Configurations("code")
+    assert conf(cases[0].params) is None and conf(cases[1].params) is not None
+    overlap = r"patch\[1\] \(0\.\.0\.075 m\) and patch\[2\] \(0\.0375\.\.0\.1125 m\) overlap"
+    with pytest.raises(ValueError, match=overlap):
+        SmartBeamConfig.from_parameters({k: v for k, v in cases[0].params.items() if k != "control_law"},
+                                        reference_config(2))
+    rows = [None, run_case_monolithic(cases[1].params, grid.stop_time, grid.step_size)]
+    assert rows[1]["status"] == "ok"
+    # the row is the library's monolithic loop of that design
+    s = ControllerSettings()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedModeWarning)
+        ref = simulate(TWO, design_law("lqg", TWO, s), stop_time=1.0, step_size=s.sample_period)
+    from smartbeam.design.analysis import integrated_squared
+
+    assert rows[1]["integral_w2"] == pytest.approx(integrated_squared(ref["time"], ref["tip_displacement"]),
+                                                   rel=1e-12)
+    assert rows[1]["peak_voltage"] == max(np.abs(ref["actuator_voltage[1]"]).max(),
+                                          np.abs(ref["actuator_voltage[2]"]).max())
+    # the FMU engine says why it cannot build them (yet)
+    built = build_configuration(cases[1].params)
+    assert "invalid" in built and "the FMUs have one pair so far" in built["invalid"]
+    g.write_text('[beam]\n"piezo_start[2]" = [-1.0]\n')
+    with pytest.raises(ValueError, match=r"beam.piezo_start\[2\] = -1.0 is invalid: must be >= 0"):
+        load_grid(g)

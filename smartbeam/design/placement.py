@@ -24,7 +24,8 @@ def placement_measures(config, n_modes: int = 3) -> dict:
     energy coordinates ``(ω η, η̇)`` (mass-normalised ``η``): ``ctrb_mode{i}`` the largest eigenvalue of the
     controllability Gramian (≈ ``bᵢ² / (4ζω)``), ``obsv_mode{i}`` of the observability Gramian
     (≈ ``cᵢ² / (4ζω)``), ``hsv_mode{i}`` the mode's Hankel singular value ``√λ_max(W_c W_o)`` (≈ ``|bᵢ cᵢ| /
-    (4 ζ ω)``, coordinate-free): the input-output strength that balanced truncation ranks.
+    (4 ζ ω)``, coordinate-free): the input-output strength that balanced truncation ranks. With several pairs the
+    same of the mode's channel from all actuators to all sensors (``bᵢ``, ``cᵢ`` rows of one entry per pair).
 
     Parameters
     ----------
@@ -40,14 +41,14 @@ def placement_measures(config, n_modes: int = 3) -> dict:
         mesh has fewer modes).
     """
     mm = modal_model(config)
-    n = mm.w2.shape[0]
+    n, m = mm.w2.shape[0], mm.n_channels
     out = {}
     for i in range(min(n_modes, n)):
-        w2, c, b, cs = mm.w2[i], mm.c[i], mm.b[i, 0], mm.C[0, n + i]
+        w2, c, b, cs = mm.w2[i], mm.c[i], mm.b[i, :m], mm.C[:m, n + i]
         w = np.sqrt(w2)
         # in the mode's energy coordinates (ω η, η̇), where both Gramians are nearly ∝ I for light damping
         A = np.array([[0.0, w], [-w, -c]])
-        B, C = np.array([[0.0], [b]]), np.array([[0.0, cs]])
+        B, C = np.vstack([np.zeros(m), b]), np.column_stack([np.zeros(m), cs])
         Wc = sl.solve_continuous_lyapunov(A, -B @ B.T)
         Wo = sl.solve_continuous_lyapunov(A.T, -C.T @ C)
         out[f"ctrb_mode{i + 1}"] = float(np.linalg.eigvalsh(Wc).max())

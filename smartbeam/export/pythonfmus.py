@@ -213,11 +213,15 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     Raises
     ------
     ValueError
-        If ``config`` is a bare beam, its mesh is beyond what a controller build designs for
-        (:func:`check_design_size`), or a design cannot be made for it.
+        If ``config`` is a bare beam or has several pairs, its mesh is beyond what a controller build designs
+        for (:func:`check_design_size`), or a design cannot be made for it.
     """
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
+    if config.n_pairs > 1:
+        raise ValueError(f"the beam has {config.n_pairs} sensor/actuator pairs: the FMUs have one pair so far "
+                         "(the library designs and simulates several: smartbeam.design, and sweeps with "
+                         "--engine monolithic)")
     runtime = runtime_hash()
     step = settings.sample_period  # every FMU's default experiment steps at the controller's sample period
     beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,

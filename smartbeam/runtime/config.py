@@ -37,6 +37,7 @@ __all__ = [
     "N_ELEMENTS_MAX",
     "validate_parameter",
     "flat_names",
+    "pair_parameter",
 ]
 
 from .bounds import BOUNDS, N_ELEMENTS_MAX  # re-exported
@@ -404,21 +405,24 @@ class SmartBeamConfig:
         Returns
         -------
         dict
-            ``{name: value}`` in interface order (``actuator_model`` by item name).
+            ``{name: value}`` in interface order (``actuator_model`` by item name). With several pairs the
+            patch parameters are given per pair, ``piezo_start[1]``, ``piezo_start[2]``, … (the names
+            :meth:`from_parameters` takes; the FMUs themselves have one pair so far).
 
         Raises
         ------
         ValueError
-            For a bare beam (``patch=None``), which has no FMU parameter set, or a beam of several pairs
-            (the single-pair FMU's parameters describe one patch).
+            For a bare beam (``patch=None``), which has no FMU parameter set.
         """
         if self.patch is None:
             raise ValueError("SmartBeamConfig.patch = None: a bare beam has no FMU parameter set")
-        if self.n_pairs > 1:
-            raise ValueError(f"SmartBeamConfig has {self.n_pairs} sensor/actuator pairs: the beam FMU's parameter "
-                             "set describes one patch (FMUs of several pairs are not built yet; the library "
-                             "designs and simulates them)")
-        return start_values("SmartBeam", self)
+        if self.n_pairs == 1:
+            return start_values("SmartBeam", self)
+        one = start_values("SmartBeam", replace(self, patch=self.patches[0]))
+        out = {n: v for n, v in one.items() if _PARAMETER_MAP.get(n, ("",))[0] != "patch"}
+        for k, patch in enumerate(self.patches, 1):
+            out.update({f"{n}[{k}]": getattr(patch, attr) for n, (g, attr) in _PARAMETER_MAP.items() if g == "patch"})
+        return out
 
     @classmethod
     def from_parameters(cls, params: Mapping[str, Any], base: SmartBeamConfig | None = None) -> SmartBeamConfig:
@@ -453,8 +457,12 @@ class SmartBeamConfig:
         base = base if base is not None else cls()
         groups: dict[str, dict[str, Any]] = {}
         kwargs: dict[str, Any] = {}
+        pairs: dict[int, dict[str, Any]] = {}
         for name, value in params.items():
-            if name == "actuator_model":
+            indexed = pair_parameter(name)
+            if indexed is not None:
+                pairs.setdefault(indexed[1], {})[_PARAMETER_MAP[indexed[0]][1]] = value
+            elif name == "actuator_model":
                 kwargs["actuator_model"] = value
             elif name in _PARAMETER_MAP:
                 group, attr = _PARAMETER_MAP[name]
@@ -462,6 +470,8 @@ class SmartBeamConfig:
             else:
                 allowed = ", ".join(list(_PARAMETER_MAP) + ["actuator_model"])
                 raise ValueError(f"unknown beam parameter {name!r}: allowed are {allowed}")
+        if pairs:
+            return cls._with_pairs(base, pairs, groups.pop("patch", {}), groups, kwargs)
         for group, values in groups.items():
             current = getattr(base, group)
             if group == "patch" and base.n_pairs > 1:
@@ -473,6 +483,44 @@ class SmartBeamConfig:
                 current = PiezoPatch()
             kwargs[group] = replace(current, **values)
         return replace(base, **kwargs)
+
+    @classmethod
+    def _with_pairs(cls, base, pairs, shared, groups, kwargs):
+        """``base`` with the per-pair patch parameters ``pairs`` (pair -> {attribute: value}) over ``shared``
+        ones (every pair's) and the other groups' values."""
+        n = max(max(pairs), base.n_pairs)
+        old = base.patches or (PiezoPatch(),)
+        patches = []
+        for k in range(1, n + 1):
+            patch = old[k - 1] if k <= len(old) else old[-1]
+            try:
+                patches.append(replace(patch, **shared, **pairs.get(k, {})))
+            except ValueError as exc:
+                raise ValueError(re.sub(r"\bPiezoPatch\.(\w+)", rf"PiezoPatch.\1[{k}]", str(exc))) from None
+        for group, values in groups.items():
+            kwargs[group] = replace(getattr(base, group), **values)
+        return replace(base, patch=tuple(patches), **kwargs)
+
+
+_PAIR_NAME = re.compile(r"^(\w+)\[(\d+)\]$")
+
+
+def pair_parameter(name: str) -> tuple[str, int] | None:
+    """``(flat name, pair k)`` of a per-pair patch parameter such as ``piezo_start[2]`` (pairs from 1), else None.
+
+    Parameters
+    ----------
+    name : str
+        A flat parameter name.
+
+    Returns
+    -------
+    tuple of (str, int) or None
+    """
+    m = _PAIR_NAME.match(name)
+    if m is None or _PARAMETER_MAP.get(m.group(1), ("",))[0] != "patch" or int(m.group(2)) < 1:
+        return None
+    return m.group(1), int(m.group(2))
 
 
 _CLASS_OF_GROUP = CONFIG_CLASSES
@@ -491,6 +539,11 @@ def flat_names(message: str) -> str:
     str
         The message with the beam FMU parameter names instead.
     """
+    message = re.sub(r"\bpatch\[(\d+)\]: PiezoPatch\.(\w+)\b",
+                     lambda m: f"PiezoPatch.{m.group(2)}[{m.group(1)}]", message)
+    flat = {a: n for n, (g, a) in _PARAMETER_MAP.items() if g == "patch"}
+    message = re.sub(r"\bPiezoPatch\.(\w+)\[(\d+)\]",
+                     lambda m: f"{flat.get(m.group(1), m.group(1))}[{m.group(2)}]", message)
     names = {f"{_CLASS_OF_GROUP[g]}.{a}": n for n, (g, a) in _PARAMETER_MAP.items()}
     names["SmartBeamConfig.actuator_model"] = "actuator_model"
     names["PiezoPatch.start+length"] = "piezo_start + piezo_length"
@@ -683,6 +736,13 @@ def validate_parameter(name: str, value: Any) -> None:
         if value not in ACTUATOR_MODELS:
             raise ValueError(f"parameter actuator_model = {value!r} is invalid: must be one of "
                              f"{', '.join(ACTUATOR_MODELS)}")
+        return
+    indexed = pair_parameter(name)
+    if indexed is not None:
+        try:
+            validate_parameter(indexed[0], value)
+        except ValueError as exc:
+            raise ValueError(str(exc).replace(f"parameter {indexed[0]} ", f"parameter {name} ", 1)) from None
         return
     if name not in _PARAMETER_MAP:
         raise ValueError(f"unknown beam parameter {name!r}")

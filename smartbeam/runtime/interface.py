@@ -563,10 +563,19 @@ def start_values(model: str, source: Any = None) -> dict[str, Any]:
             for v in INTERFACES[model] if v.causality == "parameter"}
 
 
+def _per_pair_beam_name(name: str, beam_names) -> bool:
+    """``name`` is a patch parameter of one pair, ``piezo_start[2]`` (see ``config.pair_parameter``)."""
+    base, _, rest = name.partition("[")
+    v = beam_names.get(base)
+    return (v is not None and (v.field or "").startswith("patch.") and rest.endswith("]") and rest[:-1].isdigit()
+            and int(rest[:-1]) >= 1)
+
+
 def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """Sort flat parameters into the beam's, the controller's design and the running controller's.
 
-    The one rule the command line and the sweeps follow: a beam FMU parameter goes to the beam; a controller
+    The one rule the command line and the sweeps follow: a beam FMU parameter goes to the beam (so does a patch
+    parameter of one of several pairs, ``piezo_start[2]``); a controller
     parameter whose value the designs depend on (:attr:`Variable.design`), and every design-only setting
     (:data:`DESIGN_ONLY_SETTINGS`), to the design (a new value is a new build); the other controller parameters
     (``control_law``, ``reduction_method``, ``direct_gain``, ``enabled``) to the running controller, which
@@ -593,7 +602,7 @@ def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str,
     design: dict[str, Any] = {}
     runtime: dict[str, Any] = {}
     for name, value in flat.items():
-        if name in beam_names:
+        if name in beam_names or _per_pair_beam_name(name, beam_names):
             beam[name] = value
         elif name in DESIGN_ONLY_SETTINGS or (name in ctrl and ctrl[name].design):
             design[name] = value

@@ -111,11 +111,14 @@ class Configurations:
 
 
 def _metrics(config, r, w0: float) -> dict:
+    """The row's figures of a run; with several pairs the peak voltage is the largest over the actuators and the
+    actuator energy their sum."""
     ts = settling_time(r["time"], r["tip_displacement"], w0)
+    u = [c for c in r.dtype.names if c.startswith("actuator_voltage")]
     return {"settling_time_s": ts if np.isfinite(ts) else None,
             "integral_w2": integrated_squared(r["time"], r["tip_displacement"]),
-            "peak_voltage": float(np.abs(r["actuator_voltage"]).max()),
-            "actuator_energy": integrated_squared(r["time"], r["actuator_voltage"])}
+            "peak_voltage": max(float(np.abs(r[c]).max()) for c in u),
+            "actuator_energy": sum(integrated_squared(r["time"], r[c]) for c in u)}
 
 
 def _base_row(config) -> dict:

@@ -19,7 +19,7 @@ except ImportError:  # Python 3.10
     import tomli as tomllib
 
 from smartbeam.runtime.config import (CONTROL_LAWS, REDUCTION_METHODS, ControllerSettings, SmartBeamConfig,
-                                      flat_names, reference_config)
+                                      flat_names, pair_parameter, reference_config)
 from smartbeam.runtime.controller import DIRECT_GAIN_MAX
 from smartbeam.runtime.interface import Variable, by_name, variables
 
@@ -118,7 +118,7 @@ def load_grid(path: str | Path) -> Grid:
         if not isinstance(values, dict):
             raise ValueError(f"grid {path}: [{table}] must be a table of name = [values]")
         for name, v in values.items():
-            if name not in known[table]:
+            if name not in known[table] and not (table == "beam" and pair_parameter(name)):
                 raise ValueError(f"grid {path}: unknown {table} parameter {name!r}: allowed are "
                                  f"{', '.join(known[table])}")
             if not isinstance(v, list) or not v:
@@ -127,7 +127,7 @@ def load_grid(path: str | Path) -> Grid:
         raise ValueError(f"grid {path}: [[case]] must be tables of name = value")
     for c in cases:
         for name in c:
-            if name not in known["beam"] and name not in known["controller"]:
+            if name not in known["beam"] and name not in known["controller"] and not pair_parameter(name):
                 raise ValueError(f"grid {path}: unknown parameter {name!r} in a [[case]]")
     if cases and (beam or ctrl):
         raise ValueError(f"grid {path}: give either [[case]] tables or [beam]/[controller] lists, not both")
@@ -140,8 +140,8 @@ def load_grid(path: str | Path) -> Grid:
     # every value checked before anything runs, and made the one type both engines take
     beam = {n: [_checked_value("beam", n, v, path) for v in vs] for n, vs in beam.items()}
     ctrl = {n: [_checked_value("controller", n, v, path) for v in vs] for n, vs in ctrl.items()}
-    cases = [{n: _checked_value("beam" if n in known["beam"] else "controller", n, v, path) for n, v in c.items()}
-             for c in cases]
+    cases = [{n: _checked_value("beam" if n in known["beam"] or pair_parameter(n) else "controller", n, v, path)
+              for n, v in c.items()} for c in cases]
     return Grid(beam, ctrl, tuple(cases), float(stop), float(step))
 
 
@@ -158,6 +158,8 @@ def _checked_value(table: str, name: str, value, path):
     var: Variable | None
     kind: str | None
     if table == "beam":
+        indexed = pair_parameter(name)  # a patch parameter of one of several pairs: checked as the parameter
+        name = indexed[0] if indexed else name
         var = by_name("SmartBeam")[name]
         kind = var.type
     else:
