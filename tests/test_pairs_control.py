@@ -167,7 +167,7 @@ def test_a_long_held_step_of_the_mimo_compensator_equals_sample_by_sample():
         comp = design_law("pole_placement", TWO, s)
     design = comp.to_design()
     lim = s.voltage_limit
-    for y, pattern in (([0.0, 0.0], (0, 0)), ([-2e-5, -1e-5], (-1, 0)), ([2e-3, 1e-3], (1, -1))):
+    for y, pattern in (([0.0, 0.0], (0, 0)), ([-2e-5, -1e-5], (0, -1)), ([2e-3, 1e-3], (1, 1))):
         a, b = ObserverCompensator.from_design(design), ObserverCompensator.from_design(design)
         a.set_state(np.full(comp.Phi.shape[0], 1e-6))
         b.set_state(np.full(comp.Phi.shape[0], 1e-6))
@@ -262,3 +262,30 @@ def test_a_sweep_grid_over_two_pairs_runs_monolithic_and_names_overlaps(tmp_path
     g.write_text('[beam]\n"piezo_start[2]" = [-1.0]\n')
     with pytest.raises(ValueError, match=r"beam.piezo_start\[2\] = -1.0 is invalid: must be >= 0"):
         load_grid(g)
+
+
+def test_mimo_pole_placement_places_the_poles_with_small_gains():
+    """With two inputs the poles leave freedom: Varga's Schur method (control.place_varga) places them exactly, with
+    gains far smaller than Tits-Yang's (control.place), and both design models are stable with the full plant (the
+    modal one was not with Tits-Yang's gains: spillover into mode 4)."""
+    import control
+
+    from smartbeam.design.compensator import design_compensator, design_poles
+    from smartbeam.design.reduction import reduce_model
+
+    s = ControllerSettings()
+    T = s.sample_period
+    for method in ("balanced", "modal"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DroppedModeWarning)
+            red = reduce_model(TWO, 6, method)
+        comp = design_compensator(red.A, red.B, red.C, s)
+        z_reg, z_obs = (np.exp(p * T) for p in design_poles(red.A, s))
+        for placed, target in ((comp.Phi - comp.Gamma @ comp.K, z_reg), ((comp.Phi - comp.L @ comp.C), z_obs)):
+            lam = np.linalg.eigvals(placed)
+            assert max(np.abs(lam - t).min() for t in target) < 1e-9
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # (its "convergence was not reached")
+            K_yt = np.asarray(control.place(comp.Phi, comp.Gamma, z_reg))
+        assert np.linalg.norm(comp.K) < np.linalg.norm(K_yt)
+        assert np.abs(closed_loop_poles(TWO, comp)).max() < 1.0

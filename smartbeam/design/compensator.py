@@ -4,7 +4,17 @@ The reduced model is discretised with zero-order hold at ``T_s``; each retained
 mode keeps its natural frequency and gets the target damping ratio; the
 state-feedback gain ``K`` and the prediction-observer gain ``L`` come from
 robust pole assignment (``control.place``, Tits–Yang as MATLAB ``place``). The
-saturated actuator command is what the observer sees (no wind-up). The
+saturated actuator command is what the observer sees (no wind-up).
+
+With several sensor/actuator pairs the poles do not fix the gains, and
+Tits–Yang spends the freedom on well-conditioned eigenvectors: on two pairs
+of the 16-element beam it gave regulator gains 100× larger than needed and
+a modal design that spilled over into mode 4 (largest closed-loop pole
+1.74). For more than one input the gains come from Varga's Schur method
+instead (``control.place_varga``, SLICOT ``SB01BD``; A. Varga, "A Schur
+method for pole assignment", IEEE Trans. Automatic Control 26(2), 1981),
+which moves the poles one block at a time and gave gains 100× smaller and
+both designs stable. One pair's gain is unique, so its design is unchanged. The
 monolithic closed-loop simulation here is the reference the co-simulation
 is checked against.
 """
@@ -79,7 +89,8 @@ def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverC
     retained mode keeps its natural frequency and gets the target damping
     ratio (:func:`design_poles`); ``K`` and the prediction observer's ``L``
     come from ``control.place`` (Tits–Yang robust assignment, as MATLAB
-    ``place``).
+    ``place``), for several pairs from ``control.place_varga`` (see the module
+    docstring).
 
     Parameters
     ----------
@@ -100,8 +111,12 @@ def design_compensator(A_r, B_r, C_r, settings: ControllerSettings) -> ObserverC
     Phi, Gamma = zoh(A_r, B_r, T)
     s_reg, s_obs = design_poles(A_r, settings)
     z_reg, z_obs = np.exp(s_reg * T), np.exp(s_obs * T)
-    K = np.asarray(control.place(Phi, Gamma, z_reg))
-    L = np.asarray(control.place(Phi.T, C_r.T, z_obs)).T
+    if Gamma.shape[1] == 1:  # one input: the gain is unique (Tits-Yang gives it, as MATLAB place)
+        K = np.asarray(control.place(Phi, Gamma, z_reg))
+        L = np.asarray(control.place(Phi.T, C_r.T, z_obs)).T
+    else:  # several pairs: the freedom left is spent on small gains (see the module docstring)
+        K = np.asarray(control.place_varga(Phi, Gamma, z_reg, dtime=True))
+        L = np.asarray(control.place_varga(Phi.T, C_r.T, z_obs, dtime=True)).T
     return ObserverCompensator(Phi, Gamma, C_r, K, L, T, settings.voltage_limit, z_reg, z_obs)
 
 
