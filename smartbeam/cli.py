@@ -24,7 +24,7 @@ from typing import Any
 
 from smartbeam import __version__
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, flat_names
-from smartbeam.runtime.interface import DESIGN_ONLY_SETTINGS, by_name, split_parameters
+from smartbeam.runtime.interface import DESIGN_ONLY_SETTINGS, by_name, per_pair_name, split_parameters
 from smartbeam.export.pythonfmus import build_fmus, check_design
 from smartbeam.cosim.hostenv import host_environment
 from smartbeam.cosim.master import CosimError
@@ -198,7 +198,8 @@ def _split_assignments(items: list[str] | None) -> tuple[dict, dict, dict]:
     types = {f.name: f.type for f in fields(ControllerSettings)}
     typed: dict[str, Any] = {}
     for name, value in _parse_assignments(items).items():
-        var = params.get(name)
+        indexed = per_pair_name(name)  # a patch parameter of one of several pairs: typed as the parameter
+        var = params.get(indexed[0] if indexed else name)
         if var is not None and var.causality == "parameter":
             typed[name] = _typed(var, value)
         elif name in DESIGN_ONLY_SETTINGS:

@@ -220,6 +220,26 @@ def test_per_pair_flat_parameters_round_trip_and_name_the_pair():
     with pytest.raises(ValueError, match=r"parameter signal_gain\[2\] = inf is invalid"):
         from smartbeam.runtime.config import validate_parameter
         validate_parameter("signal_gain[2]", float("inf"))
+    base = reference_config(2, n_elements=16)
+    refused = {
+        (("piezo_start[1]", 0.0), ("piezo_start[3]", 0.15)): r"pair 3 are given without pair 2: number the pairs",
+        (("piezo_start", 0.0), ("piezo_start[2]", 0.15)): r"parameters piezo_start and piezo_start\[2\] are both given",
+        (("piezo_length[2]", 0.075),): r"piezo_start\[2\] is missing: pair 2 is new",
+        (("piezo_start[2]", 0.225), ("piezo_length[2]", 0.15)):
+            r"piezo_start\[2\] \+ piezo_length\[2\] = 0.375 m leaves the beam",
+        (("piezo_start[2]", 0.0375),): r"pair 2 \(0.0375\.\.0.1125 m\) and pair 1 \(0.075\.\.0.15 m\) overlap",
+        (("piezo_start[01]", 0.0),): r"unknown beam parameter 'piezo_start\[01\]'.*numbered by pair",
+        (("beam_length[2]", 0.3),): r"unknown beam parameter 'beam_length\[2\]'",
+        (("piezo_start[1001]", 0.0),): r"unknown beam parameter 'piezo_start\[1001\]'",
+    }
+    for given, message in refused.items():
+        with pytest.raises(ValueError, match=message):
+            SmartBeamConfig.from_parameters(dict(given), base)
+    from smartbeam.runtime.interface import split_parameters
+
+    with pytest.raises(ValueError, match=r"unknown parameter 'piezo_start\[²\]'"):
+        split_parameters({"piezo_start[²]": 0.0})
+    assert split_parameters({"piezo_start[2]": 0.0})[0] == {"piezo_start[2]": 0.0}
 
 
 def test_a_sweep_grid_over_two_pairs_runs_monolithic_and_names_overlaps(tmp_path):
@@ -239,7 +259,7 @@ def test_a_sweep_grid_over_two_pairs_runs_monolithic_and_names_overlaps(tmp_path
 
     conf = Configurations("code")
     assert conf(cases[0].params) is None and conf(cases[1].params) is not None
-    overlap = r"patch\[1\] \(0\.\.0\.075 m\) and patch\[2\] \(0\.0375\.\.0\.1125 m\) overlap"
+    overlap = r"pair 1 \(0\.\.0\.075 m\) and pair 2 \(0\.0375\.\.0\.1125 m\) overlap"
     with pytest.raises(ValueError, match=overlap):
         SmartBeamConfig.from_parameters({k: v for k, v in cases[0].params.items() if k != "control_law"},
                                         reference_config(2))
@@ -289,3 +309,15 @@ def test_mimo_pole_placement_places_the_poles_with_small_gains():
             K_yt = np.asarray(control.place(comp.Phi, comp.Gamma, z_reg))
         assert np.linalg.norm(comp.K) < np.linalg.norm(K_yt)
         assert np.abs(closed_loop_poles(TWO, comp)).max() < 1.0
+
+
+def test_simulate_param_of_a_second_pair_is_typed_and_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    """`--param piezo_start[2]=0.225` is read as the number it is, and the FMUs' one pair refuses the beam with the
+    reason (exit 2), before anything is built."""
+    from smartbeam.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "--param", "piezo_start[2]=0.225", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the beam has 2 sensor/actuator pairs: the FMUs have one pair so far" in err[0]
+    assert not list(tmp_path.rglob("*.fmu"))

@@ -41,7 +41,7 @@ __all__ = [
 ]
 
 from .bounds import BOUNDS, N_ELEMENTS_MAX  # re-exported
-from .interface import BEAM, CONFIG_CLASSES, CONTROLLER, choice_items, start_values
+from .interface import BEAM, CONFIG_CLASSES, CONTROLLER, choice_items, per_pair_name, start_values
 
 #: Actuator load models (the reference study's force pair, or the pin-force moment pair).
 ACTUATOR_MODELS = choice_items("SmartBeam", "actuator_model")
@@ -462,6 +462,9 @@ class SmartBeamConfig:
             indexed = pair_parameter(name)
             if indexed is not None:
                 pairs.setdefault(indexed[1], {})[_PARAMETER_MAP[indexed[0]][1]] = value
+                if indexed[0] in params:
+                    raise ValueError(f"parameters {indexed[0]} and {name} are both given: the unnumbered one is "
+                                     f"every pair's, the numbered one pair {indexed[1]}'s; give one of them")
             elif name == "actuator_model":
                 kwargs["actuator_model"] = value
             elif name in _PARAMETER_MAP:
@@ -469,7 +472,9 @@ class SmartBeamConfig:
                 groups.setdefault(group, {})[attr] = value
             else:
                 allowed = ", ".join(list(_PARAMETER_MAP) + ["actuator_model"])
-                raise ValueError(f"unknown beam parameter {name!r}: allowed are {allowed}")
+                numbered = ", ".join(n for n, (g, _) in _PARAMETER_MAP.items() if g == "patch")
+                raise ValueError(f"unknown beam parameter {name!r}: allowed are {allowed}; with several pairs also "
+                                 f"{numbered} numbered by pair, e.g. piezo_start[2] (pairs from 1)")
         if pairs:
             return cls._with_pairs(base, pairs, groups.pop("patch", {}), groups, kwargs)
         for group, values in groups.items():
@@ -477,8 +482,9 @@ class SmartBeamConfig:
             if group == "patch" and base.n_pairs > 1:
                 name = next(n for n, (g, a) in _PARAMETER_MAP.items() if g == "patch" and a in values)
                 raise ValueError(f"parameter {name} = {params[name]!r} is invalid for a beam of {base.n_pairs} "
-                                 "sensor/actuator pairs: the flat piezo parameters describe one patch; set each "
-                                 "pair's in its [[beam.patch]] table or in SmartBeamConfig.patch")
+                                 f"sensor/actuator pairs: an unnumbered piezo parameter alone describes one patch; "
+                                 f"give it per pair ({name}[1] ... {name}[{base.n_pairs}]), beside numbered ones "
+                                 "(then it is every pair's), or in [[beam.patch]] tables")
             if current is None:
                 current = PiezoPatch()
             kwargs[group] = replace(current, **values)
@@ -490,6 +496,14 @@ class SmartBeamConfig:
         ones (every pair's) and the other groups' values."""
         n = max(max(pairs), base.n_pairs)
         old = base.patches or (PiezoPatch(),)
+        for k in range(max(len(old), 1) + 1, n + 1):  # a new pair needs its own place, and no pair is skipped
+            if k not in pairs:
+                later = min(j for j in pairs if j > k)
+                raise ValueError(f"parameters of pair {later} are given without pair {k}: number the pairs 1, 2, ... "
+                                 f"(the beam has {base.n_pairs})")
+            if "start" not in pairs[k]:
+                raise ValueError(f"piezo_start[{k}] is missing: pair {k} is new (the beam has {base.n_pairs} "
+                                 f"pair(s)) and needs its start")
         patches = []
         for k in range(1, n + 1):
             patch = old[k - 1] if k <= len(old) else old[-1]
@@ -502,11 +516,9 @@ class SmartBeamConfig:
         return replace(base, patch=tuple(patches), **kwargs)
 
 
-_PAIR_NAME = re.compile(r"^(\w+)\[(\d+)\]$")
-
-
 def pair_parameter(name: str) -> tuple[str, int] | None:
-    """``(flat name, pair k)`` of a per-pair patch parameter such as ``piezo_start[2]`` (pairs from 1), else None.
+    """``(flat name, pair k)`` of a per-pair patch parameter such as ``piezo_start[2]`` (pairs from 1, written
+    in ASCII digits without leading zeros, at most 1000), else None.
 
     Parameters
     ----------
@@ -517,10 +529,7 @@ def pair_parameter(name: str) -> tuple[str, int] | None:
     -------
     tuple of (str, int) or None
     """
-    m = _PAIR_NAME.match(name)
-    if m is None or _PARAMETER_MAP.get(m.group(1), ("",))[0] != "patch" or int(m.group(2)) < 1:
-        return None
-    return m.group(1), int(m.group(2))
+    return per_pair_name(name)
 
 
 _CLASS_OF_GROUP = CONFIG_CLASSES
@@ -539,8 +548,10 @@ def flat_names(message: str) -> str:
     str
         The message with the beam FMU parameter names instead.
     """
-    message = re.sub(r"\bpatch\[(\d+)\]: PiezoPatch\.(\w+)\b",
-                     lambda m: f"PiezoPatch.{m.group(2)}[{m.group(1)}]", message)
+    m = re.match(r"patch\[(\d+)\]: ", message)
+    if m:  # every field of that pair's patch
+        message = re.sub(r"\bPiezoPatch\.(\w+)\b(?!\[)", rf"PiezoPatch.\1[{m.group(1)}]", message[m.end():])
+    message = re.sub(r"\b(?:SmartBeamConfig\.)?patch\[(\d+)\] \(", r"pair \1 (", message)
     flat = {a: n for n, (g, a) in _PARAMETER_MAP.items() if g == "patch"}
     message = re.sub(r"\bPiezoPatch\.(\w+)\[(\d+)\]",
                      lambda m: f"{flat.get(m.group(1), m.group(1))}[{m.group(2)}]", message)

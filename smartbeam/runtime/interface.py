@@ -15,6 +15,7 @@ command line and the sweeps alike. :data:`LOOP` is the closed loop's wiring.
 """
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -563,12 +564,36 @@ def start_values(model: str, source: Any = None) -> dict[str, Any]:
             for v in INTERFACES[model] if v.causality == "parameter"}
 
 
+#: A patch parameter of one of several pairs: ``piezo_start[2]`` (pairs from 1, ASCII digits, no leading zero).
+PAIR_NAME = re.compile(r"^(\w+)\[([1-9][0-9]{0,5})\]$", re.ASCII)
+#: The most pairs a flat parameter may number (each patch covers an element at least).
+PAIRS_MAX = 1000
+
+
+def per_pair_name(name: str) -> tuple[str, int] | None:
+    """``(name, k)`` of a patch parameter of pair ``k`` such as ``piezo_start[2]`` (``1 <= k <=`` :data:`PAIRS_MAX`),
+    else None.
+
+    Parameters
+    ----------
+    name : str
+        A flat parameter name.
+
+    Returns
+    -------
+    tuple of (str, int) or None
+    """
+    m = PAIR_NAME.match(name)
+    if m is None or int(m.group(2)) > PAIRS_MAX:
+        return None
+    v = {x.name: x for x in BEAM}.get(m.group(1))
+    if v is None or not (v.field or "").startswith("patch."):
+        return None
+    return m.group(1), int(m.group(2))
+
+
 def _per_pair_beam_name(name: str, beam_names) -> bool:
-    """``name`` is a patch parameter of one pair, ``piezo_start[2]`` (see ``config.pair_parameter``)."""
-    base, _, rest = name.partition("[")
-    v = beam_names.get(base)
-    return (v is not None and (v.field or "").startswith("patch.") and rest.endswith("]") and rest[:-1].isdigit()
-            and int(rest[:-1]) >= 1)
+    return per_pair_name(name) is not None
 
 
 def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
