@@ -181,3 +181,12 @@ def test_patch_tables_in_a_config_file(tmp_path):
 def test_bare_beam_keeps_its_zero_channel():
     mm = modal_model(SmartBeamConfig(patch=None))
     assert mm.n_channels == 1 and not mm.b[:, 0].any() and not mm.C[0].any()
+
+
+def test_the_mounted_beams_models_refuse_several_pairs():
+    from smartbeam.design.mounted import coupled_model, transmissibility
+
+    with pytest.raises(ValueError, match="the mounted beam's models .* are of one pair so far"):
+        coupled_model(_two_pairs(), 0.5, 1e4, 1.0)
+    with pytest.raises(ValueError, match="are of one pair so far"):
+        transmissibility(_two_pairs(), [1.0, 2.0], 1e-3)

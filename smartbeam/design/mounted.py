@@ -61,6 +61,14 @@ class CoupledModel:
     support: SupportModel
 
 
+def _one_pair(config: SmartBeamConfig) -> ModalModel:
+    """The modal model of a beam of one pair (or none): the mounted beam's models are of one pair so far."""
+    if config.n_pairs > 1:
+        raise ValueError(f"the beam has {config.n_pairs} sensor/actuator pairs: the mounted beam's models "
+                         "(smartbeam.design.mounted) are of one pair so far")
+    return modal_model(config)
+
+
 def _support(mass: float, stiffness: float, damping: float, modal: ModalModel) -> SupportModel:
     return SupportModel(mass, stiffness, damping, modal.clamp_mass)
 
@@ -80,7 +88,7 @@ def coupled_model(config: SmartBeamConfig, support_mass: float, support_stiffnes
     -------
     CoupledModel
     """
-    mm = modal_model(config)
+    mm = _one_pair(config)
     sup = _support(support_mass, support_stiffness, support_damping, mm)
     n = mm.w2.size
     N = 2 * n + 2
@@ -171,7 +179,7 @@ def coupling_spectral_radius(config: SmartBeamConfig, support_mass: float, suppo
     -------
     float
     """
-    mm = modal_model(config)
+    mm = _one_pair(config)
     sup = _support(support_mass, support_stiffness, support_damping, mm)
     n = mm.w2.size
     M = sup.total_mass
@@ -213,7 +221,7 @@ def transmissibility(config: SmartBeamConfig, frequencies, sample_period: float,
     """
     f = np.asarray(frequencies, dtype=float)
     T = float(sample_period)
-    mm = modal_model(config)
+    mm = _one_pair(config)
     n = mm.w2.size
     p = sampled_plant(config, T)
     Ga = p.Gamma_base
@@ -261,7 +269,7 @@ def resonance_peaks(config: SmartBeamConfig, sample_period: float, compensator=N
     -------
     list of (float, float)
     """
-    mm = modal_model(config)
+    mm = _one_pair(config)
     out = []
     for w2 in mm.w2[:modes]:
         fi = float(np.sqrt(w2) / (2 * np.pi))
