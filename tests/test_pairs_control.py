@@ -321,3 +321,16 @@ def test_simulate_param_of_a_second_pair_is_typed_and_refused_in_one_line(tmp_pa
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "the beam has 2 sensor/actuator pairs: the FMUs have one pair so far" in err[0]
     assert not list(tmp_path.rglob("*.fmu"))
+
+
+def test_build_of_a_two_pair_config_file_is_one_line_and_exit_2(tmp_path, capsys):
+    """`smartbeam build --config` of a beam of two pairs: refused before anything is built (it was a traceback)."""
+    from smartbeam.cli import main
+
+    f = tmp_path / "two.toml"
+    f.write_text("[beam]\nn_elements = 16\n[[beam.patch]]\nstart = 0.0\nlength = 0.075\n"
+                 "[[beam.patch]]\nstart = 0.225\nlength = 0.075\n")
+    assert main(["build", "--config", str(f), "--out", str(tmp_path / "fmus")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--config {f}: the beam has 2 sensor/actuator pairs" in err[0]
+    assert not list(tmp_path.rglob("*.fmu"))

@@ -122,12 +122,31 @@ def check_design_size(config: SmartBeamConfig) -> None:
                          f"the beam FMU itself takes n_elements up to 1000 at run time")
 
 
+def check_one_pair(config: SmartBeamConfig) -> None:
+    """ValueError if ``config`` has several sensor/actuator pairs: the FMUs have one so far.
+
+    Parameters
+    ----------
+    config : SmartBeamConfig
+        The beam FMUs are to be built for.
+
+    Raises
+    ------
+    ValueError
+        Saying so, and what can take several pairs instead.
+    """
+    if config.n_pairs > 1:
+        raise ValueError(f"the beam has {config.n_pairs} sensor/actuator pairs: the FMUs have one pair so far "
+                         "(the library designs and simulates several: smartbeam.design, and sweeps with "
+                         "--engine monolithic)")
+
+
 def check_design(config: SmartBeamConfig, settings: ControllerSettings) -> None:
     """The design settings' checks that need the beam, made before anything is built or run.
 
-    The mesh must be within a controller build's size (:func:`check_design_size`), and the
-    reduction order an even number of states the full model of this beam has
-    (:func:`smartbeam.design.reduction.check_order`).
+    The beam must have one pair (:func:`check_one_pair`), the mesh be within a controller build's size
+    (:func:`check_design_size`), and the reduction order an even number of states the full model of this beam
+    has (:func:`smartbeam.design.reduction.check_order`).
 
     Parameters
     ----------
@@ -142,6 +161,7 @@ def check_design(config: SmartBeamConfig, settings: ControllerSettings) -> None:
         Naming the setting as a configuration file or ``--param`` gives it (``n_elements = ...``,
         ``reduction_order = ... is invalid for this beam: ...``).
     """
+    check_one_pair(config)
     check_design_size(config)
     n_states = 2 * config.mesh.n_elements * 2  # two degrees of freedom per free node, two states each
     try:
@@ -218,10 +238,7 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     """
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
-    if config.n_pairs > 1:
-        raise ValueError(f"the beam has {config.n_pairs} sensor/actuator pairs: the FMUs have one pair so far "
-                         "(the library designs and simulates several: smartbeam.design, and sweeps with "
-                         "--engine monolithic)")
+    check_one_pair(config)
     runtime = runtime_hash()
     step = settings.sample_period  # every FMU's default experiment steps at the controller's sample period
     beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
