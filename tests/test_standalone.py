@@ -57,6 +57,15 @@ def _get(inst: FMUInstance, name: str) -> float:
     return inst.get_real([name])[0]
 
 
+def _loop_step(beam: FMUInstance, ctrl: FMUInstance, k: int, h: float = 1e-3) -> None:
+    """Step ``k`` of the closed loop, each FMU fed the other's output at the step's start (Jacobi)."""
+    y, u = _get(beam, "sensor_voltage"), _get(ctrl, "actuator_voltage")
+    ctrl.set("sensor_voltage", y)
+    beam.set("actuator_voltage", u)
+    beam.fmu.doStep(k * h, h)
+    ctrl.fmu.doStep(k * h, h)
+
+
 def _runs(beam, ctrl, stop=10.0):
     with CoSimulation(beam, ctrl) as cs:
         return cs.run(stop, 1e-3), cs.run(stop, 1e-3, controller_parameters={"enabled": False})
@@ -543,23 +552,16 @@ def test_a_pid_state_restores_on_both_kinds(fmus, standalone):
             for inst in (beam, ctrl):
                 _init(inst)
 
-            def step(k, beam=beam, ctrl=ctrl):
-                y, u = _get(beam, "sensor_voltage"), _get(ctrl, "actuator_voltage")
-                ctrl.set("sensor_voltage", y)
-                beam.set("actuator_voltage", u)
-                beam.fmu.doStep(k * 1e-3, 1e-3)
-                ctrl.fmu.doStep(k * 1e-3, 1e-3)
-
             for k in range(300):
-                step(k)
+                _loop_step(beam, ctrl, k)
             blobs = [i.fmu.serializeFMUstate(i.fmu.getFMUstate()) for i in (beam, ctrl)]
             for k in range(300, 600):
-                step(k)
+                _loop_step(beam, ctrl, k)
             first = (_get(beam, "tip_displacement"), _get(ctrl, "actuator_voltage"))
             for inst, blob in zip((beam, ctrl), blobs):
                 inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
             for k in range(300, 600):
-                step(k)
+                _loop_step(beam, ctrl, k)
             assert (_get(beam, "tip_displacement"), _get(ctrl, "actuator_voltage")) == first
             out[kind] = first
         finally:
@@ -577,23 +579,16 @@ def test_serialized_state_restores_a_run_exactly(standalone, other_build):
         for inst in (beam, ctrl):
             _init(inst)
 
-        def step(k):
-            y, u = _get(beam, "sensor_voltage"), _get(ctrl, "actuator_voltage")
-            ctrl.set("sensor_voltage", y)
-            beam.set("actuator_voltage", u)
-            beam.fmu.doStep(k * 1e-3, 1e-3)
-            ctrl.fmu.doStep(k * 1e-3, 1e-3)
-
         for k in range(500):
-            step(k)
+            _loop_step(beam, ctrl, k)
         blobs = [i.fmu.serializeFMUstate(i.fmu.getFMUstate()) for i in (beam, ctrl)]
         for k in range(500, 1000):
-            step(k)
+            _loop_step(beam, ctrl, k)
         first = _get(beam, "tip_displacement")
         for inst, blob in zip((beam, ctrl), blobs):
             inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
         for k in range(500, 1000):
-            step(k)
+            _loop_step(beam, ctrl, k)
         assert _get(beam, "tip_displacement") == first == float(ref["tip_displacement"][-1])
         with pytest.raises(FMICallException):
             beam.fmu.deSerializeFMUstate(blobs[1])  # the controller's state: another build

@@ -27,7 +27,7 @@ from scipy.optimize import brentq
 from ..runtime.config import ControllerSettings, SmartBeamConfig
 from ..runtime.interface import RESULT_COLUMNS
 from ..runtime.laws import DirectFeedback, ObserverCompensator
-from ..runtime.model import initial_state
+from ..runtime.model import initial_state, per_pair_names
 from ..runtime.plant import DiscretePlant
 from .statespace import full_modal_model, sampled_plant, zoh
 
@@ -357,8 +357,8 @@ def result_columns(n_pairs: int = 1) -> tuple[str, ...]:
     """
     if n_pairs <= 1:
         return tuple(RESULT_COLUMNS)
-    return ("tip_displacement", "tip_velocity", *(f"sensor_voltage[{k}]" for k in range(1, n_pairs + 1)),
-            *(f"actuator_voltage[{k}]" for k in range(1, n_pairs + 1)))
+    return ("tip_displacement", "tip_velocity", *per_pair_names("sensor_voltage", n_pairs),
+            *per_pair_names("actuator_voltage", n_pairs))
 
 
 def _simulate_pairs(plant, compensator, m: int, n_steps: int, step_size: float, tip_force):

@@ -516,20 +516,9 @@ class SmartBeamConfig:
         return replace(base, patch=tuple(patches), **kwargs)
 
 
-def pair_parameter(name: str) -> tuple[str, int] | None:
-    """``(flat name, pair k)`` of a per-pair patch parameter such as ``piezo_start[2]`` (pairs from 1, written
-    in ASCII digits without leading zeros, at most 1000), else None.
-
-    Parameters
-    ----------
-    name : str
-        A flat parameter name.
-
-    Returns
-    -------
-    tuple of (str, int) or None
-    """
-    return per_pair_name(name)
+#: ``(flat name, pair k)`` of a per-pair patch parameter such as ``piezo_start[2]``, else None: the
+#: interface's :func:`~.interface.per_pair_name`.
+pair_parameter = per_pair_name
 
 
 _CLASS_OF_GROUP = CONFIG_CLASSES

@@ -584,16 +584,13 @@ def per_pair_name(name: str) -> tuple[str, int] | None:
     tuple of (str, int) or None
     """
     m = PAIR_NAME.match(name)
-    if m is None or int(m.group(2)) > PAIRS_MAX:
-        return None
-    v = {x.name: x for x in BEAM}.get(m.group(1))
-    if v is None or not (v.field or "").startswith("patch."):
+    if m is None or int(m.group(2)) > PAIRS_MAX or m.group(1) not in _PATCH_PARAMETERS:
         return None
     return m.group(1), int(m.group(2))
 
 
-def _per_pair_beam_name(name: str, beam_names) -> bool:
-    return per_pair_name(name) is not None
+#: The beam parameters of a patch (the ones a pair number may follow).
+_PATCH_PARAMETERS = frozenset(v.name for v in BEAM if (v.field or "").startswith("patch."))
 
 
 def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
@@ -627,7 +624,7 @@ def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str,
     design: dict[str, Any] = {}
     runtime: dict[str, Any] = {}
     for name, value in flat.items():
-        if name in beam_names or _per_pair_beam_name(name, beam_names):
+        if name in beam_names or per_pair_name(name) is not None:
             beam[name] = value
         elif name in DESIGN_ONLY_SETTINGS or (name in ctrl and ctrl[name].design):
             design[name] = value

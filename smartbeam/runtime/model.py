@@ -23,6 +23,7 @@ __all__ = [
     "OUTPUTS",
     "input_names",
     "output_names",
+    "per_pair_names",
     "n_channels",
     "sensor_actuator_matrices",
     "ModalModel",
@@ -82,7 +83,7 @@ def input_names(n_pairs: int = 1) -> tuple[str, ...]:
     -------
     tuple of str
     """
-    return _per_pair("actuator_voltage", n_pairs) + INPUTS[1:]
+    return per_pair_names("actuator_voltage", n_pairs) + INPUTS[1:]
 
 
 def output_names(n_pairs: int = 1) -> tuple[str, ...]:
@@ -98,10 +99,23 @@ def output_names(n_pairs: int = 1) -> tuple[str, ...]:
     -------
     tuple of str
     """
-    return _per_pair("sensor_voltage", n_pairs) + OUTPUTS[1:]
+    return per_pair_names("sensor_voltage", n_pairs) + OUTPUTS[1:]
 
 
-def _per_pair(name: str, n_pairs: int) -> tuple[str, ...]:
+def per_pair_names(name: str, n_pairs: int) -> tuple[str, ...]:
+    """``name`` once per pair: ``(name,)`` for one pair or none, ``name[1]`` … ``name[p]`` for ``p``.
+
+    Parameters
+    ----------
+    name : str
+        The variable's name for one pair.
+    n_pairs : int
+        The number of sensor/actuator pairs.
+
+    Returns
+    -------
+    tuple of str
+    """
     return (name,) if n_pairs <= 1 else tuple(f"{name}[{k}]" for k in range(1, n_pairs + 1))
 
 
