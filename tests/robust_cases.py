@@ -301,7 +301,8 @@ def _set_string(inst, vrs, raw):
 
 def set_string_not_utf8(beam, ctrl, other):
     """fmi2SetString with bytes that are not UTF-8 (pythonfmu decodes them before our slave runs): refused and
-    logged, never fatal; the second and third calls (the second killed the host) too; then a clean run."""
+    logged, never fatal; the second and third calls (the second killed the host) too, on both FMUs; then a clean
+    run."""
     inst = started(beam)
     before = inst.get_real(OUT)
     statuses = [_set_string(inst, [0], [b"\xff\xfe"]) for _ in range(3)]
@@ -309,6 +310,12 @@ def set_string_not_utf8(beam, ctrl, other):
     statuses.append(call(inst.fmu.doStep, 0.0, 1e-3)[0])
     kept = inst.get_real(OUT) != before  # the step was taken: nothing pending, the instance steps
     inst.free()
+    # the controller too (its instances keep their attributes in a dictionary of their own: it crashed the host)
+    c = started(ctrl)
+    statuses += [_set_string(c, [0], [b"\xff\xfe"]) for _ in range(3)]
+    statuses.append(call(c.fmu.doStep, 0.0, 1e-3)[0])
+    kept = kept and len(errors(c)) == 3
+    c.free()
     inst = started(beam)
     for _ in range(2):
         _set_string(inst, [0], [b"\xff\xfe"])

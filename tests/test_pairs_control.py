@@ -276,9 +276,9 @@ def test_a_sweep_grid_over_two_pairs_runs_monolithic_and_names_overlaps(tmp_path
                                                    rel=1e-12)
     assert rows[1]["peak_voltage"] == max(np.abs(ref["actuator_voltage[1]"]).max(),
                                           np.abs(ref["actuator_voltage[2]"]).max())
-    # the FMU engine says why it cannot build them (yet)
+    # the FMU engine (the standalone FMUs) says why it cannot build them (yet)
     built = build_configuration(cases[1].params)
-    assert "invalid" in built and "the FMUs have one pair so far" in built["invalid"]
+    assert "invalid" in built and "the standalone C FMUs have one pair so far" in built["invalid"]
     g.write_text('[beam]\n"piezo_start[2]" = [-1.0]\n')
     with pytest.raises(ValueError, match=r"beam.piezo_start\[2\] = -1.0 is invalid: must be >= 0"):
         load_grid(g)
@@ -309,28 +309,3 @@ def test_mimo_pole_placement_places_the_poles_with_small_gains():
             K_yt = np.asarray(control.place(comp.Phi, comp.Gamma, z_reg))
         assert np.linalg.norm(comp.K) < np.linalg.norm(K_yt)
         assert np.abs(closed_loop_poles(TWO, comp)).max() < 1.0
-
-
-def test_simulate_param_of_a_second_pair_is_typed_and_refused_in_one_line(tmp_path, monkeypatch, capsys):
-    """`--param piezo_start[2]=0.225` is read as the number it is, and the FMUs' one pair refuses the beam with the
-    reason (exit 2), before anything is built."""
-    from smartbeam.cli import main
-
-    monkeypatch.chdir(tmp_path)
-    assert main(["simulate", "--param", "piezo_start[2]=0.225", "--out", str(tmp_path / "out")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "the beam has 2 sensor/actuator pairs: the FMUs have one pair so far" in err[0]
-    assert not list(tmp_path.rglob("*.fmu"))
-
-
-def test_build_of_a_two_pair_config_file_is_one_line_and_exit_2(tmp_path, capsys):
-    """`smartbeam build --config` of a beam of two pairs: refused before anything is built (it was a traceback)."""
-    from smartbeam.cli import main
-
-    f = tmp_path / "two.toml"
-    f.write_text("[beam]\nn_elements = 16\n[[beam.patch]]\nstart = 0.0\nlength = 0.075\n"
-                 "[[beam.patch]]\nstart = 0.225\nlength = 0.075\n")
-    assert main(["build", "--config", str(f), "--out", str(tmp_path / "fmus")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"--config {f}: the beam has 2 sensor/actuator pairs" in err[0]
-    assert not list(tmp_path.rglob("*.fmu"))

@@ -9,7 +9,6 @@ returns ok, is logged, and the next doStep returns discard.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import fresh
@@ -33,7 +32,7 @@ TABLE = [
     ("controller_overflowing_input", [D], "the observer state would become non-finite"),
     ("controller_bad_steps_and_parameters", [OK, OK, OK, OK, OK, OK, D],  # the 1e-13 s sliver: ok (held)
      "s is invalid: must equal the FMU's current time 1020000.00001 s"),
-    ("set_string_not_utf8", [OK] * 5,
+    ("set_string_not_utf8", [OK] * 9,
      "fmi2SetString refused: value reference 0 (value bytes that are not UTF-8): this FMU has no String variables"),
     ("null_model_parts", ["refused", D] * 3, "the state's plant state x is null"),
     ("huge_inputs", [D, OK, D, OK],
@@ -61,15 +60,11 @@ def other_beam(tmp_path_factory):
     return build_fmus(tmp_path_factory.mktemp("other"), reference_config(4), verbose=False, ssp=False)["SmartBeam"]
 
 
-#: pythonfmu 0.7.0's fmi2SetString makes a Python str of each value itself, before our slave runs; on Python
-#: 3.10 a value that is not UTF-8 crashes the host there (SIGSEGV inside the fmi2SetString call, seen every
-#: time on 3.10.13, with this session's code and the previous one's); 3.11 and later refuse it as the row
-#: says. Nothing in the slave can catch it: strict, so a fixed pythonfmu (or Python) shows as XPASS.
-KNOWN_HOST_CRASHES = {
-    "set_string_not_utf8": pytest.mark.xfail(sys.version_info < (3, 11), strict=True,
-                                             reason="pythonfmu 0.7.0 fmi2SetString crashes on non-UTF-8 bytes "
-                                                    "under Python 3.10"),
-}
+#: Rows that crash the host on some Pythons (none now). pythonfmu 0.7.0's fmi2SetString looks our method up with
+#: a decode error pending; on 3.10 (and for the controller, whose instances keep their attributes in a dict of
+#: their own, on 3.11+) the lookup's miss in the instance's attributes took that error for its own and the host
+#: crashed: the slaves now keep ``set_string`` in the instance itself (smartbeam.runtime.slave._SetString).
+KNOWN_HOST_CRASHES: dict = {}
 
 
 @pytest.mark.parametrize("case, statuses, text",

@@ -49,14 +49,17 @@ from smartbeam.cosim.master import CosimError, CoSimulation  # (imports numpy, s
 from smartbeam.cosim.mounted import MOUNTED_COLUMNS, column_name, run_mounted
 from smartbeam.export.archives import check_archive, safe_extract
 from smartbeam.export.ssp import COMPONENTS, read_base_step, read_parameter_sets, validate_ssp
-from smartbeam.runtime.interface import RESULT_COLUMNS, component_connections
+from smartbeam.runtime.interface import RESULT_COLUMNS, component_connections, pairs_of, result_columns
 from smartbeam.runtime.source import SIGNALS, signal
 
 __all__ = ["run_libcosim", "run_fmpy_ssp", "run_container", "run_mounted_ssp", "FIELDS"]
 
-FIELDS = RESULT_COLUMNS  # from the interface description
-_SOURCE = {"tip_displacement": "beam", "tip_velocity": "beam", "sensor_voltage": "beam",
-           "actuator_voltage": "controller"}
+FIELDS = RESULT_COLUMNS  # from the interface description (one pair; result_columns(p) for p)
+
+
+def _source(field: str) -> str:
+    """The component a result column comes from: the controller's command(s), the beam's outputs."""
+    return "controller" if field.startswith("actuator_voltage") else "beam"
 _NS_PER_S = 1_000_000_000
 
 
@@ -71,10 +74,11 @@ def _steps(stop_time: float, step_size: float) -> int:
     return n
 
 
-def _result(time: np.ndarray, columns: dict[str, np.ndarray]) -> np.ndarray:
-    out = np.zeros(len(time), dtype=[("time", float)] + [(f, float) for f in FIELDS])
+def _result(time: np.ndarray, columns: dict[str, np.ndarray], n_pairs: int = 1) -> np.ndarray:
+    fields = result_columns(n_pairs)
+    out = np.zeros(len(time), dtype=[("time", float)] + [(f, float) for f in fields])
     out["time"] = time
-    for f in FIELDS:
+    for f in fields:
         out[f] = columns[f]
     return out
 
@@ -182,18 +186,20 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
                 if index[name] < 0:
                     raise CosimError(f"libcosim could not load {fmu}: {get_last_error_message()}")
         vr = {name: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for name, i in index.items()}
+        n_pairs = pairs_of(vr["beam"])
+        fields = result_columns(n_pairs)
         for name, value in (disturbance or {}).items():
             if ssp is None or name not in vr["disturbance"]:
                 raise ValueError(f"disturbance parameter {name!r}: the SSP's source has "
                                  f"{', '.join(k for k in vr.get('disturbance', {}) if k != 'tip_force')}")
             ex.real_initial_value(index["disturbance"], vr["disturbance"][name], float(value))
         if ssp is None:
-            for a, av, b, bv in component_connections(feedback_only=True):
+            for a, av, b, bv in component_connections(feedback_only=True, n_pairs=n_pairs):
                 ex.connect_real_variables(index[a], vr[a][av], index[b], vr[b][bv])
         obs = CosimObserver.create_time_series()
         ex.add_observer(obs)
-        for f in FIELDS:
-            obs.start_time_series(index[_SOURCE[f]], vr[_SOURCE[f]][f], CosimVariableType.REAL)
+        for f in fields:
+            obs.start_time_series(index[_source(f)], vr[_source(f)][f], CosimVariableType.REAL)
         if tip_force is None:
             ok = ex.step(n)
         else:
@@ -209,14 +215,14 @@ def run_libcosim(stop_time: float = 10.0, step_size: float = 1e-3, ssp: str | Pa
         if not ok:  # e.g. an FMU refused a parameter: its doStep returned fmi2Discard
             raise CosimError(f"libcosim step failed: {get_last_error_message()}")
         cols, time = {}, None
-        for f in FIELDS:
-            t_ns, steps, values = obs.time_series_real_samples(index[_SOURCE[f]], vr[_SOURCE[f]][f], 1, n)
+        for f in fields:
+            t_ns, steps, values = obs.time_series_real_samples(index[_source(f)], vr[_source(f)][f], 1, n)
             if len(values) != n or list(steps) != list(range(1, n + 1)):
                 raise CosimError(f"libcosim returned {len(values)} samples of {f}, expected {n}")
             cols[f] = np.asarray(values, dtype=float)
             time = np.asarray(t_ns, dtype=np.int64) / _NS_PER_S
-        assert time is not None  # FIELDS is not empty
-        return _result(time, cols)
+        assert time is not None  # fields is not empty
+        return _result(time, cols, n_pairs)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -252,17 +258,20 @@ def _source_signal(params: dict[str, tuple[str, str]]):
     return signal(**kw)
 
 
-def _check_zero_start(sets: dict, resources: Path, step_size: float) -> None:
-    """Raise unless the FMUs' initial sensor voltage, command and force are 0 (where simulate_ssp starts them)."""
+def _check_zero_start(sets: dict, resources: Path, step_size: float) -> int:
+    """Raise unless the FMUs' initial sensor voltages, commands and force are 0 (where simulate_ssp starts them);
+    return the number of sensor/actuator pairs."""
     with CoSimulation(resources / COMPONENTS["beam"], resources / COMPONENTS["controller"]) as cs:
         r = cs.run(step_size, step_size, {k: v for k, (_, v) in sets["beam"].items()},
                    {k: v for k, (_, v) in sets["controller"].items()})  # one step: the t_0 values
-    y0, u0 = r["sensor_voltage"][0], r["actuator_voltage"][0]
+        n_pairs = cs.n_pairs
     f0 = _source_signal(sets["disturbance"])(0.0)
-    if y0 != 0.0 or u0 != 0.0 or f0 != 0.0:
-        raise CosimError(f"simulate_ssp starts its connectors at 0, but the FMUs start at sensor_voltage = "
-                         f"{y0!r} V, actuator_voltage = {u0!r} V, tip_force = {f0!r} N: its first step is not "
-                         "the closed loop's")
+    start = {c: float(r[c][0]) for c in result_columns(n_pairs) if c.startswith(("sensor_", "actuator_"))}
+    if any(v != 0.0 for v in start.values()) or f0 != 0.0:
+        raise CosimError("simulate_ssp starts its connectors at 0, but the FMUs start at "
+                         + ", ".join(f"{c} = {v!r} V" for c, v in start.items())
+                         + f", tip_force = {f0!r} N: its first step is not the closed loop's")
+    return n_pairs
 
 
 def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e-3,
@@ -308,13 +317,13 @@ def run_fmpy_ssp(ssp: str | Path, stop_time: float = 10.0, step_size: float = 1e
         sets["disturbance"][name] = ("Real", repr(float(value)))
     with tempfile.TemporaryDirectory(prefix="smartbeam_ssp_") as tmp:
         safe_extract(ssp, tmp, f"SSP {ssp.name}")  # checked by validate_ssp: never raises here
-        _check_zero_start(sets, Path(tmp) / "resources", step_size)
+        n_pairs = _check_zero_start(sets, Path(tmp) / "resources", step_size)
     raw = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step_size, parameter_set=_fmpy_parameter_set(sets))
     if len(raw) < n:
         raise CosimError(f"simulate_ssp returned {len(raw)} rows, expected {n}")
     raw = raw[:n]  # it may take one step past stop_time (time accumulated as time += h)
-    cols = {f: raw[f"{_SOURCE[f]}.{f}"] for f in FIELDS}
-    return _result((np.arange(n) + 1) * step_size, cols)
+    cols = {f: raw[f"{_source(f)}.{f}"] for f in result_columns(n_pairs)}
+    return _result((np.arange(n) + 1) * step_size, cols, n_pairs)
 
 
 # --- the mounted beam's SSP -------------------------------------------------------

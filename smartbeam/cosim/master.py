@@ -59,7 +59,7 @@ from fmpy.logging import addLoggerProxy
 from fmpy.util import read_csv, write_csv
 
 from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
-from smartbeam.runtime.interface import INTERFACES, LOOP, RESULT_COLUMNS
+from smartbeam.runtime.interface import INTERFACES, LOOP, PAIR_NAME, RESULT_COLUMNS, pairs_of
 
 __all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir",
            "write_csv", "atomic_write", "column_unit", "write_results_csv", "read_results_csv",
@@ -120,6 +120,9 @@ def column_unit(name: str) -> str | None:
     """
     if name == "time":
         return "s"
+    pair = PAIR_NAME.match(name)  # one pair's variable of several: the variable's unit
+    if pair is not None:
+        name = pair.group(1)
     for variables in INTERFACES.values():
         for v in variables:
             if v.name == name and v.unit:
@@ -420,12 +423,43 @@ class Wiring:
         The plant's outputs recorded in the result.
     """
 
-    plant_measurement: str = LOOP[0][1]
-    plant_command: str = LOOP[1][3]
+    plant_measurement: str | tuple[str, ...] = LOOP[0][1]
+    plant_command: str | tuple[str, ...] = LOOP[1][3]
     plant_disturbance: str | None = LOOP[2][3]
-    controller_measurement: str = LOOP[0][3]
-    controller_command: str = LOOP[1][1]
+    controller_measurement: str | tuple[str, ...] = LOOP[0][3]
+    controller_command: str | tuple[str, ...] = LOOP[1][1]
     plant_records: tuple[str, ...] = tuple(c for c in RESULT_COLUMNS if c != "actuator_voltage")
+
+    @classmethod
+    def for_pairs(cls, n_pairs: int) -> Wiring:
+        """The wiring of our FMUs built for ``n_pairs`` sensor/actuator pairs: each pair's measurement and command
+        (``sensor_voltage[k]``, ``actuator_voltage[k]``; the names without a number for one pair), the tip's two
+        outputs and every sensor recorded.
+
+        Parameters
+        ----------
+        n_pairs : int
+
+        Returns
+        -------
+        Wiring
+        """
+        if n_pairs <= 1:
+            return cls()
+        sensors = tuple(f"{LOOP[0][1]}[{k}]" for k in range(1, n_pairs + 1))
+        commands = tuple(f"{LOOP[1][1]}[{k}]" for k in range(1, n_pairs + 1))
+        return cls(plant_measurement=sensors, plant_command=commands, controller_measurement=sensors,
+                   controller_command=commands, plant_records=("tip_displacement", "tip_velocity", *sensors))
+
+    @property
+    def commands(self) -> tuple[str, ...]:
+        """The controller's command outputs (one per pair), the result's last columns."""
+        c = self.controller_command
+        return (c,) if isinstance(c, str) else tuple(c)
+
+
+def _names(x) -> list[str]:
+    return [x] if isinstance(x, str) else list(x)
 
 
 class CoSimulation:
@@ -444,8 +478,11 @@ class CoSimulation:
 
     def __init__(self, plant_fmu=None, controller_fmu=None, wiring: Wiring = Wiring()):
         d = default_fmu_dir()
-        self.wiring = wiring
         self.plant: FMUInstance | None = FMUInstance(plant_fmu or d / "SmartBeam.fmu", "plant")
+        #: the number of sensor/actuator pairs of the plant (our beam FMU's ``sensor_voltage[k]``; else 1)
+        self.n_pairs = pairs_of(self.plant.variables)
+        # the default wiring follows the plant's pairs
+        self.wiring = Wiring.for_pairs(self.n_pairs) if wiring == Wiring() else wiring
         self.controller: FMUInstance | None = None
         try:
             if controller_fmu is not False:
@@ -533,42 +570,52 @@ class CoSimulation:
                 inst.fmu.exitInitializationMode()
             n = int(round(stop_time / step_size))
             records = list(w.plant_records)
-            cols = ["time", *records, "actuator_voltage"]
+            commands = list(w.commands)
+            cols = ["time", *records, *commands]
             out = np.zeros(n + 1, dtype=[(c, float) for c in cols])
             rec_vrs = [plant.vr(r) for r in records]
-            meas_vr, cmd_vr = plant.vr(w.plant_measurement), plant.vr(w.plant_command)
+            meas_vrs = [plant.vr(x) for x in _names(w.plant_measurement)]
+            cmd_vrs = [plant.vr(x) for x in _names(w.plant_command)]
+            if len(cmd_vrs) != len(commands):
+                raise CosimError(f"the wiring sets {len(cmd_vrs)} plant commands from {len(commands)} controller "
+                                 "commands")
             dists = [(plant.vr(name), f) for name, f in ((w.plant_disturbance, tip_force),
                                                          ("base_acceleration", base_acceleration)) if f is not None]
             pf = _HotCalls(plant.fmu)
             if ctrl is not None:
                 cf = _HotCalls(ctrl.fmu)
-                c_meas = cf.setter([ctrl.vr(w.controller_measurement)])
-                c_cmd = cf.getter([ctrl.vr(w.controller_command)])
+                c_meas = cf.setter([ctrl.vr(x) for x in _names(w.controller_measurement)])
+                c_cmd = cf.getter([ctrl.vr(x) for x in commands])
             bar = Progress(n) if progress else None
-            meas_idx = rec_vrs.index(meas_vr) if meas_vr in rec_vrs else None
-            all_vrs = rec_vrs if meas_idx is not None else rec_vrs + [meas_vr]
-            meas_idx = meas_idx if meas_idx is not None else len(rec_vrs)
+            all_vrs = rec_vrs + [vr for vr in meas_vrs if vr not in rec_vrs]
+            meas_idx = [all_vrs.index(vr) for vr in meas_vrs]
             get_plant = pf.getter(all_vrs)
-            set_plant = pf.setter([cmd_vr, *(vr for vr, _ in dists)])
-            n_rec = len(records)
+            set_plant = pf.setter([*cmd_vrs, *(vr for vr, _ in dists)])
+            n_rec, n_cmd = len(records), len(commands)
+            zero = [0.0] * n_cmd
             data = np.empty((n + 1, len(cols)))
+            one = n_cmd == 1 and len(meas_idx) == 1  # one pair: the loop as it always was
+            m0 = meas_idx[0]
             for k in range(n + 1):
                 t = k * step_size
                 y = get_plant()
-                u = c_cmd()[0] if ctrl is not None else 0.0
+                u = list(c_cmd()) if ctrl is not None else zero
                 data[k, 0] = t
                 data[k, 1 : 1 + n_rec] = y[:n_rec]
-                data[k, -1] = u
+                data[k, 1 + n_rec:] = u
                 if k == n:
                     break
                 if ctrl is not None:
                     current = ctrl
-                    c_meas(y[meas_idx])
+                    if one:
+                        c_meas(y[m0])
+                    else:
+                        c_meas(*(y[i] for i in meas_idx))
                 current = plant
                 if dists:
-                    set_plant(u, *(float(f(t)) for _, f in dists))
+                    set_plant(*u, *(float(f(t)) for _, f in dists))
                 else:
-                    set_plant(u)
+                    set_plant(*u)
                 pf.do_step(t, step_size)
                 if ctrl is not None:
                     current = ctrl

@@ -25,9 +25,9 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..runtime.config import ControllerSettings, SmartBeamConfig
-from ..runtime.interface import RESULT_COLUMNS
+from ..runtime.interface import RESULT_COLUMNS, result_columns
 from ..runtime.laws import DirectFeedback, ObserverCompensator
-from ..runtime.model import initial_state, per_pair_names
+from ..runtime.model import initial_state
 from ..runtime.plant import DiscretePlant
 from .statespace import full_modal_model, sampled_plant, zoh
 
@@ -340,25 +340,6 @@ def simulate(
             break
         y = plant.step(step_size, u, tip_force(t) if tip_force is not None else 0.0)
     return out
-
-
-def result_columns(n_pairs: int = 1) -> tuple[str, ...]:
-    """The result columns of :func:`simulate` (after ``time``): :data:`RESULT_COLUMNS` for one pair; for
-    several the tip's two, then ``sensor_voltage[k]`` and ``actuator_voltage[k]`` per pair.
-
-    Parameters
-    ----------
-    n_pairs : int
-        The number of sensor/actuator pairs.
-
-    Returns
-    -------
-    tuple of str
-    """
-    if n_pairs <= 1:
-        return tuple(RESULT_COLUMNS)
-    return ("tip_displacement", "tip_velocity", *per_pair_names("sensor_voltage", n_pairs),
-            *per_pair_names("actuator_voltage", n_pairs))
 
 
 def _simulate_pairs(plant, compensator, m: int, n_steps: int, step_size: float, tip_force):

@@ -22,7 +22,7 @@ from typing import Any
 from xml.etree import ElementTree as ET
 
 from smartbeam import __version__
-from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value
+from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, interface
 
 __all__ = ["model_description", "model_description_fmi3", "build_description_fmi3", "pythonfmu_facts", "format_value",
            "start_value"]
@@ -178,7 +178,7 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
                       start_values: Mapping[str, Any], default_step: float, generation_tool: str,
                       log_categories: Sequence[tuple[str, str]], generation_date: str | None = None,
                       source_files: Sequence[str] = (), model_exchange: Mapping[str, str] | None = None,
-                      local_variables: Sequence[Mapping[str, Any]] = ()) -> bytes:
+                      local_variables: Sequence[Mapping[str, Any]] = (), n_pairs: int = 1) -> bytes:
     """The ``modelDescription.xml`` of ``model``'s FMU (FMI 2.0 Co-Simulation, and Model Exchange if asked).
 
     Parameters
@@ -206,13 +206,17 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
         ``name``, ``description``, ``derivative_of`` (None for a state) and ``depends_on`` (a derivative's
         dependencies). The outputs then depend on the states (tip displacement on the displacements, the
         others on the velocities), as the model structure lists them.
+    n_pairs : int
+        The number of sensor/actuator pairs the FMU is built for: its variables of one per pair are
+        ``name[1]`` … ``name[p]`` (:func:`smartbeam.runtime.interface.interface`; the structured naming
+        convention's array elements).
 
     Returns
     -------
     bytes
         The UTF-8 XML document.
     """
-    spec = INTERFACES[model]
+    spec = interface(model, n_pairs)
     attrs = {"fmiVersion": "2.0", "modelName": model, "guid": guid, "description": description,
              "author": "smartbeam developers", "version": __version__, "generationTool": generation_tool}
     if generation_date:

@@ -47,7 +47,7 @@ from smartbeam.export.standalone import build_standalone
 from smartbeam.runtime.bounds import DESIGN_ELEMENTS_MAX
 from smartbeam.runtime.config import REDUCTION_METHODS, ControllerSettings, SmartBeamConfig
 from smartbeam.runtime.model import modal_model
-from smartbeam.runtime.interface import INTERFACES, start_values
+from smartbeam.runtime.interface import interface, start_values
 from smartbeam.runtime.slave import BUILD_FILE
 
 __all__ = ["build_fmus", "build_records", "complete_model_description", "runtime_hash",
@@ -122,29 +122,35 @@ def check_design_size(config: SmartBeamConfig) -> None:
                          f"the beam FMU itself takes n_elements up to 1000 at run time")
 
 
-def check_one_pair(config: SmartBeamConfig) -> None:
-    """ValueError if ``config`` has several sensor/actuator pairs: the FMUs have one so far.
+def check_one_pair(config: SmartBeamConfig, what: str = "the standalone C FMUs") -> None:
+    """ValueError if ``config`` has several sensor/actuator pairs and ``what`` has one pair so far.
+
+    The pythonfmu FMUs, their SSP and the FMPy master take any number of pairs; the standalone C FMUs (FMI 2.0
+    and 3.0), the container FMU and the mounted beam's SSP have one so far.
 
     Parameters
     ----------
     config : SmartBeamConfig
         The beam FMUs are to be built for.
+    what : str
+        What is to be built, as the message names it.
 
     Raises
     ------
     ValueError
-        Saying so, and what can take several pairs instead.
+        Saying so, and what takes several pairs instead.
     """
     if config.n_pairs > 1:
-        raise ValueError(f"the beam has {config.n_pairs} sensor/actuator pairs: the FMUs have one pair so far "
-                         "(the library designs and simulates several: smartbeam.design, and sweeps with "
-                         "--engine monolithic)")
+        raise ValueError(f"the beam has {config.n_pairs} sensor/actuator pairs: {what} have one pair so far "
+                         "(the Python FMUs, their SSP and the FMPy master take several)")
 
 
-def check_design(config: SmartBeamConfig, settings: ControllerSettings) -> None:
+def check_design(config: SmartBeamConfig, settings: ControllerSettings, standalone: bool = False,
+                 container: bool = False) -> None:
     """The design settings' checks that need the beam, made before anything is built or run.
 
-    The beam must have one pair (:func:`check_one_pair`), the mesh be within a controller build's size
+    A beam of several pairs must not ask for what has one pair so far (:func:`check_one_pair`: the standalone
+    and the container FMUs), the mesh be within a controller build's size
     (:func:`check_design_size`), and the reduction order an even number of states the full model of this beam
     has (:func:`smartbeam.design.reduction.check_order`).
 
@@ -154,6 +160,8 @@ def check_design(config: SmartBeamConfig, settings: ControllerSettings) -> None:
         The plant's configuration.
     settings : ControllerSettings
         The controller's design settings.
+    standalone, container : bool
+        Whether the standalone C FMUs, the container FMU are to be built too.
 
     Raises
     ------
@@ -161,7 +169,10 @@ def check_design(config: SmartBeamConfig, settings: ControllerSettings) -> None:
         Naming the setting as a configuration file or ``--param`` gives it (``n_elements = ...``,
         ``reduction_order = ... is invalid for this beam: ...``).
     """
-    check_one_pair(config)
+    if standalone:
+        check_one_pair(config)
+    if container:
+        check_one_pair(config, "the container FMUs")
     check_design_size(config)
     n_states = 2 * config.mesh.n_elements * 2  # two degrees of freedom per free node, two states each
     try:
@@ -204,7 +215,7 @@ def _direct_gain_interval(config: SmartBeamConfig, settings: ControllerSettings)
                                                                        settings.voltage_limit)]
 
 
-def _direct_max_pole(config: SmartBeamConfig, settings: ControllerSettings, gain: float) -> float:
+def _direct_max_pole(config: SmartBeamConfig, settings: ControllerSettings, gain) -> float:
     """The largest closed-loop pole modulus of the direct law at ``gain`` with the full plant."""
     return float(np.abs(closed_loop_poles(config, DirectFeedback(gain, settings.sample_period,
                                                                  settings.voltage_limit))).max())
@@ -233,26 +244,29 @@ def build_records(config: SmartBeamConfig | None = None, settings: ControllerSet
     Raises
     ------
     ValueError
-        If ``config`` is a bare beam or has several pairs, its mesh is beyond what a controller build designs
+        If ``config`` is a bare beam, its mesh is beyond what a controller build designs
         for (:func:`check_design_size`), or a design cannot be made for it.
     """
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
-    check_one_pair(config)
     runtime = runtime_hash()
     step = settings.sample_period  # every FMU's default experiment steps at the controller's sample period
+    p = config.n_pairs
+    pairs = {"n_pairs": p} if p > 1 else {}  # (one pair: the record as before several pairs existed)
     beam = {"model": "SmartBeam", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
-            "start_values": start_values("SmartBeam", config)}
-    ctrl_start = start_values("AvcController", settings)
+            **pairs, "start_values": start_values("SmartBeam", config)}
+    ctrl_start = start_values("AvcController", settings, n_pairs=p)
     ctrl: dict[str, Any] = {
             "model": "AvcController", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
-            "start_values": ctrl_start,
+            **pairs, "start_values": ctrl_start,
             "beam_parameters": config.to_parameters(), "design_settings": asdict(settings),
             "design_code": design_code_hash(), "python_control": _control_version(),
-            "designs": _controller_designs(config, settings),
-            "direct_gain_interval": _direct_gain_interval(config, settings)}
-    # the direct law's loop at the FMU's start value of direct_gain (what a run that does not set it gets)
-    ctrl["direct_max_closed_loop_pole"] = _direct_max_pole(config, settings, ctrl_start["direct_gain"])
+            "designs": _controller_designs(config, settings)}
+    if p == 1:  # several pairs' gains are checked together at run time (runtime.plant.direct_feedback_radius)
+        ctrl["direct_gain_interval"] = _direct_gain_interval(config, settings)
+    # the direct law's loop at the FMU's start values of direct_gain (what a run that does not set it gets)
+    gains = ctrl_start["direct_gain"] if p == 1 else [ctrl_start[f"direct_gain[{k}]"] for k in range(1, p + 1)]
+    ctrl["direct_max_closed_loop_pole"] = _direct_max_pole(config, settings, gains)
     source = {"model": "TipForce", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
               "start_values": start_values("TipForce")}
     support = {"model": "Support", "smartbeam_version": __version__, "runtime": runtime, "default_step": step,
@@ -345,7 +359,8 @@ def complete_model_description(xml: bytes, model: str, record: dict) -> bytes:
         If pythonfmu's variables differ from the interface's.
     """
     facts = pythonfmu_facts(xml)
-    spec = INTERFACES[model]
+    n_pairs = record.get("n_pairs", 1)
+    spec = interface(model, n_pairs)
     refs = facts["value_references"]
     if set(refs) != {v.name for v in spec}:
         raise ValueError(f"{model}: the slave's variables {sorted(refs)} are not the interface's "
@@ -356,7 +371,8 @@ def complete_model_description(xml: bytes, model: str, record: dict) -> bytes:
     return model_description(model, guid=facts["guid"], description=facts["description"],
                              cosimulation=facts["cosimulation"], start_values=record["start_values"],
                              default_step=record["default_step"], generation_tool=facts["generation_tool"],
-                             generation_date=facts["generation_date"], log_categories=facts["log_categories"])
+                             generation_date=facts["generation_date"], log_categories=facts["log_categories"],
+                             n_pairs=n_pairs)
 
 
 def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | None = None,
@@ -423,6 +439,10 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                            "platform (an FMU's bundled copy shadows the installed one?)")
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
+    if standalone:
+        check_one_pair(config)
+    if container:
+        check_one_pair(config, "the container FMUs")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records = build_records(config, settings)
@@ -459,11 +479,16 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
             print("writing SmartBeamAVC.ssp ...", flush=True)
         built["ssp"] = write_ssp(out / "SmartBeamAVC.ssp", built["SmartBeam"], built["AvcController"],
                                  built[SOURCE_NAME], settings.sample_period)
-        if verbose:
-            print("writing SmartBeamOnSupport.ssp ...", flush=True)
-        built["mounted_ssp"] = write_mounted_ssp(out / "SmartBeamOnSupport.ssp", built["SmartBeam"],
-                                                 built["AvcController"], built[SUPPORT_NAME], built[SOURCE_NAME],
-                                                 built[BASE_NAME], *_mounted(config, settings))
+        if config.n_pairs > 1:  # (the support's coupling, smartbeam.design.mounted, is of one pair so far)
+            if verbose:
+                print(f"not writing SmartBeamOnSupport.ssp: the mounted beam has one pair so far (this beam has "
+                      f"{config.n_pairs})", flush=True)
+        else:
+            if verbose:
+                print("writing SmartBeamOnSupport.ssp ...", flush=True)
+            built["mounted_ssp"] = write_mounted_ssp(out / "SmartBeamOnSupport.ssp", built["SmartBeam"],
+                                                     built["AvcController"], built[SUPPORT_NAME],
+                                                     built[SOURCE_NAME], built[BASE_NAME], *_mounted(config, settings))
     if container:
         if verbose:
             print("building the container SmartBeamAVC.fmu ...", flush=True)

@@ -43,7 +43,7 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 
 from smartbeam.export.archives import ArchiveError, check_archive, member_name_problem, safe_extract
-from smartbeam.runtime.interface import COMPONENT_NAMES, MOUNT, UNITS, component_connections
+from smartbeam.runtime.interface import COMPONENT_NAMES, MOUNT, PER_PAIR, UNITS, component_connections, pairs_of
 
 __all__ = ["write_ssp", "write_mounted_ssp", "validate_ssp", "read_parameter_sets", "read_base_step",
            "SSP_NAME", "MOUNTED_SSP_NAME", "COMPONENTS", "CONNECTIONS", "LOOP", "NS", "SYSTEMS"]
@@ -87,6 +87,42 @@ SYSTEMS: dict[str, dict[str, Any]] = {
                                  "beam.clamp_mass); disturbance.tip_force -> support.drive_force; "
                                  "ground.base_acceleration -> support.ground_acceleration"},
 }
+
+
+_MODEL_OF = {c: m for m, c in COMPONENT_NAMES.items()}
+
+
+def system_spec(name: str, n_pairs: int = 1) -> dict[str, Any]:
+    """:data:`SYSTEMS`' entry ``name`` for a beam of ``n_pairs`` sensor/actuator pairs: each pair's measurement and
+    command its own connection (``beam.sensor_voltage[k] -> controller.sensor_voltage[k]``, ...).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SYSTEMS`.
+    n_pairs : int
+        The number of pairs of the beam and controller FMUs.
+
+    Returns
+    -------
+    dict
+    """
+    spec = SYSTEMS[name]
+    if n_pairs <= 1:
+        return spec
+
+    def expand(wiring):
+        out = []
+        for a, av, b, bv in wiring:
+            if av in PER_PAIR.get(_MODEL_OF[a], ()) and bv in PER_PAIR.get(_MODEL_OF[b], ()):
+                out.extend((a, f"{av}[{k}]", b, f"{bv}[{k}]") for k in range(1, n_pairs + 1))
+            else:
+                out.append((a, av, b, bv))
+        return tuple(out)
+
+    return {**spec, "connections": expand(spec["connections"]), "required": expand(spec["required"]),
+            "wiring": spec["wiring"].replace("sensor_voltage", "sensor_voltage[k]")
+            .replace("actuator_voltage", "actuator_voltage[k]") + f" (k = 1 .. {n_pairs})"}
 
 
 #: The system structure every SSP holds at its root.
@@ -203,21 +239,21 @@ def system_structure(fmus: dict[str, Path], step_size: float, stop_time: float =
     -------
     bytes
     """
-    system_spec = SYSTEMS[name]
+    system_spec_ = system_spec(name, pairs_of(v.name for v in _model_variables(fmus["beam"])))
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name,
-                      description=system_spec["description"], generationTool="smartbeam")
-    system = _sub(root, "ssd", "System", name=name, description=system_spec["wiring"])
+                      description=system_spec_["description"], generationTool="smartbeam")
+    system = _sub(root, "ssd", "System", name=name, description=system_spec_["wiring"])
     units: dict[str, None] = {}
     elements = _sub(system, "ssd", "Elements")
-    for comp_name, fmu_name in system_spec["components"].items():
+    for comp_name, fmu_name in system_spec_["components"].items():
         variables = _model_variables(fmus[comp_name])
         comp = _sub(elements, "ssd", "Component", name=comp_name, type="application/x-fmu-sharedlibrary",
                     source=f"resources/{fmu_name}", implementation="CoSimulation")
-        _connectors(comp, variables, units, {c for _, _, e, c in system_spec["connections"] if e == comp_name})
+        _connectors(comp, variables, units, {c for _, _, e, c in system_spec_["connections"] if e == comp_name})
         _parameter_binding(comp, variables, "reference", f"the parameters {fmu_name} was built with",
                            (parameters or {}).get(comp_name, {}))
     connections = _sub(system, "ssd", "Connections")
-    for start_el, start_c, end_el, end_c in system_spec["connections"]:
+    for start_el, start_c, end_el, end_c in system_spec_["connections"]:
         _sub(connections, "ssd", "Connection", startElement=start_el, startConnector=start_c,
              endElement=end_el, endConnector=end_c)
     # OpenModelica (OMSimulator): fixed-step master at the controller's sample period.
@@ -376,6 +412,7 @@ def validate_ssp(path: str | Path) -> list[str]:
     except Exception as exc:  # noqa: BLE001 - FMPy raises a bare Exception with the schema's messages
         return [" ".join(str(exc).split())]
     inputs = set()
+    n_pairs = 1
     with tempfile.TemporaryDirectory() as tmp:
         connectors = {(None, c.name) for c in ssd.system.connectors}
         for element in ssd.system.elements:
@@ -405,6 +442,8 @@ def validate_ssp(path: str | Path) -> list[str]:
                 problems.append(f"{fmu}: not a Co-Simulation FMU")
                 continue
             fmu_vars = {v.name: v for v in md.modelVariables}
+            if element.name == "beam":
+                n_pairs = pairs_of(fmu_vars)
             for c in element.connectors:
                 v = fmu_vars.get(c.name)
                 if v is None or v.causality != c.kind:
@@ -427,7 +466,7 @@ def validate_ssp(path: str | Path) -> list[str]:
         elif n > 1:
             problems.append(f"input {el}.{con} is fed by {n} connections ({', '.join(feeds[el, con])}); "
                             "an input must be fed by exactly one")
-    for loop in SYSTEMS.get(ssd.system.name, SYSTEMS[SSP_NAME])["required"]:
+    for loop in system_spec(ssd.system.name if ssd.system.name in SYSTEMS else SSP_NAME, n_pairs)["required"]:
         if loop not in present:
             problems.append(f"the loop connection {loop[0]}.{loop[1]} -> {loop[2]}.{loop[3]} is missing "
                             "(the system would run open loop)")

@@ -726,8 +726,13 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     ------
     RuntimeError
         If no C compiler is found, compiling fails, or validation reports a problem (``check``).
+    ValueError
+        If the records are of a beam of several sensor/actuator pairs (the C FMUs have one so far).
     """
-
+    n_pairs = records.get("SmartBeam", {}).get("n_pairs", 1)
+    if n_pairs > 1:
+        raise ValueError(f"the beam has {n_pairs} sensor/actuator pairs: the standalone C FMUs have one pair so far "
+                         "(the Python FMUs, their SSP and the FMPy master take several)")
     out = Path(out_dir) / STANDALONE_DIR
     (out / FMI3_DIR).mkdir(parents=True, exist_ok=True)
     descriptions = {"SmartBeam": "Smart flexible cantilever beam with piezoelectric sensor/actuator pair "

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from .config import SmartBeamConfig, validate_parameter
-from .model import initial_state, modal_model
+from .model import initial_state, modal_model, output_names, per_pair_names
 from .plant import DiscretePlant
 from .slave import STEP_MAX, SafeSlave
 
@@ -39,6 +39,8 @@ class BeamSlave(SafeSlave):
         self._plant = None
         self._last_h = None
         self._stale = True  # outputs do not yet follow the parameters (initialization mode)
+        # the command inputs and the outputs, in the plant's order (one pair: the names without a number)
+        self._names = (per_pair_names("actuator_voltage", self.n_pairs), output_names(self.n_pairs))
 
     # --- variables ---------------------------------------------------------
 
@@ -58,7 +60,7 @@ class BeamSlave(SafeSlave):
                 if self._plant is None:
                     return 0.0
                 a = values["base_acceleration"]
-                loads = self._plant.clamp_loads(values["actuator_voltage"], values["tip_force"], a)
+                loads = self._plant.clamp_loads(self._command(), values["tip_force"], a)
                 return loads[row] if row < 2 else loads[0] + self._plant.modal.clamp_mass * a
             return get_load
         if name == "clamp_mass":
@@ -85,7 +87,15 @@ class BeamSlave(SafeSlave):
 
     def _set_outputs(self, y):
         v = self._values
-        v["sensor_voltage"], v["tip_displacement"], v["tip_velocity"] = y
+        if self.n_pairs == 1:
+            v["sensor_voltage"], v["tip_displacement"], v["tip_velocity"] = y
+        else:
+            v.update(zip(self._names[1], y))
+
+    def _command(self):
+        """The actuator voltage input: a float for one pair, a list of one per pair for several."""
+        v = self._values
+        return v["actuator_voltage"] if self.n_pairs == 1 else [v[n] for n in self._names[0]]
 
     # --- life cycle --------------------------------------------------------
 
@@ -108,7 +118,7 @@ class BeamSlave(SafeSlave):
         try:
             # Fast path: the usual contiguous step of the size used last, nothing pending.
             t = self._time
-            if step_size == self._last_h and not self._refused and self._mode == "step":
+            if step_size == self._last_h and not self._refused and self._mode == "step" and self.n_pairs == 1:
                 tol = 1e-9 * (t if t > 1.0 else 1.0)
                 if tol > 1e-3 * step_size:
                     tol = 1e-3 * step_size
@@ -128,7 +138,7 @@ class BeamSlave(SafeSlave):
             self._error(f"step refused, state kept at t = {self._time!r} s: {msg}")
             return False
         v = self._values
-        self._set_outputs(self._plant.step(step_size, v["actuator_voltage"], v["tip_force"], v["base_acceleration"]))
+        self._set_outputs(self._plant.step(step_size, self._command(), v["tip_force"], v["base_acceleration"]))
         self._time = current_time + step_size
         self._last_h = step_size
         return True

@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from .bounds import BOUNDS
 
-__all__ = ["Variable", "BEAM", "CONTROLLER", "SOURCE", "INTERFACES", "UNITS", "RESULT_COLUMNS", "LOOP",
+__all__ = ["Variable", "BEAM", "PER_PAIR", "interface", "pairs_of", "loop", "result_columns",
+           "CONTROLLER", "SOURCE", "INTERFACES", "UNITS", "RESULT_COLUMNS", "LOOP",
            "CONFIG_CLASSES", "COMPONENT_NAMES", "DESIGN_ONLY_SETTINGS", "component_connections", "variables",
            "by_name", "choice_items", "enumeration_value", "enumeration_name", "initial_dependencies",
            "start_values", "split_parameters"]
@@ -345,6 +346,25 @@ UNITS = {
 #: Columns of every closed-loop result (after ``time``): the beam's outputs, then the command.
 RESULT_COLUMNS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_voltage")
 
+def result_columns(n_pairs: int = 1) -> tuple[str, ...]:
+    """The columns of a closed-loop result (after ``time``): :data:`RESULT_COLUMNS` for one pair; for several the
+    tip's two, then ``sensor_voltage[k]`` and ``actuator_voltage[k]`` per pair.
+
+    Parameters
+    ----------
+    n_pairs : int
+        The number of sensor/actuator pairs.
+
+    Returns
+    -------
+    tuple of str
+    """
+    if n_pairs <= 1:
+        return RESULT_COLUMNS
+    return ("tip_displacement", "tip_velocity", *_numbered("sensor_voltage", n_pairs),
+            *_numbered("actuator_voltage", n_pairs))
+
+
 #: The closed loop's wiring, ``(from FMU, its output, to FMU, its input)``: the beam's measurement to the
 #: controller, its command back, and the disturbance source's force to the beam's tip. The FMPy master, the
 #: SSP, the container and the other engines all wire the loop from this.
@@ -372,20 +392,22 @@ MOUNT: tuple[tuple[str, str, str, str], ...] = (
 )
 
 
-def component_connections(feedback_only: bool = False) -> tuple[tuple[str, str, str, str], ...]:
+def component_connections(feedback_only: bool = False, n_pairs: int = 1) -> tuple[tuple[str, str, str, str], ...]:
     """:data:`LOOP` with component names (:data:`COMPONENT_NAMES`): ``(from, output, to, input)``.
 
     Parameters
     ----------
     feedback_only : bool
         Only the feedback loop between beam and controller (without the disturbance source).
+    n_pairs : int
+        The number of sensor/actuator pairs (each pair's measurement and command its own connection).
 
     Returns
     -------
     tuple of (str, str, str, str)
         The connections in :data:`LOOP`'s order.
     """
-    return tuple((COMPONENT_NAMES[a], av, COMPONENT_NAMES[b], bv) for a, av, b, bv in LOOP
+    return tuple((COMPONENT_NAMES[a], av, COMPONENT_NAMES[b], bv) for a, av, b, bv in loop(n_pairs)
                  if not (feedback_only and "TipForce" in (a, b)))
 
 
@@ -395,7 +417,68 @@ DESIGN_ONLY_SETTINGS = ("reduction_order", "lqg_state_weight", "lqg_input_weight
                         "lqg_sensor_noise", "ppf_damping", "ppf_gain_fraction", "ppf_washout")
 
 
-def variables(model: str, causality: str | None = None) -> tuple[Variable, ...]:
+#: The variables there is one of per sensor/actuator pair (``name[k]`` in an FMU of several pairs): the beam's
+#: patch parameters, its command input and its sensor output; the controller's measurement input, its command
+#: output and its direct-feedback gain.
+PER_PAIR = {
+    "SmartBeam": frozenset({*(v.name for v in BEAM if (v.field or "").startswith("patch.")), "actuator_voltage",
+                            "sensor_voltage"}),
+    "AvcController": frozenset({"sensor_voltage", "actuator_voltage", "direct_gain"}),
+}
+
+
+def _pair_copy(var: Variable, k: int, n_pairs: int, per_pair: frozenset) -> Variable:
+    def names(deps: tuple[str, ...]) -> tuple[str, ...]:
+        return tuple(x for d in deps for x in (_numbered(d, n_pairs) if d in per_pair else (d,)))
+
+    if k == 0:  # a variable of the whole beam: only its dependencies are per pair
+        return replace(var, depends_on=names(var.depends_on), initial_depends_on=names(var.initial_depends_on))
+    return replace(var, name=f"{var.name}[{k}]", description=f"{var.description} (pair {k})",
+                   depends_on=names(var.depends_on), initial_depends_on=names(var.initial_depends_on))
+
+
+def _numbered(name: str, n_pairs: int) -> tuple[str, ...]:
+    return tuple(f"{name}[{k}]" for k in range(1, n_pairs + 1))
+
+
+def interface(model: str, n_pairs: int = 1) -> tuple[Variable, ...]:
+    """The variables of ``model``'s FMU built for ``n_pairs`` sensor/actuator pairs.
+
+    One pair (or a model without pairs): :data:`INTERFACES`' table, unchanged. Several: each variable of
+    :data:`PER_PAIR` in its place as ``name[1]`` … ``name[p]`` (FMI 2.0's structured naming of an array's
+    elements), described "… (pair k)", and every dependency on it on all of them. The number of pairs is
+    structural, a build's choice, so the value references of an FMU of several pairs are its own.
+
+    Parameters
+    ----------
+    model : str
+        ``SmartBeam``, ``AvcController``, ``TipForce``, ``Support`` or ``BaseExcitation``.
+    n_pairs : int
+        The number of sensor/actuator pairs (1 .. :data:`PAIRS_MAX`).
+
+    Returns
+    -------
+    tuple of Variable
+        In interface order.
+
+    Raises
+    ------
+    KeyError
+        If ``model`` is none of these.
+    ValueError
+        If ``n_pairs`` is not an integer in ``1 ..`` :data:`PAIRS_MAX`.
+    """
+    spec = INTERFACES[model]
+    if isinstance(n_pairs, bool) or not isinstance(n_pairs, int) or not 1 <= n_pairs <= PAIRS_MAX:
+        raise ValueError(f"n_pairs = {n_pairs!r} is invalid: must be an integer in [1, {PAIRS_MAX}]")
+    per_pair = PER_PAIR.get(model)
+    if n_pairs == 1 or not per_pair:
+        return spec
+    return tuple(_pair_copy(v, k, n_pairs, per_pair) for v in spec
+                 for k in (range(1, n_pairs + 1) if v.name in per_pair else (0,)))
+
+
+def variables(model: str, causality: str | None = None, n_pairs: int = 1) -> tuple[Variable, ...]:
     """The variables of ``model`` (``SmartBeam``, ``AvcController``, ``TipForce``), optionally of one causality.
 
     Parameters
@@ -404,6 +487,8 @@ def variables(model: str, causality: str | None = None) -> tuple[Variable, ...]:
         ``SmartBeam``, ``AvcController`` or ``TipForce``.
     causality : str, optional
         ``parameter``, ``input`` or ``output``; None: every variable.
+    n_pairs : int
+        The number of sensor/actuator pairs of the FMU (:func:`interface`).
 
     Returns
     -------
@@ -415,16 +500,18 @@ def variables(model: str, causality: str | None = None) -> tuple[Variable, ...]:
     KeyError
         If ``model`` is none of the three.
     """
-    return tuple(v for v in INTERFACES[model] if causality is None or v.causality == causality)
+    return tuple(v for v in interface(model, n_pairs) if causality is None or v.causality == causality)
 
 
-def by_name(model: str) -> dict[str, Variable]:
+def by_name(model: str, n_pairs: int = 1) -> dict[str, Variable]:
     """The variables of ``model`` by name.
 
     Parameters
     ----------
     model : str
         ``SmartBeam``, ``AvcController`` or ``TipForce``.
+    n_pairs : int
+        The number of sensor/actuator pairs of the FMU (:func:`interface`).
 
     Returns
     -------
@@ -436,7 +523,54 @@ def by_name(model: str) -> dict[str, Variable]:
     KeyError
         If ``model`` is none of the three.
     """
-    return {v.name: v for v in INTERFACES[model]}
+    return {v.name: v for v in interface(model, n_pairs)}
+
+
+def pairs_of(names) -> int:
+    """The number of sensor/actuator pairs of an FMU with the variable names ``names``: ``p`` if it has
+    ``sensor_voltage[1]`` … ``sensor_voltage[p]``, else 1.
+
+    Parameters
+    ----------
+    names : iterable of str
+        An FMU's variable names.
+
+    Returns
+    -------
+    int
+    """
+    names = set(names)
+    p = 0
+    while f"sensor_voltage[{p + 1}]" in names:
+        p += 1
+    return max(p, 1)
+
+
+def loop(n_pairs: int = 1) -> tuple[tuple[str, str, str, str], ...]:
+    """:data:`LOOP` for ``n_pairs`` pairs: the measurement and the command once per pair (``name[k]``).
+
+    Parameters
+    ----------
+    n_pairs : int
+        The number of sensor/actuator pairs.
+
+    Returns
+    -------
+    tuple of (str, str, str, str)
+    """
+    return _expand_wiring(LOOP, n_pairs)
+
+
+def _expand_wiring(wiring, n_pairs: int):
+    if n_pairs <= 1:
+        return wiring
+    out: list[tuple[str, str, str, str]] = []
+    for a, av, b, bv in wiring:
+        if av in PER_PAIR.get(a, ()) and bv in PER_PAIR.get(b, ()):
+            out.extend((a, f"{av}[{k}]", b, f"{bv}[{k}]") for k in range(1, n_pairs + 1))
+        else:
+            out.append((a, av, b, bv))
+    return tuple(out)
 
 
 def choice_items(model: str, name: str) -> tuple[str, ...]:
@@ -542,7 +676,7 @@ def _attribute(obj: Any, path: str) -> Any:
     return obj
 
 
-def start_values(model: str, source: Any = None) -> dict[str, Any]:
+def start_values(model: str, source: Any = None, n_pairs: int | None = None) -> dict[str, Any]:
     """The parameter start values of ``model``'s FMU.
 
     Parameters
@@ -552,16 +686,34 @@ def start_values(model: str, source: Any = None) -> dict[str, Any]:
     source : object, optional
         The configuration the FMU is built for (a ``SmartBeamConfig`` for the
         beam, ``ControllerSettings`` for the controller): each parameter with
-        a :attr:`Variable.field` takes its value there, the others their
-        :attr:`Variable.default`. None: every parameter its default.
+        a :attr:`Variable.field` takes its value there (pair ``k``'s patch for
+        ``piezo_start[k]``), the others their :attr:`Variable.default`. None:
+        every parameter its default.
+    n_pairs : int, optional
+        The number of sensor/actuator pairs of the FMU (:func:`interface`); None: the beam's (``source.n_pairs``),
+        or one.
 
     Returns
     -------
     dict
         ``{name: value}`` in interface order (choices by item name).
     """
-    return {v.name: (_attribute(source, v.field) if source is not None and v.field else v.default)
-            for v in INTERFACES[model] if v.causality == "parameter"}
+    if n_pairs is None:
+        n_pairs = getattr(source, "n_pairs", 1) if model == "SmartBeam" else 1
+    base = {v.name: v for v in INTERFACES[model]}
+    out = {}
+    for v in interface(model, n_pairs):
+        if v.causality != "parameter":
+            continue
+        pair = PAIR_NAME.match(v.name)
+        spec = base[pair.group(1)] if pair else v
+        if source is None or not spec.field:
+            out[v.name] = spec.default
+        elif pair and spec.field.startswith("patch."):
+            out[v.name] = _attribute(source.patches[int(pair.group(2)) - 1], spec.field.split(".", 1)[1])
+        else:
+            out[v.name] = _attribute(source, spec.field)
+    return out
 
 
 #: A patch parameter of one of several pairs: ``piezo_start[2]`` (pairs from 1, ASCII digits, no leading zero).

@@ -15,7 +15,7 @@ import numpy as np
 from .model import ModalModel
 from .zoh import modal_zoh
 
-__all__ = ["DiscretePlant", "load_error"]
+__all__ = ["DiscretePlant", "load_error", "direct_feedback_radius"]
 
 _DBL_MAX = float(np.finfo(float).max)
 
@@ -300,3 +300,34 @@ class DiscretePlant:
         self._cur = 1 - self._cur
         self._z = nxt
         return nxt[n:].tolist()
+
+
+def direct_feedback_radius(plant: DiscretePlant, sample_period: float, gains) -> float:
+    """The largest closed-loop pole modulus of direct feedback ``u[k+1] = −G V_s[k]`` with the full plant.
+
+    ``G = diag(gains)``, one gain per sensor/actuator pair (decentralised); the held commands are the loop's
+    ``p`` extra states. The plant is the exact zero-order hold of ``plant``'s modal model at the sample period
+    (:meth:`DiscretePlant.discretisation`), so these are the poles of
+    :func:`smartbeam.design.compensator.closed_loop_poles` in modal coordinates (numpy only: the controller
+    FMU checks a gain vector of several pairs at run time with it).
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The full plant.
+    sample_period : float
+        [s].
+    gains : array_like
+        One gain per pair [V/V].
+
+    Returns
+    -------
+    float
+        Below 1: the loop is stable.
+    """
+    Phi, Gam = plant.discretisation(sample_period)
+    m = plant.modal.n_channels
+    g = np.asarray(gains, dtype=float).reshape(m)
+    top = np.hstack([Phi, Gam[:, :m]])
+    bottom = np.hstack([-g[:, None] * plant.C[:m], np.zeros((m, m))])
+    return float(np.abs(np.linalg.eigvals(np.vstack([top, bottom]))).max())

@@ -26,6 +26,7 @@ import ctypes
 import json
 import math
 import sysconfig
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -154,6 +155,28 @@ def read_build(resources: str | None, model: str) -> dict:
     return build
 
 
+class _SetString:
+    """``slave.set_string`` as an attribute of the instance itself (not a bound method: no reference cycle).
+
+    pythonfmu 0.7.0 looks ``set_string`` up with a ``UnicodeDecodeError`` pending (see
+    :meth:`SafeSlave.set_string`). The class's function is found (it is in the first class dict of the MRO), but
+    the lookup goes on into the instance's attributes: once CPython keeps them in a dictionary of their own
+    (past about 30 attributes; the controller's instances have more) a miss there reports the pending error as
+    the lookup's, pythonfmu calls NULL and the host crashes. An entry there is a hit, whatever the layout."""
+
+    __slots__ = ("_slave",)
+
+    def __init__(self, slave):
+        self._slave = weakref.ref(slave)
+
+    def __call__(self, vrs, values, _clear=_PYERR_CLEAR):
+        if _clear is not None:
+            _clear()  # first: the decode error pythonfmu left pending
+        slave = self._slave()
+        if slave is not None:
+            type(slave).set_string(slave, vrs, values)
+
+
 class Refusal(ValueError):
     """A value or call the FMU refuses (the message says why)."""
 
@@ -185,12 +208,19 @@ class SafeSlave(Fmi2Slave):
         self._mode = "instantiated"          # -> "initialization" -> "step" -> "terminated"
         self._time = 0.0
         self._values: dict[str, Any] = {}
-        self._vars = {v.name: v for v in variables(self.MODEL)}
         try:
             self._build = read_build(self.resources, self.MODEL)
         except ValueError as exc:
             self._build = {"start_values": {}, "stamp": None}
             self._refuse("build", str(exc))
+        #: the number of sensor/actuator pairs the FMU was built for (structural: its variables follow it)
+        self.n_pairs = self._build.get("n_pairs", 1)
+        try:
+            self._vars = {v.name: v for v in variables(self.MODEL, n_pairs=self.n_pairs)}
+        except ValueError as exc:
+            self._refuse("build", f"the build record's {exc}")
+            self.n_pairs = 1
+            self._vars = {v.name: v for v in variables(self.MODEL)}
         self.stamp = self._build.get("stamp")
         self.version = self._build.get("smartbeam_version", "0")
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0,
@@ -205,6 +235,9 @@ class SafeSlave(Fmi2Slave):
         self._value_vr = {vr: v.name for vr, v in self.vars.items()
                           if v.name in self._values and v.name not in self.DERIVED}
         self._real_getters = {vr: v.getter for vr, v in self.vars.items() if isinstance(v, Real)}
+        # fmi2SetString's entry in the instance's own dict (see set_string): found with an exception pending
+        # however the instance's attributes are stored
+        self.set_string = _SetString(self)
 
     # --- registration ------------------------------------------------------
 

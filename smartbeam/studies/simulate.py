@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, reference_config
+from smartbeam.runtime.model import per_pair_names
 from smartbeam.runtime.interface import by_name
 from smartbeam.runtime.source import SIGNALS, signal
 from smartbeam.design.analysis import integrated_squared, settling_time
@@ -203,17 +204,21 @@ def simulate(element: int, open_loop: bool, beam_parameters: dict[str, Any] | No
     path = out / result_file_name(open_loop, element, given)
     write_results_csv(path, r)
     w0 = float(r["tip_displacement"][0])
+    commands = per_pair_names("actuator_voltage", config.n_pairs)
     figures = {
         "initial_tip_displacement": w0,
         "settling_time": float(settling_time(r["time"], r["tip_displacement"], w0)),
-        "peak_voltage": float(np.abs(r["actuator_voltage"]).max()),
+        "peak_voltage": float(max(np.abs(r[c]).max() for c in commands)),  # over every pair
         "integral_w2": float(integrated_squared(r["time"], r["tip_displacement"])),
     }
-    (patch,) = config.patches  # the beam parameters move the reference's patch, they cannot remove it
+    # the beam parameters move the reference's patch or add pairs (piezo_start[2] = ...), they cannot remove it
+    if config.patches == (reference.patch,):
+        case = f"patch on element {element}"
+    else:
+        case = ("patch " if config.n_pairs == 1 else "patches ") + ", ".join(
+            f"{p.start:g}..{p.start + p.length:g} m" for p in config.patches)
     text = table(["quantity", "value"], [
-        ("case", (f"patch on element {element}" if patch == reference.patch else
-                  f"patch {patch.start:g}..{patch.start + patch.length:g} m")
-         + (" (open loop)" if open_loop else " (closed loop)")),
+        ("case", case + (" (open loop)" if open_loop else " (closed loop)")),
         *([] if open_loop else [("control law", f"{ctrl_p.get('control_law', settings.control_law)} on the "
                                  f"{ctrl_p.get('reduction_method', settings.reduction_method)} model")]),
         ("parameters set", ", ".join(f"{k}={v}" for k, v in {**beam_p, **design_p, **ctrl_p}.items())
@@ -222,7 +227,8 @@ def simulate(element: int, open_loop: bool, beam_parameters: dict[str, Any] | No
         ("FMUs", str(fmus["SmartBeam"].parent)),
         ("initial tip displacement [m]", f"{figures['initial_tip_displacement']:.6g}"),
         ("2 % settling time [s]", fmt_t(figures["settling_time"])),
-        ("peak |actuator_voltage| [V]", f"{figures['peak_voltage']:.3f}"),
+        ("peak |actuator_voltage| [V]" + (" (of every pair)" if config.n_pairs > 1 else ""),
+         f"{figures['peak_voltage']:.3f}"),
         ("integral of w_tip^2 [m^2 s]", f"{figures['integral_w2']:.4e}"),
         ("result file", str(path)),
     ])

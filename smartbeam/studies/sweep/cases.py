@@ -34,7 +34,7 @@ from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, simu
 from smartbeam.design.laws import design_law
 from smartbeam.design.placement import placement_measures
 from smartbeam.design.reduction import DroppedModeWarning, reduce_model
-from smartbeam.export.pythonfmus import build_records, check_design_size
+from smartbeam.export.pythonfmus import build_records, check_design_size, check_one_pair
 from smartbeam.export.standalone import build_standalone
 from smartbeam.cosim.master import CoSimulation, CosimError
 from smartbeam.studies.sweep.cache import configuration_key
@@ -211,6 +211,7 @@ def build_configuration(params: dict) -> dict:
     """
     config, settings, _ = _split(params)
     try:
+        check_one_pair(config)  # (before the designs: the standalone FMUs have one pair so far)
         records = build_records(config, settings)
     except ValueError as exc:  # a configuration the design refuses: its cases become invalid rows
         return {"invalid": " ".join(str(exc).split())}

@@ -1,0 +1,230 @@
+"""Two sensor/actuator pairs through the FMUs: one variable per pair, the co-simulation, the SSP, run-time checks.
+
+References: the library's monolithic closed loop (:func:`smartbeam.design.compensator.simulate`, itself checked
+against scipy's ``expm`` of the physical state space in ``test_pairs_control.py``); the closed-loop poles of the
+design code (:func:`smartbeam.design.compensator.closed_loop_poles`, physical coordinates through python-control's
+sampling) for the controller FMU's own numpy check of several direct gains; our FMPy master for the other engines.
+"""
+from __future__ import annotations
+
+import importlib.util
+import warnings
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+
+from smartbeam.cosim.master import CoSimulation, FMUInstance
+from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, simulate
+from smartbeam.design.laws import design_law
+from smartbeam.design.reduction import DroppedModeWarning, reduce_model
+from smartbeam.export.pythonfmus import build_fmus
+from smartbeam.runtime.config import ControllerSettings
+from smartbeam.runtime.model import modal_model
+from smartbeam.runtime.plant import DiscretePlant, direct_feedback_radius
+
+from test_mounted import _two_pairs
+
+pytestmark = pytest.mark.integration
+
+TWO = _two_pairs()  # 16 elements, 7.5 cm patches at the clamp and at 0.225..0.3 m
+S = ControllerSettings()
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    return build_fmus(tmp_path_factory.mktemp("pairs") / "fmus", TWO, verbose=False)
+
+
+def _init(inst, **params):
+    for name, value in params.items():
+        inst.set(name, value)
+    inst.fmu.setupExperiment(startTime=0.0)
+    inst.fmu.enterInitializationMode()
+    inst.fmu.exitInitializationMode()
+
+
+def test_each_pair_has_its_own_variables_under_structured_names(fmus):
+    """The beam: ``actuator_voltage[k]`` inputs, ``sensor_voltage[k]`` outputs and each patch's parameters per pair,
+    in place of the one pair's, with their units, descriptions naming the pair, and the configuration's values; the
+    loads on the support depend on both commands. The controller: the matching vectors and a gain per pair."""
+    beam = read_model_description(str(fmus["SmartBeam"]))
+    assert beam.variableNamingConvention == "structured"
+    v = {x.name: x for x in beam.modelVariables}
+    assert [x.name for x in beam.modelVariables if x.causality == "input"] == [
+        "actuator_voltage[1]", "actuator_voltage[2]", "tip_force", "base_acceleration"]
+    assert [x.name for x in beam.modelVariables if x.causality == "output"][:4] == [
+        "sensor_voltage[1]", "sensor_voltage[2]", "tip_displacement", "tip_velocity"]
+    assert "actuator_voltage" not in v and "sensor_voltage" not in v and "piezo_start" not in v
+    for k, patch in enumerate(TWO.patches, start=1):
+        assert float(v[f"piezo_start[{k}]"].start) == patch.start
+        assert float(v[f"piezo_length[{k}]"].start) == patch.length
+        assert v[f"sensor_voltage[{k}]"].unit == v[f"actuator_voltage[{k}]"].unit == "V"
+        assert v[f"sensor_voltage[{k}]"].description.endswith(f"(pair {k})")
+        assert v[f"d31[{k}]"].unit == "m/V"
+    assert [x.valueReference for x in beam.modelVariables] == list(range(len(beam.modelVariables)))
+    clamp = next(u for u in beam.outputs if u.variable.name == "clamp_force")
+    assert {"actuator_voltage[1]", "actuator_voltage[2]"} <= {d.name for d in clamp.dependencies}
+    ctrl = read_model_description(str(fmus["AvcController"]))
+    c = {x.name: x for x in ctrl.modelVariables}
+    assert [x.name for x in ctrl.modelVariables if x.causality == "input"] == ["sensor_voltage[1]", "sensor_voltage[2]"]
+    assert [x.name for x in ctrl.modelVariables if x.causality == "output"] == ["actuator_voltage[1]",
+                                                                               "actuator_voltage[2]"]
+    assert [c[f"direct_gain[{k}]"].variability for k in (1, 2)] == ["tunable"] * 2
+    assert "direct_gain" not in c
+
+
+@pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf", "pid", "direct"])
+def test_two_pair_cosimulation_equals_the_monolithic_loop(fmus, law):
+    """Each law's co-simulation of the two FMUs is the library's monolithic loop of the same design (1e-9 of each
+    column's range; the same code steps both, so it is exact here), both pairs act and stay within the limit."""
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        r = cs.run(stop_time=3.0, step_size=S.sample_period, controller_parameters={"control_law": law})
+    if law == "direct":
+        comp = DirectFeedback(np.array([1e7, 1e7]), S.sample_period, S.voltage_limit)  # the FMU's start values
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DroppedModeWarning)
+            comp = design_law(law, TWO, S, reduce_model(TWO, S.reduction_order, "balanced"))
+    ref = simulate(TWO, comp, stop_time=3.0, step_size=S.sample_period)
+    assert r.dtype.names == ref.dtype.names
+    for name in ref.dtype.names[1:]:
+        assert np.abs(r[name] - ref[name]).max() <= 1e-9 * np.abs(ref[name]).max(), name
+    for k in (1, 2):
+        u = r[f"actuator_voltage[{k}]"]
+        assert 1.0 < np.abs(u).max() <= S.voltage_limit
+
+
+def test_two_pair_ssp_runs_alike_in_every_engine(fmus):
+    """SmartBeamAVC.ssp wires each pair (validated: every pair's two loop connections are required), and FMPy's
+    simulate_ssp and libcosim run it as our master does."""
+    from smartbeam.cosim.engines import run_fmpy_ssp, run_libcosim
+    from smartbeam.export.ssp import system_spec, validate_ssp
+
+    assert validate_ssp(fmus["ssp"]) == []
+    required = system_spec("SmartBeamAVC", 2)["required"]
+    assert ("beam", "sensor_voltage[2]", "controller", "sensor_voltage[2]") in required
+    assert ("controller", "actuator_voltage[2]", "beam", "actuator_voltage[2]") in required
+    with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
+        ref = cs.run(stop_time=0.5, step_size=S.sample_period)
+    runs = [run_fmpy_ssp(fmus["ssp"], 0.5, S.sample_period)]
+    if importlib.util.find_spec("libcosimpy") is not None:  # (no libcosimpy wheel for every Python)
+        runs.append(run_libcosim(0.5, S.sample_period, ssp=fmus["ssp"]))
+    for r in runs:
+        assert r.dtype.names == ref.dtype.names
+        for name in ref.dtype.names[1:]:
+            assert np.abs(r[name] - ref[name][1:]).max() <= 1e-12 * np.abs(ref[name]).max(), name
+
+
+def test_the_controller_checks_several_direct_gains_as_the_design_code_does():
+    """The controller FMU's numpy check of a gain vector (modal coordinates) gives the design code's largest
+    closed-loop pole modulus (physical coordinates)."""
+    plant = DiscretePlant(modal_model(TWO))
+    for gains in ([1e7, 1e7], [-3e7, 3e7], [-3e7, 1e7], [3e8, 1e8], [1e8, 3e8]):
+        ref = np.abs(closed_loop_poles(TWO, DirectFeedback(np.array(gains), S.sample_period, 100.0))).max()
+        assert direct_feedback_radius(plant, S.sample_period, gains) == pytest.approx(ref, abs=1e-9)
+
+
+def test_direct_gains_of_two_pairs_are_checked_together(fmus):
+    """The pairs act together: with the gains (1e7, 1e7) running, (-3e7, 3e7) set in one call is stable and taken,
+    though -3e7 with the other's 1e7 would not be (each radius from the check above); -1e8 alone is refused (with
+    3e7, unstable), named with both gains, the gains kept, the next step discarded until a good value; unstable
+    start values are refused at initialisation."""
+    plant = DiscretePlant(modal_model(TWO))
+    assert direct_feedback_radius(plant, S.sample_period, [-3e7, 3e7]) < 1
+    assert direct_feedback_radius(plant, S.sample_period, [-3e7, 1e7]) >= 1
+    assert direct_feedback_radius(plant, S.sample_period, [-1e8, 3e7]) >= 1
+    ctrl = FMUInstance(fmus["AvcController"], "ctrl")
+    try:
+        _init(ctrl, control_law="direct")
+        g = [ctrl.vr("direct_gain[1]"), ctrl.vr("direct_gain[2]")]
+        ctrl.fmu.doStep(0.0, 1e-3)
+        ctrl.fmu.setReal(g, [-3e7, 3e7])
+        ctrl.fmu.doStep(1e-3, 1e-3)
+        assert ctrl.fmu.getReal(g) == [-3e7, 3e7]
+        ctrl.fmu.setReal(g[:1], [-1e8])  # pythonfmu: refused, reported by the next step
+        with pytest.raises(FMICallException):
+            ctrl.fmu.doStep(2e-3, 1e-3)
+        msg = ctrl.last_messages(3)
+        assert "direct_gain[1] = -100000000.0, direct_gain[2] = 30000000.0 refused for control_law = direct" in msg
+        assert "checked together" in msg
+        assert ctrl.fmu.getReal(g) == [-3e7, 3e7]  # kept
+        ctrl.fmu.setReal(g[:1], [-1e7])
+        ctrl.fmu.doStep(2e-3, 1e-3)  # a good value clears the refusal
+        ctrl.reset()
+        ctrl.set("control_law", "direct")
+        ctrl.set("direct_gain[1]", 1e8)
+        ctrl.set("direct_gain[2]", 3e8)
+        ctrl.fmu.setupExperiment(startTime=0.0)
+        ctrl.fmu.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            ctrl.fmu.exitInitializationMode()
+            ctrl.fmu.doStep(0.0, 1e-3)
+        assert "direct_gain[1] = 100000000.0, direct_gain[2] = 300000000.0 refused" in ctrl.last_messages(3)
+    finally:
+        ctrl.free()
+
+
+@pytest.mark.parametrize("law", ["lqg", "direct"])
+def test_two_pair_fmu_states_restore_the_run(fmus, law):
+    """Both FMUs' states of two pairs, taken mid-run and serialized, restore it: the run from there is repeated
+    exactly (the observer's and the held commands' vectors included)."""
+    beam, ctrl = FMUInstance(fmus["SmartBeam"], "beam"), FMUInstance(fmus["AvcController"], "ctrl")
+    try:
+        _init(beam)
+        _init(ctrl, control_law=law)
+        ys = [beam.vr(f"sensor_voltage[{k}]") for k in (1, 2)]
+        us = [ctrl.vr(f"actuator_voltage[{k}]") for k in (1, 2)]
+        ys_c = [ctrl.vr(f"sensor_voltage[{k}]") for k in (1, 2)]
+        us_b = [beam.vr(f"actuator_voltage[{k}]") for k in (1, 2)]
+        tip = beam.vr("tip_displacement")
+
+        def run(k0, n):
+            out = []
+            for k in range(k0, k0 + n):
+                y, u = beam.fmu.getReal(ys), ctrl.fmu.getReal(us)
+                out.append((*y, *u, *beam.fmu.getReal([tip])))
+                ctrl.fmu.setReal(ys_c, y)
+                beam.fmu.setReal(us_b, u)
+                beam.fmu.doStep(k * 1e-3, 1e-3)
+                ctrl.fmu.doStep(k * 1e-3, 1e-3)
+            return out
+
+        run(0, 300)
+        states = [(i, i.fmu.serializeFMUstate(i.fmu.getFMUstate())) for i in (beam, ctrl)]
+        first = run(300, 200)
+        assert max(abs(x) for row in first for x in row[2:4]) > 1.0  # both commands act
+        for inst, blob in states:
+            inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
+        assert run(300, 200) == first
+    finally:
+        beam.free()
+        ctrl.free()
+
+
+def test_build_and_simulate_two_pairs_from_the_command_line(tmp_path, monkeypatch, capsys):
+    """`smartbeam build --config` of two [[beam.patch]] tables builds both FMUs and their SSP; with --standalone or
+    --container (one pair so far) it is one line and exit 2 before anything is built; `simulate --param
+    piezo_start[2]=...` runs the two pairs and says so."""
+    from smartbeam.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    f = tmp_path / "two.toml"
+    f.write_text("[beam]\nn_elements = 16\n[[beam.patch]]\nstart = 0.0\nlength = 0.075\n"
+                 "[[beam.patch]]\nstart = 0.225\nlength = 0.075\n")
+    for flag, what in (("--standalone", "the standalone C FMUs"), ("--container", "the container FMUs")):
+        assert main(["build", "--config", str(f), "--out", str(tmp_path / "c"), flag]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"--config {f}: the beam has 2 sensor/actuator pairs: {what} have one pair" in err[0]
+    assert not list(tmp_path.rglob("*.fmu"))
+    assert main(["build", "--config", str(f), "--out", str(tmp_path / "fmus"), "--no-validate"]) == 0
+    md = read_model_description(str(tmp_path / "fmus" / "SmartBeam.fmu"))
+    assert [x.start for x in md.modelVariables if x.name.startswith("piezo_start")] == ["0.0", "0.225"]
+    assert (tmp_path / "fmus" / "SmartBeamAVC.ssp").is_file()
+    capsys.readouterr()
+    assert main(["simulate", "--param", "piezo_start[2]=0.225", "--stop-time", "1", "--out", "out"]) == 0
+    text = capsys.readouterr().out
+    assert "patches 0.075..0.15 m, 0.225..0.3 m (closed loop)" in text
+    (csv,) = (tmp_path / "out").glob("*.csv")
+    assert csv.read_text().splitlines()[0].endswith('"actuator_voltage[1] [V]","actuator_voltage[2] [V]"')
