@@ -215,8 +215,9 @@ class ClampInertia:
         ``P = mass v_b + m_fᵀ q̇`` and the angular momentum about the clamp
         ``H = first_moment v_b + n_fᵀ q̇``; a base acceleration ``a_b`` loads the
         free DOFs with ``−m_f a_b`` (the consistent load of ``−ρA a_b``).
-    actuator_moments : ndarray, shape (max(n_pairs, 1),)
-        Per pair, the net moment of the actuator's loads per volt [N m/V] about any point:
+    actuator_moments : ndarray, shape (p,)
+        Per pair (``p`` of them, one for a beam without a pair), the net moment of the actuator's loads
+        per volt [N m/V] about any point:
         ``E_p d31 b z̄ (x_j − x_i)`` for ``force_pair`` (its two equal and opposite
         transverse forces are not self-equilibrated in moment, so the clamp must
         react it), 0 for ``moment_pair``. Their net force is zero in both models.
