@@ -276,9 +276,14 @@ def test_a_sweep_grid_over_two_pairs_runs_monolithic_and_names_overlaps(tmp_path
                                                    rel=1e-12)
     assert rows[1]["peak_voltage"] == max(np.abs(ref["actuator_voltage[1]"]).max(),
                                           np.abs(ref["actuator_voltage[2]"]).max())
-    # the FMU engine (the standalone FMUs) says why it cannot build them (yet)
+    # the FMU engine (the standalone FMUs of two pairs) gives the same row, to the FMUs' round-off
+    from smartbeam.studies.sweep.cases import run_case_fmu
+
     built = build_configuration(cases[1].params)
-    assert "invalid" in built and "the standalone C FMUs have one pair so far" in built["invalid"]
+    row = run_case_fmu(cases[1].params, built, grid.stop_time, grid.step_size)
+    assert row["status"] == "ok"
+    for key in ("integral_w2", "peak_voltage", "actuator_energy"):
+        assert row[key] == pytest.approx(rows[1][key], rel=1e-9), key
     g.write_text('[beam]\n"piezo_start[2]" = [-1.0]\n')
     with pytest.raises(ValueError, match=r"beam.piezo_start\[2\] = -1.0 is invalid: must be >= 0"):
         load_grid(g)

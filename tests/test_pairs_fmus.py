@@ -1,9 +1,11 @@
 """Two sensor/actuator pairs through the FMUs: one variable per pair, the co-simulation, the SSP, run-time checks.
 
-References: the library's monolithic closed loop (:func:`smartbeam.design.compensator.simulate`, itself checked
-against scipy's ``expm`` of the physical state space in ``test_pairs_control.py``); the closed-loop poles of the
-design code (:func:`smartbeam.design.compensator.closed_loop_poles`, physical coordinates through python-control's
-sampling) for the controller FMU's own numpy check of several direct gains; our FMPy master for the other engines.
+References: for the standalone C FMUs, the Python FMUs of the same build; the library's monolithic closed loop
+(:func:`smartbeam.design.compensator.simulate`, itself checked against scipy's ``expm`` of the physical state
+space in ``test_pairs_control.py``); the closed-loop poles of the design code
+(:func:`smartbeam.design.compensator.closed_loop_poles`, physical coordinates through python-control's sampling)
+and numpy's eigenvalues for both controller FMUs' checks of several direct gains; our FMPy master for the other
+engines.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, simu
 from smartbeam.design.laws import design_law
 from smartbeam.design.reduction import DroppedModeWarning, reduce_model
 from smartbeam.export.pythonfmus import build_fmus
+from smartbeam.export.standalone import find_compiler
 from smartbeam.runtime.config import ControllerSettings
 from smartbeam.runtime.model import modal_model
 from smartbeam.runtime.plant import DiscretePlant, direct_feedback_radius
@@ -34,7 +37,10 @@ S = ControllerSettings()
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
-    return build_fmus(tmp_path_factory.mktemp("pairs") / "fmus", TWO, verbose=False)
+    """Both kinds of FMU for two pairs (the standalone ones: FMI 2.0; FMI 3.0's have one pair so far)."""
+    if find_compiler() is None:
+        pytest.skip("no C compiler to build the standalone FMUs")
+    return build_fmus(tmp_path_factory.mktemp("pairs") / "fmus", TWO, verbose=False, standalone=True)
 
 
 def _init(inst, **params):
@@ -204,19 +210,19 @@ def test_two_pair_fmu_states_restore_the_run(fmus, law):
 
 
 def test_build_and_simulate_two_pairs_from_the_command_line(tmp_path, monkeypatch, capsys):
-    """`smartbeam build --config` of two [[beam.patch]] tables builds both FMUs and their SSP; with --standalone or
-    --container (one pair so far) it is one line and exit 2 before anything is built; `simulate --param
-    piezo_start[2]=...` runs the two pairs and says so."""
+    """`smartbeam build --config` of two [[beam.patch]] tables builds both FMUs and their SSP; with --container (one
+    pair so far) it is one line and exit 2 before anything is built; `simulate --param piezo_start[2]=...` runs the
+    two pairs and says so."""
     from smartbeam.cli import main
 
     monkeypatch.chdir(tmp_path)
     f = tmp_path / "two.toml"
     f.write_text("[beam]\nn_elements = 16\n[[beam.patch]]\nstart = 0.0\nlength = 0.075\n"
                  "[[beam.patch]]\nstart = 0.225\nlength = 0.075\n")
-    for flag, what in (("--standalone", "the standalone C FMUs"), ("--container", "the container FMUs")):
-        assert main(["build", "--config", str(f), "--out", str(tmp_path / "c"), flag]) == 2
-        err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and f"--config {f}: the beam has 2 sensor/actuator pairs: {what} have one pair" in err[0]
+    assert main(["build", "--config", str(f), "--out", str(tmp_path / "c"), "--container"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert f"--config {f}: the beam has 2 sensor/actuator pairs: the container FMUs have one" in err[0]
     assert not list(tmp_path.rglob("*.fmu"))
     assert main(["build", "--config", str(f), "--out", str(tmp_path / "fmus"), "--no-validate"]) == 0
     md = read_model_description(str(tmp_path / "fmus" / "SmartBeam.fmu"))
@@ -228,3 +234,140 @@ def test_build_and_simulate_two_pairs_from_the_command_line(tmp_path, monkeypatc
     assert "patches 0.075..0.15 m, 0.225..0.3 m (closed loop)" in text
     (csv,) = (tmp_path / "out").glob("*.csv")
     assert csv.read_text().splitlines()[0].endswith('"actuator_voltage[1] [V]","actuator_voltage[2] [V]"')
+
+
+@pytest.mark.parametrize("law", ["pole_placement", "lqg", "ppf", "pid", "direct"])
+def test_standalone_two_pair_fmus_equal_the_python_ones(fmus, law):
+    """The C FMUs of two pairs declare the Python ones' variables and run each law's closed loop as they do (1e-9
+    of each column's range)."""
+    for model in ("SmartBeam", "AvcController"):
+        names = [(v.name, v.causality, v.valueReference)
+                 for v in read_model_description(str(fmus[f"standalone/{model}"])).modelVariables
+                 if v.causality != "local"]
+        assert names == [(v.name, v.causality, v.valueReference)
+                         for v in read_model_description(str(fmus[model])).modelVariables]
+    runs = []
+    for kind in ("", "standalone/"):
+        with CoSimulation(fmus[f"{kind}SmartBeam"], fmus[f"{kind}AvcController"]) as cs:
+            runs.append(cs.run(stop_time=3.0, step_size=S.sample_period, controller_parameters={"control_law": law}))
+    py, c = runs
+    assert c.dtype.names == py.dtype.names
+    for name in py.dtype.names[1:]:
+        assert np.abs(c[name] - py[name]).max() <= 1e-9 * np.abs(py[name]).max(), name
+
+
+def _held_run(fmu, law, y, h):
+    """The controller alone: initialised, one step of ``h`` with the sensors held at ``y``, then 20 samples of a
+    varying input; the commands after each step."""
+    c = FMUInstance(fmu, "ctrl")
+    try:
+        _init(c, control_law=law)
+        ys = [c.vr(f"sensor_voltage[{k}]") for k in (1, 2)]
+        us = [c.vr(f"actuator_voltage[{k}]") for k in (1, 2)]
+        c.fmu.setReal(ys, list(y))
+        c.fmu.doStep(0.0, h)
+        out = [c.fmu.getReal(us)]
+        for k in range(20):
+            c.fmu.setReal(ys, [0.01 * np.sin(k), -0.02])
+            c.fmu.doStep(h + k * S.sample_period, S.sample_period)
+            out.append(c.fmu.getReal(us))
+        return np.array(out)
+    finally:
+        c.free()
+
+
+@pytest.mark.parametrize("law", ["pole_placement", "lqg", "pid"])
+def test_standalone_long_held_steps_of_two_pairs_equal_the_python_ones(fmus, law):
+    """A step of 5000 samples with both sensors held jumps in closed form in both kinds once one of the 3^2 regimes
+    is certain (both channels free, one saturated, both saturated); the commands then and after agree (1e-9 of the
+    limit)."""
+    seen = set()  # how many channels end the long step saturated
+    for y in ((1e-9, -2e-9), (1e-7, -2e-7), (1e-5, -1e-5), (1e-4, -2e-4), (1e-3, 0.0), (5.0, 5.0)):
+        py = _held_run(fmus["AvcController"], law, y, 5.0)
+        c = _held_run(fmus["standalone/AvcController"], law, y, 5.0)
+        assert np.abs(c - py).max() <= 1e-9 * S.voltage_limit, y
+        seen.add(int(np.sum(np.abs(py[0]) == S.voltage_limit)))
+    assert seen == {0, 1, 2}
+
+
+def test_standalone_checks_direct_gain_vectors_as_the_eigenvalues(fmus):
+    """The C controller has no eigenvalue solver: it checks a gain vector by the argument principle on the loop's
+    return difference (controller.c). Its verdict, at initialisation, is the eigenvalues' (the Python FMU's check)
+    on a grid of gains over eight decades and both signs, at 300 random vectors, and within 1e-4 of the stability
+    boundary along eight rays."""
+    plant = DiscretePlant(modal_model(TWO))
+
+    def radius(g):
+        return direct_feedback_radius(plant, S.sample_period, g)
+
+    levels = [-1e9, -1e8, -3e7, -1e7, -3e6, -1e6, 0.0, 1e6, 3e6, 1e7, 3e7, 1e8, 3e8, 1e9]
+    rng = np.random.default_rng(0)
+    cases = [(a, b) for a in levels for b in levels]
+    cases += [tuple(x) for x in rng.uniform(-1.2e8, 1.2e8, (150, 2))]
+    cases += [tuple(x) for x in 10 ** rng.uniform(5, 9, (150, 2)) * rng.choice([-1, 1], (150, 2))]
+    for phi in np.linspace(0.1, 2 * np.pi, 8, endpoint=False):  # the boundary along the ray g = s (cos, sin)
+        d = np.array([np.cos(phi), np.sin(phi)])
+        lo, hi = 0.0, 1e6
+        while radius(hi * d) < 1 and hi < 1e12:
+            lo, hi = hi, hi * 4
+        if hi >= 1e12:
+            continue
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if radius(mid * d) < 1 else (lo, mid)
+        cases += [tuple(lo * (1 - 1e-4) * d), tuple(hi * (1 + 1e-4) * d)]
+    ctrl = FMUInstance(fmus["standalone/AvcController"], "ctrl")
+    wrong = []
+    try:
+        for a, b in cases:
+            ctrl.reset()
+            ctrl.set("control_law", "direct")
+            ctrl.set("direct_gain[1]", float(a))
+            ctrl.set("direct_gain[2]", float(b))
+            ctrl.fmu.setupExperiment(startTime=0.0)
+            ctrl.fmu.enterInitializationMode()
+            try:
+                ctrl.fmu.exitInitializationMode()
+                taken = True
+            except FMICallException:
+                taken = False
+                assert "the gains are checked together" in ctrl.last_messages(2)
+            if taken != (radius([a, b]) < 1):
+                wrong.append((a, b, radius([a, b])))
+    finally:
+        ctrl.free()
+    assert not wrong
+    assert len(cases) > 450
+
+
+def test_standalone_two_pair_beam_in_model_exchange(tmp_path):
+    """The C beam of two pairs in Model Exchange (FMPy's CVode) follows its exact Co-Simulation steps under held
+    commands on both pairs (1e-7 of range; the 4-element beam: CVode's stiffness budget), and each modal
+    acceleration depends on both commands."""
+    from dataclasses import replace
+
+    from fmpy import simulate_fmu
+
+    from smartbeam.export.pythonfmus import build_records
+    from smartbeam.export.standalone import build_standalone
+    from smartbeam.runtime.config import Mesh
+
+    if find_compiler() is None:
+        pytest.skip("no C compiler to build the standalone FMUs")
+    four = replace(TWO, mesh=Mesh(4))
+    fmu = build_standalone(tmp_path, build_records(four), verbose=False, standards=("2.0",),
+                           models=("SmartBeam",))["SmartBeam"]
+    md = read_model_description(str(fmu))
+    last = md.derivatives[-1]
+    assert {"actuator_voltage[1]", "actuator_voltage[2]"} <= {d.name for d in last.dependencies}
+    inputs = np.array([(0.0, 10.0, -5.0), (1.0, 10.0, -5.0)],
+                      dtype=[("time", float), ("actuator_voltage[1]", float), ("actuator_voltage[2]", float)])
+    out = ["tip_displacement", "sensor_voltage[1]", "sensor_voltage[2]"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        me = simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=1.0, output_interval=1e-3, input=inputs,
+                          relative_tolerance=1e-10, output=out)
+        cs = simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=1.0, output_interval=1e-3, step_size=1e-3,
+                          input=inputs, output=out)
+    for name in out:
+        assert np.abs(me[name] - cs[name]).max() <= 1e-7 * np.ptp(cs[name]), name

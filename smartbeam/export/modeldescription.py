@@ -167,7 +167,9 @@ def _structure(spec: Sequence[Variable], local_variables: Sequence[Mapping[str, 
                                                            "rayleigh_alpha", "rayleigh_beta", "support_mass",
                                                            "support_stiffness", "support_damping", "attached_mass",
                                                            "drive_force", "beam_force", "ground_acceleration")
-        initial.append((local["name"], [*shape, *(e for e in extra if e in names)]))
+        # (a variable of one per pair: all its pairs', name[1] ... name[p])
+        initial.append((local["name"], [*shape, *(n for e in extra for n in ([e] if e in names else sorted(
+            (x for x in names if x.startswith(e + "[")), key=lambda x: int(x[len(e) + 1:-1]))))]))
     return {"outputs": [(v.name, [*v.depends_on, *on_states(v)]) for v in outputs],
             "derivatives": [(d["name"], list(d["depends_on"])) for d in local_variables
                             if d["derivative_of"] is not None],

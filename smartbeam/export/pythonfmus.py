@@ -149,8 +149,8 @@ def check_design(config: SmartBeamConfig, settings: ControllerSettings, standalo
                  container: bool = False) -> None:
     """The design settings' checks that need the beam, made before anything is built or run.
 
-    A beam of several pairs must not ask for what has one pair so far (:func:`check_one_pair`: the standalone
-    and the container FMUs), the mesh be within a controller build's size
+    A beam of several pairs must not ask for what has one pair so far (:func:`check_one_pair`: the container
+    FMU), the mesh be within a controller build's size
     (:func:`check_design_size`), and the reduction order an even number of states the full model of this beam
     has (:func:`smartbeam.design.reduction.check_order`).
 
@@ -169,8 +169,6 @@ def check_design(config: SmartBeamConfig, settings: ControllerSettings, standalo
         Naming the setting as a configuration file or ``--param`` gives it (``n_elements = ...``,
         ``reduction_order = ... is invalid for this beam: ...``).
     """
-    if standalone:
-        check_one_pair(config)
     if container:
         check_one_pair(config, "the container FMUs")
     check_design_size(config)
@@ -439,10 +437,13 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                            "platform (an FMU's bundled copy shadows the installed one?)")
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
-    if standalone:
-        check_one_pair(config)
     if container:
         check_one_pair(config, "the container FMUs")
+    if standalone and config.n_pairs > 1 and "3.0" in fmi_versions:  # (FMI 3.0 arrays: not yet)
+        fmi_versions = tuple(v for v in fmi_versions if v != "3.0")
+        if verbose:
+            print(f"the beam has {config.n_pairs} pairs: the standalone FMUs are FMI 2.0 only (FMI 3.0's have one "
+                  "pair so far)", flush=True)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records = build_records(config, settings)
@@ -503,10 +504,11 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
         built["standalone/ssp"] = write_ssp(out / "standalone" / "SmartBeamAVC.ssp", built["standalone/SmartBeam"],
                                             built["standalone/AvcController"], built["standalone/TipForce"],
                                             settings.sample_period)
-        built["standalone/mounted_ssp"] = write_mounted_ssp(
-            out / "standalone" / "SmartBeamOnSupport.ssp", built["standalone/SmartBeam"],
-            built["standalone/AvcController"], built["standalone/Support"], built["standalone/TipForce"],
-            built["standalone/BaseExcitation"], *_mounted(config, settings))
+        if config.n_pairs == 1:  # (the mounted beam has one pair so far, as above)
+            built["standalone/mounted_ssp"] = write_mounted_ssp(
+                out / "standalone" / "SmartBeamOnSupport.ssp", built["standalone/SmartBeam"],
+                built["standalone/AvcController"], built["standalone/Support"], built["standalone/TipForce"],
+                built["standalone/BaseExcitation"], *_mounted(config, settings))
         if container:  # the closed loop with no Python at all (the pythonfmu container inherits their exit path)
 
             if verbose:

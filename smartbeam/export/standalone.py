@@ -45,9 +45,10 @@ from smartbeam.export.modeldescription import model_description_fmi3 as write_mo
 from smartbeam.export.modeldescription import start_value
 from smartbeam.export.records import record_stamp, require_valid, sources_digest
 from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, SmartBeamConfig
-from smartbeam.runtime.interface import INTERFACES
-from smartbeam.runtime.laws import ObserverCompensator
-from smartbeam.runtime.model import initial_state, modal_model
+from smartbeam.runtime.interface import PAIR_NAME, interface
+from smartbeam.runtime.laws import ObserverCompensator, sup_power_norm
+from smartbeam.runtime.model import initial_state, modal_model, per_pair_names
+from smartbeam.runtime.plant import DiscretePlant
 
 __all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODELS", "MODEL_IDENTIFIERS", "TUNABLE_BEAM",
            "compile_flags", "find_compiler", "C_SOURCES", "platform_binary", "hand_written_sources",
@@ -255,7 +256,7 @@ def state_variables(model: str, record: dict) -> list[dict]:
     nm = 1
     if model == "SmartBeam":
         nm = int(modal_model(SmartBeamConfig.from_parameters(record["start_values"])).w2.shape[0])
-        loads = ("actuator_voltage", "tip_force", "base_acceleration")
+        loads = (*per_pair_names("actuator_voltage", record.get("n_pairs", 1)), "tip_force", "base_acceleration")
     states = _me_states(model, nm)
     out: list[dict] = [{"name": n, "description": d, "derivative_of": None, "depends_on": ()} for n, d in states]
     for i, (name, _) in enumerate(states):
@@ -272,13 +273,20 @@ def _c_num(x: float) -> str:
     return "HUGE_VAL" if x == np.inf else "-HUGE_VAL" if x == -np.inf else repr(float(x))
 
 
-def _var_table(model: str, start_values: dict, structural: set[str], locals_: list[dict]) -> tuple[str, str]:
+def _var_table(model: str, start_values: dict, structural: set[str], locals_: list[dict],
+               n_pairs: int = 1) -> tuple[str, str]:
     """The VR_ macros (for model_data.h) and the VARS table (for model_data.c) of ``model``: the interface's
     variables (value reference = position in the interface), then Model Exchange's local states and
-    derivatives."""
+    derivatives. A variable of one per pair (``name[k]``, contiguous) has one macro, ``VR_name``, its first
+    pair's: pair ``k`` is at ``VR_name + k - 1``."""
     rows, macros = [], []
-    for vr, var in enumerate(INTERFACES[model]):
-        macros.append(f"#define VR_{var.name} {vr}")
+    spec = interface(model, n_pairs)
+    for vr, var in enumerate(spec):
+        pair = PAIR_NAME.match(var.name)
+        if pair is None:
+            macros.append(f"#define VR_{var.name} {vr}")
+        elif pair.group(2) == "1":
+            macros.append(f"#define VR_{pair.group(1)} {vr} /* pair k: VR_{pair.group(1)} + k - 1 */")
         ftype = {"Real": "R", "Integer": "I", "Enumeration": "I", "Boolean": "B"}[var.type]
         start = float(start_value(var, start_values)) if var.causality == "parameter" else 0.0
         lo, hi, why = -np.inf, np.inf, ""
@@ -292,7 +300,7 @@ def _var_table(model: str, start_values: dict, structural: set[str], locals_: li
         rows.append(f'    {{{_c_string(var.name)}, \'{ftype}\', \'{var.causality[0]}\', \'{var.variability[0]}\', '
                     f'{1 if var.name in structural else 0}, {repr(start)}, {_c_num(lo)}, {_c_num(hi)}, '
                     f'{_c_string(var.unit or "")}, {_c_string(items)}, {_c_string(why)}}},')
-    n_iface = len(INTERFACES[model])
+    n_iface = len(spec)
     for local in locals_:
         rows.append(f'    {{{_c_string(local["name"])}, \'R\', \'l\', \'c\', 0, 0.0, -HUGE_VAL, HUGE_VAL, '
                     '"", "", ""},')
@@ -305,17 +313,20 @@ def _var_table(model: str, start_values: dict, structural: set[str], locals_: li
 
 
 def _beam_arrays(config: SmartBeamConfig) -> dict[str, np.ndarray]:
+    """The beam's tables; with ``p`` pairs B_ACT and C_SENSOR hold one row of NM per pair (pair-major), and
+    D_CLAMP's two rows ``p + 2`` columns (the commands, the tip force, the base acceleration)."""
     modal = modal_model(config)
     n = modal.w2.shape[0]
+    p = modal.n_channels
     unit = SmartBeamConfig.from_parameters({**config.to_parameters(), "initial_tip_displacement": 1.0})
     eta0 = modal.to_modal(initial_state(modal_model(unit).model))[:n]
-    return {"W2": modal.w2, "B_ACT": modal.b[:, 0], "B_TIP": modal.b[:, 1], "B_BASE": modal.b[:, 2],
-            "C_SENSOR": modal.C[0, n:], "C_TIP": modal.C[1, :n], "L_FORCE": modal.l_force,
+    return {"W2": modal.w2, "B_ACT": modal.b[:, :p].T, "B_TIP": modal.b[:, p], "B_BASE": modal.b[:, p + 1],
+            "C_SENSOR": modal.C[:p, n:], "C_TIP": modal.C[p, :n], "L_FORCE": modal.l_force,
             "L_MOMENT": modal.l_moment, "D_CLAMP": modal.D_clamp.ravel(), "ETA0": eta0,
-            "NOMINAL": state_nominals(modal.w2, modal.b, eta0)}
+            "NOMINAL": state_nominals(modal.w2, modal.b, eta0, p)}
 
 
-def state_nominals(w2: np.ndarray, b: np.ndarray, eta0: np.ndarray) -> np.ndarray:
+def state_nominals(w2: np.ndarray, b: np.ndarray, eta0: np.ndarray, n_pairs: int = 1) -> np.ndarray:
     """Model Exchange's nominal values of the beam's modal states ``[eta; eta']``.
 
     A mode's displacement scale is the largest of its static responses to 1 % of the reference
@@ -332,32 +343,76 @@ def state_nominals(w2: np.ndarray, b: np.ndarray, eta0: np.ndarray) -> np.ndarra
     w2 : ndarray
         ``omega_i^2`` of the modes [1/s²].
     b : ndarray
-        The modal loads per volt and per newton (columns: actuator, tip force).
+        The modal loads per volt and per newton (columns: the actuators, the tip force).
     eta0 : ndarray
         The modal initial shape per metre of tip displacement.
+    n_pairs : int
+        The number of actuators (the largest of their loads counts).
 
     Returns
     -------
     ndarray
         ``2 n`` positive nominal values.
     """
-    disp = np.maximum.reduce([np.abs(eta0) * 1e-4, np.abs(b[:, 0]) * 1e-2 / w2, np.abs(b[:, 1]) * 1e-2 / w2])
+    act = np.abs(b[:, :n_pairs]).max(axis=1)
+    disp = np.maximum.reduce([np.abs(eta0) * 1e-4, act * 1e-2 / w2, np.abs(b[:, n_pairs]) * 1e-2 / w2])
     disp = np.where(disp > 0.0, disp, 1.0)
     return np.concatenate([disp, disp * np.sqrt(w2)])
 
 
 def _design_arrays(design: dict) -> dict:  # design: one law's record (its "compensator")
-    """A compensator's fused update and its regimes' data (see controller.c)."""
+    """A compensator's fused update and its regimes' data (see controller.c).
+
+    With ``p > 1`` pairs also, per set of unsaturated channels (bit ``k`` of the mask: channel ``k`` free;
+    ``2^p`` masks), the regime's ``A = F − Γ_U K_U``, ``(I − A)⁻¹ L`` and ``(I − A)⁻¹ Γ`` (``r × p`` each),
+    ``sup_j ‖Aʲ‖`` (``-1``: not certifiable) and each row's ``‖K_k‖``: the data of the ``3^p``-regime jump of
+    :meth:`~smartbeam.runtime.laws.ObserverCompensator.run`."""
     comp = ObserverCompensator.from_design(design["compensator"])
     r = comp.Phi.shape[0]
+    p = comp.n_channels
+    eye = np.eye(r)
+    if p > 1:
+        F = comp.Phi - comp.L @ comp.C
+        A_m, XL_m, XG_m, sup_m = [], [], [], []
+        for mask in range(2 ** p):
+            free = np.array([bool(mask >> k & 1) for k in range(p)])
+            A = F - comp.Gamma[:, free] @ comp.K[free]
+            sup = sup_power_norm(A)
+            A_m.append(A)
+            sup_m.append(sup if np.isfinite(sup) else -1.0)
+            if np.isfinite(sup):
+                XL_m.append(np.linalg.solve(eye - A, comp.L))
+                XG_m.append(np.linalg.solve(eye - A, comp.Gamma))
+            else:  # (no certificate: never used)
+                XL_m.append(np.zeros((r, p)))
+                XG_m.append(np.zeros((r, p)))
+        zero = np.zeros(1)
+        return {"r": r, "W": comp.W[: r + p], "A_u": zero, "F": zero, "K": comp.K, "XL_u": zero, "XL_s": zero,
+                "XG_s": zero, "sup_u": -1.0, "sup_s": -1.0, "kn": 0.0, "A_m": np.array(A_m),
+                "XL_m": np.array(XL_m), "XG_m": np.array(XG_m), "sup_m": np.array(sup_m),
+                "kn_m": np.linalg.norm(comp.K, axis=1)}
     regimes = comp.regimes()
     (A_u, sup_u), (F, sup_s) = regimes["u"], regimes["s"]
-    eye = np.eye(r)
     L, G = comp.L[:, 0], comp.Gamma[:, 0]
     return {"r": r, "W": comp.W[: r + 1], "A_u": A_u, "F": F, "K": comp.K[0],
             "XL_u": np.linalg.solve(eye - A_u, L), "XL_s": np.linalg.solve(eye - F, L),
             "XG_s": np.linalg.solve(eye - F, G), "sup_u": sup_u, "sup_s": sup_s,
             "kn": float(np.linalg.norm(comp.K[0]))}
+
+
+def _direct_loop_arrays(record: dict) -> dict[str, np.ndarray]:
+    """The sampled full plant the controller of several pairs checks a direct-gain vector against (controller.c,
+    ``direct_loop_stable``): per mode the exact ZOH's 2×2 block at the sample period (PHI11, PHI12, PHI21, PHI22),
+    each actuator's held-load response (GAM_D, GAM_V: displacement and velocity rows, one row of NM per pair) and
+    each sensor's velocity row (CS)."""
+    config = SmartBeamConfig.from_parameters(record["beam_parameters"])
+    plant = DiscretePlant(modal_model(config))
+    Phi, Gam = plant.discretisation(record["start_values"]["sample_period"])
+    n = plant.n_states // 2
+    p = plant.modal.n_channels
+    i = np.arange(n)
+    return {"PHI11": Phi[i, i], "PHI12": Phi[i, n + i], "PHI21": Phi[n + i, i], "PHI22": Phi[n + i, n + i],
+            "GAM_D": Gam[:n, :p].T, "GAM_V": Gam[n:, :p].T, "CS": plant.C[:p, n:]}
 
 
 def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str]:
@@ -396,11 +451,15 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str
     body = note + '#include <math.h> /* HUGE_VAL */\n\n#include "model.h"\n\n'
     params = record["start_values"]
     locals_ = state_variables(model, record)
+    n_pairs = record.get("n_pairs", 1)
+    spec = interface(model, n_pairs)
     if model == "SmartBeam":
-        structural = {v.name for v in INTERFACES[model] if v.causality == "parameter"} - set(TUNABLE_BEAM)
+        structural = {v.name for v in spec if v.causality == "parameter"} - set(TUNABLE_BEAM)
     else:
-        structural = {v.name for v in INTERFACES[model] if v.structural}
-    macros, table = _var_table(model, params, structural, locals_)
+        structural = {v.name for v in spec if v.structural}
+    macros, table = _var_table(model, params, structural, locals_, n_pairs)
+    if model in ("SmartBeam", "AvcController"):
+        head += f"#define NP {n_pairs} /* sensor/actuator pairs (structural) */\n"
     if model == "SmartBeam":
         arrays = _beam_arrays(SmartBeamConfig.from_parameters(params))
         sizes = f"#define NM {arrays['W2'].shape[0]}\n"
@@ -418,25 +477,31 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str
     designs = [[(_design_arrays(record["designs"][m]["laws"][law]), record["designs"][m]["laws"][law])
                 for law in laws] for m in REDUCTION_METHODS]
     rmax = max(d["r"] for row in designs for d, _ in row)
-    lo, hi = record["direct_gain_interval"]
+    lo, hi = record.get("direct_gain_interval") or [None, None]  # (several pairs: direct_loop_stable instead)
     sizes = (f"#define RMAX {rmax}\n#define NLAWS {len(laws)} /* the designed laws: every control_law but direct */\n"
              f"#define LAW_DIRECT {CONTROL_LAWS.index('direct') + 1} /* control_law's value of direct feedback */\n"
              f"#define NMETHODS {len(REDUCTION_METHODS)}\n#define NCHOICES {len(CONTROL_LAWS)}\n"
-             "/* the direct law's stable gains with the full plant (open interval) */\n"
+             "/* the direct law's stable gains with the full plant (open interval; one pair) */\n"
              f"#define DIRECT_GAIN_MIN {'-HUGE_VAL' if lo is None else repr(float(lo))}\n"
              f"#define DIRECT_GAIN_MAX {'HUGE_VAL' if hi is None else repr(float(hi))}\n")
     parts: list[str] = [table, "\n"]
+    if n_pairs > 1:
+        loop = _direct_loop_arrays(record)
+        sizes += f"#define NM {loop['PHI11'].shape[0]} /* the full plant's modes (the direct law's check) */\n"
+        parts += [_c_array(k, v).replace("static const", "const", 1) for k, v in loop.items()]
+    mimo_keys = ("A_m", "XL_m", "XG_m", "sup_m", "kn_m")
     rows = []
     for i, row in enumerate(designs):
         entries = []
         for j, (d, rec) in enumerate(row):
             tag = f"D{i}{j}"
-            for key in ("W", "A_u", "F", "K", "XL_u", "XL_s", "XG_s"):
+            for key in ("W", "A_u", "F", "K", "XL_u", "XL_s", "XG_s", *(mimo_keys if n_pairs > 1 else ())):
                 parts.append(_c_array(f"{tag}_{key}", d[key]))
             sups = [repr(float(x)) if np.isfinite(x) else "-1.0" for x in (d["sup_u"], d["sup_s"])]
+            mimo = (", " + ", ".join(f"{tag}_{key}" for key in mimo_keys)) if n_pairs > 1 else ""
             entries.append(f"        {{{d['r']}, {tag}_W, {tag}_A_u, {tag}_F, {tag}_K, {tag}_XL_u, {tag}_XL_s, "
                            f"{tag}_XG_s, {sups[0]}, {sups[1]}, {repr(d['kn'])}, {1 if rec['stable'] else 0}, "
-                           f"{repr(float(rec['max_closed_loop_pole']))}}},")
+                           f"{repr(float(rec['max_closed_loop_pole']))}{mimo}}},")
         rows.append("    {\n" + "\n".join(entries) + "\n    },")
     parts.append(f"const char *const REDUCTION_METHOD_NAMES[NMETHODS] = "
                  f"{{{', '.join(_c_string(m) for m in REDUCTION_METHODS)}}};\n"
@@ -495,7 +560,8 @@ def model_description(model: str, record: dict, guid: str, description: str) -> 
                                    default_step=record.get("default_step", 1e-3),
                                    generation_tool=f"smartbeam {__version__} (standalone C)",
                                    log_categories=_LOG_CATEGORIES, source_files=C_SOURCES[model],
-                                   local_variables=state_variables(model, record))
+                                   local_variables=state_variables(model, record),
+                                   n_pairs=record.get("n_pairs", 1))
 
 
 def model_description_fmi3_of(model: str, record: dict, token: str, description: str) -> bytes:
@@ -727,12 +793,13 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     RuntimeError
         If no C compiler is found, compiling fails, or validation reports a problem (``check``).
     ValueError
-        If the records are of a beam of several sensor/actuator pairs (the C FMUs have one so far).
+        If the records are of a beam of several sensor/actuator pairs and ``standards`` has ``3.0`` (the FMI 3.0
+        variants have one pair so far).
     """
     n_pairs = records.get("SmartBeam", {}).get("n_pairs", 1)
-    if n_pairs > 1:
-        raise ValueError(f"the beam has {n_pairs} sensor/actuator pairs: the standalone C FMUs have one pair so far "
-                         "(the Python FMUs, their SSP and the FMPy master take several)")
+    if n_pairs > 1 and "3.0" in standards:
+        raise ValueError(f"the beam has {n_pairs} sensor/actuator pairs: the standalone FMI 3.0 FMUs have one pair "
+                         "so far (the FMI 2.0 ones take several)")
     out = Path(out_dir) / STANDALONE_DIR
     (out / FMI3_DIR).mkdir(parents=True, exist_ok=True)
     descriptions = {"SmartBeam": "Smart flexible cantilever beam with piezoelectric sensor/actuator pair "

@@ -13,14 +13,22 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["saturate", "saturate_all", "ObserverCompensator", "DirectFeedback"]
+__all__ = ["saturate", "saturate_all", "sup_power_norm", "ObserverCompensator", "DirectFeedback"]
 
 
-def _sup_power_norm(A: np.ndarray) -> float:
+def sup_power_norm(A: np.ndarray) -> float:
     """A bound on ``sup_j ‖Aʲ‖₂`` (``inf`` where none can be certified).
 
     ``cond₂(V)`` for ``A = V diag(λ) V⁻¹`` with all ``|λ| < 1`` (cheap at any sample period); the powers
     themselves when ``A`` is not diagonalisable in a useful way.
+
+    Parameters
+    ----------
+    A : ndarray, shape (r, r)
+
+    Returns
+    -------
+    float
     """
     lam, V = np.linalg.eig(A)
     if lam.size == 0:
@@ -324,7 +332,6 @@ class ObserverCompensator:
             return cache
         F = self.Phi - self.L @ self.C
         A_u = F - np.outer(self.Gamma[:, 0], self.K[0])
-        sup_power_norm = _sup_power_norm
         self._regime_cache = {"u": (A_u, sup_power_norm(A_u)), "s": (F, sup_power_norm(F))}
         return self._regime_cache
 
@@ -433,7 +440,7 @@ class ObserverCompensator:
             key = tuple(free)
             if key not in cache:
                 A = F - self.Gamma[:, free] @ self.K[free]
-                cache[key] = (A, _sup_power_norm(A))
+                cache[key] = (A, sup_power_norm(A))
             A, sup = cache[key]
             if not np.isfinite(sup):
                 continue  # no certificate in this regime (nor a unique fixed point to solve for)

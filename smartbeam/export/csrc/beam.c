@@ -22,6 +22,10 @@
  *
  * Model Exchange: the same ODE with [eta; eta'] as the continuous states (the importer's solver
  * integrates it; tip force and actuator voltage are whatever it feeds); no events.
+ *
+ * Several sensor/actuator pairs (NP > 1, structural): pair k's actuator_voltage[k] and sensor_voltage[k]
+ * are at VR_actuator_voltage + k - 1 and VR_sensor_voltage + k - 1, B_ACT and C_SENSOR hold one row of
+ * NM per pair, and b_act V_a is the sum over the pairs; one pair's arithmetic is the same as ever.
  */
 #include <math.h>
 #include <stdio.h>
@@ -30,15 +34,46 @@
 #include "model.h"
 #include "oscillator.h"
 
-static void outputs(State *st, const double *s) {
-    double vs = 0.0, w = 0.0, wd = 0.0;
+/* the sensor voltages of the modal velocities s[NM..2NM) into vs[NP] */
+static void sensors(const double *s, double *vs) {
+    int i, k;
+    for (k = 0; k < NP; k++) {
+        double acc = 0.0;
+        for (i = 0; i < NM; i++) acc += C_SENSOR[k * NM + i] * s[NM + i];
+        vs[k] = acc;
+    }
+}
+
+static int all_finite(const double *x, int n) {
     int i;
+    for (i = 0; i < n; i++)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+/* the modal load of mode i: sum over the pairs of b_act V_a, then b_tip F_tip and b_base a_b */
+static double modal_load(int i, const double *va, double ft, double ab) {
+    double f = B_ACT[i] * va[0];
+    int k;
+    for (k = 1; k < NP; k++) f += B_ACT[k * NM + i] * va[k];
+    f += B_TIP[i] * ft;
+    return f + B_BASE[i] * ab;
+}
+
+static void commands(const State *st, double *va) {
+    int k;
+    for (k = 0; k < NP; k++) va[k] = st->v[VR_actuator_voltage + k];
+}
+
+static void outputs(State *st, const double *s) {
+    double vs[NP], w = 0.0, wd = 0.0;
+    int i, k;
     for (i = 0; i < NM; i++) {
-        vs += C_SENSOR[i] * s[NM + i];
         w += C_TIP[i] * s[i];
         wd += C_TIP[i] * s[NM + i];
     }
-    st->v[VR_sensor_voltage] = vs;
+    sensors(s, vs);
+    for (k = 0; k < NP; k++) st->v[VR_sensor_voltage + k] = vs[k];
     st->v[VR_tip_displacement] = w;
     st->v[VR_tip_velocity] = wd;
 }
@@ -94,13 +129,19 @@ static void step_coefficients(Instance *in, double h) {
 
 /* a step whose modal load b_act V_a + b_tip F_tip + b_base a_b of mode i is not finite is refused, naming
  * the input (smartbeam.runtime.plant: the same rule and message) */
-static SbStatus load_refused(int i, double va, double ft, double ab, char *msg, size_t n) {
+static SbStatus load_refused(int i, const double *va, double ft, double ab, char *msg, size_t n) {
     char a[32], b[32], c[32];
-    if (!isfinite(B_ACT[i] * va)) snprintf(msg, n, "input actuator_voltage = %s", sb_num(va, a));
+    int k;
+    for (k = 0; k < NP; k++)
+        if (!isfinite(B_ACT[k * NM + i] * va[k])) break;
+    if (k < NP && NP == 1) snprintf(msg, n, "input actuator_voltage = %s", sb_num(va[0], a));
+    else if (k < NP) snprintf(msg, n, "input actuator_voltage[%d] = %s", k + 1, sb_num(va[k], a));
     else if (!isfinite(B_TIP[i] * ft)) snprintf(msg, n, "input tip_force = %s", sb_num(ft, a));
     else if (!isfinite(B_BASE[i] * ab)) snprintf(msg, n, "input base_acceleration = %s", sb_num(ab, a));
-    else snprintf(msg, n, "inputs actuator_voltage = %s, tip_force = %s and base_acceleration = %s",
-                  sb_num(va, a), sb_num(ft, b), sb_num(ab, c));
+    else if (NP == 1) snprintf(msg, n, "inputs actuator_voltage = %s, tip_force = %s and base_acceleration = %s",
+                               sb_num(va[0], a), sb_num(ft, b), sb_num(ab, c));
+    else snprintf(msg, n, "the actuator voltages, tip_force = %s and base_acceleration = %s",
+                  sb_num(ft, b), sb_num(ab, c));
     snprintf(msg + strlen(msg), n - strlen(msg), " refused for this step: the modal load of mode %d would not be "
              "a finite number", i + 1);
     return SB_DISCARD;
@@ -111,32 +152,36 @@ SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
     State *st = &in->st;
     const double *s = st->m.s[st->m.cur];
     double *s1 = st->m.s[1 - st->m.cur];
-    double va = st->v[VR_actuator_voltage], ft = st->v[VR_tip_force], ab = st->v[VR_base_acceleration];
-    double vs, wt, wv, check;
-    int i;
+    double va[NP], ft = st->v[VR_tip_force], ab = st->v[VR_base_acceleration];
+    double vs[NP], wt, wv, check;
+    int i, k;
     (void)t;
+    commands(st, va);
     if (h != w->h || st->v[VR_rayleigh_alpha] != w->alpha || st->v[VR_rayleigh_beta] != w->beta)
         step_coefficients(in, h);
-    vs = wt = wv = 0.0;
+    wt = wv = 0.0;
+    for (k = 0; k < NP; k++) vs[k] = 0.0;
     for (i = 0; i < NM; i++) {
-        double e = s[i], ed = s[NM + i], f = B_ACT[i] * va + B_TIP[i] * ft + B_BASE[i] * ab, gi = w->g[i];
+        double e = s[i], ed = s[NM + i], f = modal_load(i, va, ft, ab), gi = w->g[i];
         double e1 = w->p11[i] * e + gi * ed + w->G[i] * f;
         double ed1 = -W2[i] * gi * e + w->dg[i] * ed + gi * f;
         if (f - f != 0.0) return load_refused(i, va, ft, ab, msg, n); /* only the spare buffer was written */
         s1[i] = e1;
         s1[NM + i] = ed1;
-        vs += C_SENSOR[i] * ed1;
+        for (k = 0; k < NP; k++) vs[k] += C_SENSOR[k * NM + i] * ed1;
         wt += C_TIP[i] * e1;
         wv += C_TIP[i] * ed1;
     }
-    check = vs + wt + wv;
+    check = vs[0];
+    for (k = 1; k < NP; k++) check += vs[k];
+    check = check + wt + wv;
     if (check - check != 0.0) { /* every mode moves the tip: a non-finite state shows here */
         char a[32];
         snprintf(msg, n, "the step of %s s would make the beam's outputs non-finite", sb_num(h, a));
         return SB_DISCARD;
     }
     st->m.cur = 1 - st->m.cur;
-    st->v[VR_sensor_voltage] = vs;
+    for (k = 0; k < NP; k++) st->v[VR_sensor_voltage + k] = vs[k];
     st->v[VR_tip_displacement] = wt;
     st->v[VR_tip_velocity] = wv;
     return SB_OK;
@@ -169,14 +214,14 @@ int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
     }
     {   /* its outputs (made from it on restore) must be finite too, the loads' state part with them */
         const double *x = s->m.s[s->m.cur];
-        double vs = 0.0, w = 0.0, wd = 0.0, f, m;
+        double vs[NP], w = 0.0, wd = 0.0, f, m;
         for (i = 0; i < NM; i++) {
-            vs += C_SENSOR[i] * x[NM + i];
             w += C_TIP[i] * x[i];
             wd += C_TIP[i] * x[NM + i];
         }
+        sensors(x, vs);
         clamp_state_part(s, x, &f, &m);
-        if (!isfinite(vs) || !isfinite(w) || !isfinite(wd) || !isfinite(f) || !isfinite(m)) {
+        if (!all_finite(vs, NP) || !isfinite(w) || !isfinite(wd) || !isfinite(f) || !isfinite(m)) {
             snprintf(msg, n, "the state's outputs would not be finite (its modal state is too large)");
             return 1;
         }
@@ -195,19 +240,19 @@ void model_state_changed(Instance *in) {
 void model_get_x(const Instance *in, double *x) { memcpy(x, in->st.m.s[in->st.m.cur], sizeof(double) * NX); }
 
 int model_set_x(Instance *in, const double *x, char *msg, size_t n) {
-    double vs = 0.0, w = 0.0, wd = 0.0;
-    int i;
+    double vs[NP], w = 0.0, wd = 0.0;
+    int i, k;
     for (i = 0; i < NM; i++) {
-        vs += C_SENSOR[i] * x[NM + i];
         w += C_TIP[i] * x[i];
         wd += C_TIP[i] * x[NM + i];
     }
-    if (!isfinite(vs) || !isfinite(w) || !isfinite(wd)) {
+    sensors(x, vs);
+    if (!all_finite(vs, NP) || !isfinite(w) || !isfinite(wd)) {
         snprintf(msg, n, "the beam's outputs would not be finite (the modal states are too large)");
         return 1;
     }
     memcpy(in->st.m.s[in->st.m.cur], x, sizeof(double) * NX);
-    in->st.v[VR_sensor_voltage] = vs;
+    for (k = 0; k < NP; k++) in->st.v[VR_sensor_voltage + k] = vs[k];
     in->st.v[VR_tip_displacement] = w;
     in->st.v[VR_tip_velocity] = wd;
     return 0;
@@ -218,11 +263,12 @@ int model_set_x(Instance *in, const double *x, char *msg, size_t n) {
  * first mode whose
  * load is not finite (dx is written in full either way) */
 static int derivatives(const State *st, const double *s, double *dx) {
-    double va = st->v[VR_actuator_voltage], ft = st->v[VR_tip_force], ab = st->v[VR_base_acceleration];
+    double va[NP], ft = st->v[VR_tip_force], ab = st->v[VR_base_acceleration];
     double alpha = st->v[VR_rayleigh_alpha], beta = st->v[VR_rayleigh_beta];
     int i, bad = -1;
+    commands(st, va);
     for (i = 0; i < NM; i++) {
-        double f = B_ACT[i] * va + B_TIP[i] * ft + B_BASE[i] * ab;
+        double f = modal_load(i, va, ft, ab);
         if (f - f != 0.0 && bad < 0) bad = i;
         dx[i] = s[NM + i];
         dx[NM + i] = -(alpha + beta * W2[i]) * s[NM + i] - W2[i] * s[i] + f;
@@ -232,8 +278,11 @@ static int derivatives(const State *st, const double *s, double *dx) {
 
 int model_derivatives(const Instance *in, double *dx, char *msg, size_t n) {
     int bad = derivatives(&in->st, in->st.m.s[in->st.m.cur], dx);
-    if (bad >= 0) load_refused(bad, in->st.v[VR_actuator_voltage], in->st.v[VR_tip_force],
-                               in->st.v[VR_base_acceleration], msg, n);
+    if (bad >= 0) {
+        double va[NP];
+        commands(&in->st, va);
+        load_refused(bad, va, in->st.v[VR_tip_force], in->st.v[VR_base_acceleration], msg, n);
+    }
     return bad >= 0;
 }
 
@@ -249,18 +298,24 @@ SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *m
 }
 
 /* the loads on the support at the state s and the current inputs */
+/* D_CLAMP's rows (force, moment) have NP + 2 columns: the commands, the tip force, the base acceleration */
+#define NU (NP + 2)
 static void clamp_loads(State *st, const double *s) {
-    double u[3], f, m;
-    u[0] = st->v[VR_actuator_voltage];
-    u[1] = st->v[VR_tip_force];
-    u[2] = st->v[VR_base_acceleration];
+    double u[NU], f, m, df, dm;
+    int k;
+    for (k = 0; k < NU; k++) u[k] = st->v[k < NP ? VR_actuator_voltage + k : k == NP ? VR_tip_force
+                                                                                : VR_base_acceleration];
     clamp_state_part(st, s, &f, &m);
-    f += D_CLAMP[0] * u[0] + D_CLAMP[1] * u[1]; /* clamp_force_dynamic: without the base acceleration */
-    m += D_CLAMP[3] * u[0] + D_CLAMP[4] * u[1] + D_CLAMP[5] * u[2];
+    df = D_CLAMP[0] * u[0];
+    dm = D_CLAMP[NU] * u[0];
+    for (k = 1; k < NP + 1; k++) df += D_CLAMP[k] * u[k]; /* clamp_force_dynamic: without the base acceleration */
+    for (k = 1; k < NU; k++) dm += D_CLAMP[NU + k] * u[k];
+    f += df;
+    m += dm;
     st->v[VR_clamp_force_dynamic] = f;
-    st->v[VR_clamp_force] = f + D_CLAMP[2] * u[2];
+    st->v[VR_clamp_force] = f + D_CLAMP[NP + 1] * u[NP + 1];
     st->v[VR_clamp_moment] = m;
-    st->v[VR_clamp_mass] = -D_CLAMP[2];
+    st->v[VR_clamp_mass] = -D_CLAMP[NP + 1];
 }
 
 void model_values(Instance *in) {
@@ -283,30 +338,31 @@ double model_partial(const Instance *in, unsigned int u, unsigned int k) {
         unsigned int i = u - VR_DERIVATIVES - NM;
         if (k == VR_STATES + i) return -W2[i];
         if (k == VR_STATES + NM + i) return -(alpha + beta * W2[i]);
-        if (k == VR_actuator_voltage) return B_ACT[i];
+        if (k >= VR_actuator_voltage && k < VR_actuator_voltage + NP) return B_ACT[(k - VR_actuator_voltage) * NM + i];
         if (k == VR_tip_force) return B_TIP[i];
         if (k == VR_base_acceleration) return B_BASE[i];
         return 0.0;
     }
     if (u == VR_clamp_force || u == VR_clamp_moment || u == VR_clamp_force_dynamic) {
         const double *l = u == VR_clamp_moment ? L_MOMENT : L_FORCE;
-        const double *d = u == VR_clamp_moment ? D_CLAMP + 3 : D_CLAMP;
+        const double *d = u == VR_clamp_moment ? D_CLAMP + NU : D_CLAMP;
         if (u == VR_clamp_force_dynamic && k == VR_base_acceleration) return 0.0;
         if (k >= VR_STATES && k < VR_STATES + NM) return l[k - VR_STATES] * W2[k - VR_STATES];
         if (k >= VR_STATES + NM && k < VR_STATES + NX) {
             unsigned int i = k - VR_STATES - NM;
             return l[i] * (alpha + beta * W2[i]);
         }
-        if (k == VR_actuator_voltage) return d[0];
-        if (k == VR_tip_force) return d[1];
-        if (k == VR_base_acceleration) return d[2];
+        if (k >= VR_actuator_voltage && k < VR_actuator_voltage + NP) return d[k - VR_actuator_voltage];
+        if (k == VR_tip_force) return d[NP];
+        if (k == VR_base_acceleration) return d[NP + 1];
         return 0.0;
     }
     if (k >= VR_STATES && k < VR_STATES + NX) { /* the outputs, from the states */
         unsigned int i = k - VR_STATES;
         if (u == VR_tip_displacement) return i < NM ? C_TIP[i] : 0.0;
         if (u == VR_tip_velocity) return i >= NM ? C_TIP[i - NM] : 0.0;
-        if (u == VR_sensor_voltage) return i >= NM ? C_SENSOR[i - NM] : 0.0;
+        if (u >= VR_sensor_voltage && u < VR_sensor_voltage + NP)
+            return i >= NM ? C_SENSOR[(u - VR_sensor_voltage) * NM + i - NM] : 0.0;
     }
     return 0.0;
 }

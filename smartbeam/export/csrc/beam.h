@@ -36,13 +36,14 @@ typedef struct {
 #define ETA0 SB_NAME(ETA0)
 #define NOMINAL SB_NAME(NOMINAL)
 extern const double W2[NM];       /* omega_i^2 of the mass-normalised modes [1/s^2] */
-extern const double B_ACT[NM];    /* modal load per volt of actuator voltage */
+extern const double B_ACT[NP * NM]; /* modal load per volt of actuator voltage (one row of NM per pair) */
 extern const double B_TIP[NM];    /* modal load per newton of tip force */
 extern const double B_BASE[NM];   /* modal load per m/s^2 of base acceleration (-l_i) */
 extern const double L_FORCE[NM];  /* each mode's share l_i of the transverse momentum [kg^0.5] */
 extern const double L_MOMENT[NM]; /* and k_i of the angular momentum about the clamp */
-extern const double D_CLAMP[6];   /* the loads' feedthrough: rows force, moment; columns V_a, F_tip, a_b */
-extern const double C_SENSOR[NM]; /* sensor voltage per unit modal velocity */
+extern const double D_CLAMP[2 * (NP + 2)]; /* the loads' feedthrough: rows force, moment; columns V_a (per pair),
+                                              F_tip, a_b */
+extern const double C_SENSOR[NP * NM]; /* sensor voltage per unit modal velocity (one row of NM per pair) */
 extern const double C_TIP[NM];    /* tip displacement per unit modal displacement */
 extern const double ETA0[NM];     /* the initial (static tip-load) shape per metre of tip displacement */
 extern const double NOMINAL[NX];  /* Model Exchange: the states' nominal values */

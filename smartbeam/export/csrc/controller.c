@@ -24,12 +24,23 @@
  * the sensor voltage the importer feeds then: the output holds the command over the sample exactly as
  * a Co-Simulation step of T does (an event at a time that is no sample instant changes nothing; one that
  * comes late, after a missed instant, runs one sample).
+ *
+ * Several sensor/actuator pairs (NP > 1, structural): pair k's sensor_voltage[k], actuator_voltage[k] and
+ * direct_gain[k] are at VR_sensor_voltage + k - 1, ...; the compensator's z carries a command and a
+ * measurement per pair, each command is saturated on its own, and a long held step jumps once one of the
+ * 3^NP regimes (a sign per channel: free, +limit, -limit) is certain. Direct feedback is decentralised,
+ * u_k[j+1] = sat(-g_k y_k[j]); a gain vector is checked against the full plant as a whole, by the argument
+ * principle (direct_loop_stable). One pair's arithmetic is the same as ever.
  */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "model.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
 
 /* Up to this many samples a held-input run is stepped sample by sample; beyond, once a regime is
  * certain, it jumps in closed form. */
@@ -59,6 +70,13 @@ static int design_kind(double choice) { int c = (int)choice; return c < LAW_DIRE
 
 static double command(const State *st, double u) { return st->v[VR_enabled] != 0.0 ? u : 0.0; }
 
+/* the commands u[NP] (enabled or not) to the outputs */
+static void set_commands(State *st, const double *u) {
+    int k;
+    for (k = 0; k < NP; k++) st->v[VR_actuator_voltage + k] = command(st, u[k]);
+}
+
+#if NP == 1
 /* 0 if direct feedback with gain g is stable with the full plant, else a message */
 static int check_direct_gain(double g, char *msg, size_t n) {
     char a[32], b[32], c[32];
@@ -68,39 +86,208 @@ static int check_direct_gain(double g, char *msg, size_t n) {
     return 1;
 }
 
+static int check_direct_gains(const double *g, char *msg, size_t n) { return check_direct_gain(g[0], msg, n); }
+#else
+/* --- several pairs: is the direct loop with the gains g stable with the full plant? ----------------------- */
+
+typedef struct { double re, im; } Cplx;
+static Cplx c_mul(Cplx a, Cplx b) { Cplx r = {a.re * b.re - a.im * b.im, a.re * b.im + a.im * b.re}; return r; }
+static Cplx c_sub(Cplx a, Cplx b) { Cplx r = {a.re - b.re, a.im - b.im}; return r; }
+static Cplx c_div(Cplx a, Cplx b) {
+    double s = fabs(b.re) >= fabs(b.im) ? b.im / b.re : b.re / b.im, d;
+    Cplx r;
+    if (fabs(b.re) >= fabs(b.im)) {
+        d = b.re + b.im * s;
+        r.re = (a.re + a.im * s) / d;
+        r.im = (a.im - a.re * s) / d;
+    } else {
+        d = b.im + b.re * s;
+        r.re = (a.re * s + a.im) / d;
+        r.im = (a.im * s - a.re) / d;
+    }
+    return r;
+}
+
+/* det(I + G z^-1 Cs (zI - Phi)^-1 Gam) at z = e^{j theta}: the loop's return difference, mode by mode */
+static Cplx return_difference(const double *g, double theta) {
+    Cplx z = {cos(theta), sin(theta)}, zi = {cos(theta), -sin(theta)}, M[NP][NP], det = {1.0, 0.0};
+    int i, j, k, piv;
+    for (k = 0; k < NP; k++)
+        for (j = 0; j < NP; j++) M[k][j].re = M[k][j].im = 0.0;
+    for (i = 0; i < NM; i++) {
+        Cplx a = {z.re - PHI11[i], z.im}, b = {z.re - PHI22[i], z.im}, q = c_mul(a, b), inv;
+        Cplx one = {1.0, 0.0};
+        q.re -= PHI12[i] * PHI21[i];
+        inv = c_div(one, q); /* the velocity row of (zI - Phi_i)^-1 is [PHI21, z - PHI11] / det */
+        for (j = 0; j < NP; j++) {
+            Cplx v = {PHI21[i] * GAM_D[j * NM + i] + a.re * GAM_V[j * NM + i], a.im * GAM_V[j * NM + i]};
+            v = c_mul(v, inv);
+            for (k = 0; k < NP; k++) {
+                M[k][j].re += CS[k * NM + i] * v.re;
+                M[k][j].im += CS[k * NM + i] * v.im;
+            }
+        }
+    }
+    for (k = 0; k < NP; k++)
+        for (j = 0; j < NP; j++) {
+            M[k][j] = c_mul(M[k][j], zi);
+            M[k][j].re *= g[k];
+            M[k][j].im *= g[k];
+            if (j == k) M[k][j].re += 1.0;
+        }
+    for (k = 0; k < NP; k++) { /* Gaussian elimination with partial pivoting */
+        double best = -1.0;
+        piv = k;
+        for (i = k; i < NP; i++) {
+            double mag = hypot(M[i][k].re, M[i][k].im);
+            if (mag > best) { best = mag; piv = i; }
+        }
+        if (best == 0.0) { Cplx zero = {0.0, 0.0}; return zero; }
+        if (piv != k) {
+            for (j = 0; j < NP; j++) { Cplx t = M[k][j]; M[k][j] = M[piv][j]; M[piv][j] = t; }
+            det.re = -det.re;
+            det.im = -det.im;
+        }
+        det = c_mul(det, M[k][k]);
+        for (i = k + 1; i < NP; i++) {
+            Cplx f = c_div(M[i][k], M[k][k]);
+            for (j = k; j < NP; j++) M[i][j] = c_sub(M[i][j], c_mul(f, M[k][j]));
+        }
+    }
+    return det;
+}
+
+static int cmp_double(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* the change of arg F over [ta, tb] (F = return_difference), bisected until each piece turns by < pi/8;
+ * *touch: F came within 1e-12 of 0 (a pole on the circle) */
+static double arg_change(const double *g, double ta, Cplx fa, double tb, Cplx fb, int depth, int *touch) {
+    Cplx q = c_div(fb, fa);
+    double d = atan2(q.im, q.re);
+    if (hypot(fb.re, fb.im) < 1e-12) *touch = 1;
+    if (fabs(d) < M_PI / 8 || depth >= 40) return d;
+    {
+        double tm = 0.5 * (ta + tb);
+        Cplx fm = return_difference(g, tm);
+        return arg_change(g, ta, fa, tm, fm, depth + 1, touch) + arg_change(g, tm, fm, tb, fb, depth + 1, touch);
+    }
+}
+
+/* 1 if every closed-loop pole of u[j+1] = -G y[j] with the full plant lies inside the unit circle. The open
+ * loop's poles (the plant's and the p held commands' at 0) all lie inside, so by the argument principle the
+ * loop is stable exactly when the return difference F(e^{j theta}) does not vanish and does not wind around
+ * 0 (over [0, pi] and, by symmetry, its mirror). The frequencies are seeded at every mode's damped
+ * resonance theta_d +- k sigma T (over four decades of k, where a light mode's phase turns) and on a uniform
+ * grid, and refined wherever the phase turns by pi/8 or more. */
+static int direct_loop_stable(Instance *in, const double *g) {
+    double *t = in->w.theta, total = 0.0;
+    int n = 0, i, touch = 0;
+    static const double ks[] = {0.0, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0};
+    for (i = 0; i <= DIRECT_GRID; i++) t[n++] = M_PI * i / DIRECT_GRID;
+    for (i = 0; i < NM; i++) {
+        double tr = PHI11[i] + PHI22[i], dt = PHI11[i] * PHI22[i] - PHI12[i] * PHI21[i], disc = tr * tr - 4 * dt;
+        double rad, th, sig;
+        unsigned int k;
+        if (disc >= 0.0 || dt <= 0.0) continue; /* a real pair: no sharp resonance */
+        rad = sqrt(dt);
+        th = atan2(sqrt(-disc) / 2, tr / 2);
+        sig = -log(rad);
+        for (k = 0; k < sizeof ks / sizeof ks[0]; k++) {
+            double a = th - ks[k] * sig, b = th + ks[k] * sig;
+            if (a > 0.0 && a < M_PI) t[n++] = a;
+            if (k > 0 && b > 0.0 && b < M_PI) t[n++] = b;
+        }
+    }
+    qsort(t, (size_t)n, sizeof(double), cmp_double);
+    {
+        Cplx fa = return_difference(g, t[0]);
+        if (hypot(fa.re, fa.im) < 1e-12) return 0;
+        for (i = 1; i < n; i++) {
+            Cplx fb;
+            if (t[i] == t[i - 1]) continue;
+            fb = return_difference(g, t[i]);
+            total += arg_change(g, t[i - 1], fa, t[i], fb, 0, &touch);
+            fa = fb;
+        }
+    }
+    return !touch && fabs(total) < M_PI / 2; /* a winding is a multiple of pi over the half circle */
+}
+
+static int check_direct_gains(Instance *in, const double *g, char *msg, size_t n) {
+    char a[32];
+    int k;
+    size_t used;
+    if (direct_loop_stable(in, g)) return 0;
+    msg[0] = '\0';
+    for (k = 0; k < NP; k++) {
+        used = strlen(msg);
+        snprintf(msg + used, n - used, "%sdirect_gain[%d] = %s", k ? ", " : "", k + 1, sb_num(g[k], a));
+    }
+    used = strlen(msg);
+    snprintf(msg + used, n - used, " refused for control_law = direct: their loop with the full plant is unstable "
+             "(a closed-loop pole on or outside the unit circle); the pairs act together, so the gains are checked "
+             "together");
+    return 1;
+}
+#endif
+
+static void gains_of(const State *st, double *g) {
+    int k;
+    for (k = 0; k < NP; k++) g[k] = st->v[VR_direct_gain + k];
+}
+
+#if NP == 1
+#define CHECK_GAINS(in, g, msg, n) check_direct_gains((g), (msg), (n))
+#else
+#define CHECK_GAINS(in, g, msg, n) check_direct_gains((Instance *)(in), (g), (msg), (n))
+#endif
+
 int model_check_parameter(const Instance *in, unsigned int vr, double value, char *msg, size_t n) {
-    if (vr == VR_direct_gain && in->st.mode == SB_RUNNING && in->st.v[VR_control_law] == LAW_DIRECT)
-        return check_direct_gain(value, msg, n);
+    if (vr >= VR_direct_gain && vr < VR_direct_gain + NP && in->st.mode == SB_RUNNING
+        && in->st.v[VR_control_law] == LAW_DIRECT) {
+        double g[NP];
+        gains_of(&in->st, g);
+        g[vr - VR_direct_gain] = value; /* with the other pairs' gains as they are */
+        return CHECK_GAINS(in, g, msg, n);
+    }
     return 0;
 }
 
 static void law_set_state(const Instance *in, ModelState *m, const double *x) {
     const Design *d = design_of(m);
-    double v = 0.0;
-    int i;
-    for (i = 0; i < d->r; i++) {
-        m->z[m->cur][i] = x[i];
-        v -= d->K[i] * x[i];
+    int i, k;
+    for (i = 0; i < d->r; i++) m->z[m->cur][i] = x[i];
+    for (k = 0; k < NP; k++) {
+        double v = 0.0;
+        for (i = 0; i < d->r; i++) v -= d->K[k * d->r + i] * x[i];
+        m->u[k] = saturate(v, in->st.v[VR_voltage_limit]);
     }
-    m->u = saturate(v, in->st.v[VR_voltage_limit]);
 }
 
 void model_reset(Instance *in) {
+    int k;
     memset(&in->st.m, 0, sizeof in->st.m);
-    in->st.v[VR_actuator_voltage] = 0.0;
+    for (k = 0; k < NP; k++) in->st.v[VR_actuator_voltage + k] = 0.0;
 }
 
 void model_parameters_changed(Instance *in, unsigned int vr) {
     State *st = &in->st;
     ModelState *m = &st->m;
+    int k;
     (void)vr;
     if (m->law != 0) { /* tunable parameters act at once: a lower limit clips the held commands too */
         double lim = st->v[VR_voltage_limit];
-        m->u = saturate(m->u, lim);
-        m->last_u = saturate(m->last_u, lim);
-        if (st->mode == SB_RUNNING) st->v[VR_actuator_voltage] = command(st, m->on_grid ? m->u : m->last_u);
+        for (k = 0; k < NP; k++) {
+            m->u[k] = saturate(m->u[k], lim);
+            m->last_u[k] = saturate(m->last_u[k], lim);
+        }
+        if (st->mode == SB_RUNNING) set_commands(st, m->on_grid ? m->u : m->last_u);
     }
-    if (st->mode == SB_INITIALIZATION) st->v[VR_actuator_voltage] = 0.0;
+    if (st->mode == SB_INITIALIZATION)
+        for (k = 0; k < NP; k++) st->v[VR_actuator_voltage + k] = 0.0;
 }
 
 int model_initialize(Instance *in, char *msg, size_t n) {
@@ -111,7 +298,9 @@ int model_initialize(Instance *in, char *msg, size_t n) {
     const char *const *methods = REDUCTION_METHOD_NAMES, *const *kinds = CONTROL_LAW_NAMES;
     int method = st->v[VR_reduction_method] == 2.0 ? 1 : 0, kind = design_kind(st->v[VR_control_law]);
     const char *law_name = kinds[(int)st->v[VR_control_law] - 1];
-    if (is_direct(st) && check_direct_gain(st->v[VR_direct_gain], msg, n)) return 1;
+    double g[NP];
+    gains_of(st, g);
+    if (is_direct(st) && CHECK_GAINS(in, g, msg, n)) return 1;
     if (!is_direct(st) && !DESIGNS[method][kind].stable) {
         snprintf(msg, n, "control_law = %s with reduction_method = %s is refused: its closed loop with the full "
                  "plant is unstable (largest pole modulus %.6f >= 1, spillover into modes the design does not "
@@ -130,35 +319,40 @@ int model_initialize(Instance *in, char *msg, size_t n) {
     m->kind = is_direct(st) ? 0 : kind;
     memset(x0, 0, sizeof x0);
     if (m->law == 1) law_set_state(in, m, x0);
-    m->last_u = m->u;
-    st->v[VR_actuator_voltage] = command(st, m->last_u);
+    memcpy(m->last_u, m->u, sizeof m->u);
+    set_commands(st, m->last_u);
     m->on_grid = fabs(e - round(e)) <= sample_tol(e);
     m->next_sample = ceil(e - sample_tol(e)); /* the first instant at or after t */
     return 0;
 }
 
-/* one sample of the observer with measurement y: returns the command applied over it (1 if the
- * state would become non-finite: nothing is changed) */
-static int observer_sample(Instance *in, double y, double *applied) {
+/* one sample of the observer with measurements y[NP]: the commands applied over it into applied[NP] (1 if
+ * the state would become non-finite: nothing is changed) */
+static int observer_sample(Instance *in, const double *y, double *applied) {
     ModelState *m = &in->st.m;
     const Design *d = design_of(m);
-    const int r = d->r, cols = d->r + 2;
+    const int r = d->r, cols = d->r + 2 * NP;
     const double *z = m->z[m->cur];
     double *w = m->z[1 - m->cur];
-    double v, lim = in->st.v[VR_voltage_limit];
-    int i, j;
-    m->z[m->cur][r] = m->u;
-    m->z[m->cur][r + 1] = y;
-    for (i = 0; i <= r; i++) { /* rows 0..r-1: x+, row r: v+ = -K x+ */
+    double lim = in->st.v[VR_voltage_limit];
+    int i, j, k;
+    for (k = 0; k < NP; k++) {
+        m->z[m->cur][r + k] = m->u[k];
+        m->z[m->cur][r + NP + k] = y[k];
+    }
+    for (i = 0; i < r + NP; i++) { /* rows 0..r-1: x+, rows r..r+NP-1: v+ = -K x+ */
         double acc = 0.0;
         for (j = 0; j < cols; j++) acc += d->W[i * cols + j] * z[j];
         w[i] = acc;
     }
-    v = w[r];
-    if (v - v != 0.0) return 1;
-    *applied = m->u;
+    for (k = 0; k < NP; k++)
+        if (w[r + k] - w[r + k] != 0.0) return 1;
+    for (k = 0; k < NP; k++) applied[k] = m->u[k];
     m->cur = 1 - m->cur;
-    m->u = v > lim ? lim : (v < -lim ? -lim : v);
+    for (k = 0; k < NP; k++) {
+        double v = w[r + k];
+        m->u[k] = v > lim ? lim : (v < -lim ? -lim : v);
+    }
     return 0;
 }
 
@@ -201,13 +395,15 @@ static void power_apply(Instance *in, int r, const double *A, long long p, doubl
     }
 }
 
+#if NP == 1
 /* m samples with y held, m > SEQUENTIAL_MAX: one sample at a time until a regime provably holds for
  * good (tried every 64 samples), then a closed-form jump x = A^j (x - x*) + x* */
-static int observer_run_long(Instance *in, double y, long long m_samples, double *applied, char *msg, size_t n) {
+static int observer_run_long(Instance *in, const double *yv, long long m_samples, double *applied, char *msg,
+                             size_t n) {
     ModelState *m = &in->st.m;
     const Design *d = design_of(m);
     const int r = d->r;
-    double lim = in->st.v[VR_voltage_limit], u_last = m->u;
+    double lim = in->st.v[VR_voltage_limit], u_last = m->u[0], y = yv[0];
     double xs[3][RMAX], vstar[3];
     long long done = 0;
     int p, i;
@@ -247,9 +443,9 @@ static int observer_run_long(Instance *in, double y, long long m_samples, double
                         }
                         v -= d->K[i] * xp[i];
                     }
-                    u_last = rest > 1 ? saturate(v, lim) : m->u;
+                    u_last = rest > 1 ? saturate(v, lim) : m->u[0];
                     law_set_state(in, m, xe);
-                    *applied = u_last;
+                    applied[0] = u_last;
                     return 0;
                 }
             }
@@ -259,24 +455,113 @@ static int observer_run_long(Instance *in, double y, long long m_samples, double
                 return 1;
             }
         }
-        if (observer_sample(in, y, &u_last)) {
+        if (observer_sample(in, yv, &u_last)) {
             snprintf(msg, n, "the observer state would become non-finite");
             return 1;
         }
         done++;
     }
-    *applied = u_last;
+    applied[0] = u_last;
     return 0;
 }
 
-/* m samples with y held; all or nothing */
-static int law_run(Instance *in, double y, long long m_samples, double *applied, char *msg, size_t n) {
+#else
+/* m samples with y[NP] held, m > SEQUENTIAL_MAX, for several pairs: as for one, with a regime a sign per channel
+ * (0: free, +1, -1: saturated there; 3^NP of them, in the order of smartbeam.runtime.laws' itertools.product),
+ * the affine map of its mask of free channels, and the certificate channel by channel */
+static int observer_run_long(Instance *in, const double *y, long long m_samples, double *applied, char *msg,
+                             size_t n) {
+    ModelState *m = &in->st.m;
+    const Design *d = design_of(m);
+    const int r = d->r;
+    double lim = in->st.v[VR_voltage_limit], u_last[NP];
+    long long done = 0;
+    int i, k, pat, npat = 1;
+    for (k = 0; k < NP; k++) npat *= 3;
+    memcpy(u_last, m->u, sizeof u_last);
+    while (done < m_samples) {
+        if (done % 64 == 0) {
+            const double *x = m->z[m->cur];
+            for (pat = 0; pat < npat; pat++) {
+                int sg[NP], mask = 0, rest_p = pat, certain = 1;
+                double xs[RMAX], dist = 0.0, sup;
+                const double *A, *XL, *XG;
+                for (k = NP - 1; k >= 0; k--) { /* the last channel's sign varies fastest: 0, +1, -1 */
+                    int digit = rest_p % 3;
+                    rest_p /= 3;
+                    sg[k] = digit == 0 ? 0 : (digit == 1 ? 1 : -1);
+                    if (digit == 0) mask |= 1 << k;
+                }
+                sup = d->sup_m[mask];
+                if (sup < 0.0) continue; /* this regime cannot be certified */
+                A = d->A_m + (size_t)mask * r * r;
+                XL = d->XL_m + (size_t)mask * r * NP;
+                XG = d->XG_m + (size_t)mask * r * NP;
+                for (i = 0; i < r; i++) {
+                    double acc = 0.0;
+                    for (k = 0; k < NP; k++) acc += XG[i * NP + k] * (sg[k] * lim) + XL[i * NP + k] * y[k];
+                    xs[i] = acc;
+                    dist += (x[i] - xs[i]) * (x[i] - xs[i]);
+                }
+                for (k = 0; k < NP && certain; k++) {
+                    double v = 0.0, spread = d->kn_m[k] * sup * sqrt(dist);
+                    for (i = 0; i < r; i++) v -= d->K[k * r + i] * xs[i];
+                    certain = sg[k] == 0 ? fabs(v) + spread < lim * (1 - 1e-9) : sg[k] * v - spread > lim * (1 + 1e-9);
+                }
+                if (certain) {
+                    long long rest = m_samples - done;
+                    double *xp = in->w.x, xe[RMAX];
+                    for (i = 0; i < r; i++) xp[i] = x[i] - xs[i];
+                    power_apply(in, r, A, rest - 1, xp); /* the last sample's state - x* */
+                    matvec(r, A, xp, xe);
+                    for (i = 0; i < r; i++) {
+                        xe[i] += xs[i];
+                        xp[i] += xs[i];
+                        if (!isfinite(xe[i]) || !isfinite(xp[i])) {
+                            snprintf(msg, n, "the observer state would become non-finite");
+                            return 1;
+                        }
+                    }
+                    for (k = 0; k < NP; k++) {
+                        double v = 0.0;
+                        for (i = 0; i < r; i++) v -= d->K[k * r + i] * xp[i];
+                        u_last[k] = rest > 1 ? saturate(v, lim) : m->u[k];
+                    }
+                    law_set_state(in, m, xe);
+                    memcpy(applied, u_last, sizeof u_last);
+                    return 0;
+                }
+            }
+            if (done >= TRANSIENT_MAX) {
+                snprintf(msg, n, "no regime of the saturated loop is certain after %lld samples of the step (split "
+                         "the step)", done);
+                return 1;
+            }
+        }
+        if (observer_sample(in, y, u_last)) {
+            snprintf(msg, n, "the observer state would become non-finite");
+            return 1;
+        }
+        done++;
+    }
+    memcpy(applied, u_last, sizeof u_last);
+    return 0;
+}
+
+#endif
+
+/* m samples with y[NP] held; all or nothing */
+static int law_run(Instance *in, const double *y, long long m_samples, double *applied, char *msg, size_t n) {
     ModelState *m = &in->st.m, saved;
     long long k;
+    int c;
     if (m->law == 2) { /* direct feedback: every command after the first is sat(-g y) */
-        double lim = in->st.v[VR_voltage_limit], next = saturate(-in->st.v[VR_direct_gain] * y, lim);
-        *applied = m_samples == 1 ? m->u : next;
-        m->u = next;
+        double lim = in->st.v[VR_voltage_limit];
+        for (c = 0; c < NP; c++) {
+            double next = saturate(-in->st.v[VR_direct_gain + c] * y[c], lim);
+            applied[c] = m_samples == 1 ? m->u[c] : next;
+            m->u[c] = next;
+        }
         return 0;
     }
     saved = *m;
@@ -287,22 +572,29 @@ static int law_run(Instance *in, double y, long long m_samples, double *applied,
         }
         return 0;
     }
-    *applied = m->u;
+    memcpy(applied, m->u, sizeof m->u);
     for (k = 0; k < m_samples; k++) {
         if (observer_sample(in, y, applied)) {
             *m = saved;
             char a[32];
-            snprintf(msg, n, "the observer state would become non-finite (from sensor_voltage = %s V)", sb_num(y, a));
+            if (NP == 1) snprintf(msg, n, "the observer state would become non-finite (from sensor_voltage = %s V)",
+                                  sb_num(y[0], a));
+            else snprintf(msg, n, "the observer state would become non-finite (from the sensor voltages held)");
             return 1;
         }
     }
     return 0;
 }
 
+static void measurements(const State *st, double *y) {
+    int k;
+    for (k = 0; k < NP; k++) y[k] = st->v[VR_sensor_voltage + k];
+}
+
 SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
     State *st = &in->st;
     ModelState *m = &st->m;
-    double T = st->v[VR_sample_period], e0 = t / T, e1 = (t + h) / T, applied, u;
+    double T = st->v[VR_sample_period], e0 = t / T, e1 = (t + h) / T, applied[NP], y[NP];
     double tol0 = sample_tol(e0), tol1 = sample_tol(e1);
     /* samples first..stop-1 lie in [t, t + h), compared with the time check's relative tolerance */
     long long first = (long long)ceil(e0 - tol0), stop = (long long)ceil(e1 - tol1);
@@ -316,11 +608,11 @@ SbStatus model_step(Instance *in, double t, double h, char *msg, size_t n) {
         return SB_DISCARD;
     }
     if (stop > first) {
-        if (law_run(in, st->v[VR_sensor_voltage], stop - first, &applied, msg, n)) return SB_DISCARD;
-        m->last_u = applied;
+        measurements(st, y);
+        if (law_run(in, y, stop - first, applied, msg, n)) return SB_DISCARD;
+        memcpy(m->last_u, applied, sizeof applied);
     }
-    u = at_sample ? m->u : m->last_u;
-    st->v[VR_actuator_voltage] = command(st, u);
+    set_commands(st, at_sample ? m->u : m->last_u);
     m->on_grid = at_sample;
     return SB_OK;
 }
@@ -340,21 +632,28 @@ int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
         snprintf(msg, n, "the state's control law is not the one its parameters choose");
         return 1;
     }
-    if (m->law == 2 && check_direct_gain(s->v[VR_direct_gain], msg, n)) return 1;
+    if (m->law == 2) {
+        double g[NP];
+        gains_of(s, g);
+        if (CHECK_GAINS(in, g, msg, n)) return 1;
+    }
     if ((s->mode >= SB_RUNNING) != (m->law != 0)) {
         snprintf(msg, n, "the state's control law does not fit its mode (a law exactly when stepping)");
         return 1;
     }
-    if (!isfinite(m->u) || !isfinite(m->last_u) || fabs(m->u) > s->v[VR_voltage_limit]
-        || fabs(m->last_u) > s->v[VR_voltage_limit] || fabs(s->v[VR_actuator_voltage]) > s->v[VR_voltage_limit]) {
-        snprintf(msg, n, "the state's commands are not finite or exceed its voltage_limit");
-        return 1;
+    for (i = 0; i < NP; i++) {
+        double lim = s->v[VR_voltage_limit];
+        if (!isfinite(m->u[i]) || !isfinite(m->last_u[i]) || fabs(m->u[i]) > lim || fabs(m->last_u[i]) > lim
+            || fabs(s->v[VR_actuator_voltage + i]) > lim) {
+            snprintf(msg, n, "the state's commands are not finite or exceed its voltage_limit");
+            return 1;
+        }
     }
     if (!isfinite(m->next_sample) || m->next_sample != floor(m->next_sample) || fabs(m->next_sample) > 9e15) {
         snprintf(msg, n, "the state's next sample index is invalid");
         return 1;
     }
-    for (i = 0; i < RMAX + 2; i++) {
+    for (i = 0; i < RMAX + 2 * NP; i++) {
         if (!isfinite(m->z[m->cur][i])) {
             snprintf(msg, n, "the state's observer state is not finite");
             return 1;
@@ -386,14 +685,16 @@ void model_time_changed(Instance *in) { (void)in; }
 SbStatus model_event(Instance *in, int *next_defined, double *next_time, char *msg, size_t n) {
     State *st = &in->st;
     ModelState *m = &st->m;
-    double T = st->v[VR_sample_period], e = st->time / T, applied;
+    double T = st->v[VR_sample_period], e = st->time / T, applied[NP], y[NP];
     double tol = sample_tol(e);
     if (m->law != 0 && e >= m->next_sample - tol) { /* a sample instant (or one missed): one sample */
-        double pending = m->u;
-        if (law_run(in, st->v[VR_sensor_voltage], 1, &applied, msg, n)) return SB_DISCARD;
-        m->last_u = pending; /* the command computed at the previous sample is applied from now on */
+        double pending[NP];
+        memcpy(pending, m->u, sizeof pending);
+        measurements(st, y);
+        if (law_run(in, y, 1, applied, msg, n)) return SB_DISCARD;
+        memcpy(m->last_u, pending, sizeof pending); /* the command computed at the previous sample applies now */
         m->on_grid = 0;
-        st->v[VR_actuator_voltage] = command(st, m->last_u);
+        set_commands(st, m->last_u);
         m->next_sample = floor(e + tol) + 1.0;
     }
     *next_defined = 1;

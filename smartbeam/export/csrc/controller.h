@@ -11,9 +11,9 @@ typedef struct {
     int method;       /* 0: balanced, 1: modal */
     int kind;         /* 0: pole_placement, 1: lqg, 2: ppf */
     int cur;          /* which buffer holds z */
-    double z[2][RMAX + 2]; /* [x_hat; u; y] */
-    double u;         /* the saturated command of the current sample */
-    double last_u;    /* the command applied over the last sample of the last step */
+    double z[2][RMAX + 2 * NP]; /* [x_hat; u; y] (a command and a measurement per pair) */
+    double u[NP];     /* the saturated command of the current sample (per pair) */
+    double last_u[NP]; /* the command applied over the last sample of the last step */
     int on_grid;      /* the current time is a sample instant */
     double next_sample; /* Model Exchange: the index k of the next sample instant k T */
 } ModelState;
@@ -21,7 +21,25 @@ typedef struct {
 typedef struct {
     double P[RMAX * RMAX], Q[RMAX * RMAX]; /* matrix powers for the closed-form jump */
     double x[RMAX], y[RMAX];
+#if NP > 1
+#define DIRECT_GRID 2048 /* the uniform part of direct_loop_stable's frequency grid over [0, pi] */
+    double theta[DIRECT_GRID + 1 + 19 * NM]; /* its grid: uniform, and 19 points about every mode's resonance */
+#endif
 } ModelWork;
+
+#if NP > 1
+/* several pairs: the full plant sampled at the sample period, for direct_loop_stable (model_data.c) */
+#define PHI11 SB_NAME(PHI11)
+#define PHI12 SB_NAME(PHI12)
+#define PHI21 SB_NAME(PHI21)
+#define PHI22 SB_NAME(PHI22)
+#define GAM_D SB_NAME(GAM_D)
+#define GAM_V SB_NAME(GAM_V)
+#define CS SB_NAME(CS)
+extern const double PHI11[NM], PHI12[NM], PHI21[NM], PHI22[NM]; /* each mode's exact ZOH block */
+extern const double GAM_D[NP * NM], GAM_V[NP * NM]; /* its held response to each actuator (row per pair) */
+extern const double CS[NP * NM];                    /* each sensor's row on the modal velocities */
+#endif
 
 /* the build's designs (model_data.c) */
 #define DESIGNS SB_NAME(DESIGNS)

@@ -33,8 +33,8 @@
 #define SB_NAME(n) n
 #endif
 
+#include "model_data.h" /* generated: sizes, identifiers, value references, MODEL_HEADER (macros only) */
 #include "smartbeam_types.h"
-#include "model_data.h" /* generated: sizes, identifiers, value references, MODEL_HEADER */
 
 #define VARS SB_NAME(VARS)
 extern const VarInfo VARS[NV];

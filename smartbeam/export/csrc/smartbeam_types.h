@@ -54,6 +54,11 @@ typedef struct {
     double sup_u, sup_s, kn; /* sup_j ||A^j|| of each regime (< 0: not certifiable) and ||K|| */
     int stable;              /* its closed loop with the full plant is stable */
     double max_pole;         /* the largest closed-loop pole modulus with the full plant */
+#if defined(NP) && NP > 1
+    /* several pairs: per mask of unsaturated channels (bit k: channel k free), the regime's A (r x r),
+     * (I - A)^-1 L and (I - A)^-1 G (r x NP), sup_j ||A^j|| (< 0: not certifiable); ||K_k|| per channel */
+    const double *A_m, *XL_m, *XG_m, *sup_m, *kn_m;
+#endif
 } Design;
 
 /* How the core reaches the host (set by the FMI layer). */

@@ -29,12 +29,13 @@ import numpy as np
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, flat_names, reference_config
 from smartbeam.runtime.fem import natural_frequencies
 from smartbeam.runtime.interface import split_parameters, start_values
+from smartbeam.runtime.model import per_pair_names
 from smartbeam.design.analysis import integrated_squared, settling_time
 from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, simulate
 from smartbeam.design.laws import design_law
 from smartbeam.design.placement import placement_measures
 from smartbeam.design.reduction import DroppedModeWarning, reduce_model
-from smartbeam.export.pythonfmus import build_records, check_design_size, check_one_pair
+from smartbeam.export.pythonfmus import build_records, check_design_size
 from smartbeam.export.standalone import build_standalone
 from smartbeam.cosim.master import CoSimulation, CosimError
 from smartbeam.studies.sweep.cache import configuration_key
@@ -211,7 +212,6 @@ def build_configuration(params: dict) -> dict:
     """
     config, settings, _ = _split(params)
     try:
-        check_one_pair(config)  # (before the designs: the standalone FMUs have one pair so far)
         records = build_records(config, settings)
     except ValueError as exc:  # a configuration the design refuses: its cases become invalid rows
         return {"invalid": " ".join(str(exc).split())}
@@ -309,7 +309,8 @@ def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) 
         return row
     cs = _simulation(build)
     ctrl = {"control_law": runtime["control_law"], "reduction_method": runtime["reduction_method"],
-            "direct_gain": runtime["direct_gain"], "enabled": runtime["enabled"]}
+            **{name: runtime["direct_gain"] for name in per_pair_names("direct_gain", config.n_pairs)},
+            "enabled": runtime["enabled"]}  # (several pairs: the case's direct gain on every pair)
     try:
         r = cs.run(stop_time, step_size, controller_parameters=ctrl)
     except CosimError as exc:  # not expected for a stable design: reported, and not cached
