@@ -88,11 +88,11 @@ def _load_design(args: argparse.Namespace) -> tuple[SmartBeamConfig, ControllerS
     return SmartBeamConfig(), ControllerSettings()
 
 
-def _check_design(config: SmartBeamConfig, settings: ControllerSettings, source: str | None, **what) -> None:
+def _check_design(config: SmartBeamConfig, settings: ControllerSettings, source: str | None) -> None:
     """:func:`~smartbeam.export.pythonfmus.check_design` before anything is built: a user error naming the
     setting, as the file (``source``) or --param gave it."""
     try:
-        check_design(config, settings, **what)
+        check_design(config, settings)
     except ValueError as exc:
         raise UserError(f"{f'--config {source}' if source else '--param'}: {exc}") from None
 
@@ -131,7 +131,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_build(args: argparse.Namespace) -> int:
     _out_dir(args.out)
     config, settings = _load_design(args)
-    _check_design(config, settings, args.config, standalone=args.standalone, container=args.container)
+    _check_design(config, settings, args.config)
     try:
         build_fmus(args.out, config, settings, check=not args.no_validate, container=args.container,
                    standalone=args.standalone)

@@ -45,11 +45,6 @@ def test_overlapping_and_misplaced_patches_are_refused_by_name():
         replace(cfg, patch=(p, 3))
     with pytest.raises(ValueError, match="has 2 sensor/actuator pairs: patch_nodes is of a single pair"):
         _ = _two_pairs().patch_nodes
-    from smartbeam.export.pythonfmus import check_one_pair
-
-    with pytest.raises(ValueError, match="the beam has 2 sensor/actuator pairs: the standalone C FMUs have one pair "
-                                         "so far"):
-        check_one_pair(_two_pairs())
     with pytest.raises(ValueError, match=r"parameter d31 = 1e-10 is invalid for a beam of 2 sensor/actuator pairs"):
         SmartBeamConfig.from_parameters({"d31": 1e-10}, _two_pairs())
     # patches that touch at a node do not overlap, in either order

@@ -40,7 +40,8 @@ def fmus(tmp_path_factory):
     """Both kinds of FMU for two pairs (the standalone ones: FMI 2.0; FMI 3.0's have one pair so far)."""
     if find_compiler() is None:
         pytest.skip("no C compiler to build the standalone FMUs")
-    return build_fmus(tmp_path_factory.mktemp("pairs") / "fmus", TWO, verbose=False, standalone=True)
+    return build_fmus(tmp_path_factory.mktemp("pairs") / "fmus", TWO, verbose=False, standalone=True,
+                      container=True)
 
 
 def _init(inst, **params):
@@ -104,8 +105,9 @@ def test_two_pair_cosimulation_equals_the_monolithic_loop(fmus, law):
 
 def test_two_pair_ssp_runs_alike_in_every_engine(fmus):
     """SmartBeamAVC.ssp wires each pair (validated: every pair's two loop connections are required), and FMPy's
-    simulate_ssp and libcosim run it as our master does."""
-    from smartbeam.cosim.engines import run_fmpy_ssp, run_libcosim
+    simulate_ssp and libcosim run it as our master does; so does FMPy on the container FMU of the standalone FMUs
+    (its variables per pair)."""
+    from smartbeam.cosim.engines import run_container, run_fmpy_ssp, run_libcosim
     from smartbeam.export.ssp import system_spec, validate_ssp
 
     assert validate_ssp(fmus["ssp"]) == []
@@ -115,6 +117,7 @@ def test_two_pair_ssp_runs_alike_in_every_engine(fmus):
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         ref = cs.run(stop_time=0.5, step_size=S.sample_period)
     runs = [run_fmpy_ssp(fmus["ssp"], 0.5, S.sample_period)]
+    runs.append(run_container(fmus["standalone/container"], 0.5, S.sample_period)[1:])
     if importlib.util.find_spec("libcosimpy") is not None:  # (no libcosimpy wheel for every Python)
         runs.append(run_libcosim(0.5, S.sample_period, ssp=fmus["ssp"]))
     for r in runs:
@@ -210,24 +213,20 @@ def test_two_pair_fmu_states_restore_the_run(fmus, law):
 
 
 def test_build_and_simulate_two_pairs_from_the_command_line(tmp_path, monkeypatch, capsys):
-    """`smartbeam build --config` of two [[beam.patch]] tables builds both FMUs and their SSP; with --container (one
-    pair so far) it is one line and exit 2 before anything is built; `simulate --param piezo_start[2]=...` runs the
-    two pairs and says so."""
+    """`smartbeam build --config` of two [[beam.patch]] tables builds both FMUs, their SSP and (--container) their
+    container; `simulate --param piezo_start[2]=...` runs the two pairs and says so."""
     from smartbeam.cli import main
 
     monkeypatch.chdir(tmp_path)
     f = tmp_path / "two.toml"
     f.write_text("[beam]\nn_elements = 16\n[[beam.patch]]\nstart = 0.0\nlength = 0.075\n"
                  "[[beam.patch]]\nstart = 0.225\nlength = 0.075\n")
-    assert main(["build", "--config", str(f), "--out", str(tmp_path / "c"), "--container"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1
-    assert f"--config {f}: the beam has 2 sensor/actuator pairs: the container FMUs have one" in err[0]
-    assert not list(tmp_path.rglob("*.fmu"))
-    assert main(["build", "--config", str(f), "--out", str(tmp_path / "fmus"), "--no-validate"]) == 0
+    assert main(["build", "--config", str(f), "--out", str(tmp_path / "fmus"), "--no-validate", "--container"]) == 0
     md = read_model_description(str(tmp_path / "fmus" / "SmartBeam.fmu"))
     assert [x.start for x in md.modelVariables if x.name.startswith("piezo_start")] == ["0.0", "0.225"]
     assert (tmp_path / "fmus" / "SmartBeamAVC.ssp").is_file()
+    container = read_model_description(str(tmp_path / "fmus" / "SmartBeamAVC.fmu"))
+    assert {"sensor_voltage[2]", "actuator_voltage[2]"} <= {v.name for v in container.modelVariables}
     capsys.readouterr()
     assert main(["simulate", "--param", "piezo_start[2]=0.225", "--stop-time", "1", "--out", "out"]) == 0
     text = capsys.readouterr().out

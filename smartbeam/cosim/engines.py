@@ -40,7 +40,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet
 
@@ -456,8 +456,10 @@ def run_container(fmu: str | Path, stop_time: float = 10.0, step_size: float = 1
         sig = np.zeros(len(tt), dtype=[("time", float), ("tip_force", float)])
         sig["time"], sig["tip_force"] = tt, np.repeat(f[:-1], 2)
         kwargs["input"] = sig
+    n_pairs = pairs_of(v.name for v in read_model_description(str(fmu)).modelVariables)
+    fields = result_columns(n_pairs)
     raw = simulate_fmu(str(fmu), stop_time=stop_time, step_size=step_size, output_interval=step_size,
-                       output=list(FIELDS), **kwargs)
+                       output=list(fields), **kwargs)
     if len(raw) != n + 1:
         raise CosimError(f"simulate_fmu returned {len(raw)} rows, expected {n + 1}")
-    return _result(t, {f: raw[f] for f in FIELDS})
+    return _result(t, {f: raw[f] for f in fields}, n_pairs)

@@ -17,6 +17,9 @@ sensor_voltage    output     beam.sensor_voltage [V]
 actuator_voltage  output     controller.actuator_voltage [V]
 ================  =========  ===================================================
 
+For FMUs of several sensor/actuator pairs ``sensor_voltage`` and ``actuator_voltage`` are one variable per
+pair, ``sensor_voltage[k]`` and ``actuator_voltage[k]``, mapped to the components' of the same name.
+
 Built from the pythonfmu FMUs the container inherits their host
 requirements (see README, "Using the FMUs in another simulator") and
 pythonfmu's exit path, which can abort a C host at exit after a complete
@@ -46,9 +49,9 @@ from fmpy.model_description import (
 
 from smartbeam.export.archives import ArchiveError, check_archive
 from smartbeam.export.records import rewrite_zip, validate
-from smartbeam.runtime.interface import COMPONENT_NAMES, UNITS, by_name, component_connections
+from smartbeam.runtime.interface import COMPONENT_NAMES, PER_PAIR, UNITS, by_name, component_connections, pairs_of
 
-__all__ = ["build_container_fmu", "CONTAINER_NAME", "CONTAINER_VARIABLES"]
+__all__ = ["build_container_fmu", "CONTAINER_NAME", "CONTAINER_VARIABLES", "container_variables"]
 
 CONTAINER_NAME = "SmartBeamAVC"
 #: container variable -> (component, component variable); causality, variability and description
@@ -65,10 +68,35 @@ _MAPPING = {
 _MODEL = {c: m for m, c in COMPONENT_NAMES.items() if m != "TipForce"}
 
 
-def _container_variables() -> dict:
+def _mapping(n_pairs: int = 1) -> dict:
+    """:data:`_MAPPING` for ``n_pairs`` pairs: each pair's sensor and command as ``name[k]``."""
+    if n_pairs <= 1:
+        return _MAPPING
     out = {}
     for name, (comp, var) in _MAPPING.items():
-        v = by_name(_MODEL[comp])[var]
+        if var in PER_PAIR[_MODEL[comp]]:
+            out.update({f"{name}[{k}]": (comp, f"{var}[{k}]") for k in range(1, n_pairs + 1)})
+        else:
+            out[name] = (comp, var)
+    return out
+
+
+def container_variables(n_pairs: int = 1) -> dict:
+    """The container's variables for ``n_pairs`` pairs: container variable -> (component, component variable,
+    causality, variability, description) (:data:`CONTAINER_VARIABLES` for one pair).
+
+    Parameters
+    ----------
+    n_pairs : int
+        The number of sensor/actuator pairs of the FMUs it contains.
+
+    Returns
+    -------
+    dict
+    """
+    out = {}
+    for name, (comp, var) in _mapping(n_pairs).items():
+        v = by_name(_MODEL[comp], n_pairs)[var]
         # the container's own parameters are fixed (FMPy's container applies them at instantiation)
         variability = "fixed" if v.causality == "parameter" else v.variability
         out[name] = (comp, var, v.causality, variability, f"{comp}.{var}: {v.description}")
@@ -76,8 +104,7 @@ def _container_variables() -> dict:
 
 
 #: container variable -> (component, component variable, causality, variability, description)
-CONTAINER_VARIABLES = _container_variables()
-_CONNECTIONS = component_connections(feedback_only=True)
+CONTAINER_VARIABLES = container_variables()
 
 
 def _float64_view(variable):
@@ -93,18 +120,19 @@ def _float64_view(variable):
     return ModelVariable(name=variable.name, valueReference=variable.valueReference, type="Float64")
 
 
-def _unknowns(variables, Unknown):
+def _unknowns(variables, Unknown, n_pairs: int = 1):
     """The container's Outputs and InitialUnknowns, with the components' dependencies (from the interface
     description) on the container's own knowns. A component's dependency that the container does not
     expose is one of its fixed parameters: a constant for the container's importer, left out. None of the
     components' outputs depends on an input, so none depends on one through a connection either."""
-    own = {_MAPPING[v.name]: v for v in variables if v.name in _MAPPING}
+    mapping = _mapping(n_pairs)
+    own = {mapping[v.name]: v for v in variables if v.name in mapping}
     outputs, initial = [], []
-    for comp, var in _MAPPING.values():
-        spec = by_name(_MODEL[comp])[var]
+    for comp, var in mapping.values():
+        spec = by_name(_MODEL[comp], n_pairs)[var]
         if spec.causality != "output":
             continue
-        inputs = {v.name for v in by_name(_MODEL[comp]).values() if v.causality == "input"}
+        inputs = {v.name for v in by_name(_MODEL[comp], n_pairs).values() if v.causality == "input"}
         if inputs & {*spec.depends_on, *spec.initial_depends_on}:
             raise ValueError(f"{comp}.{var} depends on an input: its dependencies through the container's "
                              "connections are not derived here")
@@ -152,6 +180,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     mds = {name: read_model_description(str(p)) for name, p in paths.items()}
     comps = {name: Component(name=name, filename=paths[name], modelDescription=mds[name]) for name in paths}
     cvars = {name: {v.name: v for v in md.modelVariables} for name, md in mds.items()}
+    n_pairs = pairs_of(cvars["beam"])
 
     # The container binary reads value reference 0 as the time and k >= 1 as the k-th mapped
     # variable, so the independent variable comes first (as in FMPy's own container examples).
@@ -159,7 +188,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
                              description="Simulation time")
     time_var.unit = "s"
     variables, mappings, used_units = [time_var], {}, ["s"]
-    for name, (comp, var, causality, variability, description) in CONTAINER_VARIABLES.items():
+    for name, (comp, var, causality, variability, description) in container_variables(n_pairs).items():
         src = cvars[comp][var]
         v = ModelVariable(name=name, type=src.type, causality=causality, variability=variability,
                           description=description, start=src.start if causality != "output" else None)
@@ -168,7 +197,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
             used_units.append(src.unit)
         variables.append(v)
         mappings[v] = [(comps[comp], src)]
-    outputs, initial = _unknowns(variables, Unknown)
+    outputs, initial = _unknowns(variables, Unknown, n_pairs)
     md = ModelDescription(
         fmiVersion="2.0", modelName=CONTAINER_NAME, instantiationToken="{" + str(uuid.uuid4()) + "}",  # the FMI 2 guid
         description="Smart beam + active vibration controller, closed loop (FMPy container of "
@@ -183,7 +212,7 @@ def build_container_fmu(out: str | Path, beam_fmu: str | Path, controller_fmu: s
     md.initialUnknowns = initial
     connections = [Connection(startElement=comps[a], startConnectors=[_float64_view(cvars[a][av])],
                               endElement=comps[b], endConnectors=[_float64_view(cvars[b][bv])])
-                   for a, av, b, bv in _CONNECTIONS]
+                   for a, av, b, bv in component_connections(feedback_only=True, n_pairs=n_pairs)]
     config = Configuration(parallelDoStep=False, modelDescription=md, components=list(comps.values()),
                            connections=connections, variableMappings=mappings)
     out.parent.mkdir(parents=True, exist_ok=True)

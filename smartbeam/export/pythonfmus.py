@@ -122,37 +122,11 @@ def check_design_size(config: SmartBeamConfig) -> None:
                          f"the beam FMU itself takes n_elements up to 1000 at run time")
 
 
-def check_one_pair(config: SmartBeamConfig, what: str = "the standalone C FMUs") -> None:
-    """ValueError if ``config`` has several sensor/actuator pairs and ``what`` has one pair so far.
-
-    The pythonfmu FMUs, their SSP and the FMPy master take any number of pairs; the standalone C FMUs (FMI 2.0
-    and 3.0), the container FMU and the mounted beam's SSP have one so far.
-
-    Parameters
-    ----------
-    config : SmartBeamConfig
-        The beam FMUs are to be built for.
-    what : str
-        What is to be built, as the message names it.
-
-    Raises
-    ------
-    ValueError
-        Saying so, and what takes several pairs instead.
-    """
-    if config.n_pairs > 1:
-        raise ValueError(f"the beam has {config.n_pairs} sensor/actuator pairs: {what} have one pair so far "
-                         "(the Python FMUs, their SSP and the FMPy master take several)")
-
-
-def check_design(config: SmartBeamConfig, settings: ControllerSettings, standalone: bool = False,
-                 container: bool = False) -> None:
+def check_design(config: SmartBeamConfig, settings: ControllerSettings) -> None:
     """The design settings' checks that need the beam, made before anything is built or run.
 
-    A beam of several pairs must not ask for what has one pair so far (:func:`check_one_pair`: the container
-    FMU), the mesh be within a controller build's size
-    (:func:`check_design_size`), and the reduction order an even number of states the full model of this beam
-    has (:func:`smartbeam.design.reduction.check_order`).
+    The mesh must be within a controller build's size (:func:`check_design_size`), and the reduction order an even
+    number of states the full model of this beam has (:func:`smartbeam.design.reduction.check_order`).
 
     Parameters
     ----------
@@ -160,17 +134,12 @@ def check_design(config: SmartBeamConfig, settings: ControllerSettings, standalo
         The plant's configuration.
     settings : ControllerSettings
         The controller's design settings.
-    standalone, container : bool
-        Whether the standalone C FMUs, the container FMU are to be built too.
-
     Raises
     ------
     ValueError
         Naming the setting as a configuration file or ``--param`` gives it (``n_elements = ...``,
         ``reduction_order = ... is invalid for this beam: ...``).
     """
-    if container:
-        check_one_pair(config, "the container FMUs")
     check_design_size(config)
     n_states = 2 * config.mesh.n_elements * 2  # two degrees of freedom per free node, two states each
     try:
@@ -437,8 +406,6 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                            "platform (an FMU's bundled copy shadows the installed one?)")
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
-    if container:
-        check_one_pair(config, "the container FMUs")
     if standalone and config.n_pairs > 1 and "3.0" in fmi_versions:  # (FMI 3.0 arrays: not yet)
         fmi_versions = tuple(v for v in fmi_versions if v != "3.0")
         if verbose:
