@@ -1,9 +1,10 @@
 """Where should two patches go? Every pair of positions of two 7.5 cm patches on the 16-element reference beam.
 
-    python examples/two_patches.py [--quick]
+    python examples/two_patches.py [--quick] [--engine fmu]
 
-A sweep (smartbeam.studies.sweep, on a local Dask cluster, the monolithic engine: the FMUs have one pair so
-far) of the reference beam, 16 elements, with two 7.5 cm sensor/actuator pairs at every pair of node-aligned
+A sweep (smartbeam.studies.sweep, on a local Dask cluster; the monolithic engine, or with ``--engine fmu`` the
+standalone FMUs of two pairs built for every layout: the same rows to the FMUs' round-off) of the reference
+beam, 16 elements, with two 7.5 cm sensor/actuator pairs at every pair of node-aligned
 positions that do not overlap, against the best single 15 cm patch (the same piezo volume) and the best single
 7.5 cm patch. Each case is controlled by pole placement, LQG and PID, designed on the balanced model of order 6
 (the study's method and order) and checked against the full plant; each runs the 1 cm release for 10 s.
@@ -121,12 +122,12 @@ def _ratios(h):
     return " / ".join(f"{v:.3g}" for v in h)
 
 
-def run(show_plot=False, fmu_dir=None, out_dir=None, quick=False, client=None):
-    """The study (``quick``: every second position, 2 s runs). Returns the sweep's rows."""
+def run(show_plot=False, fmu_dir=None, out_dir=None, quick=False, client=None, engine="monolithic"):
+    """The study (``quick``: every second position, 2 s runs; ``engine``: the sweep's). Returns the sweep's rows."""
     grid = Grid(beam={}, controller={}, cases=tuple(cases(stride=2 if quick else 1)),
                 stop_time=2.0 if quick else 10.0)
     out = Path(out_dir) if out_dir else Path("results")
-    res = run_sweep(grid, out / "two_patches", engine="monolithic", workers=None, client=client)
+    res = run_sweep(grid, out / "two_patches", engine=engine, workers=None, client=client)
     lines, table, refused = conclusions(grid, res.rows)
     print("\n".join(lines))
     (out / "two_patches.csv").write_text((out / "two_patches" / "sweep.csv").read_text())
@@ -179,4 +180,5 @@ def _plot(table, refused, out_dir):
 
 
 if __name__ == "__main__":
-    run(show_plot=True, quick="--quick" in sys.argv)
+    run(show_plot=True, quick="--quick" in sys.argv,
+        engine=sys.argv[sys.argv.index("--engine") + 1] if "--engine" in sys.argv[:-1] else "monolithic")

@@ -370,3 +370,99 @@ def test_standalone_two_pair_beam_in_model_exchange(tmp_path):
                           input=inputs, output=out)
     for name in out:
         assert np.abs(me[name] - cs[name]).max() <= 1e-7 * np.ptp(cs[name]), name
+
+
+@pytest.mark.parametrize("law", ["lqg", "direct"])
+def test_fmi3_two_pair_fmus_have_arrays_and_run_as_the_fmi2_ones(fmus, tmp_path, law):
+    """The FMI 3.0 FMUs of two pairs declare each variable of one per pair as one array of two (its one pair's
+    name, ``<Dimension start="2"/>``, the elements' start values), read and write it with nValues = 2 (another
+    count is refused), and run the closed loop as the FMI 2.0 ones do, bit for bit."""
+    from fmpy.fmi3 import FMU3Slave
+
+    from test_hosts import extract
+
+    md = {m: read_model_description(str(fmus[f"standalone/fmi3/{m}"])) for m in ("SmartBeam", "AvcController")}
+    arrays = {m: {v.name: [d.start for d in v.dimensions] for v in md[m].modelVariables if v.dimensions}
+              for m in md}
+    assert arrays["SmartBeam"]["actuator_voltage"] == arrays["SmartBeam"]["piezo_start"] == [2]
+    assert set(arrays["AvcController"]) == {"sensor_voltage", "actuator_voltage", "direct_gain"}
+    start = next(v for v in md["SmartBeam"].modelVariables if v.name == "piezo_start").start
+    assert [float(x) for x in str(start).split()] == [p.start for p in TWO.patches]
+
+    def slave(model, name):
+        s = FMU3Slave(guid=md[model].guid, unzipDirectory=str(extract(fmus[f"standalone/fmi3/{model}"],
+                                                                      tmp_path / name)),
+                      modelIdentifier=md[model].coSimulation.modelIdentifier, instanceName=name)
+        s.instantiate()
+        return s, {v.name: v.valueReference for v in md[model].modelVariables}
+
+    b, bv = slave("SmartBeam", "beam")
+    c, cv = slave("AvcController", "ctrl")
+    try:
+        c.setInt64([cv["control_law"]], [4 if law == "direct" else 2])
+        for s in (b, c):
+            s.enterInitializationMode(startTime=0.0)
+            s.exitInitializationMode()
+        with pytest.raises(FMICallException):
+            b.getFloat64([bv["sensor_voltage"]], nValues=1)  # an array of two
+        rows = []
+        for k in range(1000):
+            y = b.getFloat64([bv["sensor_voltage"]], nValues=2)
+            u = c.getFloat64([cv["actuator_voltage"]], nValues=2)
+            rows.append([*b.getFloat64([bv["tip_displacement"]]), *y, *u])
+            c.setFloat64([cv["sensor_voltage"]], y)
+            b.setFloat64([bv["actuator_voltage"]], u)
+            b.doStep(k * S.sample_period, S.sample_period)
+            c.doStep(k * S.sample_period, S.sample_period)
+    finally:
+        for s in (b, c):
+            s.terminate()
+            s.freeInstance()
+    with CoSimulation(fmus["standalone/SmartBeam"], fmus["standalone/AvcController"]) as cs:
+        ref = cs.run(stop_time=1.0, step_size=S.sample_period, controller_parameters={"control_law": law})
+    got = np.array(rows)
+    cols = ["tip_displacement", "sensor_voltage[1]", "sensor_voltage[2]", "actuator_voltage[1]", "actuator_voltage[2]"]
+    for i, name in enumerate(cols):
+        assert np.array_equal(got[:, i], ref[name][:-1]), name
+
+
+def test_a_law_that_cannot_be_designed_is_refused_alone(tmp_path, monkeypatch):
+    """A law whose design fails for a beam (the LQG Riccati solve of the two patches at 0.1125 and 0.225 m fails
+    so; here forced, to be sure of it) no longer fails the whole build: both kinds of controller refuse that law
+    at initialisation with the reason, and run the others; the sweep's FMU engine gives the monolithic engine's
+    invalid row for it."""
+    import smartbeam.export.pythonfmus as pythonfmus
+
+    real = pythonfmus.design_law
+
+    def failing(law, *args, **kw):
+        if law == "lqg":
+            raise ValueError("the Riccati equation could not be solved (forced by the test)")
+        return real(law, *args, **kw)
+
+    monkeypatch.setattr(pythonfmus, "design_law", failing)
+    if find_compiler() is None:
+        pytest.skip("no C compiler to build the standalone FMUs")
+    built = build_fmus(tmp_path / "fmus", TWO, verbose=False, ssp=False, standalone=True, fmi_versions=("2.0",))
+    for kind in ("", "standalone/"):
+        ctrl = FMUInstance(built[f"{kind}AvcController"], "ctrl")
+        try:
+            ctrl.set("control_law", "lqg")
+            ctrl.fmu.setupExperiment(startTime=0.0)
+            ctrl.fmu.enterInitializationMode()
+            with pytest.raises(FMICallException):
+                ctrl.fmu.exitInitializationMode()
+                ctrl.fmu.doStep(0.0, 1e-3)  # the Python FMU refuses here (fmi2Discard)
+            assert "could not be designed for this beam at build time" in ctrl.last_messages(3), kind
+            ctrl.reset()
+            _init(ctrl, control_law="pole_placement")
+            ctrl.fmu.doStep(0.0, 1e-3)
+        finally:
+            ctrl.free()
+    from smartbeam.studies.sweep.cases import build_configuration, run_case_fmu
+
+    params = {**TWO.to_parameters(), "control_law": "lqg"}
+    build = build_configuration(params)
+    assert run_case_fmu(params, build, 0.5, 1e-3)["status"] == (
+        "invalid: the Riccati equation could not be solved (forced by the test)")
+    assert run_case_fmu({**params, "control_law": "pid"}, build, 0.5, 1e-3)["status"] == "ok"

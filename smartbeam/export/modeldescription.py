@@ -22,7 +22,7 @@ from typing import Any
 from xml.etree import ElementTree as ET
 
 from smartbeam import __version__
-from smartbeam.runtime.interface import INTERFACES, UNITS, Variable, enumeration_value, interface
+from smartbeam.runtime.interface import INTERFACES, PAIR_NAME, UNITS, Variable, enumeration_value, interface
 
 __all__ = ["model_description", "model_description_fmi3", "build_description_fmi3", "pythonfmu_facts", "format_value",
            "start_value"]
@@ -280,7 +280,7 @@ def model_description(model: str, *, guid: str, description: str, cosimulation: 
 def model_description_fmi3(model: str, *, token: str, description: str, cosimulation: Mapping[str, str],
                            model_exchange: Mapping[str, str], start_values: Mapping[str, Any], default_step: float,
                            generation_tool: str, log_categories: Sequence[tuple[str, str]],
-                           local_variables: Sequence[Mapping[str, Any]] = ()) -> bytes:
+                           local_variables: Sequence[Mapping[str, Any]] = (), n_pairs: int = 1) -> bytes:
     """The ``modelDescription.xml`` of ``model``'s FMI 3.0 FMU (Co-Simulation and Model Exchange).
 
     The same variables as the FMI 2.0 description (names, value references, causality, variability,
@@ -305,13 +305,19 @@ def model_description_fmi3(model: str, *, token: str, description: str, cosimula
         ``(name, description)`` of each log category.
     local_variables : sequence of mapping
         Model Exchange's continuous states and their derivatives (as :func:`model_description` takes them).
+    n_pairs : int
+        The number of sensor/actuator pairs: with several, each variable of one per pair is one FMI 3.0 array
+        of ``n_pairs`` elements (``<Dimension start="p"/>``, its one pair's name and description, the elements'
+        start values in order) whose value reference is its first element's scalar index (the next variable's
+        follows its last element's: the C tables stay those of FMI 2.0's scalars).
 
     Returns
     -------
     bytes
         The UTF-8 XML document.
     """
-    spec = INTERFACES[model]
+    spec = interface(model, n_pairs)
+    base = {v.name: v for v in INTERFACES[model]}
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "3.0", "modelName": model, "instantiationToken": token, "description": description,
         "author": "smartbeam developers", "version": __version__, "generationTool": generation_tool,
@@ -334,16 +340,31 @@ def model_description_fmi3(model: str, *, token: str, description: str, cosimula
     time_vr = len(spec) + len(local_variables)
     ET.SubElement(mv, "Float64", name="time", valueReference=str(time_vr), causality="independent",
                   variability="continuous", description="simulation time", unit="s")
+    vrs: dict[str, int] = {}  # every scalar's name -> its variable's value reference (an array's: its first's)
     for vr, v in enumerate(spec):
-        tag = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration", "Boolean": "Boolean"}[v.type]
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
-                 "causality": v.causality, "variability": v.variability}
-        if v.type == "Enumeration":
-            attrs["declaredType"] = v.name
-        if v.initial:
-            attrs["initial"] = v.initial
-        ET.SubElement(mv, tag, {**attrs, **_value_attributes(v, start_values)})
-    vrs = {v.name: i for i, v in enumerate(spec)}
+        pair = PAIR_NAME.match(v.name)
+        if pair is not None:
+            vrs[v.name] = vrs[f"{pair.group(1)}[1]"] if pair.group(2) != "1" else vr
+            if pair.group(2) != "1":
+                continue
+            one = base[pair.group(1)]  # the array: its one pair's variable, n_pairs elements
+            elements = [x for x in spec if x.name.startswith(one.name + "[")]
+            values = _value_attributes(elements[0], start_values)  # unit and bounds (the elements' own)
+            if one.causality in ("parameter", "input"):
+                values["start"] = " ".join(_value_attributes(x, start_values)["start"] for x in elements)
+        else:
+            vrs[v.name] = vr
+            one, values = v, _value_attributes(v, start_values)
+        tag = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration", "Boolean": "Boolean"}[one.type]
+        attrs = {"name": one.name, "valueReference": str(vr), "description": one.description,
+                 "causality": one.causality, "variability": one.variability}
+        if one.type == "Enumeration":
+            attrs["declaredType"] = one.name
+        if one.initial:
+            attrs["initial"] = one.initial
+        element = ET.SubElement(mv, tag, {**attrs, **values})
+        if pair is not None:
+            ET.SubElement(element, "Dimension", start=str(n_pairs))
     vrs.update({v["name"]: i for i, v in enumerate(local_variables, start=len(spec))})
     for local in local_variables:
         attrs = {"name": local["name"], "valueReference": str(vrs[local["name"]]),
@@ -355,13 +376,16 @@ def model_description_fmi3(model: str, *, token: str, description: str, cosimula
     structure = _structure(spec, local_variables)
 
     def joined(names) -> str:
-        return " ".join(str(i) for i in sorted(vrs[d] for d in names))
+        return " ".join(str(i) for i in sorted({vrs[d] for d in names}))
 
     ms = ET.SubElement(root, "ModelStructure")
     for tag, key in (("Output", "outputs"), ("ContinuousStateDerivative", "derivatives"),
                      ("InitialUnknown", "initial")):
+        listed: dict[int, set[str]] = {}  # an array's elements are one unknown: the union of their dependencies
         for name, deps in structure[key]:
-            ET.SubElement(ms, tag, valueReference=str(vrs[name]), dependencies=joined(deps))
+            listed.setdefault(vrs[name], set()).update(deps)
+        for vr, deps in listed.items():
+            ET.SubElement(ms, tag, valueReference=str(vr), dependencies=joined(deps))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

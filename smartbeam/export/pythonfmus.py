@@ -134,6 +134,7 @@ def check_design(config: SmartBeamConfig, settings: ControllerSettings) -> None:
         The plant's configuration.
     settings : ControllerSettings
         The controller's design settings.
+
     Raises
     ------
     ValueError
@@ -152,16 +153,23 @@ def _controller_designs(config: SmartBeamConfig, settings: ControllerSettings) -
     """Every law's design for both reduction methods (made with python-control), each checked against
     the full plant: ``designs[method]["laws"][law]`` holds the compensator, the largest closed-loop
     pole modulus, whether it is stable (the FMU refuses an unstable one) and the closed loop's first-mode
-    decay rate (:func:`smartbeam.design.placement.first_mode_decay`)."""
+    decay rate (:func:`smartbeam.design.placement.first_mode_decay`). A law that cannot be designed for this beam
+    has no compensator and the reason as ``error`` (the FMU refuses it with that reason; the others stay)."""
     check_design_size(config)
     designs = {}
     for method in REDUCTION_METHODS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DroppedModeWarning)  # recorded in the design instead
             red = reduce_model(config, settings.reduction_order, method)
-        laws = {law: design_law(law, config, settings, red) for law in DESIGNED_LAWS}
-        out = {}
-        for law, comp in laws.items():
+        out: dict[str, dict[str, Any]] = {}
+        for law in DESIGNED_LAWS:
+            try:
+                comp = design_law(law, config, settings, red)
+            except ValueError as exc:  # (e.g. a Riccati equation too ill-conditioned to solve for this beam)
+                # the FMU refuses this law with the reason; the other laws stay usable
+                out[law] = {"compensator": None, "error": " ".join(str(exc).split()), "max_closed_loop_pole": None,
+                            "stable": False, "first_mode_decay_per_s": None}
+                continue
             radius = float(np.abs(closed_loop_poles(config, comp)).max())
             out[law] = {"compensator": comp.to_design(), "max_closed_loop_pole": radius, "stable": radius < 1.0,
                         "first_mode_decay_per_s": first_mode_decay(config, comp)}
@@ -406,11 +414,6 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
                            "platform (an FMU's bundled copy shadows the installed one?)")
     config = config or SmartBeamConfig()
     settings = settings or ControllerSettings()
-    if standalone and config.n_pairs > 1 and "3.0" in fmi_versions:  # (FMI 3.0 arrays: not yet)
-        fmi_versions = tuple(v for v in fmi_versions if v != "3.0")
-        if verbose:
-            print(f"the beam has {config.n_pairs} pairs: the standalone FMUs are FMI 2.0 only (FMI 3.0's have one "
-                  "pair so far)", flush=True)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records = build_records(config, settings)

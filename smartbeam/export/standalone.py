@@ -360,13 +360,26 @@ def state_nominals(w2: np.ndarray, b: np.ndarray, eta0: np.ndarray, n_pairs: int
     return np.concatenate([disp, disp * np.sqrt(w2)])
 
 
-def _design_arrays(design: dict) -> dict:  # design: one law's record (its "compensator")
+def _no_design(p: int) -> dict:
+    """The arrays of a law that could not be designed (never run: stable 0, max_pole -1 says why)."""
+    z = np.zeros(1)
+    out = {"r": 1, "W": np.zeros((1 + p, 1 + 2 * p)), "A_u": z, "F": z, "K": np.zeros(p), "XL_u": z, "XL_s": z,
+           "XG_s": z, "sup_u": -1.0, "sup_s": -1.0, "kn": 0.0}
+    if p > 1:
+        out.update(A_m=np.zeros(2 ** p), XL_m=np.zeros(2 ** p * p), XG_m=np.zeros(2 ** p * p),
+                   sup_m=-np.ones(2 ** p), kn_m=np.zeros(p))
+    return out
+
+
+def _design_arrays(design: dict, n_pairs: int = 1) -> dict:  # design: one law's record (its "compensator")
     """A compensator's fused update and its regimes' data (see controller.c).
 
     With ``p > 1`` pairs also, per set of unsaturated channels (bit ``k`` of the mask: channel ``k`` free;
     ``2^p`` masks), the regime's ``A = F − Γ_U K_U``, ``(I − A)⁻¹ L`` and ``(I − A)⁻¹ Γ`` (``r × p`` each),
     ``sup_j ‖Aʲ‖`` (``-1``: not certifiable) and each row's ``‖K_k‖``: the data of the ``3^p``-regime jump of
     :meth:`~smartbeam.runtime.laws.ObserverCompensator.run`."""
+    if design.get("compensator") is None:
+        return _no_design(n_pairs)
     comp = ObserverCompensator.from_design(design["compensator"])
     r = comp.Phi.shape[0]
     p = comp.n_channels
@@ -460,6 +473,11 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str
     macros, table = _var_table(model, params, structural, locals_, n_pairs)
     if model in ("SmartBeam", "AvcController"):
         head += f"#define NP {n_pairs} /* sensor/actuator pairs (structural) */\n"
+    if n_pairs > 1 and model in ("SmartBeam", "AvcController"):  # FMI 3.0's arrays (fmi3.c)
+        sizes_ = [0 if (m := PAIR_NAME.match(v.name)) and m.group(2) != "1" else n_pairs if m else 1 for v in spec]
+        sizes_ += [1] * len(locals_)
+        head += "#define HAS_ARRAYS 1 /* VAR_SIZE: the scalars of the variable that starts at each index */\n"
+        table += ("const int VAR_SIZE[NV] = {" + ", ".join(map(str, sizes_)) + "};\n")
     if model == "SmartBeam":
         arrays = _beam_arrays(SmartBeamConfig.from_parameters(params))
         sizes = f"#define NM {arrays['W2'].shape[0]}\n"
@@ -474,7 +492,7 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str
     if tuple(laws) != tuple(c for c in CONTROL_LAWS if c != "direct"):
         raise ValueError(f"the designed laws {laws} are not the control_law choices {CONTROL_LAWS} but direct, "
                          "in their order")
-    designs = [[(_design_arrays(record["designs"][m]["laws"][law]), record["designs"][m]["laws"][law])
+    designs = [[(_design_arrays(record["designs"][m]["laws"][law], n_pairs), record["designs"][m]["laws"][law])
                 for law in laws] for m in REDUCTION_METHODS]
     rmax = max(d["r"] for row in designs for d, _ in row)
     lo, hi = record.get("direct_gain_interval") or [None, None]  # (several pairs: direct_loop_stable instead)
@@ -501,7 +519,8 @@ def model_data(model: str, record: dict, guid: str, stamp: str) -> dict[str, str
             mimo = (", " + ", ".join(f"{tag}_{key}" for key in mimo_keys)) if n_pairs > 1 else ""
             entries.append(f"        {{{d['r']}, {tag}_W, {tag}_A_u, {tag}_F, {tag}_K, {tag}_XL_u, {tag}_XL_s, "
                            f"{tag}_XG_s, {sups[0]}, {sups[1]}, {repr(d['kn'])}, {1 if rec['stable'] else 0}, "
-                           f"{repr(float(rec['max_closed_loop_pole']))}{mimo}}},")
+                           f"{repr(float(rec['max_closed_loop_pole'] if rec.get('compensator') else -1.0))}"
+                           f"{mimo}}},")
         rows.append("    {\n" + "\n".join(entries) + "\n    },")
     parts.append(f"const char *const REDUCTION_METHOD_NAMES[NMETHODS] = "
                  f"{{{', '.join(_c_string(m) for m in REDUCTION_METHODS)}}};\n"
@@ -584,10 +603,11 @@ def model_description_fmi3_of(model: str, record: dict, token: str, description:
     bytes
         The ``modelDescription.xml``.
     """
+    n_pairs = record.get("n_pairs", 1)
     common = {"modelIdentifier": MODEL_IDENTIFIERS[model], "needsExecutionTool": "false",
               "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
-              "canSerializeFMUState": "true",
-              "providesDirectionalDerivatives": "true" if model in _JACOBIAN else "false",
+              "canSerializeFMUState": "true",  # (arrays' directional derivatives: not yet)
+              "providesDirectionalDerivatives": "true" if model in _JACOBIAN and n_pairs == 1 else "false",
               "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false"}
     cosimulation = {**common, "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
                     "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
@@ -598,7 +618,8 @@ def model_description_fmi3_of(model: str, record: dict, token: str, description:
                                         model_exchange=model_exchange, start_values=record["start_values"],
                                         default_step=record.get("default_step", 1e-3),
                                         generation_tool=f"smartbeam {__version__} (standalone C)",
-                                        log_categories=_LOG_CATEGORIES, local_variables=state_variables(model, record))
+                                        log_categories=_LOG_CATEGORIES, local_variables=state_variables(model, record),
+                                        n_pairs=n_pairs)
 
 
 # --- build -----------------------------------------------------------------------------------------
@@ -792,14 +813,7 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     ------
     RuntimeError
         If no C compiler is found, compiling fails, or validation reports a problem (``check``).
-    ValueError
-        If the records are of a beam of several sensor/actuator pairs and ``standards`` has ``3.0`` (the FMI 3.0
-        variants have one pair so far).
     """
-    n_pairs = records.get("SmartBeam", {}).get("n_pairs", 1)
-    if n_pairs > 1 and "3.0" in standards:
-        raise ValueError(f"the beam has {n_pairs} sensor/actuator pairs: the standalone FMI 3.0 FMUs have one pair "
-                         "so far (the FMI 2.0 ones take several)")
     out = Path(out_dir) / STANDALONE_DIR
     (out / FMI3_DIR).mkdir(parents=True, exist_ok=True)
     descriptions = {"SmartBeam": "Smart flexible cantilever beam with piezoelectric sensor/actuator pair "

@@ -407,7 +407,7 @@ class SmartBeamConfig:
         dict
             ``{name: value}`` in interface order (``actuator_model`` by item name). With several pairs the
             patch parameters are given per pair, ``piezo_start[1]``, ``piezo_start[2]``, … (the names
-            :meth:`from_parameters` takes; the FMUs themselves have one pair so far).
+            :meth:`from_parameters` takes, and the FMUs' parameters of several pairs).
 
         Raises
         ------

@@ -215,6 +215,11 @@ class ControllerSlave(SafeSlave):
                 raise ValueError(f"this FMU carries no design for reduction_method = {p['reduction_method']!r} "
                                  f"(it has {', '.join(designs)})")
             design = designs[p["reduction_method"]]["laws"][p["control_law"]]
+            if design.get("compensator") is None:
+                raise ValueError(
+                    f"control_law = {p['control_law']} with reduction_method = {p['reduction_method']} is refused: "
+                    f"it could not be designed for this beam at build time ({design.get('error')}); choose another "
+                    "law or reduction_method")
             if not design["stable"]:
                 raise ValueError(
                     f"control_law = {p['control_law']} with reduction_method = {p['reduction_method']} is refused: "

@@ -301,6 +301,12 @@ int model_initialize(Instance *in, char *msg, size_t n) {
     double g[NP];
     gains_of(st, g);
     if (is_direct(st) && CHECK_GAINS(in, g, msg, n)) return 1;
+    if (!is_direct(st) && DESIGNS[method][kind].max_pole < 0.0) {
+        snprintf(msg, n, "control_law = %s with reduction_method = %s is refused: it could not be designed for this "
+                 "beam at build time (the reason is in the FMU's resources/build.json); choose another law or "
+                 "reduction_method", law_name, methods[method]);
+        return 1;
+    }
     if (!is_direct(st) && !DESIGNS[method][kind].stable) {
         snprintf(msg, n, "control_law = %s with reduction_method = %s is refused: its closed loop with the full "
                  "plant is unstable (largest pole modulus %.6f >= 1, spillover into modes the design does not "

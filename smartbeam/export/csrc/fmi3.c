@@ -28,6 +28,8 @@ static void log_to_host(void *env, const char *instance, SbStatus status, const 
 
 #define IN(c) ((Instance *)(c))
 
+static fmi3Status not_provided(fmi3Instance instance, const char *what);
+
 static fmi3Instance instantiate(fmi3String name, int interface, fmi3String token, fmi3Boolean loggingOn,
                                 fmi3InstanceEnvironment env, fmi3LogMessageCallback log, const char *call) {
     Host host, *copy;
@@ -149,12 +151,91 @@ static fmi3Status counts(Instance *in, size_t nvr, size_t nValues, const char *c
     if (in == NULL) return fmi3Error;
     if (nValues != nvr) {
         sb_log(in, SB_ERROR, "logStatusError", "%s: nValues = %lu, but %lu scalar variables were asked for (this FMU "
-               "has no arrays)", call, (unsigned long)nValues, (unsigned long)nvr);
+               "has no %s)", call, (unsigned long)nValues, (unsigned long)nvr,
+#ifdef HAS_ARRAYS
+               "arrays of this type"
+#else
+               "arrays"
+#endif
+               );
         return fmi3Error;
     }
     return fmi3OK;
 }
 
+#ifdef HAS_ARRAYS
+/* Float64 with arrays (several pairs): an array's value reference is its first element's scalar index and
+ * stands for VAR_SIZE of them; 0 and the number of scalars, or -1 (logged) for a reference that is no
+ * variable's or a count that does not match */
+static long scalars(Instance *in, const fmi3ValueReference vr[], size_t nvr, size_t nValues, const char *call) {
+    size_t i, total = 0;
+    if (in == NULL) return -1;
+    if (nvr > 0 && vr == NULL) {
+        sb_refuse(in, SB_ERROR, "a NULL array was passed");
+        return -1;
+    }
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] == VR_TIME) { total += 1; continue; }
+        if (vr[i] >= NV || VAR_SIZE[vr[i]] == 0) {
+            sb_log(in, SB_ERROR, "logStatusError", "%s: value reference %u is no variable of this FMU (an array's is "
+                   "its first element's)", call, (unsigned)vr[i]);
+            return -1;
+        }
+        total += (size_t)VAR_SIZE[vr[i]];
+    }
+    if (total != nValues) {
+        sb_log(in, SB_ERROR, "logStatusError", "%s: nValues = %lu, but the %lu variables asked for have %lu values",
+               call, (unsigned long)nValues, (unsigned long)nvr, (unsigned long)total);
+        return -1;
+    }
+    return (long)total;
+}
+
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
+                          size_t nValues) {
+    size_t i, pos = 0;
+    int j;
+    if (scalars(IN(instance), vr, nvr, nValues, "fmi3GetFloat64") < 0) return fmi3Error;
+    if (nvr > 0 && values == NULL)
+        return (fmi3Status)sb_refuse(IN(instance), SB_ERROR, "fmi3GetFloat64: a NULL array was passed");
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] == VR_TIME) continue;
+        for (j = 0; j < VAR_SIZE[vr[i]]; j++) {
+            unsigned int s = vr[i] + (unsigned int)j;
+            if (sb_begin_get(IN(instance), &s, 1, values, 'R', "fmi3GetFloat64")) return fmi3Error;
+        }
+    }
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] == VR_TIME) {
+            values[pos++] = IN(instance)->st.time;
+            continue;
+        }
+        for (j = 0; j < VAR_SIZE[vr[i]]; j++) values[pos++] = IN(instance)->st.v[vr[i] + (unsigned int)j];
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                          const fmi3Float64 values[], size_t nValues) {
+    size_t i, pos = 0;
+    int j;
+    SbStatus worst = SB_OK;
+    if (scalars(IN(instance), vr, nvr, nValues, "fmi3SetFloat64") < 0) return fmi3Error;
+    if (nvr > 0 && values == NULL)
+        return (fmi3Status)sb_refuse(IN(instance), SB_ERROR, "fmi3SetFloat64: a NULL array was passed");
+    for (i = 0; i < nvr; i++)
+        if (vr[i] == VR_TIME)
+            return (fmi3Status)sb_refuse(IN(instance), SB_ERROR, "fmi3SetFloat64: time is the independent variable "
+                                         "(set it with fmi3SetTime or a step)");
+    for (i = 0; i < nvr; i++) /* each element as one scalar: each is refused or taken on its own */
+        for (j = 0; j < VAR_SIZE[vr[i]]; j++) {
+            unsigned int s = vr[i] + (unsigned int)j;
+            SbStatus st = sb_set_values(IN(instance), &s, 1, values + pos++, 'R', "fmi3SetFloat64");
+            if (st > worst) worst = st;
+        }
+    return (fmi3Status)worst;
+}
+#else
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
     size_t i;
@@ -179,6 +260,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                                          "(set it with fmi3SetTime or a step)");
     return (fmi3Status)sb_set_values(IN(instance), vr, nvr, values, 'R', "fmi3SetFloat64");
 }
+#endif
 
 static fmi3Status get_ints(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, void *values,
                            size_t nValues, char type, const char *call) {
@@ -360,6 +442,11 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     if (instance == NULL) return fmi3Error;
+#ifdef HAS_ARRAYS
+    (void)unknowns; (void)knowns; (void)seed; (void)sensitivity; (void)nSeed; (void)nSensitivity;
+    return not_provided(instance, "fmi3GetDirectionalDerivative (providesDirectionalDerivatives = false: an FMU "
+                        "of several pairs has arrays)");
+#endif
     if (nSeed != nKnowns || nSensitivity != nUnknowns)
         return (fmi3Status)sb_refuse(IN(instance), SB_ERROR, "fmi3GetDirectionalDerivative: nSeed and nSensitivity "
                                      "must equal nKnowns and nUnknowns (this FMU has no arrays)");

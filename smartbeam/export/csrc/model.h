@@ -38,6 +38,12 @@
 
 #define VARS SB_NAME(VARS)
 extern const VarInfo VARS[NV];
+#ifdef HAS_ARRAYS
+/* several pairs: the number of scalars of the variable that starts at each index (an FMI 3.0 array's first
+ * element: NP; its other elements: 0; any other variable: 1) */
+#define VAR_SIZE SB_NAME(VAR_SIZE)
+extern const int VAR_SIZE[NV];
+#endif
 
 #include MODEL_HEADER /* the model's ModelState, ModelWork, NX and its data tables */
 

@@ -53,7 +53,8 @@ typedef struct {
     const double *W, *A_u, *F, *K, *XL_u, *XL_s, *XG_s;
     double sup_u, sup_s, kn; /* sup_j ||A^j|| of each regime (< 0: not certifiable) and ||K|| */
     int stable;              /* its closed loop with the full plant is stable */
-    double max_pole;         /* the largest closed-loop pole modulus with the full plant */
+    double max_pole;         /* the largest closed-loop pole modulus with the full plant (< 0: no design could be
+                              * made for this beam: never run) */
 #if defined(NP) && NP > 1
     /* several pairs: per mask of unsaturated channels (bit k: channel k free), the regime's A (r x r),
      * (I - A)^-1 L and (I - A)^-1 G (r x NP), sup_j ||A^j|| (< 0: not certifiable); ||K_k|| per channel */

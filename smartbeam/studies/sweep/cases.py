@@ -142,6 +142,8 @@ def _stability(config, settings, runtime, designs: dict | None):
     if designs is not None:
         d = designs[method]
         rec = d["laws"][law]
+        if rec.get("compensator") is None:  # the build could not design it: the monolithic engine's invalid row
+            raise ValueError(rec.get("error", "no design"))
         return " ".join(map(str, d["retained_modes"])), rec["stable"], rec["max_closed_loop_pole"], None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DroppedModeWarning)
@@ -302,7 +304,10 @@ def run_case_fmu(params: dict, build: dict, stop_time: float, step_size: float) 
     if "invalid" in build:
         return {"status": "invalid: " + build["invalid"]}
     row = _base_row(config)
-    retained, stable, radius, _ = _stability(config, settings, runtime, build["designs"])
+    try:
+        retained, stable, radius, _ = _stability(config, settings, runtime, build["designs"])
+    except ValueError as exc:  # a law the build could not design for this beam
+        return {"status": "invalid: " + " ".join(str(exc).split())}
     row.update(retained_modes=retained, stable=stable, max_pole_radius=radius)
     if not stable:  # the controller FMU refuses it (tested in tests/test_standalone.py); the same row as monolithic
         row["status"] = _refused(runtime, radius)
