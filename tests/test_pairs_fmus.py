@@ -466,3 +466,32 @@ def test_a_law_that_cannot_be_designed_is_refused_alone(tmp_path, monkeypatch):
     assert run_case_fmu(params, build, 0.5, 1e-3)["status"] == (
         "invalid: the Riccati equation could not be solved (forced by the test)")
     assert run_case_fmu({**params, "control_law": "pid"}, build, 0.5, 1e-3)["status"] == "ok"
+
+
+def test_direct_feedback_of_two_pairs_near_the_clamp_settles_ten_times_faster(tmp_path):
+    """Direct feedback is the user's gains, not a design: with both 7.5 cm pairs next to the clamp (0..0.075 and
+    0.075..0.15 m, where mode 1's strain is largest) the gains (4e8, 1e8) V/V (the best of a scan of the 16 gain
+    pairs {3e7, 1e8, 2e8, 4e8}^2 on this layout: settling 2.1 s) are stable with the full plant, settle the 1 cm
+    release at least 10x faster than open loop within the limit, both pairs acting, and the FMU co-simulation
+    with them equals the monolithic loop (1e-9)."""
+    from dataclasses import replace
+
+    from smartbeam.design.analysis import settling_time
+
+    near = replace(TWO, patch=(replace(TWO.patches[0], start=0.0), replace(TWO.patches[1], start=0.075)))
+    g = np.array([4e8, 1e8])
+    comp = DirectFeedback(g, S.sample_period, S.voltage_limit)
+    assert np.abs(closed_loop_poles(near, comp)).max() < 1.0
+    opened = simulate(near, None, stop_time=150.0, step_size=S.sample_period)
+    ref = simulate(near, comp, stop_time=20.0, step_size=S.sample_period)
+    w0 = ref["tip_displacement"][0]
+    ts = settling_time(ref["time"], ref["tip_displacement"], w0)
+    assert 10 * ts <= settling_time(opened["time"], opened["tip_displacement"], w0)
+    built = build_fmus(tmp_path / "fmus", near, verbose=False, ssp=False)
+    with CoSimulation(built["SmartBeam"], built["AvcController"]) as cs:
+        r = cs.run(stop_time=20.0, step_size=S.sample_period,
+                   controller_parameters={"control_law": "direct", "direct_gain[1]": 4e8, "direct_gain[2]": 1e8})
+    for name in ref.dtype.names[1:]:
+        assert np.abs(r[name] - ref[name]).max() <= 1e-9 * np.abs(ref[name]).max(), name
+    for k in (1, 2):
+        assert 1.0 < np.abs(r[f"actuator_voltage[{k}]"]).max() <= S.voltage_limit
