@@ -135,16 +135,29 @@ def test_the_controller_checks_several_direct_gains_as_the_design_code_does():
         assert direct_feedback_radius(plant, S.sample_period, gains) == pytest.approx(ref, abs=1e-9)
 
 
-def test_direct_gains_of_two_pairs_are_checked_together(fmus):
-    """The pairs act together: with the gains (1e7, 1e7) running, (-3e7, 3e7) set in one call is stable and taken,
-    though -3e7 with the other's 1e7 would not be (each radius from the check above); -1e8 alone is refused (with
-    3e7, unstable), named with both gains, the gains kept, the next step discarded until a good value; unstable
-    start values are refused at initialisation."""
+@pytest.mark.parametrize("kind", ["", "standalone/"], ids=["python", "standalone"])
+def test_direct_gains_of_two_pairs_are_checked_together(fmus, kind):
+    """The pairs act together: with the gains (1e7, 1e7) running, (-3e7, 3e7) set in one call is stable and taken
+    (in either order), though -3e7 with the other's 1e7 would not be (each radius from the check above); -1e8
+    alone is refused (with 3e7, unstable), named with both gains, the gains kept; a NaN beside a good gain is
+    refused alone; unstable start values are refused at initialisation. The Python FMU reports a refused value at
+    the next step (pythonfmu's fmi2SetReal cannot fail), the C one at once."""
     plant = DiscretePlant(modal_model(TWO))
     assert direct_feedback_radius(plant, S.sample_period, [-3e7, 3e7]) < 1
     assert direct_feedback_radius(plant, S.sample_period, [-3e7, 1e7]) >= 1
     assert direct_feedback_radius(plant, S.sample_period, [-1e8, 3e7]) >= 1
-    ctrl = FMUInstance(fmus["AvcController"], "ctrl")
+    python = kind == ""
+    ctrl = FMUInstance(fmus[f"{kind}AvcController"], "ctrl")
+
+    def refused(call, t):
+        if python:
+            call()
+            with pytest.raises(FMICallException):
+                ctrl.fmu.doStep(t, 1e-3)
+        else:
+            with pytest.raises(FMICallException):
+                call()
+
     try:
         _init(ctrl, control_law="direct")
         g = [ctrl.vr("direct_gain[1]"), ctrl.vr("direct_gain[2]")]
@@ -152,15 +165,20 @@ def test_direct_gains_of_two_pairs_are_checked_together(fmus):
         ctrl.fmu.setReal(g, [-3e7, 3e7])
         ctrl.fmu.doStep(1e-3, 1e-3)
         assert ctrl.fmu.getReal(g) == [-3e7, 3e7]
-        ctrl.fmu.setReal(g[:1], [-1e8])  # pythonfmu: refused, reported by the next step
-        with pytest.raises(FMICallException):
-            ctrl.fmu.doStep(2e-3, 1e-3)
-        msg = ctrl.last_messages(3)
+        ctrl.fmu.setReal(g[::-1], [1e7, -1e7])  # the other order: the same vector
+        ctrl.fmu.setReal(g[::-1], [3e7, -3e7])
+        assert ctrl.fmu.getReal(g) == [-3e7, 3e7]
+        refused(lambda: ctrl.fmu.setReal(g[:1], [-1e8]), 2e-3)
+        msg = ctrl.last_messages(3).replace("-1e+08", "-100000000.0").replace("3e+07", "30000000.0")
         assert "direct_gain[1] = -100000000.0, direct_gain[2] = 30000000.0 refused for control_law = direct" in msg
         assert "checked together" in msg
         assert ctrl.fmu.getReal(g) == [-3e7, 3e7]  # kept
         ctrl.fmu.setReal(g[:1], [-1e7])
-        ctrl.fmu.doStep(2e-3, 1e-3)  # a good value clears the refusal
+        ctrl.fmu.doStep(2e-3, 1e-3)  # (the Python FMU: a good value clears the refusal)
+        refused(lambda: ctrl.fmu.setReal(g, [-2e7, float("nan")]), 3e-3)
+        assert ctrl.fmu.getReal(g) == [-2e7, 3e7]  # the good one taken, the NaN refused alone
+        ctrl.fmu.setReal(g[1:], [3e7])
+        ctrl.fmu.doStep(3e-3, 1e-3)
         ctrl.reset()
         ctrl.set("control_law", "direct")
         ctrl.set("direct_gain[1]", 1e8)
@@ -170,7 +188,8 @@ def test_direct_gains_of_two_pairs_are_checked_together(fmus):
         with pytest.raises(FMICallException):
             ctrl.fmu.exitInitializationMode()
             ctrl.fmu.doStep(0.0, 1e-3)
-        assert "direct_gain[1] = 100000000.0, direct_gain[2] = 300000000.0 refused" in ctrl.last_messages(3)
+        msg = ctrl.last_messages(3).replace("1e+08", "100000000.0").replace("3e+08", "300000000.0")
+        assert "direct_gain[1] = 100000000.0, direct_gain[2] = 300000000.0 refused" in msg
     finally:
         ctrl.free()
 
@@ -376,7 +395,8 @@ def test_standalone_two_pair_beam_in_model_exchange(tmp_path):
 def test_fmi3_two_pair_fmus_have_arrays_and_run_as_the_fmi2_ones(fmus, tmp_path, law):
     """The FMI 3.0 FMUs of two pairs declare each variable of one per pair as one array of two (its one pair's
     name, ``<Dimension start="2"/>``, the elements' start values), read and write it with nValues = 2 (another
-    count is refused), and run the closed loop as the FMI 2.0 ones do, bit for bit."""
+    count is refused; an array's elements set in one call are checked together), and run the closed loop as the
+    FMI 2.0 ones do, bit for bit."""
     from fmpy.fmi3 import FMU3Slave
 
     from test_hosts import extract
@@ -414,6 +434,9 @@ def test_fmi3_two_pair_fmus_have_arrays_and_run_as_the_fmi2_ones(fmus, tmp_path,
             b.setFloat64([bv["actuator_voltage"]], u)
             b.doStep(k * S.sample_period, S.sample_period)
             c.doStep(k * S.sample_period, S.sample_period)
+        if law == "direct":  # an array's elements are one call: checked together ((-3e7, 1e7) is unstable)
+            c.setFloat64([cv["direct_gain"]], [-3e7, 3e7])
+            assert c.getFloat64([cv["direct_gain"]], nValues=2) == [-3e7, 3e7]
     finally:
         for s in (b, c):
             s.terminate()

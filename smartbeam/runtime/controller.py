@@ -106,7 +106,8 @@ class ControllerSlave(SafeSlave):
             gains = {}
             for vr, value in zip(vrs, values):
                 var = self.vars.get(vr)
-                if var is not None and var.name in self._g_names and isinstance(value, (int, float)):
+                if (var is not None and var.name in self._g_names and isinstance(value, (int, float))
+                        and math.isfinite(value) and abs(value) <= DIRECT_GAIN_MAX):  # (a bad one is refused alone)
                     gains[var.name] = float(value)
             self._call_gains = gains
         try:

@@ -249,8 +249,17 @@ int model_check_parameter(const Instance *in, unsigned int vr, double value, cha
     if (vr >= VR_direct_gain && vr < VR_direct_gain + NP && in->st.mode == SB_RUNNING
         && in->st.v[VR_control_law] == LAW_DIRECT) {
         double g[NP];
+        size_t i;
         gains_of(&in->st, g);
-        g[vr - VR_direct_gain] = value; /* with the other pairs' gains as they are */
+        /* the gains of one call are checked together: the call's other (valid) gains with this one, the
+         * remaining pairs' as they are; so each of the call's gains sees the same vector */
+        for (i = 0; in->call_vr != NULL && i < in->call_n; i++) {
+            unsigned int c = in->call_vr[i];
+            double x = in->call_values[i];
+            if (c >= VR_direct_gain && c < VR_direct_gain + NP && isfinite(x) && x >= VARS[c].min && x <= VARS[c].max)
+                g[c - VR_direct_gain] = x;
+        }
+        g[vr - VR_direct_gain] = value;
         return CHECK_GAINS(in, g, msg, n);
     }
     return 0;

@@ -179,6 +179,9 @@ SbStatus sb_set_values(Instance *in, const unsigned int vr[], size_t nvr, const 
     SbStatus status = SB_OK;
     if (sb_require(in, 1 << SB_INSTANTIATED | 1 << SB_INITIALIZATION | 1 << SB_RUNNING, -1, call)) return SB_ERROR;
     if (nvr > 0 && (vr == NULL || values == NULL)) return sb_refuse(in, SB_ERROR, "a NULL array was passed");
+    in->call_vr = vr;
+    in->call_values = values;
+    in->call_n = nvr;
     for (i = 0; i < nvr; i++) {
         if (!of_type(vr[i], type)) {
             sb_log(in, SB_ERROR, "logStatusError", "%s: value reference %u is not %s variable", call, vr[i],
@@ -195,6 +198,9 @@ SbStatus sb_set_values(Instance *in, const unsigned int vr[], size_t nvr, const 
             if (VARS[vr[i]].causality == 'p') model_parameters_changed(in, vr[i]);
         }
     }
+    in->call_vr = NULL;
+    in->call_values = NULL;
+    in->call_n = 0;
     return status;
 }
 

@@ -227,12 +227,17 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
         if (vr[i] == VR_TIME)
             return (fmi3Status)sb_refuse(IN(instance), SB_ERROR, "fmi3SetFloat64: time is the independent variable "
                                          "(set it with fmi3SetTime or a step)");
-    for (i = 0; i < nvr; i++) /* each element as one scalar: each is refused or taken on its own */
-        for (j = 0; j < VAR_SIZE[vr[i]]; j++) {
-            unsigned int s = vr[i] + (unsigned int)j;
-            SbStatus st = sb_set_values(IN(instance), &s, 1, values + pos++, 'R', "fmi3SetFloat64");
-            if (st > worst) worst = st;
+    { /* the elements as one call of scalars (a model checks the call's values together where it must) */
+        unsigned int local[64], *scalar = local;
+        if (nValues > 64) {
+            scalar = (unsigned int *)IN(instance)->allocate(nValues, sizeof(unsigned int));
+            if (scalar == NULL) return (fmi3Status)sb_refuse(IN(instance), SB_ERROR, "fmi3SetFloat64: out of memory");
         }
+        for (i = 0; i < nvr; i++)
+            for (j = 0; j < VAR_SIZE[vr[i]]; j++) scalar[pos++] = vr[i] + (unsigned int)j;
+        worst = sb_set_values(IN(instance), scalar, nValues, values, 'R', "fmi3SetFloat64");
+        if (scalar != local) IN(instance)->release(scalar);
+    }
     return (fmi3Status)worst;
 }
 #else

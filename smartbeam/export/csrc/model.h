@@ -71,6 +71,11 @@ typedef struct {
     double last_successful_time;
     State st;
     ModelWork w; /* derived from st (caches): rebuilt by model_state_changed */
+    /* the call sb_set_values is applying (NULL, 0 otherwise): a model's check of one value may look at the
+     * others it sets (the controller of several pairs checks one call's direct gains together) */
+    const unsigned int *call_vr;
+    const double *call_values;
+    size_t call_n;
 } Instance;
 
 /* --- the model's hooks (defined by beam.c, controller.c, source.c) ------------------------------ */
