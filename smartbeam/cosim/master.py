@@ -59,7 +59,7 @@ from fmpy.logging import addLoggerProxy
 from fmpy.util import read_csv, write_csv
 
 from smartbeam.export.archives import ArchiveError, check_archive, safe_extract
-from smartbeam.runtime.interface import INTERFACES, LOOP, PAIR_NAME, RESULT_COLUMNS, pairs_of
+from smartbeam.runtime.interface import INTERFACES, LOOP, PAIR_NAME, RESULT_COLUMNS, pairs_of, per_pair_names
 
 __all__ = ["CosimError", "FMUInstance", "read_fmu_description", "CoSimulation", "Wiring", "default_fmu_dir",
            "write_csv", "atomic_write", "column_unit", "write_results_csv", "read_results_csv",
@@ -446,8 +446,7 @@ class Wiring:
         """
         if n_pairs <= 1:
             return cls()
-        sensors = tuple(f"{LOOP[0][1]}[{k}]" for k in range(1, n_pairs + 1))
-        commands = tuple(f"{LOOP[1][1]}[{k}]" for k in range(1, n_pairs + 1))
+        sensors, commands = per_pair_names(LOOP[0][1], n_pairs), per_pair_names(LOOP[1][1], n_pairs)
         return cls(plant_measurement=sensors, plant_command=commands, controller_measurement=sensors,
                    controller_command=commands, plant_records=("tip_displacement", "tip_velocity", *sensors))
 

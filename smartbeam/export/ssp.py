@@ -43,7 +43,7 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 
 from smartbeam.export.archives import ArchiveError, check_archive, member_name_problem, safe_extract
-from smartbeam.runtime.interface import COMPONENT_NAMES, MOUNT, PER_PAIR, UNITS, component_connections, pairs_of
+from smartbeam.runtime.interface import COMPONENT_NAMES, MOUNT, UNITS, component_connections, expand_wiring, pairs_of
 
 __all__ = ["write_ssp", "write_mounted_ssp", "validate_ssp", "read_parameter_sets", "read_base_step",
            "SSP_NAME", "MOUNTED_SSP_NAME", "COMPONENTS", "CONNECTIONS", "LOOP", "NS", "SYSTEMS"]
@@ -110,17 +110,8 @@ def system_spec(name: str, n_pairs: int = 1) -> dict[str, Any]:
     spec = SYSTEMS[name]
     if n_pairs <= 1:
         return spec
-
-    def expand(wiring):
-        out = []
-        for a, av, b, bv in wiring:
-            if av in PER_PAIR.get(_MODEL_OF[a], ()) and bv in PER_PAIR.get(_MODEL_OF[b], ()):
-                out.extend((a, f"{av}[{k}]", b, f"{bv}[{k}]") for k in range(1, n_pairs + 1))
-            else:
-                out.append((a, av, b, bv))
-        return tuple(out)
-
-    return {**spec, "connections": expand(spec["connections"]), "required": expand(spec["required"]),
+    return {**spec, "connections": expand_wiring(spec["connections"], n_pairs, _MODEL_OF),
+            "required": expand_wiring(spec["required"], n_pairs, _MODEL_OF),
             "wiring": spec["wiring"].replace("sensor_voltage", "sensor_voltage[k]")
             .replace("actuator_voltage", "actuator_voltage[k]") + f" (k = 1 .. {n_pairs})"}
 

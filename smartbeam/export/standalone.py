@@ -45,9 +45,9 @@ from smartbeam.export.modeldescription import model_description_fmi3 as write_mo
 from smartbeam.export.modeldescription import start_value
 from smartbeam.export.records import record_stamp, require_valid, sources_digest
 from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, SmartBeamConfig
-from smartbeam.runtime.interface import PAIR_NAME, interface
+from smartbeam.runtime.interface import PAIR_NAME, interface, per_pair_names
 from smartbeam.runtime.laws import ObserverCompensator, sup_power_norm
-from smartbeam.runtime.model import initial_state, modal_model, per_pair_names
+from smartbeam.runtime.model import initial_state, modal_model
 from smartbeam.runtime.plant import DiscretePlant
 
 __all__ = ["build_standalone", "model_data", "STANDALONE_DIR", "MODELS", "MODEL_IDENTIFIERS", "TUNABLE_BEAM",

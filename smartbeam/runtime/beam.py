@@ -11,7 +11,8 @@ import math
 import numpy as np
 
 from .config import SmartBeamConfig, validate_parameter
-from .model import initial_state, modal_model, output_names, per_pair_names
+from .interface import per_pair_names
+from .model import initial_state, modal_model, output_names
 from .plant import DiscretePlant
 from .slave import STEP_MAX, SafeSlave
 

@@ -39,9 +39,8 @@ import math
 import numpy as np
 
 from .bounds import DIRECT_GAIN_MAX
-from .interface import PAIR_NAME
+from .interface import PAIR_NAME, per_pair_names
 from .laws import DirectFeedback, ObserverCompensator, saturate, saturate_all
-from .model import per_pair_names
 from .config import SmartBeamConfig
 from .model import modal_model
 from .plant import DiscretePlant, direct_feedback_radius

@@ -22,7 +22,8 @@ from typing import Any
 
 from .bounds import BOUNDS
 
-__all__ = ["Variable", "BEAM", "PER_PAIR", "interface", "pairs_of", "loop", "result_columns",
+__all__ = ["Variable", "BEAM", "PER_PAIR", "interface", "pairs_of", "loop", "result_columns", "expand_wiring",
+           "per_pair_names",
            "CONTROLLER", "SOURCE", "INTERFACES", "UNITS", "RESULT_COLUMNS", "LOOP",
            "CONFIG_CLASSES", "COMPONENT_NAMES", "DESIGN_ONLY_SETTINGS", "component_connections", "variables",
            "by_name", "choice_items", "enumeration_value", "enumeration_name", "initial_dependencies",
@@ -361,8 +362,8 @@ def result_columns(n_pairs: int = 1) -> tuple[str, ...]:
     """
     if n_pairs <= 1:
         return RESULT_COLUMNS
-    return ("tip_displacement", "tip_velocity", *_numbered("sensor_voltage", n_pairs),
-            *_numbered("actuator_voltage", n_pairs))
+    return ("tip_displacement", "tip_velocity", *per_pair_names("sensor_voltage", n_pairs),
+            *per_pair_names("actuator_voltage", n_pairs))
 
 
 #: The closed loop's wiring, ``(from FMU, its output, to FMU, its input)``: the beam's measurement to the
@@ -420,16 +421,18 @@ DESIGN_ONLY_SETTINGS = ("reduction_order", "lqg_state_weight", "lqg_input_weight
 #: The variables there is one of per sensor/actuator pair (``name[k]`` in an FMU of several pairs): the beam's
 #: patch parameters, its command input and its sensor output; the controller's measurement input, its command
 #: output and its direct-feedback gain.
+#: The beam parameters of a patch (the ones a pair number may follow).
+_PATCH_PARAMETERS = frozenset(v.name for v in BEAM if (v.field or "").startswith("patch."))
+
 PER_PAIR = {
-    "SmartBeam": frozenset({*(v.name for v in BEAM if (v.field or "").startswith("patch.")), "actuator_voltage",
-                            "sensor_voltage"}),
+    "SmartBeam": frozenset({*_PATCH_PARAMETERS, "actuator_voltage", "sensor_voltage"}),
     "AvcController": frozenset({"sensor_voltage", "actuator_voltage", "direct_gain"}),
 }
 
 
 def _pair_copy(var: Variable, k: int, n_pairs: int, per_pair: frozenset) -> Variable:
     def names(deps: tuple[str, ...]) -> tuple[str, ...]:
-        return tuple(x for d in deps for x in (_numbered(d, n_pairs) if d in per_pair else (d,)))
+        return tuple(x for d in deps for x in (per_pair_names(d, n_pairs) if d in per_pair else (d,)))
 
     if k == 0:  # a variable of the whole beam: only its dependencies are per pair
         return replace(var, depends_on=names(var.depends_on), initial_depends_on=names(var.initial_depends_on))
@@ -437,8 +440,21 @@ def _pair_copy(var: Variable, k: int, n_pairs: int, per_pair: frozenset) -> Vari
                    depends_on=names(var.depends_on), initial_depends_on=names(var.initial_depends_on))
 
 
-def _numbered(name: str, n_pairs: int) -> tuple[str, ...]:
-    return tuple(f"{name}[{k}]" for k in range(1, n_pairs + 1))
+def per_pair_names(name: str, n_pairs: int) -> tuple[str, ...]:
+    """``name`` once per pair: ``(name,)`` for one pair or none, ``name[1]`` … ``name[p]`` for ``p``.
+
+    Parameters
+    ----------
+    name : str
+        The variable's name for one pair.
+    n_pairs : int
+        The number of sensor/actuator pairs.
+
+    Returns
+    -------
+    tuple of str
+    """
+    return (name,) if n_pairs <= 1 else tuple(f"{name}[{k}]" for k in range(1, n_pairs + 1))
 
 
 def interface(model: str, n_pairs: int = 1) -> tuple[Variable, ...]:
@@ -558,15 +574,36 @@ def loop(n_pairs: int = 1) -> tuple[tuple[str, str, str, str], ...]:
     -------
     tuple of (str, str, str, str)
     """
-    return _expand_wiring(LOOP, n_pairs)
+    return expand_wiring(LOOP, n_pairs)
 
 
-def _expand_wiring(wiring, n_pairs: int):
+def expand_wiring(wiring, n_pairs: int, model_of: Mapping[str, str] | None = None):
+    """``wiring`` (``(from, output, to, input)`` connections) for ``n_pairs`` pairs: a connection between two
+    variables of one per pair (:data:`PER_PAIR`) becomes one per pair, ``name[k]`` to ``name[k]``.
+
+    Parameters
+    ----------
+    wiring : sequence of (str, str, str, str)
+        The connections of one pair.
+    n_pairs : int
+        The number of sensor/actuator pairs.
+    model_of : mapping, optional
+        The model of each element the connections name (None: they name models, as :data:`LOOP` does; for
+        component names, the inverse of :data:`COMPONENT_NAMES`).
+
+    Returns
+    -------
+    tuple of (str, str, str, str)
+    """
     if n_pairs <= 1:
-        return wiring
+        return tuple(wiring)
+
+    def per_pair(element: str, name: str) -> bool:
+        return name in PER_PAIR.get(element if model_of is None else model_of.get(element, element), ())
+
     out: list[tuple[str, str, str, str]] = []
     for a, av, b, bv in wiring:
-        if av in PER_PAIR.get(a, ()) and bv in PER_PAIR.get(b, ()):
+        if per_pair(a, av) and per_pair(b, bv):
             out.extend((a, f"{av}[{k}]", b, f"{bv}[{k}]") for k in range(1, n_pairs + 1))
         else:
             out.append((a, av, b, bv))
@@ -741,8 +778,6 @@ def per_pair_name(name: str) -> tuple[str, int] | None:
     return m.group(1), int(m.group(2))
 
 
-#: The beam parameters of a patch (the ones a pair number may follow).
-_PATCH_PARAMETERS = frozenset(v.name for v in BEAM if (v.field or "").startswith("patch."))
 
 
 def split_parameters(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:

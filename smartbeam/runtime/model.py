@@ -17,13 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .fem import FEModel, assemble, generalized_eigh, initial_displacement
+from .interface import per_pair_names
 
 __all__ = [
     "INPUTS",
     "OUTPUTS",
     "input_names",
     "output_names",
-    "per_pair_names",
     "n_channels",
     "sensor_actuator_matrices",
     "ModalModel",
@@ -100,23 +100,6 @@ def output_names(n_pairs: int = 1) -> tuple[str, ...]:
     tuple of str
     """
     return per_pair_names("sensor_voltage", n_pairs) + OUTPUTS[1:]
-
-
-def per_pair_names(name: str, n_pairs: int) -> tuple[str, ...]:
-    """``name`` once per pair: ``(name,)`` for one pair or none, ``name[1]`` … ``name[p]`` for ``p``.
-
-    Parameters
-    ----------
-    name : str
-        The variable's name for one pair.
-    n_pairs : int
-        The number of sensor/actuator pairs.
-
-    Returns
-    -------
-    tuple of str
-    """
-    return (name,) if n_pairs <= 1 else tuple(f"{name}[{k}]" for k in range(1, n_pairs + 1))
 
 
 def sensor_actuator_matrices(model: FEModel):

@@ -14,8 +14,7 @@ from typing import Any
 import numpy as np
 
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, reference_config
-from smartbeam.runtime.model import per_pair_names
-from smartbeam.runtime.interface import by_name
+from smartbeam.runtime.interface import by_name, per_pair_names
 from smartbeam.runtime.source import SIGNALS, signal
 from smartbeam.design.analysis import integrated_squared, settling_time
 from smartbeam.export.matched import matched_fmus

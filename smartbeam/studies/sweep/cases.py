@@ -28,8 +28,7 @@ import numpy as np
 
 from smartbeam.runtime.config import ControllerSettings, SmartBeamConfig, flat_names, reference_config
 from smartbeam.runtime.fem import natural_frequencies
-from smartbeam.runtime.interface import split_parameters, start_values
-from smartbeam.runtime.model import per_pair_names
+from smartbeam.runtime.interface import per_pair_names, split_parameters, start_values
 from smartbeam.design.analysis import integrated_squared, settling_time
 from smartbeam.design.compensator import DirectFeedback, closed_loop_poles, simulate
 from smartbeam.design.laws import design_law
