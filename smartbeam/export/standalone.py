@@ -46,7 +46,7 @@ from smartbeam.export.modeldescription import start_value
 from smartbeam.export.records import record_stamp, require_valid, sources_digest
 from smartbeam.runtime.config import CONTROL_LAWS, REDUCTION_METHODS, SmartBeamConfig
 from smartbeam.runtime.interface import PAIR_NAME, interface, per_pair_names
-from smartbeam.runtime.laws import ObserverCompensator, sup_power_norm
+from smartbeam.runtime.laws import ObserverCompensator
 from smartbeam.runtime.model import initial_state, modal_model
 from smartbeam.runtime.plant import DiscretePlant
 
@@ -385,12 +385,9 @@ def _design_arrays(design: dict, n_pairs: int = 1) -> dict:  # design: one law's
     p = comp.n_channels
     eye = np.eye(r)
     if p > 1:
-        F = comp.Phi - comp.L @ comp.C
         A_m, XL_m, XG_m, sup_m = [], [], [], []
         for mask in range(2 ** p):
-            free = np.array([bool(mask >> k & 1) for k in range(p)])
-            A = F - comp.Gamma[:, free] @ comp.K[free]
-            sup = sup_power_norm(A)
+            A, sup = comp.regime([bool(mask >> k & 1) for k in range(p)])  # the runtime's own regime
             A_m.append(A)
             sup_m.append(sup if np.isfinite(sup) else -1.0)
             if np.isfinite(sup):

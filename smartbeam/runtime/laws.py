@@ -13,22 +13,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["saturate", "saturate_all", "sup_power_norm", "ObserverCompensator", "DirectFeedback"]
+__all__ = ["saturate", "saturate_all", "ObserverCompensator", "DirectFeedback"]
 
 
-def sup_power_norm(A: np.ndarray) -> float:
+def _sup_power_norm(A: np.ndarray) -> float:
     """A bound on ``sup_j ‖Aʲ‖₂`` (``inf`` where none can be certified).
 
     ``cond₂(V)`` for ``A = V diag(λ) V⁻¹`` with all ``|λ| < 1`` (cheap at any sample period); the powers
     themselves when ``A`` is not diagonalisable in a useful way.
-
-    Parameters
-    ----------
-    A : ndarray, shape (r, r)
-
-    Returns
-    -------
-    float
     """
     lam, V = np.linalg.eig(A)
     if lam.size == 0:
@@ -332,7 +324,7 @@ class ObserverCompensator:
             return cache
         F = self.Phi - self.L @ self.C
         A_u = F - np.outer(self.Gamma[:, 0], self.K[0])
-        self._regime_cache = {"u": (A_u, sup_power_norm(A_u)), "s": (F, sup_power_norm(F))}
+        self._regime_cache = {"u": (A_u, _sup_power_norm(A_u)), "s": (F, _sup_power_norm(F))}
         return self._regime_cache
 
     def run(self, y: Any, m: int) -> Any:
@@ -423,25 +415,42 @@ class ObserverCompensator:
         return u_last
 
 
+    def regime(self, free) -> tuple[np.ndarray, float]:
+        """With several channels, the regime whose unsaturated channels are ``free``: ``A = F − Γ_U K_U`` of
+        ``x⁺ = A x + c`` (``F = Φ − LC``) and ``sup_j ‖Aʲ‖`` (``inf`` where it cannot be certified). Computed once
+        per set of channels.
+
+        Parameters
+        ----------
+        free : array_like of bool, shape (p,)
+            Which channels are unsaturated.
+
+        Returns
+        -------
+        A : ndarray, shape (r, r)
+        sup : float
+        """
+        free = np.asarray(free, dtype=bool)
+        cache = self.__dict__.setdefault("_regime_cache_channels", {})
+        key = tuple(free.tolist())
+        if key not in cache:
+            A = self.Phi - self.L @ self.C - self.Gamma[:, free] @ self.K[free]
+            cache[key] = (A, _sup_power_norm(A))
+        return cache[key]
+
     def _run_long_channels(self, y, m: int) -> Any:
         """:meth:`_run_long` for ``p > 1`` channels: a regime is a sign per channel (saturated at ``+V_max``,
         at ``−V_max``, or not), ``3^p`` of them, each affine ``x⁺ = A x + c`` with ``A = F − Γ_U K_U`` (``U``
         the unsaturated channels); the certificate holds channel by channel."""
         r, p, lim = self._r, self._m, self.voltage_limit
         y = np.asarray(y, dtype=float)
-        F = self.Phi - self.L @ self.C
         Kn = np.linalg.norm(self.K, axis=1)
         eye = np.eye(r)
-        cache = self.__dict__.setdefault("_regime_cache_channels", {})
         pieces = []  # (signs, A, sup, x*, v*)
         for signs in itertools.product((0.0, 1.0, -1.0), repeat=p):
             sg = np.array(signs)
             free = sg == 0.0
-            key = tuple(free)
-            if key not in cache:
-                A = F - self.Gamma[:, free] @ self.K[free]
-                cache[key] = (A, sup_power_norm(A))
-            A, sup = cache[key]
+            A, sup = self.regime(free)
             if not np.isfinite(sup):
                 continue  # no certificate in this regime (nor a unique fixed point to solve for)
             c = self.Gamma[:, ~free] @ (sg[~free] * lim) + self.L @ y

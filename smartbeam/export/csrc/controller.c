@@ -86,7 +86,10 @@ static int check_direct_gain(double g, char *msg, size_t n) {
     return 1;
 }
 
-static int check_direct_gains(const double *g, char *msg, size_t n) { return check_direct_gain(g[0], msg, n); }
+static int check_direct_gains(const Instance *in, const double *g, char *msg, size_t n) {
+    (void)in;
+    return check_direct_gain(g[0], msg, n);
+}
 #else
 /* --- several pairs: is the direct loop with the gains g stable with the full plant? ----------------------- */
 
@@ -182,8 +185,8 @@ static double arg_change(const double *g, double ta, Cplx fa, double tb, Cplx fb
  * 0 (over [0, pi] and, by symmetry, its mirror). The frequencies are seeded at every mode's damped
  * resonance theta_d +- k sigma T (over four decades of k, where a light mode's phase turns) and on a uniform
  * grid, and refined wherever the phase turns by pi/8 or more. */
-static int direct_loop_stable(Instance *in, const double *g) {
-    double *t = in->w.theta, total = 0.0;
+static int direct_loop_stable(const Instance *in, const double *g) {
+    double *t = ((Instance *)in)->w.theta, total = 0.0; /* (scratch: not the instance's state) */
     int n = 0, i, touch = 0;
     static const double ks[] = {0.0, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0};
     for (i = 0; i <= DIRECT_GRID; i++) t[n++] = M_PI * i / DIRECT_GRID;
@@ -216,7 +219,7 @@ static int direct_loop_stable(Instance *in, const double *g) {
     return !touch && fabs(total) < M_PI / 2; /* a winding is a multiple of pi over the half circle */
 }
 
-static int check_direct_gains(Instance *in, const double *g, char *msg, size_t n) {
+static int check_direct_gains(const Instance *in, const double *g, char *msg, size_t n) {
     char a[32];
     int k;
     size_t used;
@@ -239,12 +242,6 @@ static void gains_of(const State *st, double *g) {
     for (k = 0; k < NP; k++) g[k] = st->v[VR_direct_gain + k];
 }
 
-#if NP == 1
-#define CHECK_GAINS(in, g, msg, n) check_direct_gains((g), (msg), (n))
-#else
-#define CHECK_GAINS(in, g, msg, n) check_direct_gains((Instance *)(in), (g), (msg), (n))
-#endif
-
 int model_check_parameter(const Instance *in, unsigned int vr, double value, char *msg, size_t n) {
     if (vr >= VR_direct_gain && vr < VR_direct_gain + NP && in->st.mode == SB_RUNNING
         && in->st.v[VR_control_law] == LAW_DIRECT) {
@@ -260,7 +257,7 @@ int model_check_parameter(const Instance *in, unsigned int vr, double value, cha
                 g[c - VR_direct_gain] = x;
         }
         g[vr - VR_direct_gain] = value;
-        return CHECK_GAINS(in, g, msg, n);
+        return check_direct_gains(in, g, msg, n);
     }
     return 0;
 }
@@ -309,7 +306,7 @@ int model_initialize(Instance *in, char *msg, size_t n) {
     const char *law_name = kinds[(int)st->v[VR_control_law] - 1];
     double g[NP];
     gains_of(st, g);
-    if (is_direct(st) && CHECK_GAINS(in, g, msg, n)) return 1;
+    if (is_direct(st) && check_direct_gains(in, g, msg, n)) return 1;
     if (!is_direct(st) && DESIGNS[method][kind].max_pole < 0.0) {
         snprintf(msg, n, "control_law = %s with reduction_method = %s is refused: it could not be designed for this "
                  "beam at build time (the reason is in the FMU's resources/build.json); choose another law or "
@@ -650,7 +647,7 @@ int model_check_state(const Instance *in, const State *s, char *msg, size_t n) {
     if (m->law == 2) {
         double g[NP];
         gains_of(s, g);
-        if (CHECK_GAINS(in, g, msg, n)) return 1;
+        if (check_direct_gains(in, g, msg, n)) return 1;
     }
     if ((s->mode >= SB_RUNNING) != (m->law != 0)) {
         snprintf(msg, n, "the state's control law does not fit its mode (a law exactly when stepping)");
