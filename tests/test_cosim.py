@@ -288,10 +288,15 @@ def cli(*args, cwd=None):
                           timeout=300, cwd=cwd)
 
 
-@pytest.mark.parametrize("command", ["info", "build", "simulate", "report", "host-env"])
-def test_cli_help(command):
-    r = cli(command, "--help")
-    assert r.returncode == 0 and "usage: smartbeam" in r.stdout
+@pytest.mark.parametrize("command", ["info", "build", "simulate", "report", "host-env", "regress", "sweep"])
+def test_cli_help(command, capsys):
+    """In-process (what `main(argv)` does is what the console script does; the subprocess tests below check
+    the real exit path)."""
+    from smartbeam.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0 and f"usage: smartbeam {command}" in capsys.readouterr().out
 
 
 # Every user mistake: one line on stderr naming what the user typed, exit code 2, and nothing run.

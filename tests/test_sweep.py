@@ -7,6 +7,7 @@ of range is the issue's. Clusters are local (127.0.0.1), bounded in time, and cl
 from __future__ import annotations
 
 import math
+import socket
 import warnings
 
 import pytest
@@ -507,3 +508,21 @@ def _default_sigint() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def test_a_refused_scheduler_port_is_told_at_once(monkeypatch, tmp_path):
+    """A port nobody listens on is refused by the host in a millisecond; Dask's client would retry it for its
+    whole timeout (10 s). The sweep asks no client, writes nothing, and names the address."""
+    import dask.distributed
+
+    with socket.socket() as s:  # a port that was free a moment ago and that nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+
+    def no_client(*args, **kwargs):
+        raise AssertionError("a Dask client was asked to connect to a refused port")
+
+    monkeypatch.setattr(dask.distributed, "Client", no_client)
+    with pytest.raises(ConnectionRefusedError, match=f"connection refused by 127.0.0.1:{port}"):
+        run_sweep(GRID, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}")
+    assert not (tmp_path / "out").exists()

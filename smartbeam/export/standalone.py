@@ -39,6 +39,7 @@ import numpy as np
 
 from smartbeam import __version__
 from smartbeam.design.laws import DESIGNED_LAWS
+from smartbeam.export import compilecache
 from smartbeam.export.modeldescription import build_description_fmi3
 from smartbeam.export.modeldescription import model_description as write_model_description
 from smartbeam.export.modeldescription import model_description_fmi3 as write_model_description_fmi3
@@ -704,7 +705,7 @@ def compile_sources(sources: Path, model: str, out: Path, cc: str | list[str] | 
     RuntimeError
         If no C compiler is found, or compiling fails (with the command and the compiler's messages).
     """
-    return _compile_all([_compile_command(sources, model, out, cc, extra, fmi_version)], model)[0]
+    return _compile_all([_compile_command(sources, model, out, cc, extra, fmi_version)], model, sources)[0]
 
 
 def _compile_command(sources: Path, model: str, out: Path, cc: str | list[str] | None, extra: list[str] | None,
@@ -718,15 +719,24 @@ def _compile_command(sources: Path, model: str, out: Path, cc: str | list[str] |
     return [*cmd0, *flags, *(extra or []), f"-I{sources}", *(str(sources / f) for f in units), "-o", str(out), "-lm"]
 
 
-def _compile_all(commands: list[list[str]], model: str) -> list[Path]:
-    """Run the compiler commands side by side (one per platform); their outputs, or RuntimeError with the
-    first failing command and its messages."""
-    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for cmd in commands]
-    results = [(cmd, *proc.communicate(), proc.returncode) for cmd, proc in zip(commands, procs)]
-    for cmd, _, err, rc in results:
+def _compile_all(commands: list[list[str]], model: str, sources: Path) -> list[Path]:
+    """Run the compiler commands of the files in ``sources`` side by side (one per platform); their outputs,
+    or RuntimeError with the first failing command and its messages. With a compile cache
+    (:mod:`.compilecache`) a library compiled before from the same inputs is copied instead."""
+    outs = [Path(cmd[cmd.index("-o") + 1]) for cmd in commands]
+    cache = compilecache.cache_folder()
+    keys = [compilecache.compile_key(cmd, sources, out) if cache else "" for cmd, out in zip(commands, outs)]
+    todo = [(cmd, out, key) for cmd, out, key in zip(commands, outs, keys)
+            if not (cache and compilecache.fetch(cache, key, out))]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for cmd, _, _ in todo]
+    results = [(cmd, out, key, *proc.communicate(), proc.returncode) for (cmd, out, key), proc in zip(todo, procs)]
+    for cmd, _, _, _, err, rc in results:
         if rc != 0:
             raise RuntimeError(f"compiling {model}'s standalone FMU failed:\n{' '.join(cmd)}\n{err}")
-    return [Path(cmd[cmd.index("-o") + 1]) for cmd in commands]
+    if cache:
+        for _, out, key, *_ in results:
+            compilecache.store(cache, key, out)
+    return outs
 
 
 def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[str] | None) -> Path:
@@ -762,7 +772,7 @@ def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[
         if mingw and plat != win:
             commands.append(_compile_command(src, model, root / "binaries" / win / (ident + ".dll"), mingw, None,
                                              rec["fmi_version"]))
-        _compile_all(commands, model)  # both platforms at once
+        _compile_all(commands, model, src)  # both platforms at once
         tmp_fmu = root / fmu.name  # written whole, then moved into place
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as z:
             for p in sorted(root.rglob("*")):

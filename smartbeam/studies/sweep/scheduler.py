@@ -11,6 +11,7 @@ import json
 import logging
 import os
 import queue
+import socket
 import time
 import uuid
 from dataclasses import asdict
@@ -23,7 +24,7 @@ from smartbeam.studies.sweep.cases import Configurations, build_configuration, w
 from smartbeam.studies.sweep.grid import Grid, n_cases, submission_order
 from smartbeam.studies.sweep.results import Rows, SweepResult, write_sweep
 
-__all__ = ["run_sweep", "POLL_S", "CASE_TIMEOUT_S", "BUILDS_IDLE"]
+__all__ = ["run_sweep", "refuse_closed_port", "POLL_S", "CASE_TIMEOUT_S", "BUILDS_IDLE"]
 
 #: Longest a sweep waits for the cluster to report progress before it checks every pending case itself [s].
 POLL_S = 2.0
@@ -91,6 +92,7 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
 
         if client is None:
             if scheduler:
+                refuse_closed_port(scheduler)
                 client = own = Client(scheduler, timeout="10s")
             else:
                 # the HTTP server on a free loopback port (not 8787, which another cluster may hold); the
@@ -111,6 +113,38 @@ def run_sweep(grid: Grid, out: str | Path, scheduler: str | None = None, engine:
             cluster.close()
     path = write_sweep(run.out, grid, run.rows)
     return SweepResult(run.rows, run.computed, run.cached, run.built, path)
+
+
+def refuse_closed_port(address: str) -> None:
+    """Raise ConnectionRefusedError at once if ``address`` is a ``tcp://host:port`` nobody listens on.
+
+    Dask's client retries a refused connection until its timeout (10 s here); a port that refuses is
+    answered in a millisecond, so a mistyped port is told at once. Any other answer (accepted, a
+    timeout, an address that is not plain TCP) is left to the client.
+
+    Parameters
+    ----------
+    address : str
+        A Dask scheduler address.
+
+    Raises
+    ------
+    ConnectionRefusedError
+        If the host refuses a TCP connection to the port.
+    """
+    if not address.startswith("tcp://"):
+        return
+    host, sep, port = address[len("tcp://"):].rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    host = host.strip("[]")  # an IPv6 literal
+    try:
+        with socket.create_connection((host, int(port)), timeout=2.0):
+            pass
+    except ConnectionRefusedError as exc:
+        raise ConnectionRefusedError(exc.errno, f"connection refused by {host}:{port}") from None
+    except OSError:  # unreachable, unresolvable, slow: the client's own timeout and message decide
+        return
 
 
 class _Run:
