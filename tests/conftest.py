@@ -1,4 +1,9 @@
-"""Shared fixtures.
+"""Shared fixtures, and the slow tier.
+
+Tests marked ``slow`` (cross-tool and long end-to-end checks: Wine, the sanitizers, Dask clusters of
+processes, CVode over 10 s, the whole report, the examples, the documentation's command snippets) are
+left out of the default command, which stays a few minutes long; ``-m slow`` runs them alone (CI runs
+it after the default command), ``--run-slow`` runs them with the rest.
 
 The extension-heavy modules the tests use are imported before any FMU is
 loaded: a Python host that first imports one of them after instantiating a
@@ -19,6 +24,28 @@ from smartbeam.export.compilecache import CACHE_ENV  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "fmu_src"))  # the slave templates, for the unit tier
+
+
+def pytest_addoption(parser):
+    parser.addoption("--run-slow", action="store_true",
+                     help="also run the tests marked slow (the default command leaves them out; -m slow runs "
+                          "them alone)")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Leave the slow tier out, unless --run-slow is given or a marker expression (-m) chooses itself."""
+    if config.getoption("--run-slow") or config.getoption("markexpr"):
+        return
+    slow = [item for item in items if item.get_closest_marker("slow")]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [item for item in items if not item.get_closest_marker("slow")]
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    if not (config.getoption("--run-slow") or config.getoption("markexpr")):
+        terminalreporter.write_line("the slow tier was left out: `python -m pytest -m slow` runs it "
+                                    "(CI runs both)")
 
 
 @pytest.fixture(scope="session", autouse=True)

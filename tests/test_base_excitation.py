@@ -22,7 +22,7 @@ CASES = [dict(signal="burst", amplitude=0.5, frequency=4.7, start_time=0.1, dura
 
 @pytest.fixture(scope="module")
 def sources(tmp_path_factory):
-    return build_standalone(tmp_path_factory.mktemp("sources_c"), build_records(), verbose=False,
+    return build_standalone(tmp_path_factory.mktemp("sources_c"), build_records(), verbose=False, windows=False,
                             models=("TipForce", "BaseExcitation"), standards=("2.0",))
 
 
@@ -90,7 +90,8 @@ def _measured(result, a, frequencies):
     return (e @ result["tip_displacement"]) / (e @ a)
 
 
-@pytest.mark.parametrize("element, closed", [(2, False), (2, True), (4, False)])
+@pytest.mark.parametrize("element, closed", [pytest.param(2, False, marks=pytest.mark.slow), (2, True),
+                                             pytest.param(4, False, marks=pytest.mark.slow)])
 def test_transmissibility_equals_a_swept_sine_cosimulation_at_the_resonances(tmp_path, element, closed):
     """A swept sine of the base acceleration (0.5 -> 100 Hz in 60 s, then the ring-down) through the FMUs,
     from rest: at each of the first three resonances the measured response is the state space's to 1 %.

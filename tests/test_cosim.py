@@ -68,6 +68,7 @@ def report(fmus, tmp_path_factory):
     return run_report(d / "results", fmu_dir, progress=False)
 
 
+@pytest.mark.slow
 def test_report_reference_case_figures(report):
     s = report["summary"]["element2"]
     assert s["balanced_closed_loop_settling_s"] * 10 <= s["open_loop_settling_s"]
@@ -82,6 +83,7 @@ def test_report_reference_case_figures(report):
     assert "dropped low modes" in report["text"]
 
 
+@pytest.mark.slow
 def test_report_says_what_the_physics_says(report):
     """Element 4's balanced design drops mode 1: worse than no control by ∫w², and the report says so."""
     import dataclasses
@@ -103,6 +105,7 @@ def test_report_says_what_the_physics_says(report):
     assert "element 2 does not settle within 0.5 s" in conclusion(short) and "settled s" not in conclusion(short)
 
 
+@pytest.mark.slow
 def test_report_after_a_custom_build_uses_fmus_built_for_the_reference(fmus, report, tmp_path):
     """`smartbeam build --config other.toml` into the report's FMU folder: the report's FMU choice
     (`ensure_fmus`, what `run_report` calls per case) builds FMUs for the reference case instead (their build
@@ -140,6 +143,7 @@ def test_monolithic_simulate_does_not_step_the_callers_compensator():
     assert not comp.x_hat.any()  # the caller's object is untouched
 
 
+@pytest.mark.slow
 def test_cli_simulate_element4_is_the_reports_element4_row(fmus, report, tmp_path):
     """simulate --case element4 runs the element-4 beam with the element-4 design (built to match)."""
     r = cli("simulate", "--case", "element4", "--fmu-dir", str(fmus["SmartBeam"].parent), "--out", str(tmp_path))
@@ -149,6 +153,7 @@ def test_cli_simulate_element4_is_the_reports_element4_row(fmus, report, tmp_pat
     assert "not settled" in r.stdout and f"{s4['balanced_peak_actuator_voltage_V']:.3f}" in r.stdout
 
 
+@pytest.mark.slow
 def test_report_writes_every_figure_and_csv(report):
     names = {p.name for p in report["figures"]}
     assert names == {"bode_full_vs_reduced.png", "bode_full_reduced_closed.png", "free_response.png",
@@ -186,6 +191,7 @@ def _readme_report_outputs():
     return section
 
 
+@pytest.mark.slow
 def test_readme_lists_every_figure_of_the_report(report):
     """Every figure the report writes is in the docs' list (user/report.md), with a sentence, and exists."""
     import re
@@ -200,6 +206,7 @@ def test_readme_lists_every_figure_of_the_report(report):
     assert set(p.name for p in report["out"].glob("*.png")) == listed
 
 
+@pytest.mark.slow
 def test_report_output_files_are_all_distinct(report):
     """No two output files are byte-identical (no CSV copied under a second name)."""
     import hashlib
@@ -211,6 +218,7 @@ def test_report_output_files_are_all_distinct(report):
     assert not [p.name for p in report["out"].iterdir() if p.name.startswith(".")]  # no temporary file left
 
 
+@pytest.mark.slow
 def test_report_summary_json_states_precision_and_meaning_of_every_key(report):
     import json
     import re
@@ -250,6 +258,7 @@ def test_report_summary_json_states_precision_and_meaning_of_every_key(report):
                                                           ["balanced_closed_loop_settling_s"], 3)
 
 
+@pytest.mark.slow
 def test_report_csv_headers_carry_units(report):
     """Every CSV names each column with its unit (from the FMUs' interface) and reads back as the run."""
     from smartbeam.runtime.interface import by_name
@@ -269,6 +278,7 @@ def test_report_csv_headers_carry_units(report):
     np.testing.assert_array_equal(read_results_csv(report["out"] / c.csv["balanced"]), c.closed_loop["balanced"])
 
 
+@pytest.mark.slow
 def test_report_compares_every_law_on_both_patches(report):
     """9 rows per patch (4 designed laws x 2 design models + direct); a refused row is exactly a design the
     build found unstable with the full plant; the conclusion names the fastest law."""
@@ -409,6 +419,7 @@ def test_cli_user_mistake_in_a_subprocess(fmus, args, text, tmp_path):
     assert not (tmp_path / "out").exists()  # nothing was run or written
 
 
+@pytest.mark.slow
 def test_cli_sweep_writes_rows_and_figures(tmp_path, capsys):
     """`smartbeam sweep` end to end (monolithic engine, one local worker): a row per case, the placement curve
     and the heatmap; the rows equal the library's run_case."""
@@ -440,8 +451,9 @@ def test_cli_simulate_writes_csv(fmus, tmp_path):
     assert not (tmp_path / "closed_loop_element2.csv").exists()
 
 
-@pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection", "ssp_engines",
-                                  "placement_study", "two_patches"])
+@pytest.mark.parametrize("name", ["closed_loop_fmpy", "swap_controller", "disturbance_rejection",
+                                  *(pytest.param(n, marks=pytest.mark.slow)  # whole studies: the slow tier
+                                    for n in ("ssp_engines", "placement_study", "two_patches"))])
 def test_examples_run(fmus, name, tmp_path):
     if name in ("placement_study", "two_patches"):
         pytest.importorskip("dask.distributed")

@@ -4,7 +4,8 @@ Each fenced block is a test, run in its own temporary folder:
 
 * ``python``: in a fresh process, as a user's script (forked from one that has only imported the
   libraries, which saves their import time per snippet: ``tests/fresh.py``);
-* ``sh``: with bash (``set -eu``), this environment's scripts (``smartbeam``) first on the PATH;
+* ``sh``: with bash (``set -eu``), this environment's scripts (``smartbeam``) first on the PATH (each
+  command a fresh process: these are in the slow tier, ``-m slow``, with the ``integration`` blocks);
 * ``toml``: read by the loader it is written for (a sweep grid or a ``--config`` file).
 
 A block preceded by ``<!-- docs-test: integration -->`` builds FMUs or starts a cluster: it is in the
@@ -78,6 +79,8 @@ def _params():
         if b.lang not in RUN:
             continue
         marks = [pytest.mark.integration] if b.mode == "integration" else []
+        if b.lang == "sh" or b.mode == "integration":  # the command line end to end (each command a fresh
+            marks.append(pytest.mark.slow)             # process), FMU builds, clusters: the slow tier
         if b.mode == "skip":
             marks.append(pytest.mark.skip(reason="docs-test: skip (run elsewhere, e.g. by .ci/run)"))
         elif b.mode not in ("run", "integration"):

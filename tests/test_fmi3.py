@@ -34,7 +34,8 @@ H = 1e-3
 def built(tmp_path_factory):
     """Both standards of the reference case's three FMUs (the other patch position shares every line of C:
     tests/test_model_exchange.py runs both through Model Exchange)."""
-    return build_standalone(tmp_path_factory.mktemp("fmi3"), build_records(reference_config(2)), verbose=False)
+    return build_standalone(tmp_path_factory.mktemp("fmi3"), build_records(reference_config(2)), verbose=False,
+                            windows=False)
 
 
 def _slave(path: Path, name: str, tmp: Path):
@@ -201,7 +202,8 @@ def test_fmi3_functions_are_prefixable_and_exported_exactly(built, tmp_path):
     subprocess.run([cc, "-shared", *objects, "-o", str(tmp_path / "all.so"), "-lm"], check=True)
 
 
-@pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
+@pytest.mark.parametrize("sanitize", [False, pytest.param(True, marks=pytest.mark.slow)],
+                         ids=["plain", "asan-ubsan"])
 def test_fmi3_checks_in_a_c_host(built, tmp_path, sanitize):
     """tests/chost/fmi3check.c: Co-Simulation and Model Exchange closed loops that agree, exact time events,
     no heap allocation in either loop (the host's malloc family interposed and counted; the plain build),

@@ -46,7 +46,7 @@ BUILD = textwrap.dedent("""
     from smartbeam.cosim.master import write_results_csv
     from smartbeam.runtime.interface import RESULT_COLUMNS
     out = sys.argv[1]
-    built = build_fmus(out, check=False, verbose=False, ssp=True, standalone=True, fmi_versions=("2.0",))
+    built = build_fmus(out, check=False, verbose=False, windows=False, ssp=True, standalone=True, fmi_versions=("2.0",))
     r = np.zeros(2, dtype=[(n, float) for n in ("time", *RESULT_COLUMNS)])
     write_results_csv(out + "/result.csv", r)
     print(json.dumps({k: str(v) for k, v in built.items()}))
@@ -102,6 +102,7 @@ def _ssv_value(ssd: ET.Element, name: str) -> float:
 
 
 pytestmark = [pytest.mark.integration,
+              pytest.mark.slow,  # two whole builds in fresh processes: the slow tier (tests/conftest.py)
               pytest.mark.skipif(find_compiler() is None, reason="no C compiler for the standalone FMUs")]
 
 

@@ -111,6 +111,7 @@ def test_ssp_validation_finds_problems(fmus, tmp_path, mutation, expected):
 
 # --- libcosim ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 @needs_libcosim
 def test_libcosim_runs_the_ssp_as_it_is_like_our_master(fmus, master):
     r = run_libcosim(STOP, H, ssp=fmus["ssp"])  # CosimExecution.from_ssp_file on the .ssp itself
@@ -236,7 +237,7 @@ def standalone_pair(tmp_path_factory):
 
     if find_compiler() is None:
         pytest.skip("no C compiler to build the standalone FMUs")
-    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False,
+    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False, windows=False,
                             standards=("2.0",))
 
 
@@ -416,6 +417,7 @@ def test_standalone_ssp_is_valid_and_holds_no_python(standalone_ssp):
                     assert b"libpython" not in f.read(lib), (name, lib)
 
 
+@pytest.mark.slow
 def test_standalone_ssp_equals_the_python_ssp_in_fmpy(fmus, standalone_ssp):
     """FMPy's simulate_ssp: the C FMUs' SSP gives the pythonfmu SSP's closed loop to 1e-9 of range, free and
     with the SSP's own disturbance source (the same burst arithmetic in both kinds of TipForce)."""
@@ -425,6 +427,7 @@ def test_standalone_ssp_equals_the_python_ssp_in_fmpy(fmus, standalone_ssp):
         assert _same_rows_deviation(b, a) <= 1e-9, kw
 
 
+@pytest.mark.slow
 @needs_libcosim
 def test_standalone_ssp_equals_the_python_ssp_in_libcosim(fmus, standalone_ssp):
     for kw in ({}, {"disturbance": BURST}):

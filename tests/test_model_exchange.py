@@ -32,12 +32,12 @@ SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_volta
 H, STOP, RTOL = 1e-3, 10.0, 1e-10
 
 
-@pytest.fixture(scope="module", params=[2, 4], ids=["element2", "element4"])
+@pytest.fixture(scope="module", params=[2, pytest.param(4, marks=pytest.mark.slow)], ids=["element2", "element4"])
 def both_patches(request, tmp_path_factory):
     """The standalone FMUs with the patch on element 2 (the reference) or 4 of the 4-element beam, and their
     Co-Simulation runs (closed and open loop) by our master."""
     records = build_records(reference_config(request.param))
-    fmus = build_standalone(tmp_path_factory.mktemp(f"me{request.param}"), records, verbose=False,
+    fmus = build_standalone(tmp_path_factory.mktemp(f"me{request.param}"), records, verbose=False, windows=False,
                             standards=("2.0",))
     with CoSimulation(fmus["SmartBeam"], fmus["AvcController"]) as cs:
         closed = cs.run(STOP, H)
@@ -48,7 +48,8 @@ def both_patches(request, tmp_path_factory):
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     """The reference case's FMUs, for the checks that do not depend on the patch position."""
-    return build_standalone(tmp_path_factory.mktemp("me_ref"), build_records(), verbose=False, standards=("2.0",))
+    return build_standalone(tmp_path_factory.mktemp("me_ref"), build_records(), verbose=False, windows=False,
+                            standards=("2.0",))
 
 
 def _deviation(a, b, signals=SIGNALS) -> float:
@@ -156,7 +157,8 @@ def test_controller_time_events_are_exactly_its_sample_instants(built):
     assert max(abs(c) for c in cs) > 1.0
 
 
-@pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
+@pytest.mark.parametrize("sanitize", [False, pytest.param(True, marks=pytest.mark.slow)],
+                         ids=["plain", "asan-ubsan"])
 def test_model_exchange_checks_in_a_c_host(built, tmp_path, sanitize):
     """tests/chost/mecheck.c: the ME closed loop (RK4) against the CS one, exact time events, no allocation
     in the loop, refusals that keep the state, FMU states, the source's events -- also with host and FMUs

@@ -31,7 +31,7 @@ OUTPUTS = ("tip_displacement", "clamp_force", "support_acceleration", "support_d
 @pytest.fixture(scope="module")
 def standalone(tmp_path_factory):
     """The standalone beam and support (FMI 2.0) of the reference case."""
-    return build_standalone(tmp_path_factory.mktemp("mounted_c"), build_records(), verbose=False,
+    return build_standalone(tmp_path_factory.mktemp("mounted_c"), build_records(), verbose=False, windows=False,
                             models=("SmartBeam", "AvcController", "Support", "TipForce"), standards=("2.0",))
 
 

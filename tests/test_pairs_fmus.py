@@ -40,7 +40,7 @@ def fmus(tmp_path_factory):
     """Both kinds of FMU for two pairs (the standalone ones: FMI 2.0; FMI 3.0's have one pair so far)."""
     if find_compiler() is None:
         pytest.skip("no C compiler to build the standalone FMUs")
-    return build_fmus(tmp_path_factory.mktemp("pairs") / "fmus", TWO, verbose=False, standalone=True,
+    return build_fmus(tmp_path_factory.mktemp("pairs") / "fmus", TWO, verbose=False, windows=False, standalone=True,
                       container=True)
 
 
@@ -373,7 +373,7 @@ def test_standalone_two_pair_beam_in_model_exchange(tmp_path):
     if find_compiler() is None:
         pytest.skip("no C compiler to build the standalone FMUs")
     four = replace(TWO, mesh=Mesh(4))
-    fmu = build_standalone(tmp_path, build_records(four), verbose=False, standards=("2.0",),
+    fmu = build_standalone(tmp_path, build_records(four), verbose=False, windows=False, standards=("2.0",),
                            models=("SmartBeam",))["SmartBeam"]
     md = read_model_description(str(fmu))
     last = md.derivatives[-1]
@@ -466,7 +466,8 @@ def test_a_law_that_cannot_be_designed_is_refused_alone(tmp_path, monkeypatch):
     monkeypatch.setattr(pythonfmus, "design_law", failing)
     if find_compiler() is None:
         pytest.skip("no C compiler to build the standalone FMUs")
-    built = build_fmus(tmp_path / "fmus", TWO, verbose=False, ssp=False, standalone=True, fmi_versions=("2.0",))
+    built = build_fmus(tmp_path / "fmus", TWO, verbose=False, windows=False, ssp=False, standalone=True,
+                       fmi_versions=("2.0",))
     for kind in ("", "standalone/"):
         ctrl = FMUInstance(built[f"{kind}AvcController"], "ctrl")
         try:

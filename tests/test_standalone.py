@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ SIGNALS = ("tip_displacement", "tip_velocity", "sensor_voltage", "actuator_volta
 def standalone(fmus, tmp_path_factory):
     """The standalone FMI 2.0 FMUs for the reference case, from the same build records as the `fmus` fixture
     (the FMI 3.0 variants: tests/test_fmi3.py)."""
-    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False,
+    return build_standalone(tmp_path_factory.mktemp("standalone"), build_records(), verbose=False, windows=False,
                             standards=("2.0",))
 
 
@@ -158,24 +159,28 @@ def test_reference_case_equals_the_python_fmus(fmus, standalone):
         assert _deviation(a, b) <= 1e-9
 
 
-@pytest.mark.parametrize("n_elements", [16, 64])
+# (the 64-element cases are in the default command, the 16-element ones in the slow tier)
+@pytest.mark.parametrize("n_elements", [pytest.param(16, marks=pytest.mark.slow), 64])
 @pytest.mark.parametrize("element", [2, 4])
 def test_finer_meshes_and_both_patches_equal_the_python_fmus(tmp_path, element, n_elements):
     """Patch on element 2 or 4 of the reference beam (as 4 of 16 or 16 of 64 elements): within 1e-9 of range."""
     base = reference_config(element)
     config = SmartBeamConfig.from_parameters({**base.to_parameters(), "n_elements": n_elements})
-    built = build_fmus(tmp_path, config, verbose=False, ssp=False, standalone=True, fmi_versions=("2.0",))
+    built = build_fmus(tmp_path, config, verbose=False, ssp=False)
+    c = build_standalone(tmp_path, build_records(config), verbose=False, windows=False,
+                         models=("SmartBeam", "AvcController"), standards=("2.0",))
     py = _runs(built["SmartBeam"], built["AvcController"])
-    c = _runs(built["standalone/SmartBeam"], built["standalone/AvcController"])
+    c = _runs(c["SmartBeam"], c["AvcController"])
     for a, b in zip(py, c):
         assert _deviation(a, b) <= 1e-9
 
 
 def test_element4_reference_case_equals_the_python_fmus(tmp_path):
-    built = build_fmus(tmp_path, reference_config(4), verbose=False, ssp=False, standalone=True,
-                       fmi_versions=("2.0",))
+    built = build_fmus(tmp_path, reference_config(4), verbose=False, ssp=False)
+    c = build_standalone(tmp_path, build_records(reference_config(4)), verbose=False, windows=False,
+                         models=("SmartBeam", "AvcController"), standards=("2.0",))
     py = _runs(built["SmartBeam"], built["AvcController"])
-    c = _runs(built["standalone/SmartBeam"], built["standalone/AvcController"])
+    c = _runs(c["SmartBeam"], c["AvcController"])
     for a, b in zip(py, c):
         assert _deviation(a, b) <= 1e-9
 
@@ -267,10 +272,12 @@ def unstable_build(tmp_path_factory):
 
     from smartbeam.runtime.config import ControllerSettings
 
-    built = build_fmus(tmp_path_factory.mktemp("unstable"), reference_config(4),
-                       replace(ControllerSettings(), target_damping_ratio=0.105), verbose=False, ssp=False,
-                       standalone=True)
-    return {"py": built["AvcController"], "c": built["standalone/AvcController"]}
+    config, settings = reference_config(4), replace(ControllerSettings(), target_damping_ratio=0.105)
+    out = tmp_path_factory.mktemp("unstable")
+    built = build_fmus(out, config, settings, verbose=False, ssp=False)
+    c = build_standalone(out, build_records(config, settings), verbose=False, windows=False,
+                         models=("AvcController",), standards=("2.0",))
+    return {"py": built["AvcController"], "c": c["AvcController"]}
 
 
 @pytest.mark.parametrize("method", ["balanced", "modal"])
@@ -537,7 +544,7 @@ def other_build(tmp_path_factory):
     from smartbeam.runtime.config import SmartBeamConfig
 
     cfg = SmartBeamConfig.from_parameters({**reference_config(2).to_parameters(), "initial_tip_displacement": 0.02})
-    return build_standalone(tmp_path_factory.mktemp("other"), build_records(cfg), verbose=False,
+    return build_standalone(tmp_path_factory.mktemp("other"), build_records(cfg), verbose=False, windows=False,
                             models=("SmartBeam",), standards=("2.0",))["SmartBeam"]
 
 
@@ -631,7 +638,8 @@ def test_bare_c_host_runs_the_closed_loop_bit_identically(standalone, tmp_path):
         assert got == want
 
 
-@pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
+@pytest.mark.parametrize("sanitize", [False, pytest.param(True, marks=pytest.mark.slow)],
+                         ids=["plain", "asan-ubsan"])
 def test_fmi_checks_in_a_c_host(standalone, other_build, tmp_path, sanitize):
     """tests/chost/fmucheck.c: refusals, refused steps, FMU states, serialisation, reset, instances --
     no allocation in doStep; foreign in-memory states (the other FMU's, another build's) refused by every
@@ -694,3 +702,21 @@ def test_the_benchmarks_c_builds_and_runs_on_the_fmus_sources(standalone, tmp_pa
     out = subprocess.run([str(exe), "100", "1"], capture_output=True, text=True, check=True, timeout=60).stdout
     values = {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}
     assert values["modes"] == 8 and values["fmi_ns_per_step"] > 0 and values["bare_ns_per_step"] > 0
+
+
+def test_windows_false_builds_this_platform_only_and_true_needs_mingw(tmp_path, monkeypatch):
+    """``windows=False`` leaves the Windows library out; ``windows=True`` without MinGW-w64 says what to install
+    (with it, tests/test_windows.py checks the libraries)."""
+    import smartbeam.export.standalone as standalone
+
+    fmu = build_standalone(tmp_path / "a", build_records(), verbose=False, windows=False, models=("TipForce",),
+                           standards=("2.0", "3.0"))
+    for key in ("TipForce", "fmi3/TipForce"):
+        with zipfile.ZipFile(fmu[key]) as z:
+            platforms = {n.split("/")[1] for n in z.namelist() if n.startswith("binaries/") and n.count("/") > 1}
+        assert platforms == {"linux64" if key == "TipForce" else "x86_64-linux"}, (key, platforms)
+    which = shutil.which
+    monkeypatch.setattr(standalone.shutil, "which", lambda name, *a, **k: None if "mingw" in name else which(name))
+    with pytest.raises(RuntimeError, match="windows=True: the MinGW-w64 cross compiler .*apt-get install"):
+        build_standalone(tmp_path / "b", build_records(), verbose=False, windows=True, models=("TipForce",),
+                         standards=("2.0",))

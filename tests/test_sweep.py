@@ -76,6 +76,7 @@ def test_sweep_equals_the_cases_run_one_by_one(swept, tmp_path):
         _same(row, alone)
 
 
+@pytest.mark.slow
 def test_multithreaded_workers_never_share_an_fmu_instance(swept, tmp_path):
     """One worker with two threads runs cases of one configuration at the same time: every row is still right."""
     grid = Grid(beam={"piezo_start": [0.075]}, controller={"control_law": ["pole_placement", "lqg", "ppf"],
@@ -117,6 +118,7 @@ def test_monolithic_engine_equals_the_fmu_engine(swept, cluster, tmp_path):
         _same(a, b)
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_the_cluster(swept, cluster, tmp_path):
     """One local worker, and the two-worker cluster addressed by its scheduler address (a --scheduler run)."""
     c, _ = cluster
@@ -178,6 +180,7 @@ def test_placement_measure_explains_what_balanced_truncation_keeps():
         assert all(math.isfinite(v) and v > 0 for v in hsv)
 
 
+@pytest.mark.slow
 def test_resume_after_a_killed_sweep_repeats_no_finished_case(tmp_path):
     """`smartbeam sweep` killed (SIGKILL to its whole process group: the command, its scheduler and workers)
     once some cases are cached -- each is cached as it completes, with the progress bar on -- the resumed sweep
@@ -269,6 +272,7 @@ def _cli(*args, timeout=300):
                           timeout=timeout)
 
 
+@pytest.mark.slow
 def test_a_fully_cached_rerun_is_a_no_op_that_exits_0(tmp_path):
     """Run again into the same folder, every case cached: no cluster, exit 0, the same CSV (it exited 1 with
     `ValueError: No clients found`)."""
@@ -299,6 +303,7 @@ def test_duplicate_cases_run_once_and_each_has_its_row(cluster, tmp_path):
     assert len(res.csv.read_text().splitlines()) == 1 + 3
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_a_sweep_is_one_line_exit_130_and_no_partial_file(tmp_path):
     """SIGINT (as Ctrl-C sends it) once a case is cached: one line on stderr, exit 130, every file left whole
     (no temporary file, every cached row readable), and the rerun resumes from the cache."""
@@ -469,6 +474,7 @@ def test_duplicates_run_once_with_a_lazy_walk(monkeypatch, tmp_path):
     assert again.cached == 5 and again.computed == 0 and again.rows == res.rows
 
 
+@pytest.mark.slow
 def test_client_memory_per_case_is_its_row(monkeypatch, tmp_path):
     """tracemalloc: what the sweep package's modules still hold at the end of a sweep twice as large is its extra
     rows (a tuple each, ~200 B, and its slot in the list); a list of cases, keys or configurations would show as

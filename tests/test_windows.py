@@ -34,6 +34,7 @@ HEADERS = Path(fmpy.__file__).parent / "c-code"
 
 pytestmark = [
     pytest.mark.integration,
+    pytest.mark.slow,  # cross-compiled and run under Wine: the slow tier (tests/conftest.py)
     pytest.mark.skipif(find_compiler() is None, reason="no C compiler for the standalone FMUs"),
     pytest.mark.skipif(MINGW is None or OBJDUMP is None,
                        reason="MinGW-w64 is not installed (apt-get install gcc-mingw-w64-x86-64)"),

@@ -353,7 +353,7 @@ def complete_model_description(xml: bytes, model: str, record: dict) -> bytes:
 def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | None = None,
                settings: ControllerSettings | None = None, check: bool = True, verbose: bool = True,
                ssp: bool = True, container: bool = False, standalone: bool = False,
-               fmi_versions: tuple[str, ...] = ("2.0", "3.0")) -> dict[str, Path]:
+               fmi_versions: tuple[str, ...] = ("2.0", "3.0"), windows: bool | None = None) -> dict[str, Path]:
     """Build both FMUs into ``out_dir`` for ``config`` (default: the reference case).
 
     The beam FMU's parameter start values are the configuration's; the
@@ -395,6 +395,9 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
         Also build the C-source FMUs.
     fmi_versions : tuple of str
         Which standards of the C-source FMUs: ``2.0`` (with their SSP and container) and/or ``3.0``.
+    windows : bool, optional
+        Whether the C-source FMUs carry a 64-bit Windows library too (None: when the MinGW-w64 cross compiler is
+        installed; see :func:`~smartbeam.export.standalone.build_standalone`).
 
     Returns
     -------
@@ -468,7 +471,8 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     if standalone:
         if verbose:
             print("compiling the standalone FMUs ...", flush=True)
-        for model, fmu in build_standalone(out, records, check=check, verbose=False, standards=fmi_versions).items():
+        for model, fmu in build_standalone(out, records, check=check, verbose=False, standards=fmi_versions,
+                                      windows=windows).items():
             built[f"standalone/{model}"] = fmu
     if standalone and "2.0" in fmi_versions:  # the closed loop of the C FMUs as an SSP: no Python at all
         built["standalone/ssp"] = write_ssp(out / "standalone" / "SmartBeamAVC.ssp", built["standalone/SmartBeam"],

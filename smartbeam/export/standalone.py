@@ -739,10 +739,12 @@ def _compile_all(commands: list[list[str]], model: str, sources: Path) -> list[P
     return outs
 
 
-def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[str] | None) -> Path:
+def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[str] | None,
+             windows: bool | None = None) -> Path:
     """Write one standalone FMU (FMI 2.0 or 3.0, by ``rec["fmi_version"]``) to ``fmu``: its sources, the
     generated tables, the model description (and FMI 3.0's build description), the build record and the
-    binaries for this platform and, with MinGW-w64 installed, 64-bit Windows."""
+    binaries for this platform and 64-bit Windows (``windows``: None when MinGW-w64 is installed, True
+    always, False never)."""
     fmi3 = rec["fmi_version"] == "3.0"
     stamp = rec["stamp"]
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"smartbeam:{model}:{stamp}")) + "}"
@@ -767,7 +769,10 @@ def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[
         plat, suffix = platform_binary_fmi3() if fmi3 else platform_binary()
         commands = [_compile_command(src, model, root / "binaries" / plat / (ident + suffix), cc, None,
                                      rec["fmi_version"])]
-        mingw = shutil.which("x86_64-w64-mingw32-gcc")
+        mingw = shutil.which("x86_64-w64-mingw32-gcc") if windows is not False else None
+        if windows and mingw is None:
+            raise RuntimeError("windows=True: the MinGW-w64 cross compiler x86_64-w64-mingw32-gcc is not installed "
+                               "(apt-get install gcc-mingw-w64-x86-64)")
         win = "x86_64-windows" if fmi3 else "win64"
         if mingw and plat != win:
             commands.append(_compile_command(src, model, root / "binaries" / win / (ident + ".dll"), mingw, None,
@@ -784,7 +789,7 @@ def _package(model: str, rec: dict, description: str, fmu: Path, cc: str | list[
 
 def build_standalone(out_dir: str | Path, records: dict, check: bool = True, verbose: bool = True,
                      cc: str | list[str] | None = None, models: tuple[str, ...] = MODELS,
-                     standards: tuple[str, ...] = ("2.0", "3.0")) -> dict[str, Path]:
+                     standards: tuple[str, ...] = ("2.0", "3.0"), windows: bool | None = None) -> dict[str, Path]:
     """Write ``out_dir/standalone/SmartBeam.fmu``, ``AvcController.fmu`` and ``TipForce.fmu`` for the build
     ``records`` (FMI 2.0), and the same three as FMI 3.0 in ``standalone/fmi3/``: each Co-Simulation and
     Model Exchange in one archive, one binary per platform.
@@ -810,6 +815,9 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
         Which of :data:`MODELS` to build (a sweep needs the beam and the controller only).
     standards : tuple of str
         Which FMI versions: ``2.0`` and/or ``3.0``.
+    windows : bool, optional
+        Whether to add the 64-bit Windows library: None (the default) when the MinGW-w64 cross compiler is
+        installed, True always (RuntimeError without it), False never (this platform's library only).
 
     Returns
     -------
@@ -819,7 +827,8 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     Raises
     ------
     RuntimeError
-        If no C compiler is found, compiling fails, or validation reports a problem (``check``).
+        If no C compiler is found, compiling fails, validation reports a problem (``check``), or ``windows``
+        is True and MinGW-w64 is not installed.
     """
     out = Path(out_dir) / STANDALONE_DIR
     (out / FMI3_DIR).mkdir(parents=True, exist_ok=True)
@@ -845,7 +854,7 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
             if verbose:
                 print(f"compiling standalone {'' if fmi_version == '2.0' else FMI3_DIR + '/'}{model}.fmu ...",
                       flush=True)
-            fmu = _package(model, rec, descriptions[model], folder / f"{model}.fmu", cc)
+            fmu = _package(model, rec, descriptions[model], folder / f"{model}.fmu", cc, windows)
             if check:
                 require_valid(fmu, "standalone ")
             built[model if fmi_version == "2.0" else f"{FMI3_DIR}/{model}"] = fmu
