@@ -1,15 +1,18 @@
 """Shared fixtures, and the slow tier.
 
-Tests marked ``slow`` (cross-tool and long end-to-end checks: Wine, the sanitizers, Dask clusters of
-processes, CVode over 10 s, the whole report, the examples, the documentation's command snippets) are
+Tests marked ``slow`` (long end-to-end runs and other tools' whole pipelines: Wine, the sanitizer builds, the
+whole report, the whole-study examples, the sweep's command-line runs, CVode over 10 s of the element-4 beam,
+the documentation's ``sh`` and FMU-building snippets; docs/dev/contributing.md has the list) are
 left out of the default command, which stays a few minutes long; ``-m slow`` runs them alone (CI runs
-it after the default command), ``--run-slow`` runs them with the rest.
+it after the default command), ``--run-slow`` runs them with the rest, and so does naming their files or
+test ids (``pytest tests/test_windows.py``). Any other ``-m`` expression leaves them out too.
 
 The extension-heavy modules the tests use are imported before any FMU is
 loaded: a Python host that first imports one of them after instantiating a
 pythonfmu FMU can abort at interpreter exit (see smartbeam.cosim.master).
 """
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -32,9 +35,16 @@ def pytest_addoption(parser):
                           "them alone)")
 
 
+def _slow_chosen(config) -> bool:
+    """Whether the run chooses the slow tier itself: --run-slow, a marker expression (-m) that names slow, or
+    files and test ids named on the command line (what is named runs)."""
+    return bool(config.getoption("--run-slow") or re.search(r"\bslow\b", config.getoption("markexpr") or "")
+                or config.args_source == pytest.Config.ArgsSource.ARGS)
+
+
 def pytest_collection_modifyitems(config, items):
-    """Leave the slow tier out, unless --run-slow is given or a marker expression (-m) chooses itself."""
-    if config.getoption("--run-slow") or config.getoption("markexpr"):
+    """Leave the slow tier out, unless the run chooses it (:func:`_slow_chosen`)."""
+    if _slow_chosen(config):
         return
     slow = [item for item in items if item.get_closest_marker("slow")]
     if slow:
@@ -43,7 +53,7 @@ def pytest_collection_modifyitems(config, items):
 
 
 def pytest_terminal_summary(terminalreporter, config):
-    if not (config.getoption("--run-slow") or config.getoption("markexpr")):
+    if not _slow_chosen(config) and not config.getoption("collectonly"):
         terminalreporter.write_line("the slow tier was left out: `python -m pytest -m slow` runs it "
                                     "(CI runs both)")
 

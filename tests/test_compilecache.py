@@ -1,5 +1,6 @@
-"""The compile cache of the standalone FMUs (smartbeam.export.compilecache): a hit is the library a fresh
-compile of the same inputs wrote, any changed input misses, a failed compile stores nothing.
+"""The compile cache of the standalone FMUs (smartbeam.export.compilecache): a hit copies the library that
+the first compile of the same inputs wrote, any changed input misses, a command naming files outside the
+sources is not cached, a failed compile stores nothing, an unwritable cache only costs the compile.
 
 References: none numeric; the libraries compared are the ones this file's builds write.
 """
@@ -17,7 +18,8 @@ from smartbeam.export.compilecache import CACHE_ENV, compile_key
 from smartbeam.export.pythonfmus import build_records
 from smartbeam.export.standalone import build_standalone, compile_sources, find_compiler
 
-pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler to build the standalone FMUs")
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(find_compiler() is None, reason="no C compiler to build the standalone FMUs")]
 
 
 def _binaries(fmu: Path) -> dict[str, bytes]:
@@ -50,7 +52,7 @@ def test_a_hit_is_the_fresh_library_and_runs_no_compiler(records, tmp_path, monk
     assert sorted(_entries(cache)) == sorted(stored)
 
 
-def test_any_changed_input_misses(tmp_path):
+def test_any_changed_input_misses(tmp_path, monkeypatch):
     src = tmp_path / "one" / "sources"
     src.mkdir(parents=True)
     (src / "a.c").write_text("int f(void) { return 1; }\n")
@@ -76,6 +78,27 @@ def test_any_changed_input_misses(tmp_path):
     (other / "a.h").write_text("#define X 1\n")
     (other / "b.h").write_text("\n")
     assert key(folder=other, lib=tmp_path / "two" / "A.so") != base
+    # a compiler path variable
+    monkeypatch.setenv("CPATH", str(tmp_path))
+    assert key() != base
+    monkeypatch.delenv("CPATH")
+    assert key() == base
+    # a file or folder outside the sources (its content is not in the key): not cached at all
+    (tmp_path / "x.h").write_text("\n")
+    assert key(flags=("-O2", "-include", str(tmp_path / "x.h"))) is None
+    assert key(flags=("-O2", f"-L{tmp_path}")) is None
+    assert compile_key([*cc, f"{src}/../x.h", "-o", str(out)], src, out) is None
+
+
+def test_an_unwritable_cache_only_costs_the_compile(records, tmp_path, monkeypatch):
+    """A cache folder that cannot be written (here: a file in its place) warns and builds as without it."""
+    blocker = tmp_path / "cache"
+    blocker.write_text("not a folder\n")
+    monkeypatch.setenv(CACHE_ENV, str(blocker))
+    with pytest.warns(RuntimeWarning, match="could not store a compiled library"):
+        fmu = build_standalone(tmp_path / "a", records, verbose=False, windows=False, models=("TipForce",),
+                               standards=("2.0",))["TipForce"]
+    assert _binaries(fmu) and blocker.read_text() == "not a folder\n"
 
 
 def test_a_failed_compile_stores_nothing(records, tmp_path, monkeypatch):

@@ -16,6 +16,7 @@ distributed = pytest.importorskip("dask.distributed")
 
 from smartbeam.export.standalone import find_compiler  # noqa: E402
 from smartbeam.studies.sweep import COLUMNS, Grid, expand, load_grid, run_case, run_sweep  # noqa: E402
+from smartbeam.studies.sweep.scheduler import refuse_closed_port  # noqa: E402
 
 pytestmark = [pytest.mark.integration,
               pytest.mark.skipif(find_compiler() is None, reason="no C compiler for the standalone FMUs")]
@@ -521,14 +522,20 @@ def test_a_refused_scheduler_port_is_told_at_once(monkeypatch, tmp_path):
     whole timeout (10 s). The sweep asks no client, writes nothing, and names the address."""
     import dask.distributed
 
-    with socket.socket() as s:  # a port that was free a moment ago and that nobody listens on
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-
     def no_client(*args, **kwargs):
         raise AssertionError("a Dask client was asked to connect to a refused port")
 
     monkeypatch.setattr(dask.distributed, "Client", no_client)
-    with pytest.raises(ConnectionRefusedError, match=f"connection refused by 127.0.0.1:{port}"):
-        run_sweep(GRID, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}")
+    with socket.socket() as s:  # bound, never listening: the host refuses connections to it (held till the end)
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        with pytest.raises(ConnectionRefusedError, match=f"connection refused by 127.0.0.1:{port}"):
+            run_sweep(GRID, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_listening_scheduler_passes_the_port_check(cluster):
+    """The check lets a scheduler that listens through (the addressed-cluster sweep itself: the slow tier)."""
+    c, _ = cluster
+    assert c.scheduler_address.startswith("tcp://127.0.0.1:")
+    assert refuse_closed_port(c.scheduler_address) is None

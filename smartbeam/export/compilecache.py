@@ -1,4 +1,4 @@
-"""A cache of the standalone FMUs' compiled libraries, keyed by everything that makes them.
+"""A cache of the standalone FMUs' compiled libraries, keyed by what makes them.
 
 Building the standalone FMUs compiles the same C many times over when the
 same configuration is built again (a rebuild, a sweep that returns to a
@@ -8,24 +8,31 @@ variable :data:`CACHE_ENV` naming a folder, a compile whose inputs were
 compiled before copies that library instead of compiling it again -- what
 ``ccache`` does, for whole libraries.
 
-The key is the SHA-256 of every input of the compile: the command's words
-(the compiler, every flag, the source files by name and the library's file
-name; the build's temporary folder is left out), the compiler programs
-themselves (resolved path, size and modification time, so an upgraded
-compiler misses), the environment variables the C compiler reads for
-include and library paths, and the content of every file in the sources
-folder (the generated ``model_data.*`` with their GUID and stamp included).
-A failed compile stores nothing; an entry is written to a temporary name and
-renamed, so processes building side by side share one cache safely. Without
-the variable nothing is cached. The folder is never pruned: delete it at
-will.
+The key is the SHA-256 of the compile's inputs: the command's words (the
+compiler, every flag, the source files by name and the library's file name;
+the build's temporary folder is left out); the compiler's programs (the
+driver and the ``cc1``, ``as`` and ``ld`` it runs: resolved path, size and
+modification time) and its ``-dumpfullversion -dumpmachine``; the
+environment variables the compiler reads for programs, include and library
+paths; and the content of every file in the sources folder (the generated
+``model_data.*`` with their GUID and stamp included). A command that names
+any other file or folder (``-include /x.h``, ``-L/lib``, a linker script) is
+not cached, since its content is not part of the key; nor are the system
+headers and libraries themselves beyond the toolchain's identity. A failed
+compile stores nothing; an entry is written to a temporary name, flushed
+and renamed, so processes building side by side share one cache safely, and
+a cache that cannot be read or written only costs the compile. Without the
+variable nothing is cached. The folder is never pruned: delete it at will.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
+import subprocess
 import tempfile
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -33,13 +40,15 @@ __all__ = ["CACHE_ENV", "cache_folder", "compile_key", "fetch", "store"]
 
 #: The environment variable that names the cache's folder (unset or empty: no cache).
 CACHE_ENV = "SMARTBEAM_COMPILE_CACHE"
-#: Environment variables GCC and Clang read for include and library paths (part of the key).
-_COMPILER_ENV = ("CPATH", "C_INCLUDE_PATH", "LIBRARY_PATH", "COMPILER_PATH", "GCC_EXEC_PREFIX",
-                 "SDKROOT", "MACOSX_DEPLOYMENT_TARGET")
+#: Compiler wrappers whose next word is the compiler (``CC="ccache gcc"``).
+_WRAPPERS = ("ccache", "sccache", "distcc")
+#: Environment variables GCC and Clang read for their programs, include and library paths (part of the key).
+_COMPILER_ENV = ("PATH", "CPATH", "C_INCLUDE_PATH", "LIBRARY_PATH", "COMPILER_PATH", "GCC_EXEC_PREFIX",
+                 "LD_RUN_PATH", "CCC_OVERRIDE_OPTIONS", "DEVELOPER_DIR", "SDKROOT", "MACOSX_DEPLOYMENT_TARGET")
 
 
 def cache_folder() -> Path | None:
-    """The cache's folder, from :data:`CACHE_ENV`; None when no cache is asked for.
+    """The cache's folder, from :data:`CACHE_ENV` (made absolute); None when no cache is asked for.
 
     Returns
     -------
@@ -47,20 +56,48 @@ def cache_folder() -> Path | None:
         The folder (created on the first store), or None.
     """
     value = os.environ.get(CACHE_ENV, "")
-    return Path(value) if value else None
+    return Path(value).absolute() if value else None
 
 
-def _program_identity(word: str) -> str:
-    """A compiler program's resolved path, size and modification time ('' for a word that is no program)."""
-    path = shutil.which(word)
-    if path is None:
+def _file_identity(path: str | None) -> str:
+    """A program's resolved path, size and modification time ('' if it is not found)."""
+    if not path:
         return ""
     real = os.path.realpath(path)
-    st = os.stat(real)
+    try:
+        st = os.stat(real)
+    except OSError:
+        return ""
     return f"{real}:{st.st_size}:{st.st_mtime_ns}"
 
 
-def compile_key(command: Sequence[str], sources: Path, out: Path) -> str:
+@functools.lru_cache(maxsize=32)
+def _toolchain(programs: tuple[str, ...], identity: str) -> str:
+    """The compiler's version and machine, and the identity of the cc1, as and ld it runs (``identity``, the
+    driver's own, makes an upgraded compiler a new entry here)."""
+    def ask(*args: str) -> str:
+        try:
+            return subprocess.run([*programs, *args], capture_output=True, text=True, timeout=30).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    parts = [identity, ask("-dumpfullversion", "-dumpmachine")]
+    for tool in ("cc1", "as", "ld"):
+        name = ask(f"-print-prog-name={tool}")
+        parts.append(_file_identity(shutil.which(name) if name else None))
+    return "\n".join(parts)
+
+
+def _inside(path: str, folder: str) -> str | None:
+    """``path`` relative to ``folder`` (both resolved), or None if it is not inside."""
+    try:
+        rel = os.path.relpath(os.path.realpath(path), folder)
+    except ValueError:  # another drive
+        return None
+    return None if rel == os.pardir or rel.startswith(os.pardir + os.sep) else Path(rel).as_posix()
+
+
+def compile_key(command: Sequence[str], sources: Path, out: Path) -> str | None:
     """The cache key of compiling ``command``, whose sources are the files of ``sources``, into ``out``.
 
     Parameters
@@ -74,45 +111,56 @@ def compile_key(command: Sequence[str], sources: Path, out: Path) -> str:
 
     Returns
     -------
-    str
-        A hexadecimal SHA-256 digest.
+    str or None
+        A hexadecimal SHA-256 digest; None if the command names a file or folder outside ``sources`` (whose
+        content the key could not cover: such a compile is not cached).
     """
-    sources, out = Path(sources), Path(out)
+    src = os.path.realpath(sources)
+    out = Path(out)
     h = hashlib.sha256()
 
     def feed(text: str) -> None:
         h.update(text.encode("utf-8", "surrogateescape") + b"\0")
 
-    programs = True
-    for word in command:
-        path = Path(word)
+    if not command:
+        return None
+    # the compiler: the first word, or a wrapper's (ccache gcc) first two
+    n_programs = 2 if len(command) > 1 and Path(command[0]).name in _WRAPPERS else 1
+    programs = list(command[:n_programs])
+    for word in programs:
+        feed(word)
+    for word in command[n_programs:]:
         if word == str(out):
             feed(f"@out/{out.name}")
-        elif word.startswith("-I") and Path(word[2:]) == sources:
-            feed("-I@src")
-        elif path.is_relative_to(sources) and path.is_absolute():
-            feed(f"@src/{path.relative_to(sources).as_posix()}")
+            continue
+        path = word[2:] if word.startswith("-I") else word
+        if os.sep in path or (os.altsep and os.altsep in path):
+            rel = _inside(path, src)
+            if rel is None:
+                return None
+            feed(("-I" if word.startswith("-I") else "") + f"@src/{rel}")
         else:
             feed(word)
-            if programs and word.startswith("-"):
-                programs = False
-            if programs:  # the leading words: the compiler (or a wrapper such as ccache and its compiler)
-                feed(_program_identity(word))
+    driver = shutil.which(programs[-1])
+    feed(_toolchain(tuple(programs), _file_identity(driver)))
     for name in _COMPILER_ENV:
         feed(f"{name}={os.environ.get(name, '')}")
-    for p in sorted(sources.rglob("*")):
-        if p.is_file():
-            feed(p.relative_to(sources).as_posix())
-            feed(hashlib.sha256(p.read_bytes()).hexdigest())
+    for root, dirs, files in os.walk(src, followlinks=True):
+        dirs.sort()
+        for name in sorted(files):
+            p = os.path.join(root, name)
+            feed(Path(os.path.relpath(p, src)).as_posix())
+            with open(p, "rb") as f:
+                feed(hashlib.sha256(f.read()).hexdigest())
     return h.hexdigest()
 
 
 def _entry(folder: Path, key: str) -> Path:
-    return folder / key[:2] / key
+    return Path(folder) / key[:2] / key
 
 
 def fetch(folder: Path, key: str, out: Path) -> bool:
-    """Copy the library cached under ``key`` to ``out``, if there is one.
+    """Put the library cached under ``key`` at ``out``, if there is one (written whole, then renamed).
 
     Parameters
     ----------
@@ -126,18 +174,31 @@ def fetch(folder: Path, key: str, out: Path) -> bool:
     Returns
     -------
     bool
-        Whether the cache had it.
+        Whether the cache had it; False also when it cannot be read (the caller compiles).
     """
-    entry = _entry(Path(folder), key)
-    if not entry.is_file():
+    entry = _entry(folder, key)
+    tmp = None
+    try:
+        if not entry.is_file() or entry.stat().st_size == 0:
+            return False
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.")
+        with os.fdopen(fd, "wb") as f, open(entry, "rb") as src:
+            shutil.copyfileobj(src, f)
+        shutil.copymode(entry, tmp)
+        os.replace(tmp, out)
+        return True
+    except OSError:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
         return False
-    out.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copy(entry, out)
-    return True
 
 
 def store(folder: Path, key: str, library: Path) -> None:
-    """Keep a copy of the freshly compiled ``library`` under ``key`` (written whole, then renamed).
+    """Keep a copy of the freshly compiled ``library`` under ``key`` (written whole, flushed, then renamed).
+
+    A cache that cannot be written is warned about (``RuntimeWarning``) and otherwise ignored: the library
+    is built.
 
     Parameters
     ----------
@@ -148,14 +209,19 @@ def store(folder: Path, key: str, library: Path) -> None:
     library : Path
         The library the compile wrote.
     """
-    entry = _entry(Path(folder), key)
-    entry.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=entry.parent, prefix=f".{key[:8]}_")
+    entry = _entry(folder, key)
+    tmp = None
     try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=entry.parent, prefix=f".{key[:8]}_")
         with os.fdopen(fd, "wb") as f, open(library, "rb") as src:
             shutil.copyfileobj(src, f)
+            f.flush()
+            os.fsync(f.fileno())
         shutil.copymode(library, tmp)
         os.replace(tmp, entry)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    except OSError as exc:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        warnings.warn(f"{CACHE_ENV} = {folder}: could not store a compiled library ({exc}); built without the "
+                      "cache", RuntimeWarning, stacklevel=2)

@@ -408,7 +408,8 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
     ------
     RuntimeError
         If validation reports any problem (``check=True``), if the pythonfmu imported has no binary for
-        this platform, or (``standalone``) if no C compiler is found or compiling fails.
+        this platform, or (``standalone``) if no C compiler is found, compiling fails, or ``windows`` is
+        True and MinGW-w64 is not installed.
     ValueError
         If no controller can be built for ``config`` (:func:`build_records`).
     """
@@ -472,7 +473,7 @@ def build_fmus(out_dir: str | Path = "build/fmus", config: SmartBeamConfig | Non
         if verbose:
             print("compiling the standalone FMUs ...", flush=True)
         for model, fmu in build_standalone(out, records, check=check, verbose=False, standards=fmi_versions,
-                                      windows=windows).items():
+                                           windows=windows).items():
             built[f"standalone/{model}"] = fmu
     if standalone and "2.0" in fmi_versions:  # the closed loop of the C FMUs as an SSP: no Python at all
         built["standalone/ssp"] = write_ssp(out / "standalone" / "SmartBeamAVC.ssp", built["standalone/SmartBeam"],

@@ -725,9 +725,9 @@ def _compile_all(commands: list[list[str]], model: str, sources: Path) -> list[P
     (:mod:`.compilecache`) a library compiled before from the same inputs is copied instead."""
     outs = [Path(cmd[cmd.index("-o") + 1]) for cmd in commands]
     cache = compilecache.cache_folder()
-    keys = [compilecache.compile_key(cmd, sources, out) if cache else "" for cmd, out in zip(commands, outs)]
+    keys = [compilecache.compile_key(cmd, sources, out) if cache else None for cmd, out in zip(commands, outs)]
     todo = [(cmd, out, key) for cmd, out, key in zip(commands, outs, keys)
-            if not (cache and compilecache.fetch(cache, key, out))]
+            if not (cache and key and compilecache.fetch(cache, key, out))]
     procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for cmd, _, _ in todo]
     results = [(cmd, out, key, *proc.communicate(), proc.returncode) for (cmd, out, key), proc in zip(todo, procs)]
     for cmd, _, _, _, err, rc in results:
@@ -735,7 +735,8 @@ def _compile_all(commands: list[list[str]], model: str, sources: Path) -> list[P
             raise RuntimeError(f"compiling {model}'s standalone FMU failed:\n{' '.join(cmd)}\n{err}")
     if cache:
         for _, out, key, *_ in results:
-            compilecache.store(cache, key, out)
+            if key:
+                compilecache.store(cache, key, out)
     return outs
 
 
@@ -797,7 +798,7 @@ def build_standalone(out_dir: str | Path, records: dict, check: bool = True, ver
     ``records``: the build records of the Python FMUs (:func:`~smartbeam.export.pythonfmus.build_records`); each
     standalone FMU carries its own (with ``"kind": "standalone"``, the C sources' hash and a stamp
     of its own) in ``resources/build.json``. A win64 library is added when the MinGW cross
-    compiler ``x86_64-w64-mingw32-gcc`` is installed.
+    compiler ``x86_64-w64-mingw32-gcc`` is installed (``windows``).
 
     Parameters
     ----------

@@ -218,7 +218,7 @@ def build_configuration(params: dict) -> dict:
         return {"invalid": " ".join(str(exc).split())}
     with tempfile.TemporaryDirectory(prefix="smartbeam_sweep_build_") as tmp:
         built = build_standalone(tmp, records, check=False, verbose=False, models=("SmartBeam", "AvcController"),
-                                 standards=("2.0",))
+                                 standards=("2.0",), windows=False)  # (a sweep loads this platform's library)
         files = {m: Path(p).read_bytes() for m, p in built.items()}
     return {"files": files, "designs": records["AvcController"]["designs"],
             "stamp": records["AvcController"]["stamp"] + records["SmartBeam"]["stamp"]}

@@ -7,6 +7,7 @@ their order. Finished cases are cached (:mod:`.cache`): an interrupted sweep res
 from __future__ import annotations
 
 import hashlib
+import ipaddress
 import json
 import logging
 import os
@@ -119,8 +120,9 @@ def refuse_closed_port(address: str) -> None:
     """Raise ConnectionRefusedError at once if ``address`` is a ``tcp://host:port`` nobody listens on.
 
     Dask's client retries a refused connection until its timeout (10 s here); a port that refuses is
-    answered in a millisecond, so a mistyped port is told at once. Any other answer (accepted, a
-    timeout, an address that is not plain TCP) is left to the client.
+    answered in a millisecond, so a mistyped port is told at once. Only an IP address or ``localhost``
+    is probed (no name lookup, which may itself hang), for at most a second; any other answer
+    (accepted, a timeout, an address that is not plain TCP, a port out of range) is left to the client.
 
     Parameters
     ----------
@@ -138,11 +140,18 @@ def refuse_closed_port(address: str) -> None:
     if not sep or not port.isdigit():
         return
     host = host.strip("[]")  # an IPv6 literal
+    if not 0 < int(port) < 65536:
+        return
     try:
-        with socket.create_connection((host, int(port)), timeout=2.0):
+        ipaddress.ip_address(host)
+    except ValueError:
+        if host != "localhost":
+            return
+    try:
+        with socket.create_connection((host, int(port)), timeout=1.0):
             pass
-    except ConnectionRefusedError as exc:
-        raise ConnectionRefusedError(exc.errno, f"connection refused by {host}:{port}") from None
+    except ConnectionRefusedError:
+        raise ConnectionRefusedError(f"connection refused by {host}:{port}") from None
     except OSError:  # unreachable, unresolvable, slow: the client's own timeout and message decide
         return
 
