@@ -23,7 +23,7 @@ import matplotlib.pyplot  # noqa: E402,F401
 import pytest  # noqa: E402
 
 import smartbeam.cosim.master  # noqa: E402,F401  (numpy, scipy, python-control, pythonfmu)
-from smartbeam.export.compilecache import CACHE_ENV  # noqa: E402
+from smartbeam.export.compilecache import CACHE_ENV, cache_folder  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "fmu_src"))  # the slave templates, for the unit tier
@@ -63,8 +63,9 @@ def compile_cache(tmp_path_factory):
     """One compile cache for the whole run (smartbeam.export.compilecache), shared by pytest-xdist's workers
     and the commands the tests start: the suite builds the same standalone FMUs in many modules, and a
     library compiled from the same inputs is the same library. A cache the caller set is kept."""
-    if os.environ.get(CACHE_ENV):
-        yield Path(os.environ[CACHE_ENV])
+    chosen = cache_folder()
+    if chosen is not None:
+        yield chosen
         return
     base = tmp_path_factory.getbasetemp()
     folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "compile-cache"

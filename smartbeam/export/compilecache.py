@@ -36,6 +36,8 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
+from smartbeam.export.records import sources_digest
+
 __all__ = ["CACHE_ENV", "cache_folder", "compile_key", "fetch", "store"]
 
 #: The environment variable that names the cache's folder (unset or empty: no cache).
@@ -145,18 +147,30 @@ def compile_key(command: Sequence[str], sources: Path, out: Path) -> str | None:
     feed(_toolchain(tuple(programs), _file_identity(driver)))
     for name in _COMPILER_ENV:
         feed(f"{name}={os.environ.get(name, '')}")
-    for root, dirs, files in os.walk(src, followlinks=True):
-        dirs.sort()
-        for name in sorted(files):
-            p = os.path.join(root, name)
-            feed(Path(os.path.relpath(p, src)).as_posix())
-            with open(p, "rb") as f:
-                feed(hashlib.sha256(f.read()).hexdigest())
+    files = [Path(root) / name for root, dirs, names in os.walk(src, followlinks=True) for name in names]
+    sources_digest(sorted(files), h, label=lambda p: Path(os.path.relpath(p, src)).as_posix() + "\0")
     return h.hexdigest()
 
 
 def _entry(folder: Path, key: str) -> Path:
     return Path(folder) / key[:2] / key
+
+
+def _copy_whole(source: Path, dest: Path, sync: bool) -> None:
+    """Copy ``source`` (bytes and mode) to ``dest`` through a temporary file beside it, renamed into place
+    (flushed to disk first with ``sync``); raises OSError, leaving no temporary file."""
+    fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name[:8]}.")
+    try:
+        with os.fdopen(fd, "wb") as f, open(source, "rb") as src:
+            shutil.copyfileobj(src, f)
+            if sync:
+                f.flush()
+                os.fsync(f.fileno())
+        shutil.copymode(source, tmp)
+        os.replace(tmp, dest)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def fetch(folder: Path, key: str, out: Path) -> bool:
@@ -177,20 +191,13 @@ def fetch(folder: Path, key: str, out: Path) -> bool:
         Whether the cache had it; False also when it cannot be read (the caller compiles).
     """
     entry = _entry(folder, key)
-    tmp = None
     try:
         if not entry.is_file() or entry.stat().st_size == 0:
             return False
         out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.")
-        with os.fdopen(fd, "wb") as f, open(entry, "rb") as src:
-            shutil.copyfileobj(src, f)
-        shutil.copymode(entry, tmp)
-        os.replace(tmp, out)
+        _copy_whole(entry, out, sync=False)
         return True
     except OSError:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
         return False
 
 
@@ -210,18 +217,9 @@ def store(folder: Path, key: str, library: Path) -> None:
         The library the compile wrote.
     """
     entry = _entry(folder, key)
-    tmp = None
     try:
         entry.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=entry.parent, prefix=f".{key[:8]}_")
-        with os.fdopen(fd, "wb") as f, open(library, "rb") as src:
-            shutil.copyfileobj(src, f)
-            f.flush()
-            os.fsync(f.fileno())
-        shutil.copymode(library, tmp)
-        os.replace(tmp, entry)
+        _copy_whole(library, entry, sync=True)
     except OSError as exc:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
         warnings.warn(f"{CACHE_ENV} = {folder}: could not store a compiled library ({exc}); built without the "
                       "cache", RuntimeWarning, stacklevel=2)
